@@ -1,0 +1,277 @@
+//! Reader for WAMIT numeric output files (WAMIT User Manual v6/v7, chapter 4 "Output files").
+//!
+//! All values are kept non-dimensional, as WAMIT writes them; [`crate::hydro::Hydro`] turns them
+//! into SI at the target hull's scale. Files and their columns:
+//! - `.1`   added mass and damping: `PER I J Abar [Bbar]` (PER = -1: infinite frequency, 0: zero)
+//! - `.3`   diffraction excitation: `PER BETA I |X| phase Re Im`
+//! - `.4`   motion RAOs: `PER BETA I |xi| phase Re Im`
+//! - `.8`/`.9` mean drift (momentum / pressure): `PER BETA1 BETA2 I |F| phase Re Im`
+//! - `.hst` hydrostatic restoring: `I J Cbar`
+//!
+//! Conventions kept here as WAMIT has them: x forward, y to port, z up; BETA is the direction the
+//! waves travel, measured from +x towards +y (180 deg = head seas); modes 1-6 are surge, sway,
+//! heave, roll, pitch, yaw. Periods in seconds, angles in degrees.
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+/// A problem reading a WAMIT file, naming the file and line.
+#[derive(Debug, Error)]
+pub enum WamitError {
+    #[error("cannot read WAMIT file {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {msg}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        msg: String,
+    },
+    #[error("no WAMIT output in {dir}: expected a `<stem>.1` file (added mass and damping); set `hydro.wamit_stem` if the folder holds several")]
+    NoStem { dir: PathBuf },
+}
+
+/// Complex number as (re, im).
+pub type Complex = [f64; 2];
+
+/// Contents of a `.1` file.
+#[derive(Clone, Debug)]
+pub struct AddedMassDamping {
+    /// Wave periods (s) of the finite-frequency rows, ascending.
+    pub periods: Vec<f64>,
+    /// Abar(period) [6x6], same order as `periods`.
+    pub added_mass: Vec<[[f64; 6]; 6]>,
+    /// Bbar(period) [6x6].
+    pub damping: Vec<[[f64; 6]; 6]>,
+    /// Abar at zero frequency (PER = 0), if computed.
+    pub added_mass_zero: Option<[[f64; 6]; 6]>,
+    /// Abar at infinite frequency (PER = -1), if computed.
+    pub added_mass_infinite: Option<[[f64; 6]; 6]>,
+}
+
+/// A (period, heading, mode) table of complex values (`.3`, `.4`, or the diagonal of `.8`/`.9`).
+#[derive(Clone, Debug)]
+pub struct HeadingTable {
+    /// Periods (s), ascending.
+    pub periods: Vec<f64>,
+    /// Headings BETA (deg), ascending.
+    pub headings: Vec<f64>,
+    /// values[period][heading][mode - 1], mode 1..=6; absent entries are zero.
+    pub values: Vec<Vec<[Complex; 6]>>,
+}
+
+/// A whole WAMIT run as read from one folder.
+#[derive(Clone, Debug)]
+pub struct WamitDatabase {
+    pub dir: PathBuf,
+    pub stem: String,
+    pub radiation: AddedMassDamping,
+    pub excitation: Option<HeadingTable>,
+    pub raos: HeadingTable,
+    /// Mean drift, from `.9` (pressure) if present, else `.8` (momentum); unidirectional only.
+    pub drift: HeadingTable,
+    pub hydrostatics: Option<[[f64; 6]; 6]>,
+}
+
+fn read_rows(path: &Path) -> Result<Vec<(usize, Vec<f64>)>, WamitError> {
+    let text = std::fs::read_to_string(path).map_err(|source| WamitError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut rows = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let vals: Result<Vec<f64>, _> = line
+            .split_whitespace()
+            .map(|t| t.replace(['D', 'd'], "E").parse::<f64>())
+            .collect();
+        let vals = vals.map_err(|e| WamitError::Parse {
+            path: path.to_path_buf(),
+            line: n + 1,
+            msg: format!("not a number ({e}); is this a WAMIT numeric output file?"),
+        })?;
+        rows.push((n + 1, vals));
+    }
+    Ok(rows)
+}
+
+fn mode_index(path: &Path, line: usize, v: f64) -> Result<usize, WamitError> {
+    let m = v as i64;
+    if (1..=6).contains(&m) {
+        Ok(m as usize - 1)
+    } else {
+        Err(WamitError::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg: format!("mode index {v} outside 1..6"),
+        })
+    }
+}
+
+fn sorted_unique(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    v
+}
+
+fn position(grid: &[f64], x: f64) -> usize {
+    grid.iter().position(|g| (g - x).abs() < 1e-9).unwrap()
+}
+
+/// Read a `.1` file.
+pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitError> {
+    let rows = read_rows(path)?;
+    let periods = sorted_unique(
+        rows.iter()
+            .map(|(_, r)| r[0])
+            .filter(|&p| p > 0.0)
+            .collect(),
+    );
+    let mut out = AddedMassDamping {
+        added_mass: vec![[[0.0; 6]; 6]; periods.len()],
+        damping: vec![[[0.0; 6]; 6]; periods.len()],
+        periods,
+        added_mass_zero: None,
+        added_mass_infinite: None,
+    };
+    for (line, r) in &rows {
+        if r.len() < 4 {
+            return Err(WamitError::Parse {
+                path: path.to_path_buf(),
+                line: *line,
+                msg: format!("expected `PER I J Abar [Bbar]`, found {} columns", r.len()),
+            });
+        }
+        let (i, j) = (mode_index(path, *line, r[1])?, mode_index(path, *line, r[2])?);
+        let per = r[0];
+        if per == -1.0 {
+            out.added_mass_infinite.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
+        } else if per == 0.0 {
+            out.added_mass_zero.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
+        } else {
+            let k = position(&out.periods, per);
+            out.added_mass[k][i][j] = r[3];
+            out.damping[k][i][j] = r.get(4).copied().unwrap_or(0.0);
+        }
+    }
+    Ok(out)
+}
+
+/// Read a `.3` / `.4` file (`beta_columns` = 1) or a `.8` / `.9` file (`beta_columns` = 2; only
+/// rows with BETA1 = BETA2 are kept, and only modes 1..6: negative modes are WAMIT's alternative
+/// moment definitions and are skipped).
+pub fn read_heading_table(path: &Path, beta_columns: usize) -> Result<HeadingTable, WamitError> {
+    let rows = read_rows(path)?;
+    let need = 2 + beta_columns + 4;
+    let mut kept = Vec::new();
+    for (line, r) in rows {
+        if r.len() < need {
+            return Err(WamitError::Parse {
+                path: path.to_path_buf(),
+                line,
+                msg: format!(
+                    "expected {need} columns (PER, {} BETA, I, |X|, phase, Re, Im), found {}",
+                    beta_columns,
+                    r.len()
+                ),
+            });
+        }
+        if beta_columns == 2 && (r[1] - r[2]).abs() > 1e-9 {
+            continue;
+        }
+        let mode = r[1 + beta_columns];
+        if mode < 1.0 {
+            continue;
+        }
+        let m = mode_index(path, line, mode)?;
+        kept.push((r[0], r[1], m, [r[need - 2], r[need - 1]]));
+    }
+    let periods = sorted_unique(kept.iter().map(|k| k.0).filter(|&p| p > 0.0).collect());
+    let headings = sorted_unique(kept.iter().map(|k| k.1).collect());
+    let mut values = vec![vec![[[0.0; 2]; 6]; headings.len()]; periods.len()];
+    for (per, beta, m, c) in kept {
+        if per <= 0.0 {
+            continue;
+        }
+        values[position(&periods, per)][position(&headings, beta)][m] = c;
+    }
+    Ok(HeadingTable {
+        periods,
+        headings,
+        values,
+    })
+}
+
+/// Read a `.hst` file.
+pub fn read_hydrostatics(path: &Path) -> Result<[[f64; 6]; 6], WamitError> {
+    let mut c = [[0.0; 6]; 6];
+    for (line, r) in read_rows(path)? {
+        if r.len() < 3 {
+            return Err(WamitError::Parse {
+                path: path.to_path_buf(),
+                line,
+                msg: "expected `I J Cbar`".into(),
+            });
+        }
+        c[mode_index(path, line, r[0])?][mode_index(path, line, r[1])?] = r[2];
+    }
+    Ok(c)
+}
+
+impl WamitDatabase {
+    /// Load `<dir>/<stem>.{1,3,4,9 or 8,hst}`. With `stem = None` the folder must hold exactly
+    /// one `.1` file.
+    pub fn load(dir: &Path, stem: Option<&str>) -> Result<Self, WamitError> {
+        let stem = match stem {
+            Some(s) => s.to_string(),
+            None => {
+                let mut stems: Vec<String> = std::fs::read_dir(dir)
+                    .map_err(|source| WamitError::Io {
+                        path: dir.to_path_buf(),
+                        source,
+                    })?
+                    .filter_map(|e| e.ok())
+                    .filter_map(|e| {
+                        let p = e.path();
+                        (p.extension()? == "1").then(|| p.file_stem()?.to_str().map(String::from))?
+                    })
+                    .collect();
+                stems.sort();
+                if stems.len() != 1 {
+                    return Err(WamitError::NoStem {
+                        dir: dir.to_path_buf(),
+                    });
+                }
+                stems.remove(0)
+            }
+        };
+        let file = |ext: &str| dir.join(format!("{stem}.{ext}"));
+        let drift_path = if file("9").exists() {
+            file("9")
+        } else {
+            file("8")
+        };
+        Ok(Self {
+            radiation: read_added_mass_damping(&file("1"))?,
+            excitation: if file("3").exists() {
+                Some(read_heading_table(&file("3"), 1)?)
+            } else {
+                None
+            },
+            raos: read_heading_table(&file("4"), 1)?,
+            drift: read_heading_table(&drift_path, 2)?,
+            hydrostatics: if file("hst").exists() {
+                Some(read_hydrostatics(&file("hst"))?)
+            } else {
+                None
+            },
+            dir: dir.to_path_buf(),
+            stem,
+        })
+    }
+}

@@ -1,0 +1,9 @@
+//! dpmc: Monte Carlo campaigns of dynamically positioned and moored vessels.
+//!
+//! Data flow: campaign file -> [`campaign`] (parse, validate, resolve to SI at the campaign scale)
+//! -> [`matrix`] (realisations in a fixed order) -> [`backend`] (CPU reference or GPU) ->
+//! per-realisation [`model::sim::Outcome`]s -> [`stats`] -> [`report`].
+
+pub mod hydro;
+pub mod model;
+pub mod rng;

@@ -1,0 +1,200 @@
+//! Thrust allocation (paper section 4.5.1; physics.md section 6): least-squares (Moore-Penrose)
+//! distribution of the demand tau = [X, Y, N] over the thrusters' Cartesian forces,
+//! f = T^T (T T^T)^-1 tau with T the 3 x 2n extended configuration matrix (columns [1 0; 0 1;
+//! -l_y l_x] per thruster), then the per-thruster cap and the keep-out zones.
+//!
+//! Keep-out zones are non-convex, so they are handled by projection and redistribution: a
+//! thruster whose azimuth falls inside a zone is moved to the zone's nearest edge (keeping the
+//! force component along that edge), its force is frozen, and the residual demand is re-solved
+//! over the remaining free thrusters; repeated up to three times, after which any thruster still
+//! in a zone is projected without redistribution. The cap then scales any thrust above the
+//! maximum down to it. Neither constraint can be violated by the output.
+
+use super::thrusters::{wrap, Thruster};
+
+/// A forbidden sector of thrust azimuths for one thruster.
+#[derive(Clone, Copy, Debug)]
+pub struct KeepOut {
+    pub thruster: usize,
+    /// Centre of the sector (rad, body axes): the azimuth whose race hits the neighbour.
+    pub centre: f64,
+    /// Half width (rad) (paper: 15 deg).
+    pub half_width: f64,
+}
+
+impl KeepOut {
+    /// The zones that stop every thruster of each group from sending its race into another
+    /// thruster of the same group (paper section 5.3: bow and stern groups).
+    pub fn for_groups(thrusters: &[Thruster], groups: &[Vec<usize>], half_width: f64) -> Vec<Self> {
+        let mut out = Vec::new();
+        for g in groups {
+            for &i in g {
+                for &j in g {
+                    if i != j {
+                        let (dx, dy) = (thrusters[j].x - thrusters[i].x, thrusters[j].y - thrusters[i].y);
+                        out.push(KeepOut {
+                            thruster: i,
+                            centre: wrap(dy.atan2(dx) + std::f64::consts::PI),
+                            half_width,
+                        });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    pub fn contains(&self, azimuth: f64) -> bool {
+        wrap(azimuth - self.centre).abs() < self.half_width - 1e-9
+    }
+}
+
+/// The allocator of one vessel and DP configuration.
+#[derive(Clone, Debug)]
+pub struct Allocator {
+    lever: Vec<(f64, f64)>,
+    max_thrust: Vec<f64>,
+    keepouts: Vec<KeepOut>,
+}
+
+/// Commanded thrust (N) and azimuth (rad) per thruster.
+#[derive(Clone, Debug, Default)]
+pub struct Allocation {
+    pub thrust: Vec<f64>,
+    pub azimuth: Vec<f64>,
+    /// Net force [X, Y, N] the commanded thrusts would give without losses.
+    pub achieved: [f64; 3],
+}
+
+impl Allocator {
+    pub fn new(thrusters: &[Thruster], keepouts: Vec<KeepOut>) -> Self {
+        Self {
+            lever: thrusters.iter().map(|t| (t.x, t.y)).collect(),
+            max_thrust: thrusters.iter().map(|t| t.max_thrust).collect(),
+            keepouts,
+        }
+    }
+
+    pub fn keepouts(&self) -> &[KeepOut] {
+        &self.keepouts
+    }
+
+    /// Least squares over the free thrusters: f = T^T (T T^T)^-1 tau.
+    fn solve(&self, tau: [f64; 3], free: &[bool], f: &mut [(f64, f64)]) {
+        let mut a = [[0.0; 3]; 3];
+        for (i, &(lx, ly)) in self.lever.iter().enumerate() {
+            if !free[i] {
+                continue;
+            }
+            // Columns (1, 0, -ly) and (0, 1, lx).
+            let cols = [[1.0, 0.0, -ly], [0.0, 1.0, lx]];
+            for c in cols {
+                for r in 0..3 {
+                    for s in 0..3 {
+                        a[r][s] += c[r] * c[s];
+                    }
+                }
+            }
+        }
+        // Tikhonov regularisation keeps a rank-deficient free set solvable (least norm).
+        for (r, row) in a.iter_mut().enumerate() {
+            row[r] += 1e-12;
+        }
+        let Some(lambda) = solve3(a, tau) else {
+            return;
+        };
+        for (i, &(lx, ly)) in self.lever.iter().enumerate() {
+            if free[i] {
+                f[i] = (lambda[0] - ly * lambda[2], lambda[1] + lx * lambda[2]);
+            }
+        }
+    }
+
+    fn zone_of(&self, i: usize, az: f64) -> Option<&KeepOut> {
+        self.keepouts.iter().find(|k| k.thruster == i && k.contains(az))
+    }
+
+    /// Project thruster i's force onto the nearest edge of the zone it is in.
+    fn project(&self, i: usize, f: (f64, f64)) -> (f64, f64) {
+        let az = f.1.atan2(f.0);
+        let Some(k) = self.zone_of(i, az) else {
+            return f;
+        };
+        let side = if wrap(az - k.centre) >= 0.0 { 1.0 } else { -1.0 };
+        let edge = k.centre + side * k.half_width;
+        let (s, c) = edge.sin_cos();
+        let along = (f.0 * c + f.1 * s).max(0.0);
+        let p = (along * c, along * s);
+        if self.zone_of(i, edge).is_some() {
+            (0.0, 0.0)
+        } else {
+            p
+        }
+    }
+
+    /// Allocate `tau`; `previous_azimuth` is kept for thrusters given no thrust.
+    pub fn allocate(&self, tau: [f64; 3], previous_azimuth: &[f64], out: &mut Allocation) {
+        let n = self.lever.len();
+        let mut f = vec![(0.0, 0.0); n];
+        let mut free = vec![true; n];
+        let mut residual = tau;
+        for _pass in 0..3 {
+            self.solve(residual, &free, &mut f);
+            let mut changed = false;
+            for i in 0..n {
+                if free[i] && (f[i].0 != 0.0 || f[i].1 != 0.0) && self.zone_of(i, f[i].1.atan2(f[i].0)).is_some() {
+                    f[i] = self.project(i, f[i]);
+                    free[i] = false;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+            residual = tau;
+            for i in (0..n).filter(|&i| !free[i]) {
+                let (lx, ly) = self.lever[i];
+                residual[0] -= f[i].0;
+                residual[1] -= f[i].1;
+                residual[2] -= lx * f[i].1 - ly * f[i].0;
+            }
+        }
+        out.thrust.resize(n, 0.0);
+        out.azimuth.resize(n, 0.0);
+        out.achieved = [0.0; 3];
+        for i in 0..n {
+            let fi = self.project(i, f[i]);
+            let mut t = fi.0.hypot(fi.1);
+            let scale = if t > self.max_thrust[i] { self.max_thrust[i] / t } else { 1.0 };
+            t *= scale;
+            out.thrust[i] = t;
+            out.azimuth[i] = if t > 1e-9 * self.max_thrust[i] { fi.1.atan2(fi.0) } else { previous_azimuth[i] };
+            let (fx, fy) = (fi.0 * scale, fi.1 * scale);
+            let (lx, ly) = self.lever[i];
+            out.achieved[0] += fx;
+            out.achieved[1] += fy;
+            out.achieved[2] += lx * fy - ly * fx;
+        }
+    }
+}
+
+/// Solve a 3x3 system by Cramer's rule; None when singular.
+pub fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    if d.abs() < 1e-300 {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (c, xc) in x.iter_mut().enumerate() {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][c] = b[r];
+        }
+        *xc = det(m) / d;
+    }
+    Some(x)
+}

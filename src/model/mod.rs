@@ -1,0 +1,152 @@
+//! One definition of the physics: the parameter structs a simulation receives (SI units at the
+//! campaign's scale) and the time-domain model of one realisation (`sim`).
+
+pub mod allocation;
+pub mod environment;
+pub mod observer;
+pub mod phasor;
+pub mod sim;
+pub mod thrusters;
+pub mod waves;
+
+use std::sync::Arc;
+
+use crate::hydro::Hydro;
+use allocation::Allocator;
+use environment::{Blendermann, CurrentDrag};
+use observer::AxisTuning;
+use thrusters::{ThrustLoss, Thruster};
+use waves::{FrequencySet, Jonswap, Spreading};
+
+/// The vessel: 3-DOF low-frequency model about the CG (Fossen 2021: M nu' + C(nu) nu + D nu = tau),
+/// its wave-frequency response and its loads, at the campaign scale.
+#[derive(Clone, Debug)]
+pub struct Vessel {
+    /// Rigid-body mass m (kg) and yaw inertia I_z about the CG (kg m^2).
+    pub mass: f64,
+    pub inertia_z: f64,
+    /// Low-frequency added mass about the CG [[X_u, .., ..], ..] (kg, kg m, kg m^2), body axes.
+    pub added_mass: [[f64; 3]; 3],
+    /// Linear damping per axis (N s/m, N s/m, N m s/rad), on the velocity relative to the water.
+    pub linear_damping: [f64; 3],
+    /// Measurement point (paper: station 5, centreline, waterline) relative to the CG (m).
+    pub measurement_point: [f64; 3],
+    pub wind: Blendermann,
+    /// Air density (kg/m^3).
+    pub rho_air: f64,
+    pub current_drag: CurrentDrag,
+    pub thrusters: Vec<Thruster>,
+    pub hydro: Arc<Hydro>,
+}
+
+impl Vessel {
+    /// M = M_RB + A, about the CG.
+    pub fn mass_matrix(&self) -> [[f64; 3]; 3] {
+        let mut m = self.added_mass;
+        m[0][0] += self.mass;
+        m[1][1] += self.mass;
+        m[2][2] += self.inertia_z;
+        m
+    }
+}
+
+/// PD(+I) gains per axis [surge, sway, yaw] (N/m, N s/m, N/(m s); yaw per rad).
+#[derive(Clone, Copy, Debug)]
+pub struct Gains {
+    pub p: [f64; 3],
+    pub d: [f64; 3],
+    pub i: [f64; 3],
+}
+
+/// The DP system (paper section 4.5).
+#[derive(Clone, Debug)]
+pub struct DpSystem {
+    pub gains: Gains,
+    /// Add the negated wind load (from the vessel's wind model and the true wind) to the demand.
+    pub wind_feedforward: bool,
+    pub observer: [AxisTuning; 3],
+    pub allocator: Allocator,
+    pub losses: Vec<ThrustLoss>,
+}
+
+/// How the vessel holds station.
+#[derive(Clone, Debug)]
+pub enum Holding {
+    Dp(Box<DpSystem>),
+    /// Linear springs about the rest position, mooring force = -K x per axis (paper Tables 10,
+    /// 11): [N/m, N/m, N m/rad].
+    Mooring { stiffness: [f64; 3] },
+}
+
+/// Irregular waves of one environment.
+#[derive(Clone, Debug)]
+pub struct Waves {
+    pub spectrum: Jonswap,
+    pub frequencies: FrequencySet,
+    pub spreading: Option<Spreading>,
+    /// Mean coming-from direction (rad, body axes, 0 = head, +pi/2 = from starboard).
+    pub direction: f64,
+}
+
+/// Mean wind and optional gusts.
+#[derive(Clone, Debug)]
+pub struct Wind {
+    /// Mean speed (m/s) at the campaign scale.
+    pub speed: f64,
+    /// Coming-from direction (rad, relative to the bow at zero yaw).
+    pub direction: f64,
+    pub gust: Option<Gust>,
+}
+
+/// Gust components from the NPD spectrum, at the campaign scale.
+#[derive(Clone, Debug)]
+pub struct Gust {
+    /// Component frequencies (rad/s).
+    pub omega: Vec<f64>,
+    /// RMS-equivalent amplitude sqrt(2 S dw) of each component (m/s); each realisation draws
+    /// Rayleigh amplitudes with this mean square, and random phases.
+    pub amplitude: Vec<f64>,
+}
+
+/// Uniform current.
+#[derive(Clone, Copy, Debug)]
+pub struct Current {
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Coming-from direction (rad, relative to the bow at zero yaw).
+    pub direction: f64,
+}
+
+/// Everything but the wave seed: one cell of the campaign matrix, ready to simulate.
+#[derive(Clone, Debug)]
+pub struct Condition {
+    pub holding: Holding,
+    pub waves: Option<Waves>,
+    pub wind: Option<Wind>,
+    pub current: Option<Current>,
+}
+
+/// Time stepping and what to record.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Step (s): the DP control period (paper: 20 Hz at model scale).
+    pub dt: f64,
+    /// Simulated time before statistics start (s).
+    pub warmup: f64,
+    /// Length of the recorded record (s).
+    pub duration: f64,
+    pub campaign_seed: u64,
+    /// Start from this CG offset [x, y, psi] (earth frame) at rest instead of the static
+    /// equilibrium of the mean loads (decay tests).
+    pub initial_offset: Option<[f64; 3]>,
+}
+
+impl Settings {
+    pub fn warmup_steps(&self) -> u64 {
+        (self.warmup / self.dt).round() as u64
+    }
+
+    pub fn record_steps(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+}

@@ -1,0 +1,190 @@
+//! DP wave filter: a Kalman filter on a low-frequency model plus a wave-frequency oscillator per
+//! axis (paper sections 4.5.2-4.5.3, Eqs 12-17; Fossen 1994). Per axis (surge x, sway y, yaw psi,
+//! earth frame), states [xi, eta_H, eta_L, nu_L]:
+//!   xi' = eta_H,  eta_H' = -w0^2 xi - 2 eps w0 eta_H + w_H      (HF oscillator, Eqs 15-16)
+//!   eta_L' = nu_L, nu_L' = tau / M + w_L                          (LF model with D ~ 0, Eq 13)
+//!   y = eta_H + eta_L + v
+//! discretised exactly at the control period, with the stationary Kalman gain (solved once by
+//! iterating the discrete Riccati equation). Only the LF estimate feeds the controller.
+
+use nalgebra::{Matrix4, SMatrix, Vector4};
+
+/// Tuning of one axis (SI at the campaign scale; yaw in rad).
+#[derive(Clone, Copy, Debug)]
+pub struct AxisTuning {
+    /// LF model mass M (kg, or kg m^2 for yaw): rigid body plus added mass.
+    pub mass: f64,
+    /// HF oscillator frequency w0 (rad/s), near the wave peak frequency.
+    pub hf_omega: f64,
+    /// HF relative damping eps (-): 0.1 irregular, 0.01 regular seas (paper 4.5.3).
+    pub hf_damping: f64,
+    /// Intensity of the LF acceleration noise w_L (m s^-1.5).
+    pub lf_noise: f64,
+    /// Intensity of the HF noise w_H (m s^-1.5).
+    pub hf_noise: f64,
+    /// Standard deviation of the position measurement v (m).
+    pub measurement_noise: f64,
+}
+
+/// Discrete model and stationary gain of one axis.
+#[derive(Clone, Copy, Debug)]
+pub struct AxisFilter {
+    phi: [[f64; 4]; 4],
+    gamma: [f64; 4],
+    gain: [f64; 4],
+}
+
+fn expm(a: SMatrix<f64, 5, 5>) -> SMatrix<f64, 5, 5> {
+    // Scaling and squaring with a 20-term Taylor series (||A dt|| is small for DP steps).
+    let norm = a.abs().max();
+    let squarings = (norm.max(1e-30).log2().ceil().max(0.0) as u32) + 4;
+    let a = a / 2f64.powi(squarings as i32);
+    let mut term = SMatrix::<f64, 5, 5>::identity();
+    let mut sum = term;
+    for k in 1..20 {
+        term = term * a / k as f64;
+        sum += term;
+    }
+    for _ in 0..squarings {
+        sum = sum * sum;
+    }
+    sum
+}
+
+impl AxisFilter {
+    pub fn new(t: &AxisTuning, dt: f64) -> Self {
+        let (w0, eps) = (t.hf_omega, t.hf_damping);
+        // Augmented [A B; 0 0] gives Phi and the zero-order-hold input vector together.
+        let mut aug = SMatrix::<f64, 5, 5>::zeros();
+        aug[(0, 1)] = 1.0;
+        aug[(1, 0)] = -w0 * w0;
+        aug[(1, 1)] = -2.0 * eps * w0;
+        aug[(2, 3)] = 1.0;
+        aug[(3, 4)] = 1.0 / t.mass;
+        let e = expm(aug * dt);
+        let phi: Matrix4<f64> = e.fixed_view::<4, 4>(0, 0).into();
+        let gamma: Vector4<f64> = e.fixed_view::<4, 1>(0, 4).into();
+        // Process noise enters eta_H' and nu_L'; Q_d ~ G Qc G^T dt.
+        let mut q = Matrix4::zeros();
+        q[(1, 1)] = t.hf_noise * t.hf_noise * dt;
+        q[(3, 3)] = t.lf_noise * t.lf_noise * dt;
+        let r = t.measurement_noise * t.measurement_noise;
+        let h = nalgebra::RowVector4::new(0.0, 1.0, 1.0, 0.0);
+        let mut p = Matrix4::identity() * r.max(1e-12);
+        let mut gain = Vector4::zeros();
+        for _ in 0..200_000 {
+            // Predicted covariance P-, gain, then the next prediction.
+            let s = (h * p * h.transpose())[(0, 0)] + r;
+            let k = p * h.transpose() / s;
+            let p_post = (Matrix4::identity() - k * h) * p;
+            let p_next = phi * p_post * phi.transpose() + q;
+            let change = (k - gain).abs().max();
+            gain = k;
+            p = p_next;
+            if change < 1e-14 {
+                break;
+            }
+        }
+        let m = |i: usize, j: usize| phi[(i, j)];
+        Self {
+            phi: std::array::from_fn(|i| std::array::from_fn(|j| m(i, j))),
+            gamma: std::array::from_fn(|i| gamma[i]),
+            gain: std::array::from_fn(|i| gain[i]),
+        }
+    }
+
+    /// The stationary Kalman gain (for the GPU parameter block and for tests).
+    pub fn gain(&self) -> [f64; 4] {
+        self.gain
+    }
+}
+
+/// Filter state of one axis.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AxisState {
+    pub x: [f64; 4],
+}
+
+impl AxisState {
+    /// Start at rest at LF position `eta_l`.
+    pub fn at(eta_l: f64) -> Self {
+        Self {
+            x: [0.0, 0.0, eta_l, 0.0],
+        }
+    }
+
+    /// Measurement update with innovation `y - y_hat` computed by the caller (so yaw can wrap).
+    pub fn predicted_measurement(&self) -> f64 {
+        self.x[1] + self.x[2]
+    }
+
+    pub fn update(&mut self, f: &AxisFilter, innovation: f64) {
+        for i in 0..4 {
+            self.x[i] += f.gain[i] * innovation;
+        }
+    }
+
+    /// Time update with input force `tau` (earth frame) held over the step.
+    pub fn predict(&mut self, f: &AxisFilter, tau: f64) {
+        let x = self.x;
+        for i in 0..4 {
+            self.x[i] = f.phi[i].iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + f.gamma[i] * tau;
+        }
+    }
+
+    pub fn lf_position(&self) -> f64 {
+        self.x[2]
+    }
+
+    pub fn lf_velocity(&self) -> f64 {
+        self.x[3]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn tuning() -> AxisTuning {
+        // Drillship surge at model scale: M ~ 1,570 kg, waves near 4.1 rad/s.
+        AxisTuning {
+            mass: 1570.0,
+            hf_omega: 4.1,
+            hf_damping: 0.1,
+            lf_noise: 0.002,
+            hf_noise: 0.3,
+            measurement_noise: 0.005,
+        }
+    }
+
+    /// Response of the LF estimate to a pure sinusoid of frequency w in the measurement, after
+    /// the transient: the amplitude ratio |eta_L| / |y|.
+    fn lf_gain_at(w: f64) -> f64 {
+        let dt = 0.05;
+        let f = AxisFilter::new(&tuning(), dt);
+        let mut s = AxisState::default();
+        let mut peak: f64 = 0.0;
+        let n = 20_000;
+        for k in 0..n {
+            let y = (w * k as f64 * dt).sin();
+            let innov = y - s.predicted_measurement();
+            s.update(&f, innov);
+            if k > n / 2 {
+                peak = peak.max(s.lf_position().abs());
+            }
+            s.predict(&f, 0.0);
+        }
+        peak
+    }
+
+    /// The measure: wave-frequency motion at the peak frequency passes into the LF estimate at
+    /// under 10% of its amplitude, while slow motion (a 60 s period) passes at over 90%.
+    #[test]
+    fn lf_estimate_rejects_wave_frequency_motion() {
+        let wf = lf_gain_at(4.1);
+        let lf = lf_gain_at(2.0 * PI / 60.0);
+        assert!(wf < 0.10, "wave-frequency leakage {wf}");
+        assert!(lf > 0.90, "low-frequency tracking {lf}");
+    }
+}

@@ -1,0 +1,432 @@
+//! The time-domain simulation of one realisation (the CPU reference; the WGSL kernel mirrors it).
+//!
+//! Per step of `dt` (the DP control period):
+//! 1. wave sums from the phasor bank: slowly varying drift by Newman's approximation,
+//!    F_j(t) = Re[(sum_i a_i T_ij e^{i th_i}) conj(sum_k a_k e^{i th_k})] (physics.md section 3),
+//!    and wave-frequency motion of the measurement point from the RAOs;
+//! 2. wind (Blendermann, relative wind, optional NPD gusts) and current drag on the relative
+//!    velocity;
+//! 3. the holding system: mooring springs, or the DP loop (measurement = LF + WF position,
+//!    Kalman filter, PD(+I) law in body axes, allocation, thruster dynamics and losses);
+//! 4. M nu' = tau - C(nu_r) nu_r - D nu_r, eta' = R(psi) nu, by semi-implicit Euler.
+
+use std::f64::consts::PI;
+
+use super::allocation::Allocation;
+use super::observer::{AxisFilter, AxisState};
+use super::phasor::PhasorBank;
+use super::thrusters::{wrap, ThrusterState};
+use super::waves::SeaRealisation;
+use super::{Condition, Holding, Settings, Vessel};
+use crate::rng::{draw, uniform_open, Stream};
+
+/// Statistics of one realisation, in the campaign's units. Forces follow the sign convention of
+/// the paper's tables: the environmental load the holding system counters, body axes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Outcome {
+    /// Mean stationkeeping force: DP commanded force or mooring force, negated (N, N, N m).
+    pub mean_force: [f64; 3],
+    pub sd_force: [f64; 3],
+    /// Mean delivered thruster force, negated (N, N, N m); zero for moorings.
+    pub mean_delivered: [f64; 3],
+    /// Largest horizontal stationkeeping force magnitude (N).
+    pub max_force: f64,
+    /// Mean and standard deviation of the measurement point position, LF + WF (m).
+    pub mean_position: [f64; 2],
+    pub sd_position_xy: [f64; 2],
+    /// sqrt(var x + var y) of the measurement point (m).
+    pub sd_position: f64,
+    /// Watch circle: largest horizontal distance of the measurement point from the set point
+    /// (DP) or rest position (moorings) (m).
+    pub radius_max: f64,
+    /// Heading standard deviation and largest |heading| (deg).
+    pub sd_heading_deg: f64,
+    pub max_heading_deg: f64,
+    /// Largest thruster load, commanded thrust / cap (-); zero for moorings.
+    pub max_thrust_utilisation: f64,
+    /// Hs of the realised sea, 4 sqrt(sum a_i^2 / 2) (m), and of the recorded elevation at the
+    /// WAMIT origin, 4 sd(eta) (m).
+    pub hs_components: f64,
+    pub hs_record: f64,
+}
+
+/// Time series of one run, for tests and plots.
+#[derive(Clone, Debug, Default)]
+pub struct Trace {
+    pub t: Vec<f64>,
+    /// CG position and heading, earth frame (m, m, rad).
+    pub eta: Vec<[f64; 3]>,
+    /// Measurement point, LF + WF (m).
+    pub measured: Vec<[f64; 2]>,
+    /// LF estimate of the measurement point from the observer (m, m, rad); DP only.
+    pub estimate: Vec<[f64; 3]>,
+    pub force: Vec<[f64; 3]>,
+}
+
+fn rot(psi: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = psi.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+}
+
+fn rot_t(psi: f64, v: [f64; 2]) -> [f64; 2] {
+    rot(-psi, v)
+}
+
+/// Running sums of a scalar.
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    n: f64,
+    sum: f64,
+    sum2: f64,
+}
+
+impl Moments {
+    fn add(&mut self, x: f64) {
+        self.n += 1.0;
+        self.sum += x;
+        self.sum2 += x * x;
+    }
+    fn mean(&self) -> f64 {
+        self.sum / self.n.max(1.0)
+    }
+    fn sd(&self) -> f64 {
+        let m = self.mean();
+        (self.sum2 / self.n.max(1.0) - m * m).max(0.0).sqrt()
+    }
+}
+
+/// The environmental loads that do not depend on the holding system.
+struct Environment<'a> {
+    vessel: &'a Vessel,
+    cond: &'a Condition,
+    waves: Option<PhasorBank<7>>,
+    gust: Option<PhasorBank<1>>,
+}
+
+/// Wave sums of one step: drift force (body, about CG) and WF motion of the measurement point
+/// [dx, dy, dpsi], and the elevation at the WAMIT origin.
+struct WaveStep {
+    drift: [f64; 3],
+    motion: [f64; 3],
+    elevation: f64,
+}
+
+impl<'a> Environment<'a> {
+    fn new(vessel: &'a Vessel, cond: &'a Condition, settings: &Settings, seed: u32) -> (Self, Option<SeaRealisation>) {
+        let mut sea = None;
+        let waves = cond.waves.as_ref().map(|w| {
+            let s = SeaRealisation::draw(
+                &w.spectrum,
+                &w.frequencies,
+                w.direction,
+                w.spreading.as_ref(),
+                settings.campaign_seed,
+                seed,
+            );
+            let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
+                .map(|i| {
+                    let om = w.frequencies.omega[i];
+                    let (sn, cs) = s.phase[i].sin_cos();
+                    let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
+                    let t = vessel.hydro.drift_coefficient(om, s.direction[i]);
+                    let h = vessel.hydro.point_rao(om, s.direction[i], vessel.measurement_point);
+                    let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
+                    [
+                        c0,
+                        [c0[0] * t[0], c0[1] * t[0]],
+                        [c0[0] * t[1], c0[1] * t[1]],
+                        [c0[0] * t[2], c0[1] * t[2]],
+                        cm(c0, h[0]),
+                        cm(c0, h[1]),
+                        cm(c0, h[2]),
+                    ]
+                })
+                .collect();
+            let bank = PhasorBank::new(&w.frequencies.omega, settings.dt, &coefs);
+            sea = Some(s);
+            bank
+        });
+        let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
+            let coefs: Vec<[[f64; 2]; 1]> = g
+                .amplitude
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    let r = draw(settings.campaign_seed, seed, Stream::Gust, i as u32);
+                    let amp = a * (-uniform_open(r[0]).ln()).sqrt();
+                    let (sn, cs) = (2.0 * PI * uniform_open(r[1])).sin_cos();
+                    [[amp * cs, amp * sn]]
+                })
+                .collect();
+            PhasorBank::new(&g.omega, settings.dt, &coefs)
+        });
+        (Self { vessel, cond, waves, gust }, sea)
+    }
+
+    fn wave_step(&mut self) -> WaveStep {
+        match self.waves.as_mut() {
+            None => WaveStep {
+                drift: [0.0; 3],
+                motion: [0.0; 3],
+                elevation: 0.0,
+            },
+            Some(bank) => {
+                let s = bank.sums_and_advance();
+                let newman = |k: usize| s[k][0] * s[0][0] + s[k][1] * s[0][1];
+                WaveStep {
+                    drift: [newman(1), newman(2), newman(3)],
+                    motion: [s[4][0], s[5][0], s[6][0]],
+                    elevation: s[0][0],
+                }
+            }
+        }
+    }
+
+    fn wind_speed(&mut self) -> f64 {
+        let Some(w) = self.cond.wind.as_ref() else {
+            return 0.0;
+        };
+        let gust = self.gust.as_mut().map_or(0.0, |g| g.sums_and_advance()[0][0]);
+        (w.speed + gust).max(0.0)
+    }
+
+    /// Wind load for a wind speed, vessel heading and body velocity.
+    fn wind_load(&self, speed: f64, psi: f64, nu: [f64; 3]) -> [f64; 3] {
+        let Some(w) = self.cond.wind.as_ref() else {
+            return [0.0; 3];
+        };
+        // Air velocity (earth frame) for a wind coming from `direction`, then relative to the hull.
+        let air = [-speed * w.direction.cos(), -speed * w.direction.sin()];
+        let a = rot_t(psi, air);
+        let rel = [a[0] - nu[0], a[1] - nu[1]];
+        let v = rel[0].hypot(rel[1]);
+        if v == 0.0 {
+            return [0.0; 3];
+        }
+        self.vessel.wind.load(self.vessel.rho_air, v, (-rel[1]).atan2(-rel[0]))
+    }
+
+    /// Body velocity relative to the water.
+    fn relative_velocity(&self, psi: f64, nu: [f64; 3]) -> [f64; 3] {
+        let Some(c) = self.cond.current else {
+            return nu;
+        };
+        let water = rot_t(psi, [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]);
+        [nu[0] - water[0], nu[1] - water[1], nu[2]]
+    }
+
+    /// Hydrodynamic reaction on the relative velocity: cross-flow/friction drag, linear damping.
+    fn hull_load(&self, nu_r: [f64; 3]) -> [f64; 3] {
+        let drag = if self.cond.current.is_some() || nu_r.iter().any(|v| *v != 0.0) {
+            self.vessel.current_drag.load(nu_r[0], nu_r[1], nu_r[2])
+        } else {
+            [0.0; 3]
+        };
+        std::array::from_fn(|k| drag[k] - self.vessel.linear_damping[k] * nu_r[k])
+    }
+}
+
+/// Coriolis and centripetal forces -C(nu) nu for M_RB about the CG and the added mass
+/// (Fossen 2021, eqs 6.43 and 6.48, 3-DOF).
+fn coriolis(v: &Vessel, nu: [f64; 3], nu_r: [f64; 3]) -> [f64; 3] {
+    let m = v.mass;
+    let [u, vv, r] = nu;
+    let a = v.added_mass;
+    let [ur, vr, _] = nu_r;
+    let rb = [m * vv * r, -m * u * r, 0.0];
+    let ya = a[1][1] * vr + a[1][2] * r;
+    let xa = a[0][0] * ur;
+    let am = [ya * r, -xa * r, -(ya * ur) + xa * vr];
+    [rb[0] + am[0], rb[1] + am[1], rb[2] + am[2]]
+}
+
+fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut inv = [[0.0; 3]; 3];
+    for (c, e) in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].iter().enumerate() {
+        let x = super::allocation::solve3(m, *e).expect("singular mass matrix");
+        for r in 0..3 {
+            inv[r][c] = x[r];
+        }
+    }
+    inv
+}
+
+/// Simulate one realisation: wave seed `seed` of condition `cond`.
+pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32, mut trace: Option<&mut Trace>) -> Outcome {
+    let dt = settings.dt;
+    let (mut env, sea) = Environment::new(vessel, cond, settings, seed);
+    let m_inv = inverse3(vessel.mass_matrix());
+    let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
+
+    // Static equilibrium of the mean loads (mean drift sum a_i^2 T_i, mean wind, current).
+    let mean_env = {
+        let mut f = [0.0; 3];
+        if let (Some(s), Some(w)) = (sea.as_ref(), cond.waves.as_ref()) {
+            for i in 0..s.amplitude.len() {
+                let t = vessel.hydro.drift_coefficient(w.frequencies.omega[i], s.direction[i]);
+                for k in 0..3 {
+                    f[k] += s.amplitude[i] * s.amplitude[i] * t[k];
+                }
+            }
+        }
+        let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), 0.0, [0.0; 3]);
+        let hull = env.hull_load(env.relative_velocity(0.0, [0.0; 3]));
+        [f[0] + wind[0] + hull[0], f[1] + wind[1] + hull[1], f[2] + wind[2] + hull[2]]
+    };
+    // Earth origin: the measurement point at rest; the CG rests at -r_mp.
+    let rest = [-rmp[0], -rmp[1], 0.0];
+    let stiffness = match &cond.holding {
+        Holding::Dp(dp) => dp.gains.p,
+        Holding::Mooring { stiffness } => *stiffness,
+    };
+    let offset = settings.initial_offset.unwrap_or_else(|| {
+        let integral = matches!(&cond.holding, Holding::Dp(dp) if dp.gains.i.iter().any(|&k| k > 0.0));
+        if integral {
+            [0.0; 3]
+        } else {
+            std::array::from_fn(|k| if stiffness[k] > 0.0 { mean_env[k] / stiffness[k] } else { 0.0 })
+        }
+    });
+    let mut eta = [rest[0] + offset[0], rest[1] + offset[1], offset[2]];
+    let mut nu = [0.0f64; 3];
+
+    // DP state.
+    let dp = match &cond.holding {
+        Holding::Dp(dp) => Some(dp.as_ref()),
+        _ => None,
+    };
+    let filters: Option<[AxisFilter; 3]> = dp.map(|d| std::array::from_fn(|k| AxisFilter::new(&d.observer[k], dt)));
+    let mp0 = {
+        let p = rot(eta[2], rmp);
+        [eta[0] + p[0], eta[1] + p[1], eta[2]]
+    };
+    let mut obs: [AxisState; 3] = std::array::from_fn(|k| AxisState::at(mp0[k]));
+    let mut integral = [0.0f64; 3];
+    let n_thr = vessel.thrusters.len();
+    let mut alloc = Allocation::default();
+    let mut thr = ThrusterState::new(n_thr);
+    if let Some(d) = dp {
+        let gains_i = d.gains.i;
+        // Integral action starts already holding the mean load.
+        for k in 0..3 {
+            if gains_i[k] > 0.0 {
+                integral[k] = -mean_env[k] / gains_i[k];
+            }
+        }
+        let tau0 = [-mean_env[0], -mean_env[1], -mean_env[2]];
+        d.allocator.allocate(tau0, &vec![0.0; n_thr], &mut alloc);
+        thr.settle(&vessel.thrusters, &alloc.thrust, &alloc.azimuth);
+    }
+
+    let warm = settings.warmup_steps();
+    let total = warm + settings.record_steps();
+    let mut fm: [Moments; 3] = Default::default();
+    let mut dm: [Moments; 3] = Default::default();
+    let mut pm: [Moments; 2] = Default::default();
+    let mut hm = Moments::default();
+    let mut em = Moments::default();
+    let mut out = Outcome::default();
+
+    for step in 0..total {
+        let t = step as f64 * dt;
+        let w = env.wave_step();
+        let wind_speed = env.wind_speed();
+        let psi = eta[2];
+
+        // Measurement point position (LF + WF), earth frame.
+        let mp_lf = rot(psi, rmp);
+        let wf = rot(psi, [w.motion[0], w.motion[1]]);
+        let meas = [eta[0] + mp_lf[0] + wf[0], eta[1] + mp_lf[1] + wf[1], psi + w.motion[2]];
+
+        // Holding system.
+        let (hold, station_force, delivered) = match (&cond.holding, dp, filters.as_ref()) {
+            (Holding::Mooring { stiffness }, _, _) => {
+                let fe = [-stiffness[0] * (eta[0] - rest[0]), -stiffness[1] * (eta[1] - rest[1])];
+                let fb = rot_t(psi, fe);
+                let f = [fb[0], fb[1], -stiffness[2] * eta[2]];
+                (f, f, [0.0; 3])
+            }
+            (Holding::Dp(_), Some(d), Some(filt)) => {
+                for k in 0..3 {
+                    let mut innov = meas[k] - obs[k].predicted_measurement();
+                    if k == 2 {
+                        innov = wrap(innov);
+                    }
+                    obs[k].update(&filt[k], innov);
+                }
+                let psi_hat = obs[2].lf_position();
+                let e = rot_t(psi_hat, [-obs[0].lf_position(), -obs[1].lf_position()]);
+                let e = [e[0], e[1], wrap(-psi_hat)];
+                let v = rot_t(psi_hat, [obs[0].lf_velocity(), obs[1].lf_velocity()]);
+                let v = [v[0], v[1], obs[2].lf_velocity()];
+                let ff = if d.wind_feedforward { env.wind_load(wind_speed, psi, nu) } else { [0.0; 3] };
+                let mut tau = [0.0; 3];
+                for k in 0..3 {
+                    if d.gains.i[k] > 0.0 {
+                        integral[k] += e[k] * dt;
+                    }
+                    tau[k] = d.gains.p[k] * e[k] - d.gains.d[k] * v[k] + d.gains.i[k] * integral[k] - ff[k];
+                }
+                d.allocator.allocate(tau, &thr.azimuth, &mut alloc);
+                for i in 0..n_thr {
+                    out.max_thrust_utilisation =
+                        out.max_thrust_utilisation.max(alloc.thrust[i] / vessel.thrusters[i].max_thrust);
+                }
+                let delivered = thr.step(&vessel.thrusters, &d.losses, &alloc.thrust, &alloc.azimuth, dt);
+                // The DP predicts with its own demand, rotated to the earth frame.
+                let te = rot(psi_hat, [tau[0], tau[1]]);
+                let te = [te[0], te[1], tau[2]];
+                for k in 0..3 {
+                    obs[k].predict(&filt[k], te[k]);
+                }
+                (delivered, tau, delivered)
+            }
+            _ => unreachable!("DP holding always has filters"),
+        };
+
+        // Dynamics.
+        let wind = env.wind_load(wind_speed, psi, nu);
+        let nu_r = env.relative_velocity(psi, nu);
+        let hull = env.hull_load(nu_r);
+        let cor = coriolis(vessel, nu, nu_r);
+        let f: [f64; 3] = std::array::from_fn(|k| w.drift[k] + wind[k] + hull[k] + cor[k] + hold[k]);
+        for r in 0..3 {
+            nu[r] += dt * (m_inv[r][0] * f[0] + m_inv[r][1] * f[1] + m_inv[r][2] * f[2]);
+        }
+        let v = rot(psi, [nu[0], nu[1]]);
+        eta[0] += dt * v[0];
+        eta[1] += dt * v[1];
+        eta[2] += dt * nu[2];
+
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.t.push(t);
+            tr.eta.push(eta);
+            tr.measured.push([meas[0], meas[1]]);
+            tr.estimate.push([obs[0].lf_position(), obs[1].lf_position(), obs[2].lf_position()]);
+            tr.force.push(station_force);
+        }
+        if step >= warm {
+            for k in 0..3 {
+                fm[k].add(-station_force[k]);
+                dm[k].add(-delivered[k]);
+            }
+            pm[0].add(meas[0]);
+            pm[1].add(meas[1]);
+            hm.add(meas[2].to_degrees());
+            em.add(w.elevation);
+            out.max_force = out.max_force.max(station_force[0].hypot(station_force[1]));
+            out.radius_max = out.radius_max.max(meas[0].hypot(meas[1]));
+            out.max_heading_deg = out.max_heading_deg.max(meas[2].to_degrees().abs());
+        }
+    }
+    out.mean_force = std::array::from_fn(|k| fm[k].mean());
+    out.sd_force = std::array::from_fn(|k| fm[k].sd());
+    out.mean_delivered = std::array::from_fn(|k| dm[k].mean());
+    out.mean_position = [pm[0].mean(), pm[1].mean()];
+    out.sd_position_xy = [pm[0].sd(), pm[1].sd()];
+    out.sd_position = (pm[0].sd().powi(2) + pm[1].sd().powi(2)).sqrt();
+    out.sd_heading_deg = hm.sd();
+    out.hs_components = sea.as_ref().map_or(0.0, |s| 4.0 * s.m0().sqrt());
+    out.hs_record = 4.0 * em.sd();
+    out
+}

@@ -1,0 +1,213 @@
+//! Azimuth thrusters: bollard curves, RPM lag, azimuth rate limit, and named thrust-loss effects
+//! (`../shared/reference/physics.md` sections 6 and 7).
+
+use std::f64::consts::PI;
+
+/// One azimuth thruster at the campaign scale.
+#[derive(Clone, Debug)]
+pub struct Thruster {
+    /// Position relative to the CG, body axes (m).
+    pub x: f64,
+    pub y: f64,
+    /// Bollard coefficient k in T = k n^2 (N per rps^2): the paper's Eqs 1-6.
+    pub bollard_k: f64,
+    /// Thrust cap (N): 20 N per thruster at model scale (paper section 4.5.1).
+    pub max_thrust: f64,
+    /// Propeller diameter D (m).
+    pub diameter: f64,
+    /// First-order time constant of the shaft speed (s).
+    pub rpm_time_constant: f64,
+    /// Azimuth slew rate limit (rad/s).
+    pub azimuth_rate: f64,
+}
+
+/// A named, switchable thrust-loss effect. Delivered thrust = k n^2 x the product of every enabled
+/// effect's factor (physics.md section 7). To add an effect: add a variant, its `factor` arm,
+/// its campaign key in `campaign::schema::LossSpec`, and its WGSL arm.
+#[derive(Clone, Debug)]
+pub enum ThrustLoss {
+    /// A flat efficiency on every thruster (e.g. the measured bollard output ratio 0.93).
+    UniformEfficiency { efficiency: f64 },
+    /// Thruster-hull interaction (friction, Coanda): a flat factor (ABS: ~0.97).
+    ThrusterHull { efficiency: f64 },
+    /// Thruster-thruster interaction, Dang & Laheij (2004): a thruster in the race of another at
+    /// distance x keeps t = 1 - 0.8^(x/D); off the race axis by phi (deg) it recovers to
+    /// t_phi = t + (1 - t) phi^3 / (130 / t^3 + phi^3) (Lehn, as in ABS and DNV-ST-0111).
+    ThrusterInteraction { pairs: Vec<InteractionPair> },
+}
+
+/// An (upstream, downstream) pair for the thruster-thruster interaction.
+#[derive(Clone, Debug)]
+pub struct InteractionPair {
+    pub upstream: usize,
+    pub downstream: usize,
+    /// Bearing of the downstream thruster seen from the upstream one (rad, body axes).
+    pub bearing: f64,
+    /// Thrust fraction kept on the race axis, t = 1 - 0.8^(x/D) (-).
+    pub axial_factor: f64,
+}
+
+impl InteractionPair {
+    /// All ordered pairs of a thruster set.
+    pub fn all(thrusters: &[Thruster]) -> Vec<Self> {
+        let mut pairs = Vec::new();
+        for (j, up) in thrusters.iter().enumerate() {
+            for (i, down) in thrusters.iter().enumerate() {
+                if i == j {
+                    continue;
+                }
+                let (dx, dy) = (down.x - up.x, down.y - up.y);
+                let dist = dx.hypot(dy);
+                pairs.push(Self {
+                    upstream: j,
+                    downstream: i,
+                    bearing: dy.atan2(dx),
+                    axial_factor: 1.0 - 0.8f64.powf(dist / up.diameter),
+                });
+            }
+        }
+        pairs
+    }
+}
+
+/// Wrap an angle to (-pi, pi].
+pub fn wrap(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI {
+        w + 2.0 * PI
+    } else {
+        w
+    }
+}
+
+/// Lehn's angle recovery of the Dang & Laheij factor t at race-axis offset `phi_deg`.
+pub fn interaction_factor(t: f64, phi_deg: f64) -> f64 {
+    let p3 = phi_deg.abs().powi(3);
+    t + (1.0 - t) * p3 / (130.0 / t.powi(3) + p3)
+}
+
+impl ThrustLoss {
+    /// Factor on thruster `i` given every thruster's actual azimuth (rad) and thrust (N).
+    pub fn factor(&self, i: usize, azimuth: &[f64], thrust: &[f64]) -> f64 {
+        match self {
+            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => {
+                *efficiency
+            }
+            ThrustLoss::ThrusterInteraction { pairs } => {
+                let mut f = 1.0;
+                for p in pairs.iter().filter(|p| p.downstream == i) {
+                    if thrust[p.upstream] <= 0.0 {
+                        continue;
+                    }
+                    // The race leaves the upstream thruster opposite to its thrust.
+                    let race = azimuth[p.upstream] + PI;
+                    let phi = wrap(race - p.bearing).to_degrees();
+                    f *= interaction_factor(p.axial_factor, phi);
+                }
+                f
+            }
+        }
+    }
+}
+
+/// Actual state of the thrusters: shaft speed (rps) and azimuth (rad).
+#[derive(Clone, Debug)]
+pub struct ThrusterState {
+    pub rps: Vec<f64>,
+    pub azimuth: Vec<f64>,
+    /// Delivered thrust (N) after losses, per thruster.
+    pub thrust: Vec<f64>,
+}
+
+impl ThrusterState {
+    pub fn new(n: usize) -> Self {
+        Self {
+            rps: vec![0.0; n],
+            azimuth: vec![0.0; n],
+            thrust: vec![0.0; n],
+        }
+    }
+
+    /// Start in steady state at the commanded thrusts and azimuths.
+    pub fn settle(&mut self, thrusters: &[Thruster], thrust_cmd: &[f64], azimuth_cmd: &[f64]) {
+        for (i, t) in thrusters.iter().enumerate() {
+            self.rps[i] = (thrust_cmd[i] / t.bollard_k).sqrt();
+            self.azimuth[i] = azimuth_cmd[i];
+        }
+    }
+
+    /// Advance one step of `dt`: the DP turns commanded thrust into RPS by the bollard curve;
+    /// the shaft follows with a first-order lag and the azimuth slews at its rate limit. Then
+    /// the delivered thrust is k n^2 times every loss factor. Returns the delivered body force
+    /// [X, Y, N] about the CG.
+    pub fn step(
+        &mut self,
+        thrusters: &[Thruster],
+        losses: &[ThrustLoss],
+        thrust_cmd: &[f64],
+        azimuth_cmd: &[f64],
+        dt: f64,
+    ) -> [f64; 3] {
+        for (i, t) in thrusters.iter().enumerate() {
+            let n_cmd = (thrust_cmd[i] / t.bollard_k).sqrt();
+            let lag = 1.0 - (-dt / t.rpm_time_constant).exp();
+            self.rps[i] += (n_cmd - self.rps[i]) * lag;
+            let max_turn = t.azimuth_rate * dt;
+            self.azimuth[i] = wrap(self.azimuth[i] + wrap(azimuth_cmd[i] - self.azimuth[i]).clamp(-max_turn, max_turn));
+            self.thrust[i] = t.bollard_k * self.rps[i] * self.rps[i];
+        }
+        let bollard = self.thrust.clone();
+        let mut force = [0.0; 3];
+        for (i, t) in thrusters.iter().enumerate() {
+            let f: f64 = losses.iter().map(|l| l.factor(i, &self.azimuth, &bollard)).product();
+            self.thrust[i] = bollard[i] * f;
+            let (s, c) = self.azimuth[i].sin_cos();
+            let (fx, fy) = (self.thrust[i] * c, self.thrust[i] * s);
+            force[0] += fx;
+            force[1] += fy;
+            force[2] += t.x * fy - t.y * fx;
+        }
+        force
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dang_laheij_limits() {
+        // On the race axis nothing is recovered; far off it everything is.
+        let t = 1.0 - 0.8f64.powf(4.0);
+        assert!((interaction_factor(t, 0.0) - t).abs() < 1e-12);
+        assert!(interaction_factor(t, 90.0) > 0.99);
+        // Monotone recovery with angle.
+        assert!(interaction_factor(t, 10.0) < interaction_factor(t, 20.0));
+    }
+
+    #[test]
+    fn rpm_lag_reaches_63_percent_after_one_time_constant() {
+        let th = [Thruster {
+            x: 0.0,
+            y: 0.0,
+            bollard_k: 0.04,
+            max_thrust: 20.0,
+            diameter: 0.125,
+            rpm_time_constant: 0.5,
+            azimuth_rate: 1.0,
+        }];
+        let mut s = ThrusterState::new(1);
+        let dt = 0.001;
+        for _ in 0..500 {
+            s.step(&th, &[], &[10.0], &[0.0], dt);
+        }
+        let n_cmd = (10.0f64 / 0.04).sqrt();
+        assert!((s.rps[0] / n_cmd - (1.0 - (-1.0f64).exp())).abs() < 1e-3);
+        // Azimuth rate: 1 rad/s for 0.5 s turns by 0.5 rad toward a 2 rad command.
+        let mut s = ThrusterState::new(1);
+        for _ in 0..500 {
+            s.step(&th, &[], &[10.0], &[2.0], dt);
+        }
+        assert!((s.azimuth[0] - 0.5).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,222 @@
+//! Irregular waves: JONSWAP spectrum, random-frequency synthesis, Rayleigh amplitudes, random
+//! phases and cos-2s directional spreading (`../shared/reference/physics.md` section 2).
+
+use std::f64::consts::PI;
+
+use crate::rng::{draw, uniform_open, Stream};
+
+/// JONSWAP spectrum (DNV-RP-C205 section 3.5.5), renormalised so that 4 sqrt(m0) = Hs exactly
+/// (the A_gamma = 1 - 0.287 ln(gamma) factor of the standard is only approximate).
+#[derive(Clone, Debug)]
+pub struct Jonswap {
+    /// Significant wave height Hs (m).
+    pub hs: f64,
+    /// Peak period Tp (s).
+    pub tp: f64,
+    /// Peak enhancement factor gamma (-); 1 gives Pierson-Moskowitz.
+    pub gamma: f64,
+    norm: f64,
+}
+
+impl Jonswap {
+    pub fn new(hs: f64, tp: f64, gamma: f64) -> Self {
+        let mut s = Self {
+            hs,
+            tp,
+            gamma,
+            norm: 1.0,
+        };
+        // m0 of the un-normalised shape by Simpson's rule on [0.2, 12] wp (tails beyond hold
+        // less than 1e-6 of the energy); then scale so that m0 = Hs^2 / 16.
+        let wp = s.peak_omega();
+        let (a, b, n) = (0.2 * wp, 12.0 * wp, 20_000);
+        let h = (b - a) / n as f64;
+        let mut m0 = s.density(a) + s.density(b);
+        for i in 1..n {
+            m0 += s.density(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        m0 *= h / 3.0;
+        s.norm = hs * hs / 16.0 / m0;
+        s
+    }
+
+    /// Peak frequency wp = 2 pi / Tp (rad/s).
+    pub fn peak_omega(&self) -> f64 {
+        2.0 * PI / self.tp
+    }
+
+    /// Spectral density S(w) (m^2 s / rad).
+    pub fn density(&self, w: f64) -> f64 {
+        if w <= 0.0 {
+            return 0.0;
+        }
+        let wp = self.peak_omega();
+        let sigma = if w <= wp { 0.07 } else { 0.09 };
+        let pm = 5.0 / 16.0 * self.hs * self.hs * wp.powi(4) * w.powi(-5)
+            * (-1.25 * (w / wp).powi(-4)).exp();
+        let a_gamma = 1.0 - 0.287 * self.gamma.ln();
+        let r = (-0.5 * ((w - wp) / (sigma * wp)).powi(2)).exp();
+        self.norm * a_gamma * pm * self.gamma.powf(r)
+    }
+}
+
+/// The wave frequencies of one environment, shared by every realisation of a campaign: one
+/// frequency drawn uniformly inside each of N equal bins of [w_lo, w_hi], so the record does not
+/// repeat after 2 pi / dw (physics.md section 2).
+#[derive(Clone, Debug)]
+pub struct FrequencySet {
+    /// Component frequencies (rad/s), ascending.
+    pub omega: Vec<f64>,
+    /// Bin width dw (rad/s).
+    pub d_omega: f64,
+}
+
+impl FrequencySet {
+    /// The jitter inside each bin comes from the campaign seed alone (stream `Frequencies`),
+    /// so every realisation and every backend sees the same set.
+    pub fn new(omega_lo: f64, omega_hi: f64, n: usize, campaign_seed: u64) -> Self {
+        let d_omega = (omega_hi - omega_lo) / n as f64;
+        let omega = (0..n)
+            .map(|i| {
+                let u = uniform_open(draw(campaign_seed, 0, Stream::Frequencies, i as u32)[0]);
+                omega_lo + (i as f64 + u) * d_omega
+            })
+            .collect();
+        Self { omega, d_omega }
+    }
+}
+
+/// cos-2s directional spreading D(th) = G(s+1) / (2 sqrt(pi) G(s+1/2)) cos^2s((th - th_p) / 2)
+/// (physics.md section 2), sampled by inverting its tabulated distribution function.
+#[derive(Clone, Debug)]
+pub struct Spreading {
+    /// Spreading exponent s (-); larger is narrower.
+    pub s: f64,
+    cdf: Vec<f64>,
+}
+
+const SPREAD_TABLE: usize = 2048;
+
+impl Spreading {
+    pub fn new(s: f64) -> Self {
+        let mut cdf = Vec::with_capacity(SPREAD_TABLE + 1);
+        let mut acc = 0.0;
+        cdf.push(0.0);
+        for k in 0..SPREAD_TABLE {
+            let th = -PI + (k as f64 + 0.5) * 2.0 * PI / SPREAD_TABLE as f64;
+            acc += (th / 2.0).cos().powf(2.0 * s);
+            cdf.push(acc);
+        }
+        for c in cdf.iter_mut() {
+            *c /= acc;
+        }
+        Self { s, cdf }
+    }
+
+    /// Direction offset (rad, in [-pi, pi]) for a uniform u in (0, 1).
+    pub fn sample(&self, u: f64) -> f64 {
+        let k = self.cdf.partition_point(|&c| c < u).clamp(1, SPREAD_TABLE);
+        let (c0, c1) = (self.cdf[k - 1], self.cdf[k]);
+        let f = if c1 > c0 { (u - c0) / (c1 - c0) } else { 0.5 };
+        -PI + (k as f64 - 1.0 + f) * 2.0 * PI / SPREAD_TABLE as f64
+    }
+}
+
+/// One realisation's sea: per component amplitude, phase and direction.
+#[derive(Clone, Debug)]
+pub struct SeaRealisation {
+    /// Amplitudes a_i (m): Rayleigh with mean square 2 S(w_i) dw.
+    pub amplitude: Vec<f64>,
+    /// Phases eps_i (rad) in [0, 2 pi).
+    pub phase: Vec<f64>,
+    /// Coming-from directions theta_i (rad, body axes).
+    pub direction: Vec<f64>,
+}
+
+impl SeaRealisation {
+    /// Draw the sea of wave seed `wave_seed`: amplitude a_i = sqrt(2 S dw) sqrt(-ln u1) (a
+    /// Rayleigh variable, E[a^2] = 2 S dw), eps_i = 2 pi u2, direction = mean + spread(u3).
+    pub fn draw(
+        spectrum: &Jonswap,
+        freqs: &FrequencySet,
+        mean_direction: f64,
+        spreading: Option<&Spreading>,
+        campaign_seed: u64,
+        wave_seed: u32,
+    ) -> Self {
+        let n = freqs.omega.len();
+        let mut out = Self {
+            amplitude: Vec::with_capacity(n),
+            phase: Vec::with_capacity(n),
+            direction: Vec::with_capacity(n),
+        };
+        for (i, &w) in freqs.omega.iter().enumerate() {
+            let r = draw(campaign_seed, wave_seed, Stream::WaveComponents, i as u32);
+            let mean_square = 2.0 * spectrum.density(w) * freqs.d_omega;
+            out.amplitude
+                .push((mean_square * -uniform_open(r[0]).ln()).sqrt());
+            out.phase.push(2.0 * PI * uniform_open(r[1]));
+            out.direction.push(
+                mean_direction + spreading.map_or(0.0, |s| s.sample(uniform_open(r[2]))),
+            );
+        }
+        out
+    }
+
+    /// Zeroth moment of the realised sea, sum a_i^2 / 2 (m^2).
+    pub fn m0(&self) -> f64 {
+        self.amplitude.iter().map(|a| a * a / 2.0).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jonswap_integrates_to_hs_and_peaks_at_tp() {
+        let s = Jonswap::new(3.66, 9.7, 3.3);
+        let wp = s.peak_omega();
+        // Independent trapezoid integral on a fine grid.
+        let (a, b, n) = (0.1 * wp, 15.0 * wp, 200_000);
+        let h = (b - a) / n as f64;
+        let m0: f64 = (0..=n)
+            .map(|i| {
+                let w = a + i as f64 * h;
+                s.density(w) * if i == 0 || i == n { 0.5 } else { 1.0 }
+            })
+            .sum::<f64>()
+            * h;
+        assert!((4.0 * m0.sqrt() / 3.66 - 1.0).abs() < 0.01);
+        let peak = (1..4000)
+            .map(|i| 0.5 * wp + i as f64 * 1e-3 * wp)
+            .max_by(|x, y| s.density(*x).total_cmp(&s.density(*y)))
+            .unwrap();
+        assert!((peak / wp - 1.0).abs() < 2e-3, "peak at {peak}, wp {wp}");
+    }
+
+    #[test]
+    fn spreading_samples_match_cos2s_moments() {
+        let sp = Spreading::new(4.0);
+        let n = 20_000;
+        let (mut m, mut m2) = (0.0, 0.0);
+        for i in 0..n {
+            let th = sp.sample(uniform_open(draw(1, 0, Stream::WaveComponents, i)[2]));
+            m += th;
+            m2 += th * th;
+        }
+        m /= n as f64;
+        m2 /= n as f64;
+        // Independent second moment of cos^2s(th/2) by direct quadrature.
+        let k = 100_000;
+        let (mut num, mut den) = (0.0, 0.0);
+        for j in 0..k {
+            let th = -PI + (j as f64 + 0.5) * 2.0 * PI / k as f64;
+            let d = (th / 2.0).cos().powf(8.0);
+            num += th * th * d;
+            den += d;
+        }
+        assert!(m.abs() < 0.02, "mean {m}");
+        assert!((m2 / (num / den) - 1.0).abs() < 0.03, "{m2} vs {}", num / den);
+    }
+}
