@@ -6,4 +6,12 @@
 
 pub mod hydro;
 pub mod model;
+pub mod backend;
+pub mod bench;
+pub mod campaign;
+pub mod matrix;
+pub mod report;
+pub mod runner;
+pub mod stats;
 pub mod rng;
+pub mod units;

@@ -139,6 +139,9 @@ pub struct Settings {
     /// Start from this CG offset [x, y, psi] (earth frame) at rest instead of the static
     /// equilibrium of the mean loads (decay tests).
     pub initial_offset: Option<[f64; 3]>,
+    /// Evaluate wave sums with one sin/cos per component and step (the benchmark baseline)
+    /// instead of the phasor recurrence; the results agree to ~1e-12 relative.
+    pub exact_wave_sums: bool,
 }
 
 impl Settings {

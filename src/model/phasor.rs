@@ -96,6 +96,13 @@ impl<const K: usize> PhasorBank<K> {
         std::array::from_fn(|k| [acc_re[k], acc_im[k]])
     }
 
+    /// The same sums as [`Self::sums_and_advance`] by direct trigonometry, then advance.
+    pub fn sums_exact_and_advance(&mut self) -> [[f64; 2]; K] {
+        let s = self.sums_exact(self.step);
+        self.step += 1;
+        s
+    }
+
     /// Reference evaluation with one sin/cos per component (the benchmark's baseline, and the
     /// test oracle): the sums at step `step`, without changing the bank.
     pub fn sums_exact(&self, step: u64) -> [[f64; 2]; K] {

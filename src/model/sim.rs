@@ -97,6 +97,7 @@ impl Moments {
 
 /// The environmental loads that do not depend on the holding system.
 struct Environment<'a> {
+    exact: bool,
     vessel: &'a Vessel,
     cond: &'a Condition,
     waves: Option<PhasorBank<7>>,
@@ -160,7 +161,7 @@ impl<'a> Environment<'a> {
                 .collect();
             PhasorBank::new(&g.omega, settings.dt, &coefs)
         });
-        (Self { vessel, cond, waves, gust }, sea)
+        (Self { exact: settings.exact_wave_sums, vessel, cond, waves, gust }, sea)
     }
 
     fn wave_step(&mut self) -> WaveStep {
@@ -171,7 +172,7 @@ impl<'a> Environment<'a> {
                 elevation: 0.0,
             },
             Some(bank) => {
-                let s = bank.sums_and_advance();
+                let s = if self.exact { bank.sums_exact_and_advance() } else { bank.sums_and_advance() };
                 let newman = |k: usize| s[k][0] * s[0][0] + s[k][1] * s[0][1];
                 WaveStep {
                     drift: [newman(1), newman(2), newman(3)],

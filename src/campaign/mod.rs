@@ -1,0 +1,354 @@
+//! Campaign files: parse (TOML, unknown keys rejected), validate (ranges, references; errors
+//! name the file, the key and the fix), and resolve into the model's SI structs at the campaign's
+//! scale. The vessel file may be written at another scale; it is converted by Froude scaling.
+
+pub mod schema;
+mod vessel;
+
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+use crate::model::thrusters::ThrustLoss;
+use crate::model::waves::{FrequencySet, Jonswap, Spreading};
+use crate::model::{Condition, Current, Gust, Holding, Settings, Vessel, Waves, Wind};
+use crate::units::Froude;
+pub use schema::{CampaignFile, Scale};
+
+/// A problem with a campaign or vessel file.
+#[derive(Debug, Error)]
+pub enum CampaignError {
+    #[error("cannot read {file}: {source}")]
+    Io { file: PathBuf, source: std::io::Error },
+    #[error("{file}: {message}")]
+    Syntax { file: PathBuf, message: String },
+    #[error("{file}: key `{key}`: {message}. Fix: {fix}")]
+    Invalid {
+        file: PathBuf,
+        key: String,
+        message: String,
+        fix: String,
+    },
+    #[error("{file}: key `{key}`: {source}")]
+    Wamit {
+        file: PathBuf,
+        key: String,
+        source: crate::hydro::WamitError,
+    },
+}
+
+pub(crate) fn invalid(file: &Path, key: &str, message: impl Into<String>, fix: impl Into<String>) -> CampaignError {
+    CampaignError::Invalid {
+        file: file.to_path_buf(),
+        key: key.into(),
+        message: message.into(),
+        fix: fix.into(),
+    }
+}
+
+/// Check `value > 0` (and finite).
+pub(crate) fn positive(file: &Path, key: &str, value: f64) -> Result<f64, CampaignError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(invalid(file, key, format!("must be a positive number, found {value}"), "give a value greater than zero"))
+    }
+}
+
+pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(file: &Path) -> Result<(T, String), CampaignError> {
+    let text = std::fs::read_to_string(file).map_err(|source| CampaignError::Io {
+        file: file.to_path_buf(),
+        source,
+    })?;
+    let value = toml::from_str(&text).map_err(|e| CampaignError::Syntax {
+        file: file.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok((value, text))
+}
+
+/// The labels of one condition (a cell of the matrix), as written to the outputs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConditionLabels {
+    pub method: String,
+    pub wave_heading_deg: f64,
+    pub environment: String,
+    pub wind: String,
+    pub gain_set: String,
+}
+
+/// One resolved condition.
+#[derive(Clone, Debug)]
+pub struct ConditionEntry {
+    pub labels: ConditionLabels,
+    pub condition: Condition,
+}
+
+/// A validated campaign, ready to expand and run.
+#[derive(Clone, Debug)]
+pub struct Campaign {
+    pub path: PathBuf,
+    pub text: String,
+    pub vessel_text: String,
+    pub spec: CampaignFile,
+    pub vessel: Vessel,
+    pub settings: Settings,
+    pub conditions: Vec<ConditionEntry>,
+    /// Conversion from the campaign's scale to full scale (identity for full-scale campaigns).
+    pub to_full_scale: Froude,
+}
+
+impl Campaign {
+    pub fn load(path: &Path) -> Result<Self, CampaignError> {
+        let (spec, text): (CampaignFile, String) = read_toml(path)?;
+        let c = &spec.campaign;
+        let file = path;
+        positive(file, "campaign.lambda", c.lambda)?;
+        positive(file, "campaign.g", c.g)?;
+        positive(file, "campaign.rho_air", c.rho_air)?;
+        if c.seeds == 0 {
+            return Err(invalid(file, "campaign.seeds", "must be at least 1", "set `seeds = 20` (or override with --seeds)"));
+        }
+        let rho = match c.scale {
+            Scale::Model => positive(file, "campaign.rho_water_model", c.rho_water_model)?,
+            Scale::Full => positive(file, "campaign.rho_water_full", c.rho_water_full)?,
+        };
+        let to_full_scale = match c.scale {
+            Scale::Model => Froude {
+                length: c.lambda,
+                density: c.rho_water_full / c.rho_water_model,
+            },
+            Scale::Full => Froude::IDENTITY,
+        };
+        let t = &spec.time;
+        positive(file, "time.dt_s", t.dt_s)?;
+        positive(file, "time.duration_s", t.duration_s)?;
+        if !(t.warmup_s >= 0.0) {
+            return Err(invalid(file, "time.warmup_s", "must be zero or positive", "set `warmup_s = 0` or more"));
+        }
+        let steps = (t.warmup_s + t.duration_s) / t.dt_s;
+        if steps > 4.0e7 {
+            return Err(invalid(file, "time.duration_s", format!("{steps:.0} steps per realisation is more than 40 million"), "shorten the duration or lengthen dt_s"));
+        }
+        let vessel_path = path.parent().unwrap_or(Path::new(".")).join(&spec.vessel);
+        let (vessel, vessel_text, vessel_file) = vessel::load(&vessel_path, &spec, rho)?;
+        if spec.headings_deg.is_empty() {
+            return Err(invalid(file, "headings_deg", "is empty", "list at least one wave heading, e.g. `headings_deg = [0, 45, 90]`"));
+        }
+        if spec.methods.is_empty() {
+            return Err(invalid(file, "methods", "is empty", "list at least one of \"dp\", \"mooring_<name>\""));
+        }
+        if spec.environments.is_empty() {
+            return Err(invalid(file, "environment", "no [[environment]] tables", "add at least one [[environment]] with a `name`"));
+        }
+        let settings = Settings {
+            dt: t.dt_s,
+            warmup: t.warmup_s,
+            duration: t.duration_s,
+            campaign_seed: c.seed,
+            initial_offset: None,
+            exact_wave_sums: false,
+        };
+        let mut conditions = Vec::new();
+        for (mi, method) in spec.methods.iter().enumerate() {
+            let key = format!("methods[{mi}]");
+            let gain_sets: Vec<Option<&String>> = if method == "dp" {
+                if spec.gain_sets.is_empty() {
+                    return Err(invalid(file, "gain_sets", "is empty but the `dp` method is listed", "list a gain set, e.g. `gain_sets = [\"dp\"]`"));
+                }
+                spec.gain_sets.iter().map(Some).collect()
+            } else if let Some(name) = method.strip_prefix("mooring_") {
+                if !vessel_file.mooring.contains_key(name) {
+                    return Err(invalid(file, &key, format!("method `{method}` needs `[mooring.{name}]` in {}", vessel_path.display()), format!("use one of: {}", vessel_file.mooring.keys().map(|k| format!("mooring_{k}")).collect::<Vec<_>>().join(", "))));
+                }
+                vec![None]
+            } else {
+                return Err(invalid(file, &key, format!("unknown method `{method}`"), "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file"));
+            };
+            for &heading in &spec.headings_deg {
+                for (ei, env) in spec.environments.iter().enumerate() {
+                    for gain_set in &gain_sets {
+                        let holding = match gain_set {
+                            Some(g) => Holding::Dp(Box::new(vessel::dp_system(&vessel, &vessel_file, &vessel_path, &spec, file, g, env_peak(&spec, ei))?)),
+                            None => {
+                                let m = &vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
+                                vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
+                            }
+                        };
+                        let (condition, wind_label) = environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
+                        conditions.push(ConditionEntry {
+                            labels: ConditionLabels {
+                                method: method.clone(),
+                                wave_heading_deg: heading,
+                                environment: env.name.clone(),
+                                wind: wind_label,
+                                gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
+                            },
+                            condition,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            text,
+            vessel_text,
+            spec,
+            vessel,
+            settings,
+            conditions,
+            to_full_scale,
+        })
+    }
+
+    /// Number of realisations with `seeds` per condition.
+    pub fn realisation_count(&self, seeds: u32) -> u64 {
+        self.conditions.len() as u64 * seeds as u64
+    }
+}
+
+/// The environment's waves: its own, else the campaign default, unless `no_waves`.
+fn env_waves(spec: &CampaignFile, ei: usize) -> Option<&schema::WaveSpec> {
+    let env = &spec.environments[ei];
+    if env.no_waves {
+        None
+    } else {
+        env.waves.as_ref().or(spec.waves.as_ref())
+    }
+}
+
+fn env_peak(spec: &CampaignFile, ei: usize) -> Option<f64> {
+    env_waves(spec, ei).map(|w| 2.0 * std::f64::consts::PI / w.tp_s)
+}
+
+fn direction(heading_deg: f64, dir_deg: f64, rel: schema::RelativeTo) -> f64 {
+    match rel {
+        schema::RelativeTo::Bow => dir_deg.to_radians(),
+        schema::RelativeTo::Waves => (heading_deg + dir_deg).to_radians(),
+    }
+}
+
+fn environment(
+    spec: &CampaignFile,
+    file: &Path,
+    ei: usize,
+    heading_deg: f64,
+    holding: Holding,
+    seed: u64,
+    to_full: &Froude,
+) -> Result<(Condition, String), CampaignError> {
+    let env = &spec.environments[ei];
+    let key = |k: &str| format!("environment[{ei}] ({}).{k}", env.name);
+    let waves = match env_waves(spec, ei) {
+        None => None,
+        Some(w) => {
+            let k = if env.waves.is_some() { key("waves") } else { "waves".to_string() };
+            positive(file, &format!("{k}.hs_m"), w.hs_m)?;
+            positive(file, &format!("{k}.tp_s"), w.tp_s)?;
+            positive(file, &format!("{k}.gamma"), w.gamma)?;
+            if w.components == 0 || w.components > 100_000 {
+                return Err(invalid(file, &format!("{k}.components"), format!("{} components", w.components), "use between 1 and 100,000 (typically 100-300)"));
+            }
+            if !(w.omega_min_factor > 0.0 && w.omega_max_factor > w.omega_min_factor) {
+                return Err(invalid(file, &format!("{k}.omega_min_factor"), "needs 0 < omega_min_factor < omega_max_factor", "use e.g. 0.6 and 3.5"));
+            }
+            let spectrum = Jonswap::new(w.hs_m, w.tp_s, w.gamma);
+            let wp = spectrum.peak_omega();
+            let spreading = match w.spreading_s {
+                Some(s) => Some(Spreading::new(positive(file, &format!("{k}.spreading_s"), s)?)),
+                None => None,
+            };
+            Some(Waves {
+                frequencies: FrequencySet::new(w.omega_min_factor * wp, w.omega_max_factor * wp, w.components, seed),
+                spectrum,
+                spreading,
+                direction: heading_deg.to_radians(),
+            })
+        }
+    };
+    let mut label = "none".to_string();
+    let wind = match &env.wind {
+        None => None,
+        Some(w) => {
+            if !(w.speed_mps >= 0.0) {
+                return Err(invalid(file, &key("wind.speed_mps"), "must be zero or positive", "give the mean wind speed in m/s at the campaign scale"));
+            }
+            label = w.label.clone().unwrap_or_else(|| format!("{}mps_{}deg", w.speed_mps, w.direction_deg));
+            let gust = if w.gust_components > 0 {
+                Some(npd_gust(w, to_full))
+            } else {
+                None
+            };
+            Some(Wind {
+                speed: w.speed_mps,
+                direction: direction(heading_deg, w.direction_deg, w.relative_to),
+                gust,
+            })
+        }
+    };
+    let current = match &env.current {
+        None => None,
+        Some(c) => {
+            if !(c.speed_mps >= 0.0) {
+                return Err(invalid(file, &key("current.speed_mps"), "must be zero or positive", "give the current speed in m/s at the campaign scale"));
+            }
+            Some(Current {
+                speed: c.speed_mps,
+                direction: direction(heading_deg, c.direction_deg, c.relative_to),
+            })
+        }
+    };
+    Ok((
+        Condition {
+            holding,
+            waves,
+            wind,
+            current,
+        },
+        label,
+    ))
+}
+
+/// NPD gust components between 1/3600 Hz and 0.5 Hz full scale, log-spaced, converted to the
+/// campaign scale (frequency / sqrt(L), speed * sqrt(L)).
+fn npd_gust(w: &schema::WindSpec, to_full: &Froude) -> Gust {
+    let u0_fs = to_full.velocity(w.speed_mps);
+    let n = w.gust_components;
+    let (f_lo, f_hi) = (1.0f64 / 3600.0, 0.5f64);
+    let r = (f_hi / f_lo).ln() / n as f64;
+    let mut omega = Vec::with_capacity(n);
+    let mut amplitude = Vec::with_capacity(n);
+    for k in 0..n {
+        let (fa, fb) = (f_lo * (r * k as f64).exp(), f_lo * (r * (k + 1) as f64).exp());
+        let f = (fa * fb).sqrt();
+        let s = crate::model::environment::npd_spectrum(u0_fs, w.gust_height_fs_m, f);
+        let amp_fs = (2.0 * s * (fb - fa)).sqrt();
+        omega.push(2.0 * std::f64::consts::PI * f * to_full.time(1.0));
+        amplitude.push(amp_fs / to_full.velocity(1.0));
+    }
+    Gust { omega, amplitude }
+}
+
+/// The loss effects a campaign switches on, in a fixed order.
+pub(crate) fn losses(spec: &schema::LossSpec, vessel: &Vessel, file: &Path) -> Result<Vec<ThrustLoss>, CampaignError> {
+    let mut out = Vec::new();
+    let frac = |key: &str, v: f64| {
+        if v > 0.0 && v <= 1.0 {
+            Ok(v)
+        } else {
+            Err(invalid(file, key, format!("efficiency {v} is outside (0, 1]"), "give a fraction, e.g. 0.93"))
+        }
+    };
+    if let Some(e) = spec.uniform_efficiency {
+        out.push(ThrustLoss::UniformEfficiency { efficiency: frac("dp.losses.uniform_efficiency", e)? });
+    }
+    if let Some(e) = spec.thruster_hull {
+        out.push(ThrustLoss::ThrusterHull { efficiency: frac("dp.losses.thruster_hull", e)? });
+    }
+    if spec.thruster_interaction {
+        out.push(ThrustLoss::ThrusterInteraction {
+            pairs: crate::model::thrusters::InteractionPair::all(&vessel.thrusters),
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,413 @@
+//! The file formats, as written by users: campaign files and vessel files (TOML). Every struct
+//! rejects unknown keys, so a misspelt key is an error that names it.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::hydro::AddedMassLimit;
+
+/// The scale the numbers of a file are written at.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Scale {
+    Model,
+    Full,
+}
+
+/// A campaign file.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignFile {
+    pub campaign: CampaignSection,
+    pub time: TimeSection,
+    /// Path of the vessel file, relative to the campaign file.
+    pub vessel: String,
+    /// Holding methods: "dp" and/or "mooring_<name>" for a `[mooring.<name>]` of the vessel.
+    pub methods: Vec<String>,
+    /// Wave headings (deg, coming from, relative to the bow; 90 = from starboard).
+    pub headings_deg: Vec<f64>,
+    /// Gain sets of the vessel (or of this file's `[gains]`) to run for the `dp` method.
+    #[serde(default = "default_gain_sets")]
+    pub gain_sets: Vec<String>,
+    /// Extra gain sets, as in the vessel file.
+    #[serde(default)]
+    pub gains: BTreeMap<String, GainSpec>,
+    /// Default waves for every environment that has none of its own.
+    pub waves: Option<WaveSpec>,
+    #[serde(default)]
+    pub dp: DpSpec,
+    #[serde(rename = "environment")]
+    pub environments: Vec<EnvironmentSpec>,
+}
+
+fn default_gain_sets() -> Vec<String> {
+    vec!["dp".into()]
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSection {
+    pub name: String,
+    /// Campaign seed: keys every random number.
+    pub seed: u64,
+    /// Wave seeds per condition.
+    pub seeds: u32,
+    pub scale: Scale,
+    /// Model scale factor lambda (used for full-scale outputs and scale conversions).
+    pub lambda: f64,
+    #[serde(default = "default_rho_model")]
+    pub rho_water_model: f64,
+    #[serde(default = "default_rho_full")]
+    pub rho_water_full: f64,
+    #[serde(default = "default_g")]
+    pub g: f64,
+    #[serde(default = "default_rho_air")]
+    pub rho_air: f64,
+    /// Refuse to expand to more realisations than this.
+    #[serde(default = "default_max_realisations")]
+    pub max_realisations: u64,
+}
+
+fn default_rho_model() -> f64 {
+    1000.0
+}
+fn default_rho_full() -> f64 {
+    1025.0
+}
+fn default_g() -> f64 {
+    9.80665
+}
+fn default_rho_air() -> f64 {
+    1.225
+}
+fn default_max_realisations() -> u64 {
+    1_000_000
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSection {
+    /// Step = DP control period (s).
+    pub dt_s: f64,
+    /// Recorded duration (s).
+    pub duration_s: f64,
+    /// Simulated time discarded before statistics (s).
+    #[serde(default)]
+    pub warmup_s: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveSpec {
+    pub hs_m: f64,
+    pub tp_s: f64,
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    #[serde(default = "default_components")]
+    pub components: usize,
+    /// Frequency range as multiples of the peak frequency.
+    #[serde(default = "default_omega_min")]
+    pub omega_min_factor: f64,
+    #[serde(default = "default_omega_max")]
+    pub omega_max_factor: f64,
+    /// cos-2s spreading exponent; absent = long-crested.
+    pub spreading_s: Option<f64>,
+}
+
+fn default_gamma() -> f64 {
+    3.3
+}
+fn default_components() -> usize {
+    200
+}
+fn default_omega_min() -> f64 {
+    0.6
+}
+fn default_omega_max() -> f64 {
+    3.5
+}
+
+/// What a direction is measured from.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RelativeTo {
+    /// Relative to the bow (fixed as the wave heading varies).
+    #[default]
+    Bow,
+    /// Relative to the wave heading (turns with it: collinear or offset environments).
+    Waves,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    pub name: String,
+    pub waves: Option<WaveSpec>,
+    /// Set `no_waves = true` for calm water even when the campaign has default `[waves]`.
+    #[serde(default)]
+    pub no_waves: bool,
+    pub wind: Option<WindSpec>,
+    pub current: Option<CurrentSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSpec {
+    /// Label for the `wind` output column (default: "<speed>mps_<dir>deg").
+    pub label: Option<String>,
+    pub speed_mps: f64,
+    pub direction_deg: f64,
+    #[serde(default)]
+    pub relative_to: RelativeTo,
+    /// NPD gusts: number of components (0 = steady wind, as the basin's fans).
+    #[serde(default)]
+    pub gust_components: usize,
+    /// Reference height of the NPD spectrum, full scale (m).
+    #[serde(default = "default_gust_height")]
+    pub gust_height_fs_m: f64,
+}
+
+fn default_gust_height() -> f64 {
+    10.0
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentSpec {
+    pub speed_mps: f64,
+    pub direction_deg: f64,
+    #[serde(default)]
+    pub relative_to: RelativeTo,
+}
+
+/// DP options of a campaign: keep-out, feed-forward and the named thrust-loss effects (all off by
+/// default, as in the paper's numerical model).
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DpSpec {
+    /// Apply the vessel's keep-out zones in the allocation.
+    #[serde(default)]
+    pub keepout: bool,
+    #[serde(default)]
+    pub wind_feedforward: bool,
+    #[serde(default)]
+    pub losses: LossSpec,
+    /// Observer HF frequency (rad/s at the campaign scale); default: the environment's wave peak.
+    pub observer_hf_omega: Option<f64>,
+}
+
+/// Thrust-loss effects; a key present switches its effect on.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossSpec {
+    /// Flat efficiency on every thruster (-).
+    pub uniform_efficiency: Option<f64>,
+    /// Thruster-hull interaction factor (-) (ABS: 0.97).
+    pub thruster_hull: Option<f64>,
+    /// Dang & Laheij thruster-thruster interaction.
+    #[serde(default)]
+    pub thruster_interaction: bool,
+}
+
+/// A gain set, with the paper's units (yaw per degree), at the vessel file's scale.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainSpec {
+    pub p_surge_n_per_m: f64,
+    pub d_surge_ns_per_m: f64,
+    pub p_sway_n_per_m: f64,
+    pub d_sway_ns_per_m: f64,
+    pub p_yaw_nm_per_deg: f64,
+    pub d_yaw_nms_per_deg: f64,
+    #[serde(default)]
+    pub i_surge_n_per_ms: f64,
+    #[serde(default)]
+    pub i_sway_n_per_ms: f64,
+    #[serde(default)]
+    pub i_yaw_nm_per_degs: f64,
+}
+
+/// A vessel file.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct VesselFile {
+    pub name: String,
+    /// The scale this file's numbers are written at, and their water density.
+    pub scale: Scale,
+    pub rho_water: f64,
+    pub hull: HullSpec,
+    pub mass: MassSpec,
+    pub hydro: HydroSpec,
+    pub measurement_point: PointSpec,
+    pub wind: WindCoefficientsSpec,
+    #[serde(default)]
+    pub current_drag: CurrentDragSpec,
+    pub thrusters: ThrusterGroupSpec,
+    #[serde(rename = "thruster")]
+    pub thruster_list: Vec<ThrusterSpec>,
+    pub keepout: Option<KeepOutSpec>,
+    pub observer: ObserverSpec,
+    #[serde(default)]
+    pub gains: BTreeMap<String, GainSpec>,
+    #[serde(default)]
+    pub mooring: BTreeMap<String, MooringSpec>,
+}
+
+/// Positions along the hull are measured forward from the aft perpendicular (x_from_ap_m), y to
+/// starboard, z down from the waterline.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HullSpec {
+    pub length_waterline_m: f64,
+    pub length_overall_m: f64,
+    pub beam_m: f64,
+    pub draft_m: f64,
+    pub wetted_surface_m2: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MassSpec {
+    pub mass_kg: f64,
+    pub lcg_from_ap_m: f64,
+    /// Yaw radius of gyration (m).
+    pub k_zz_m: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydroSpec {
+    /// WAMIT output folder, relative to the vessel file.
+    pub wamit_dir: String,
+    pub wamit_stem: Option<String>,
+    /// The database hull's length measured like `hull.length_waterline_m`, at its own scale (m).
+    pub wamit_length_m: f64,
+    #[serde(default = "default_ulen")]
+    pub wamit_ulen_m: f64,
+    /// Where the WAMIT origin sits on the target hull (forward of the AP, at the waterline).
+    pub wamit_origin_from_ap_m: f64,
+    #[serde(default = "default_added_mass")]
+    pub added_mass: AddedMassLimit,
+    /// Low-frequency linear damping as time constants M_ii / D_ii (s) [surge, sway, yaw].
+    pub damping_time_constants_s: [f64; 3],
+}
+
+fn default_ulen() -> f64 {
+    1.0
+}
+fn default_added_mass() -> AddedMassLimit {
+    AddedMassLimit::ZeroFrequency
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    pub x_from_ap_m: f64,
+    #[serde(default)]
+    pub y_m: f64,
+    #[serde(default)]
+    pub z_m: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindCoefficientsSpec {
+    pub frontal_area_m2: f64,
+    pub lateral_area_m2: f64,
+    pub lateral_centroid_from_ap_m: f64,
+    #[serde(default = "one")]
+    pub cd_transverse: f64,
+    #[serde(default = "cdl_bow")]
+    pub cd_longitudinal_bow: f64,
+    #[serde(default = "cdl_stern")]
+    pub cd_longitudinal_stern: f64,
+    #[serde(default = "delta")]
+    pub delta: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn cdl_bow() -> f64 {
+    0.85
+}
+fn cdl_stern() -> f64 {
+    0.925
+}
+fn delta() -> f64 {
+    0.10
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentDragSpec {
+    #[serde(default = "cross_flow")]
+    pub cross_flow_cd: f64,
+    #[serde(default = "form_factor")]
+    pub form_factor: f64,
+}
+
+impl Default for CurrentDragSpec {
+    fn default() -> Self {
+        Self {
+            cross_flow_cd: cross_flow(),
+            form_factor: form_factor(),
+        }
+    }
+}
+
+fn cross_flow() -> f64 {
+    0.65
+}
+fn form_factor() -> f64 {
+    0.2
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThrusterGroupSpec {
+    pub diameter_m: f64,
+    pub max_thrust_n: f64,
+    pub rpm_time_constant_s: f64,
+    pub azimuth_rate_deg_per_s: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThrusterSpec {
+    pub id: usize,
+    pub x_from_ap_m: f64,
+    pub y_m: f64,
+    /// T = k n^2 (N per rps^2).
+    pub bollard_k: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeepOutSpec {
+    /// Thruster ids per group; no thruster may send its race into another of its group.
+    pub groups: Vec<Vec<usize>>,
+    pub half_width_deg: f64,
+}
+
+/// Observer tuning per axis [surge, sway, yaw] at the vessel file's scale.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverSpec {
+    pub hf_damping: f64,
+    /// LF acceleration noise intensity (m s^-1.5; yaw rad s^-1.5).
+    pub lf_noise: [f64; 3],
+    /// HF noise intensity (m s^-1.5; yaw rad s^-1.5).
+    pub hf_noise: [f64; 3],
+    /// Measurement noise standard deviation (m; yaw rad).
+    pub measurement_noise: [f64; 3],
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MooringSpec {
+    pub surge_n_per_m: f64,
+    pub sway_n_per_m: f64,
+    pub yaw_nm_per_deg: f64,
+}

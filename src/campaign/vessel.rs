@@ -1,0 +1,221 @@
+//! Vessel files: read, validate, and convert to the campaign's scale.
+
+use std::f64::consts::PI;
+use std::path::Path;
+use std::sync::Arc;
+
+use super::schema::{CampaignFile, GainSpec, MooringSpec, Scale, VesselFile};
+use super::{invalid, losses, positive, read_toml, CampaignError};
+use crate::hydro::{Hydro, WamitDatabase};
+use crate::model::allocation::{Allocator, KeepOut};
+use crate::model::environment::{Blendermann, CurrentDrag};
+use crate::model::observer::AxisTuning;
+use crate::model::thrusters::Thruster;
+use crate::model::{DpSystem, Gains, Holding, Vessel};
+use crate::units::Froude;
+
+/// Kinematic viscosity of fresh water at 15 C and sea water at 15 C (ITTC 7.5-02-01-03) (m^2/s).
+const NU_FRESH: f64 = 1.1386e-6;
+const NU_SALT: f64 = 1.1892e-6;
+
+/// Conversion from the vessel file's scale to the campaign's.
+fn conversion(v: &VesselFile, spec: &CampaignFile, rho_campaign: f64) -> Froude {
+    let lambda = spec.campaign.lambda;
+    let length = match (v.scale, spec.campaign.scale) {
+        (Scale::Model, Scale::Full) => lambda,
+        (Scale::Full, Scale::Model) => 1.0 / lambda,
+        _ => 1.0,
+    };
+    Froude {
+        length,
+        density: rho_campaign / v.rho_water,
+    }
+}
+
+pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel, String, VesselFile), CampaignError> {
+    let (v, text): (VesselFile, String) = read_toml(path)?;
+    positive(path, "rho_water", v.rho_water)?;
+    let f = conversion(&v, spec, rho);
+    let lcg = v.mass.lcg_from_ap_m;
+    let x_rel = |x: f64| f.length(x - lcg);
+    let mass = f.mass(positive(path, "mass.mass_kg", v.mass.mass_kg)?);
+    let inertia_z = mass * f.length(positive(path, "mass.k_zz_m", v.mass.k_zz_m)?).powi(2);
+    for (key, val) in [
+        ("hull.length_waterline_m", v.hull.length_waterline_m),
+        ("hull.length_overall_m", v.hull.length_overall_m),
+        ("hull.beam_m", v.hull.beam_m),
+        ("hull.draft_m", v.hull.draft_m),
+        ("hull.wetted_surface_m2", v.hull.wetted_surface_m2),
+        ("hydro.wamit_length_m", v.hydro.wamit_length_m),
+        ("hydro.wamit_ulen_m", v.hydro.wamit_ulen_m),
+    ] {
+        positive(path, key, val)?;
+    }
+    let wamit_dir = path.parent().unwrap_or(Path::new(".")).join(&v.hydro.wamit_dir);
+    let db = WamitDatabase::load(&wamit_dir, v.hydro.wamit_stem.as_deref()).map_err(|source| CampaignError::Wamit {
+        file: path.to_path_buf(),
+        key: "hydro.wamit_dir".into(),
+        source,
+    })?;
+    let hydro = Hydro::new(
+        db,
+        v.hydro.wamit_length_m,
+        f.length(v.hull.length_waterline_m),
+        v.hydro.wamit_ulen_m,
+        rho,
+        spec.campaign.g,
+        [x_rel(v.hydro.wamit_origin_from_ap_m), 0.0, 0.0],
+    );
+    let added_mass = hydro.added_mass_3dof(v.hydro.added_mass).ok_or_else(|| {
+        invalid(path, "hydro.added_mass", format!("the WAMIT .1 file has no {:?} rows", v.hydro.added_mass), "choose the other of \"zero_frequency\" / \"infinite_frequency\", or rerun WAMIT with PER = 0 and -1")
+    })?;
+    let diag = [added_mass[0][0] + mass, added_mass[1][1] + mass, added_mass[2][2] + inertia_z];
+    let mut linear_damping = [0.0; 3];
+    for k in 0..3 {
+        let tc = positive(path, &format!("hydro.damping_time_constants_s[{k}]"), v.hydro.damping_time_constants_s[k])?;
+        linear_damping[k] = diag[k] / f.time(tc);
+    }
+    let ts = &v.thrusters;
+    for (key, val) in [
+        ("thrusters.diameter_m", ts.diameter_m),
+        ("thrusters.max_thrust_n", ts.max_thrust_n),
+        ("thrusters.rpm_time_constant_s", ts.rpm_time_constant_s),
+        ("thrusters.azimuth_rate_deg_per_s", ts.azimuth_rate_deg_per_s),
+    ] {
+        positive(path, key, val)?;
+    }
+    if v.thruster_list.is_empty() {
+        return Err(invalid(path, "thruster", "no [[thruster]] tables", "add one [[thruster]] per unit with id, x_from_ap_m, y_m, bollard_k"));
+    }
+    let mut thrusters = Vec::new();
+    for (i, t) in v.thruster_list.iter().enumerate() {
+        positive(path, &format!("thruster[{i}].bollard_k"), t.bollard_k)?;
+        thrusters.push(Thruster {
+            x: x_rel(t.x_from_ap_m),
+            y: f.length(t.y_m),
+            // T = k n^2 with n ~ L^-0.5: k ~ force L = L^4 rho.
+            bollard_k: f.scale(t.bollard_k, 4.0, 1.0),
+            max_thrust: f.force(ts.max_thrust_n),
+            diameter: f.length(ts.diameter_m),
+            rpm_time_constant: f.time(ts.rpm_time_constant_s),
+            azimuth_rate: ts.azimuth_rate_deg_per_s.to_radians() / f.time(1.0),
+        });
+    }
+    let w = &v.wind;
+    let vessel = Vessel {
+        mass,
+        inertia_z,
+        added_mass,
+        linear_damping,
+        measurement_point: [x_rel(v.measurement_point.x_from_ap_m), f.length(v.measurement_point.y_m), f.length(v.measurement_point.z_m)],
+        wind: Blendermann {
+            frontal_area: f.area(positive(path, "wind.frontal_area_m2", w.frontal_area_m2)?),
+            lateral_area: f.area(positive(path, "wind.lateral_area_m2", w.lateral_area_m2)?),
+            length_overall: f.length(v.hull.length_overall_m),
+            lateral_centroid: x_rel(w.lateral_centroid_from_ap_m),
+            cd_transverse: positive(path, "wind.cd_transverse", w.cd_transverse)?,
+            cd_longitudinal_bow: w.cd_longitudinal_bow,
+            cd_longitudinal_stern: w.cd_longitudinal_stern,
+            delta: w.delta,
+        },
+        rho_air: spec.campaign.rho_air,
+        current_drag: CurrentDrag {
+            rho,
+            viscosity: match spec.campaign.scale {
+                Scale::Model => NU_FRESH,
+                Scale::Full => NU_SALT,
+            },
+            length: f.length(v.hull.length_waterline_m),
+            draft: f.length(v.hull.draft_m),
+            wetted_surface: f.area(v.hull.wetted_surface_m2),
+            form_factor: v.current_drag.form_factor,
+            cross_flow_cd: v.current_drag.cross_flow_cd,
+        },
+        thrusters,
+        hydro: Arc::new(hydro),
+    };
+    Ok((vessel, text, v))
+}
+
+/// A gain set from the campaign's `[gains]` or the vessel's, converted to the campaign scale
+/// (P: L^2 rho, D: L^2.5 rho, I: L^1.5 rho; yaw x L^2 more, per rad).
+fn gains(g: &GainSpec, f: &Froude) -> Gains {
+    let per_rad = 180.0 / PI;
+    Gains {
+        p: [f.scale(g.p_surge_n_per_m, 2.0, 1.0), f.scale(g.p_sway_n_per_m, 2.0, 1.0), f.scale(g.p_yaw_nm_per_deg * per_rad, 4.0, 1.0)],
+        d: [f.scale(g.d_surge_ns_per_m, 2.5, 1.0), f.scale(g.d_sway_ns_per_m, 2.5, 1.0), f.scale(g.d_yaw_nms_per_deg * per_rad, 4.5, 1.0)],
+        i: [f.scale(g.i_surge_n_per_ms, 1.5, 1.0), f.scale(g.i_sway_n_per_ms, 1.5, 1.0), f.scale(g.i_yaw_nm_per_degs * per_rad, 3.5, 1.0)],
+    }
+}
+
+fn campaign_rho(spec: &CampaignFile) -> f64 {
+    match spec.campaign.scale {
+        Scale::Model => spec.campaign.rho_water_model,
+        Scale::Full => spec.campaign.rho_water_full,
+    }
+}
+
+/// The DP system of gain set `gain_set` for an environment with wave peak frequency `peak`.
+pub(super) fn dp_system(
+    vessel: &Vessel,
+    v: &VesselFile,
+    vessel_path: &Path,
+    spec: &CampaignFile,
+    campaign_path: &Path,
+    gain_set: &str,
+    peak: Option<f64>,
+) -> Result<DpSystem, CampaignError> {
+    let f = conversion(v, spec, campaign_rho(spec));
+    let g = spec.gains.get(gain_set).or_else(|| v.gains.get(gain_set)).ok_or_else(|| {
+        let known: Vec<&String> = spec.gains.keys().chain(v.gains.keys()).collect();
+        invalid(campaign_path, "gain_sets", format!("no gain set `{gain_set}` in the campaign's [gains] or in {}", vessel_path.display()), format!("use one of {known:?} or add [gains.{gain_set}]"))
+    })?;
+    let gains = gains(g, &f);
+    let o = &v.observer;
+    let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(f.scale(0.65, -0.5, 0.0));
+    let m = vessel.mass_matrix();
+    let observer = std::array::from_fn(|k| {
+        let (noise_pow, meas_pow) = if k == 2 { (-0.75, 0.0) } else { (0.25, 1.0) };
+        AxisTuning {
+            mass: m[k][k],
+            hf_omega,
+            hf_damping: o.hf_damping,
+            lf_noise: f.scale(o.lf_noise[k], noise_pow, 0.0),
+            hf_noise: f.scale(o.hf_noise[k], noise_pow, 0.0),
+            measurement_noise: f.scale(o.measurement_noise[k], meas_pow, 0.0),
+        }
+    });
+    let keepouts = if spec.dp.keepout {
+        let ko = v.keepout.as_ref().ok_or_else(|| invalid(campaign_path, "dp.keepout", format!("{} defines no [keepout]", vessel_path.display()), "add [keepout] groups to the vessel file or set keepout = false"))?;
+        let mut groups = Vec::new();
+        for (gi, grp) in ko.groups.iter().enumerate() {
+            let mut idx = Vec::new();
+            for id in grp {
+                let i = v.thruster_list.iter().position(|t| t.id == *id).ok_or_else(|| invalid(vessel_path, &format!("keepout.groups[{gi}]"), format!("no thruster with id {id}"), "use the ids of the [[thruster]] tables"))?;
+                idx.push(i);
+            }
+            groups.push(idx);
+        }
+        KeepOut::for_groups(&vessel.thrusters, &groups, ko.half_width_deg.to_radians())
+    } else {
+        Vec::new()
+    };
+    Ok(DpSystem {
+        gains,
+        wind_feedforward: spec.dp.wind_feedforward,
+        observer,
+        allocator: Allocator::new(&vessel.thrusters, keepouts),
+        losses: losses(&spec.dp.losses, vessel, campaign_path)?,
+    })
+}
+
+/// Mooring springs converted to the campaign scale (N/m: L^2 rho; N m/rad: L^4 rho).
+pub(super) fn mooring_stiffness(m: &MooringSpec, path: &Path, v: &VesselFile, spec: &CampaignFile) -> Result<Holding, CampaignError> {
+    let f = conversion(v, spec, campaign_rho(spec));
+    positive(path, "mooring.surge_n_per_m", m.surge_n_per_m)?;
+    positive(path, "mooring.sway_n_per_m", m.sway_n_per_m)?;
+    positive(path, "mooring.yaw_nm_per_deg", m.yaw_nm_per_deg)?;
+    Ok(Holding::Mooring {
+        stiffness: [f.scale(m.surge_n_per_m, 2.0, 1.0), f.scale(m.sway_n_per_m, 2.0, 1.0), f.scale(m.yaw_nm_per_deg * 180.0 / PI, 4.0, 1.0)],
+    })
+}
