@@ -402,6 +402,8 @@ pub struct ObserverSpec {
     pub hf_noise: [f64; 3],
     /// Measurement noise standard deviation (m; yaw rad).
     pub measurement_noise: [f64; 3],
+    /// Bias-force noise intensity per unit mass (m s^-2.5; yaw rad s^-2.5).
+    pub bias_noise: [f64; 3],
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

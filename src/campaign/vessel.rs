@@ -175,6 +175,7 @@ pub(super) fn dp_system(
     let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(f.scale(0.65, -0.5, 0.0));
     let m = vessel.mass_matrix();
     let observer = std::array::from_fn(|k| {
+        // m s^-1.5 ~ L^0.25, m s^-2.5 ~ L^-0.25; yaw (rad) one power of L less.
         let (noise_pow, meas_pow) = if k == 2 { (-0.75, 0.0) } else { (0.25, 1.0) };
         AxisTuning {
             mass: m[k][k],
@@ -183,6 +184,7 @@ pub(super) fn dp_system(
             lf_noise: f.scale(o.lf_noise[k], noise_pow, 0.0),
             hf_noise: f.scale(o.hf_noise[k], noise_pow, 0.0),
             measurement_noise: f.scale(o.measurement_noise[k], meas_pow, 0.0),
+            bias_noise: f.scale(o.bias_noise[k], noise_pow - 0.5, 0.0),
         }
     });
     let keepouts = if spec.dp.keepout {

@@ -91,8 +91,9 @@ impl CurrentDrag {
     /// Drag [X, Y, N] (N, N, N m) for the hull's velocity relative to the water
     /// (u_r, v_r in m/s, r in rad/s, body axes).
     pub fn load(&self, u_r: f64, v_r: f64, r: f64) -> [f64; 3] {
-        let speed = u_r.abs().max(1e-6);
-        let re = speed * self.length / self.viscosity;
+        // The ITTC-57 line holds for Re above ~1e5 (it is singular at Re = 100); below that the
+        // force is negligible anyway, so Re is floored there.
+        let re = (u_r.abs() * self.length / self.viscosity).max(1e5);
         let cf = 0.075 / (re.log10() - 2.0).powi(2);
         let x = -0.5 * self.rho * (1.0 + self.form_factor) * cf * self.wetted_surface * u_r * u_r.abs();
         let half = 0.5 * self.length;

@@ -1,13 +1,21 @@
 //! DP wave filter: a Kalman filter on a low-frequency model plus a wave-frequency oscillator per
 //! axis (paper sections 4.5.2-4.5.3, Eqs 12-17; Fossen 1994). Per axis (surge x, sway y, yaw psi,
-//! earth frame), states [xi, eta_H, eta_L, nu_L]:
+//! earth frame), states [xi, eta_H, eta_L, nu_L, b]:
 //!   xi' = eta_H,  eta_H' = -w0^2 xi - 2 eps w0 eta_H + w_H      (HF oscillator, Eqs 15-16)
-//!   eta_L' = nu_L, nu_L' = tau / M + w_L                          (LF model with D ~ 0, Eq 13)
+//!   eta_L' = nu_L, nu_L' = (tau + b) / M + w_L                    (LF model with D ~ 0, Eq 13)
+//!   b' = w_b                                                      (slowly varying bias force)
 //!   y = eta_H + eta_L + v
+//! The bias state is Fossen's (1994, 2021 section 13.3) standard addition: without it a steady
+//! environmental load makes the LF estimate lag the true position in proportion to the load. It
+//! stays inside the observer: the controller receives no integral effect from it (paper section
+//! 4.5.2), so mean loads still give offsets F / P.
 //! discretised exactly at the control period, with the stationary Kalman gain (solved once by
 //! iterating the discrete Riccati equation). Only the LF estimate feeds the controller.
 
-use nalgebra::{Matrix4, SMatrix, Vector4};
+use nalgebra::SMatrix;
+
+type M5 = SMatrix<f64, 5, 5>;
+type V5 = SMatrix<f64, 5, 1>;
 
 /// Tuning of one axis (SI at the campaign scale; yaw in rad).
 #[derive(Clone, Copy, Debug)]
@@ -24,22 +32,27 @@ pub struct AxisTuning {
     pub hf_noise: f64,
     /// Standard deviation of the position measurement v (m).
     pub measurement_noise: f64,
+    /// Intensity of the bias-force noise w_b (N s^-0.5), relative to M: w_b / M (m s^-2.5).
+    pub bias_noise: f64,
 }
 
 /// Discrete model and stationary gain of one axis.
 #[derive(Clone, Copy, Debug)]
 pub struct AxisFilter {
-    phi: [[f64; 4]; 4],
-    gamma: [f64; 4],
-    gain: [f64; 4],
+    phi: [[f64; 5]; 5],
+    gamma: [f64; 5],
+    gain: [f64; 5],
 }
 
-fn expm(a: SMatrix<f64, 5, 5>) -> SMatrix<f64, 5, 5> {
+/// Number of observer states per axis.
+pub const STATES: usize = 5;
+
+fn expm(a: SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
     // Scaling and squaring with a 20-term Taylor series (||A dt|| is small for DP steps).
     let norm = a.abs().max();
     let squarings = (norm.max(1e-30).log2().ceil().max(0.0) as u32) + 4;
     let a = a / 2f64.powi(squarings as i32);
-    let mut term = SMatrix::<f64, 5, 5>::identity();
+    let mut term = SMatrix::<f64, 6, 6>::identity();
     let mut sum = term;
     for k in 1..20 {
         term = term * a / k as f64;
@@ -55,28 +68,30 @@ impl AxisFilter {
     pub fn new(t: &AxisTuning, dt: f64) -> Self {
         let (w0, eps) = (t.hf_omega, t.hf_damping);
         // Augmented [A B; 0 0] gives Phi and the zero-order-hold input vector together.
-        let mut aug = SMatrix::<f64, 5, 5>::zeros();
+        let mut aug = SMatrix::<f64, 6, 6>::zeros();
         aug[(0, 1)] = 1.0;
         aug[(1, 0)] = -w0 * w0;
         aug[(1, 1)] = -2.0 * eps * w0;
         aug[(2, 3)] = 1.0;
         aug[(3, 4)] = 1.0 / t.mass;
+        aug[(3, 5)] = 1.0 / t.mass;
         let e = expm(aug * dt);
-        let phi: Matrix4<f64> = e.fixed_view::<4, 4>(0, 0).into();
-        let gamma: Vector4<f64> = e.fixed_view::<4, 1>(0, 4).into();
-        // Process noise enters eta_H' and nu_L'; Q_d ~ G Qc G^T dt.
-        let mut q = Matrix4::zeros();
+        let phi: M5 = e.fixed_view::<5, 5>(0, 0).into();
+        let gamma: V5 = e.fixed_view::<5, 1>(0, 5).into();
+        // Process noise enters eta_H', nu_L' and b'; Q_d ~ G Qc G^T dt.
+        let mut q = M5::zeros();
         q[(1, 1)] = t.hf_noise * t.hf_noise * dt;
         q[(3, 3)] = t.lf_noise * t.lf_noise * dt;
+        q[(4, 4)] = (t.bias_noise * t.mass).powi(2) * dt;
         let r = t.measurement_noise * t.measurement_noise;
-        let h = nalgebra::RowVector4::new(0.0, 1.0, 1.0, 0.0);
-        let mut p = Matrix4::identity() * r.max(1e-12);
-        let mut gain = Vector4::zeros();
+        let h = nalgebra::RowVector5::new(0.0, 1.0, 1.0, 0.0, 0.0);
+        let mut p = M5::identity() * r.max(1e-12);
+        let mut gain = V5::zeros();
         for _ in 0..200_000 {
             // Predicted covariance P-, gain, then the next prediction.
             let s = (h * p * h.transpose())[(0, 0)] + r;
             let k = p * h.transpose() / s;
-            let p_post = (Matrix4::identity() - k * h) * p;
+            let p_post = (M5::identity() - k * h) * p;
             let p_next = phi * p_post * phi.transpose() + q;
             let change = (k - gain).abs().max();
             gain = k;
@@ -94,7 +109,7 @@ impl AxisFilter {
     }
 
     /// The stationary Kalman gain (for the GPU parameter block and for tests).
-    pub fn gain(&self) -> [f64; 4] {
+    pub fn gain(&self) -> [f64; 5] {
         self.gain
     }
 }
@@ -102,14 +117,14 @@ impl AxisFilter {
 /// Filter state of one axis.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct AxisState {
-    pub x: [f64; 4],
+    pub x: [f64; 5],
 }
 
 impl AxisState {
     /// Start at rest at LF position `eta_l`.
     pub fn at(eta_l: f64) -> Self {
         Self {
-            x: [0.0, 0.0, eta_l, 0.0],
+            x: [0.0, 0.0, eta_l, 0.0, 0.0],
         }
     }
 
@@ -118,8 +133,15 @@ impl AxisState {
         self.x[1] + self.x[2]
     }
 
+    /// Start at rest at `eta_l` with the bias already holding `bias` (N).
+    pub fn at_equilibrium(eta_l: f64, bias: f64) -> Self {
+        Self {
+            x: [0.0, 0.0, eta_l, 0.0, bias],
+        }
+    }
+
     pub fn update(&mut self, f: &AxisFilter, innovation: f64) {
-        for i in 0..4 {
+        for i in 0..STATES {
             self.x[i] += f.gain[i] * innovation;
         }
     }
@@ -127,7 +149,7 @@ impl AxisState {
     /// Time update with input force `tau` (earth frame) held over the step.
     pub fn predict(&mut self, f: &AxisFilter, tau: f64) {
         let x = self.x;
-        for i in 0..4 {
+        for i in 0..STATES {
             self.x[i] = f.phi[i].iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() + f.gamma[i] * tau;
         }
     }
@@ -155,6 +177,7 @@ mod tests {
             lf_noise: 0.002,
             hf_noise: 0.3,
             measurement_noise: 0.005,
+            bias_noise: 1e-4,
         }
     }
 

@@ -301,7 +301,9 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
         let p = rot(eta[2], rmp);
         [eta[0] + p[0], eta[1] + p[1], eta[2]]
     };
-    let mut obs: [AxisState; 3] = std::array::from_fn(|k| AxisState::at(mp0[k]));
+    // The observer starts at the equilibrium: LF estimate at the offset, bias holding the mean load
+    // (earth frame; heading is zero at the start).
+    let mut obs: [AxisState; 3] = std::array::from_fn(|k| AxisState::at_equilibrium(mp0[k], mean_env[k]));
     let mut integral = [0.0f64; 3];
     let n_thr = vessel.thrusters.len();
     let mut alloc = Allocation::default();
