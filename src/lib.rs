@@ -4,14 +4,14 @@
 //! -> [`matrix`] (realisations in a fixed order) -> [`backend`] (CPU reference or GPU) ->
 //! per-realisation [`model::sim::Outcome`]s -> [`stats`] -> [`report`].
 
-pub mod hydro;
-pub mod model;
 pub mod backend;
 pub mod bench;
 pub mod campaign;
+pub mod hydro;
 pub mod matrix;
+pub mod model;
 pub mod report;
+pub mod rng;
 pub mod runner;
 pub mod stats;
-pub mod rng;
 pub mod units;

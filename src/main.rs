@@ -11,7 +11,11 @@ use dpmc::campaign::Campaign;
 use dpmc::{bench, runner};
 
 #[derive(Parser)]
-#[command(name = "dpmc", version, about = "Monte Carlo stationkeeping campaigns for DP and moored vessels")]
+#[command(
+    name = "dpmc",
+    version,
+    about = "Monte Carlo stationkeeping campaigns for DP and moored vessels"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -86,7 +90,15 @@ fn default_campaign() -> PathBuf {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { campaign, out, seeds, threads, backend, fresh, print } => {
+        Command::Run {
+            campaign,
+            out,
+            seeds,
+            threads,
+            backend,
+            fresh,
+            print,
+        } => {
             let path = campaign.unwrap_or_else(default_campaign);
             let campaign = Campaign::load(&path)?;
             let backend: Box<dyn Backend> = match backend {
@@ -95,7 +107,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let summary = runner::run(
                 &campaign,
                 backend.as_ref(),
-                &runner::RunOptions { out, seeds, fresh, progress: true },
+                &runner::RunOptions {
+                    out,
+                    seeds,
+                    fresh,
+                    progress: true,
+                },
             )?;
             if print {
                 print!("{summary}");
@@ -105,13 +122,25 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let c = Campaign::load(&campaign)?;
             let seeds = seeds.unwrap_or(c.spec.campaign.seeds);
             let n = dpmc::matrix::expand(&c, seeds)?.len();
-            println!("{}: ok: {} conditions x {seeds} seeds = {n} realisations", campaign.display(), c.conditions.len());
+            println!(
+                "{}: ok: {} conditions x {seeds} seeds = {n} realisations",
+                campaign.display(),
+                c.conditions.len()
+            );
             for (i, e) in c.conditions.iter().enumerate() {
                 let l = &e.labels;
-                println!("  {i:4}  {:12} heading {:6.1}  env {:10} wind {:8} gains {}", l.method, l.wave_heading_deg, l.environment, l.wind, l.gain_set);
+                println!(
+                    "  {i:4}  {:12} heading {:6.1}  env {:10} wind {:8} gains {}",
+                    l.method, l.wave_heading_deg, l.environment, l.wind, l.gain_set
+                );
             }
         }
-        Command::Bench { backend, threads, realisations, no_baseline } => {
+        Command::Bench {
+            backend,
+            threads,
+            realisations,
+            no_baseline,
+        } => {
             let campaign = bench::reference_campaign(&repo_root())?;
             let cpu = match backend {
                 BackendChoice::Cpu => CpuBackend::new(threads)?,
@@ -122,7 +151,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 let mut base = campaign.clone();
                 base.settings.exact_wave_sums = true;
                 let (s, steps) = bench::time_backend(&base, &cpu, r)?;
-                println!("baseline (sin/cos per component per step): {}", bench::line("cpu", cpu.threads(), r, steps, comps, s));
+                println!(
+                    "baseline (sin/cos per component per step): {}",
+                    bench::line("cpu", cpu.threads(), r, steps, comps, s)
+                );
             }
             let (s, steps) = bench::time_backend(&campaign, &cpu, r)?;
             println!("{}", bench::line("cpu", cpu.threads(), r, steps, comps, s));

@@ -22,7 +22,10 @@ pub fn expand(campaign: &Campaign, seeds: u32) -> Result<Vec<Realisation>, Campa
         return Err(invalid(
             &campaign.path,
             "campaign.max_realisations",
-            format!("{} conditions x {seeds} seeds = {n} realisations, more than the guard of {max}", campaign.conditions.len()),
+            format!(
+                "{} conditions x {seeds} seeds = {n} realisations, more than the guard of {max}",
+                campaign.conditions.len()
+            ),
             "use fewer seeds, headings or environments, or raise max_realisations",
         ));
     }

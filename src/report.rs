@@ -94,7 +94,13 @@ pub fn outcome_from_values(v: &[f64]) -> Outcome {
 }
 
 fn label_fields(l: &ConditionLabels) -> Vec<String> {
-    vec![l.method.clone(), format!("{}", l.wave_heading_deg), l.environment.clone(), l.wind.clone(), l.gain_set.clone()]
+    vec![
+        l.method.clone(),
+        format!("{}", l.wave_heading_deg),
+        l.environment.clone(),
+        l.wind.clone(),
+        l.gain_set.clone(),
+    ]
 }
 
 pub fn realisation_header() -> Vec<String> {
@@ -159,11 +165,23 @@ pub fn summary_csv(campaign: &Campaign, rows: &[(Realisation, Outcome)]) -> anyh
         header.push(name.into());
         header.push(format!("{name}_ci95"));
     }
-    for name in ["radius_max_mean_m", "radius_max_mean_m_ci95", "radius_max_mpm_m", "radius_max_p90_m", "radius_max_max_m"] {
+    for name in [
+        "radius_max_mean_m",
+        "radius_max_mean_m_ci95",
+        "radius_max_mpm_m",
+        "radius_max_p90_m",
+        "radius_max_max_m",
+    ] {
         header.push(name.into());
     }
     if model_scale {
-        for name in ["mean_force_fs_kn", "mean_force_fs_kn_ci95", "sd_position_fs_m", "radius_max_mean_fs_m", "radius_max_p90_fs_m"] {
+        for name in [
+            "mean_force_fs_kn",
+            "mean_force_fs_kn_ci95",
+            "sd_position_fs_m",
+            "radius_max_mean_fs_m",
+            "radius_max_p90_fs_m",
+        ] {
             header.push(name.into());
         }
     }
@@ -171,7 +189,11 @@ pub fn summary_csv(campaign: &Campaign, rows: &[(Realisation, Outcome)]) -> anyh
     w.write_record(&header)?;
     let fs = campaign.to_full_scale;
     for (ci, cond) in campaign.conditions.iter().enumerate() {
-        let vals: Vec<[f64; 24]> = rows.iter().filter(|(r, _)| r.condition == ci).map(|(_, o)| outcome_values(o, campaign)).collect();
+        let vals: Vec<[f64; 24]> = rows
+            .iter()
+            .filter(|(r, _)| r.condition == ci)
+            .map(|(_, o)| outcome_values(o, campaign))
+            .collect();
         if vals.is_empty() {
             continue;
         }
@@ -192,9 +214,15 @@ pub fn summary_csv(campaign: &Campaign, rows: &[(Realisation, Outcome)]) -> anyh
             let (fm, fh) = mean_ci95(&column(|v| v[21]));
             let (sp, _) = mean_ci95(&column(|v| v[14]));
             rec.extend(
-                [fs.force(fm) / 1000.0, fs.force(fh) / 1000.0, fs.length(sp), fs.length(rm), fs.length(p90)]
-                    .iter()
-                    .map(|v| v.to_string()),
+                [
+                    fs.force(fm) / 1000.0,
+                    fs.force(fh) / 1000.0,
+                    fs.length(sp),
+                    fs.length(rm),
+                    fs.length(p90),
+                ]
+                .iter()
+                .map(|v| v.to_string()),
             );
         }
         w.write_record(&rec)?;

@@ -58,7 +58,12 @@ pub fn fingerprint(parts: &[&[u8]]) -> u64 {
 fn campaign_hash(c: &Campaign, seeds: u32) -> String {
     format!(
         "{:016x}",
-        fingerprint(&[c.text.as_bytes(), c.vessel_text.as_bytes(), &seeds.to_le_bytes(), env!("CARGO_PKG_VERSION").as_bytes()])
+        fingerprint(&[
+            c.text.as_bytes(),
+            c.vessel_text.as_bytes(),
+            &seeds.to_le_bytes(),
+            env!("CARGO_PKG_VERSION").as_bytes()
+        ])
     )
 }
 
@@ -76,7 +81,10 @@ fn read_partial(path: &Path, hash: &str, matrix: &[Realisation]) -> anyhow::Resu
             path.display()
         );
     }
-    let mut rdr = csv::ReaderBuilder::new().comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .flexible(true)
+        .from_reader(text.as_bytes());
     let width = report::realisation_header().len();
     let mut rows = Vec::new();
     for rec in rdr.records() {
@@ -101,7 +109,8 @@ pub fn run(campaign: &Campaign, backend: &dyn Backend, opts: &RunOptions) -> any
         bail!("--seeds must be at least 1");
     }
     let matrix = expand(campaign, seeds)?;
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
     let hash = campaign_hash(campaign, seeds);
     let partial_path = opts.out.join("realisations.partial.csv");
     let mut done: Vec<(Realisation, Outcome)> = Vec::new();
@@ -133,7 +142,11 @@ pub fn run(campaign: &Campaign, backend: &dyn Backend, opts: &RunOptions) -> any
         resumed,
         backend.describe()
     );
-    let bar = if opts.progress { ProgressBar::new(matrix.len() as u64) } else { ProgressBar::hidden() };
+    let bar = if opts.progress {
+        ProgressBar::new(matrix.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} realisations  {per_sec}  elapsed {elapsed}  left {eta}")
             .unwrap(),
@@ -155,7 +168,10 @@ pub fn run(campaign: &Campaign, backend: &dyn Backend, opts: &RunOptions) -> any
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
     done.sort_by_key(|(r, _)| r.index);
-    report::write_atomic(&opts.out.join("realisations.csv"), &report::realisations_csv(campaign, &done)?)?;
+    report::write_atomic(
+        &opts.out.join("realisations.csv"),
+        &report::realisations_csv(campaign, &done)?,
+    )?;
     let summary = report::summary_csv(campaign, &done)?;
     report::write_atomic(&opts.out.join("summary.csv"), &summary)?;
     let steps = campaign.settings.warmup_steps() + campaign.settings.record_steps();
@@ -173,7 +189,10 @@ pub fn run(campaign: &Campaign, backend: &dyn Backend, opts: &RunOptions) -> any
         wall_seconds: wall,
         steps_per_realisation: steps,
         realisation_steps_per_second: computed as f64 * steps as f64 / wall.max(1e-9),
-        finished_unix_s: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0),
+        finished_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0),
         campaign_file: &campaign.text,
         vessel_file: &campaign.vessel_text,
     };

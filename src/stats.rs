@@ -21,7 +21,9 @@ pub fn mean_ci95(x: &[f64]) -> (f64, f64) {
     if x.len() < 2 {
         return (mean, f64::NAN);
     }
-    let t = StudentsT::new(0.0, 1.0, (x.len() - 1) as f64).unwrap().inverse_cdf(0.975);
+    let t = StudentsT::new(0.0, 1.0, (x.len() - 1) as f64)
+        .unwrap()
+        .inverse_cdf(0.975);
     (mean, t * sd / (x.len() as f64).sqrt())
 }
 

@@ -59,7 +59,12 @@ mod tests {
         assert!((f.time(1.0) - 6.3246).abs() < 1e-3);
         assert!((f.force(1.0) / 65_600.0 - 1.0).abs() < 1e-9);
         // The paper's check: 29.26 N model scale -> 191 t with no density ratio.
-        let tonnes = Froude { length: 40.0, density: 1.0 }.force(29.26) / (1000.0 * 9.808);
+        let tonnes = Froude {
+            length: 40.0,
+            density: 1.0,
+        }
+        .force(29.26)
+            / (1000.0 * 9.808);
         assert!((tonnes - 191.0).abs() < 0.5, "{tonnes}");
     }
 }

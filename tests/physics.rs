@@ -29,7 +29,9 @@ fn mooring_decay_period_and_rate() {
     let mut c = common::campaign(dir.path(), "decay", &body);
     c.settings.initial_offset = Some([0.1, 0.0, 0.0]);
     let cond = &c.conditions[0].condition;
-    let Holding::Mooring { stiffness } = cond.holding else { panic!() };
+    let Holding::Mooring { stiffness } = cond.holding else {
+        panic!()
+    };
     let m = c.vessel.mass_matrix()[0][0];
     let d = c.vessel.linear_damping[0];
     let k = stiffness[0];
@@ -57,7 +59,10 @@ fn mooring_decay_period_and_rate() {
     }
     let ratio = (peaks[2] / peaks[0]).powf(0.5);
     let expect = (-zeta * wn * td).exp();
-    assert!((ratio / expect - 1.0).abs() < 0.03, "peak ratio {ratio:.4} vs {expect:.4}");
+    assert!(
+        (ratio / expect - 1.0).abs() < 0.03,
+        "peak ratio {ratio:.4} vs {expect:.4}"
+    );
 }
 
 /// A steady beam current on a mooring gives offset F / K; on DP without integral action, F / P.
@@ -81,9 +86,17 @@ fn steady_current_offset_is_force_over_stiffness() {
         let o = simulate(&c.vessel, &c.conditions[i].condition, &c.settings, 0, None);
         let expect = f / stiffness;
         let y = o.mean_position[1];
-        assert!((y / expect - 1.0).abs() < 0.01, "{}: offset {y:.5} m vs F/K {expect:.5} m", c.conditions[i].labels.method);
+        assert!(
+            (y / expect - 1.0).abs() < 0.01,
+            "{}: offset {y:.5} m vs F/K {expect:.5} m",
+            c.conditions[i].labels.method
+        );
         // And the stationkeeping force reports the environmental load, F.
-        assert!((o.mean_force[1] / f - 1.0).abs() < 0.01, "force {} vs {f}", o.mean_force[1]);
+        assert!(
+            (o.mean_force[1] / f - 1.0).abs() < 0.01,
+            "force {} vs {f}",
+            o.mean_force[1]
+        );
     }
 }
 
@@ -100,7 +113,12 @@ fn wave_record_variance_matches_spectrum() {
     let c = common::campaign(dir.path(), "waves", &body);
     let cond = &c.conditions[0].condition;
     let w = cond.waves.as_ref().unwrap();
-    let discrete_m0: f64 = w.frequencies.omega.iter().map(|&om| w.spectrum.density(om) * w.frequencies.d_omega).sum();
+    let discrete_m0: f64 = w
+        .frequencies
+        .omega
+        .iter()
+        .map(|&om| w.spectrum.density(om) * w.frequencies.d_omega)
+        .sum();
     // Truncation to [0.6, 3.5] wp and random frequencies in bins cost under 1.5% of m0.
     assert!((4.0 * discrete_m0.sqrt() / 0.092 - 1.0).abs() < 0.015);
     let seeds = 24;
@@ -109,9 +127,15 @@ fn wave_record_variance_matches_spectrum() {
         let o = simulate(&c.vessel, cond, &c.settings, s, None);
         // 3-hour record, 200 components: record variance within 6% of the component sum.
         let (hr, hc) = (o.hs_record, o.hs_components);
-        assert!((hr / hc - 1.0).abs() < 0.06, "seed {s}: Hs record {hr} vs components {hc}");
+        assert!(
+            (hr / hc - 1.0).abs() < 0.06,
+            "seed {s}: Hs record {hr} vs components {hc}"
+        );
         m0_mean += (hc / 4.0).powi(2) / seeds as f64;
     }
     // E[sum a^2/2] = sum S dw; each seed's sum has a relative sd of ~1/sqrt(N_eff) ~ 0.15.
-    assert!((m0_mean / discrete_m0 - 1.0).abs() < 0.1, "mean m0 {m0_mean} vs {discrete_m0}");
+    assert!(
+        (m0_mean / discrete_m0 - 1.0).abs() < 0.1,
+        "mean m0 {m0_mean} vs {discrete_m0}"
+    );
 }

@@ -30,7 +30,12 @@ impl Backend for CpuBackend {
         format!("cpu (rayon, {} threads)", self.threads())
     }
 
-    fn run(&self, campaign: &Campaign, batch: &[Realisation], progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<Outcome>> {
+    fn run(
+        &self,
+        campaign: &Campaign,
+        batch: &[Realisation],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<Outcome>> {
         Ok(self.pool.install(|| {
             batch
                 .par_iter()

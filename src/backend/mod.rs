@@ -11,5 +11,10 @@ pub trait Backend {
     /// Short description for logs and the manifest (e.g. "cpu (rayon, 2 threads)").
     fn describe(&self) -> String;
     /// Outcomes of `batch`, in the same order; `progress(n)` is called as realisations finish.
-    fn run(&self, campaign: &Campaign, batch: &[Realisation], progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<Outcome>>;
+    fn run(
+        &self,
+        campaign: &Campaign,
+        batch: &[Realisation],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> anyhow::Result<Vec<Outcome>>;
 }

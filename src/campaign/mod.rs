@@ -50,7 +50,12 @@ pub(crate) fn positive(file: &Path, key: &str, value: f64) -> Result<f64, Campai
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(invalid(file, key, format!("must be a positive number, found {value}"), "give a value greater than zero"))
+        Err(invalid(
+            file,
+            key,
+            format!("must be a positive number, found {value}"),
+            "give a value greater than zero",
+        ))
     }
 }
 
@@ -106,7 +111,12 @@ impl Campaign {
         positive(file, "campaign.g", c.g)?;
         positive(file, "campaign.rho_air", c.rho_air)?;
         if c.seeds == 0 {
-            return Err(invalid(file, "campaign.seeds", "must be at least 1", "set `seeds = 20` (or override with --seeds)"));
+            return Err(invalid(
+                file,
+                "campaign.seeds",
+                "must be at least 1",
+                "set `seeds = 20` (or override with --seeds)",
+            ));
         }
         let rho = match c.scale {
             Scale::Model => positive(file, "campaign.rho_water_model", c.rho_water_model)?,
@@ -123,22 +133,47 @@ impl Campaign {
         positive(file, "time.dt_s", t.dt_s)?;
         positive(file, "time.duration_s", t.duration_s)?;
         if !(t.warmup_s >= 0.0) {
-            return Err(invalid(file, "time.warmup_s", "must be zero or positive", "set `warmup_s = 0` or more"));
+            return Err(invalid(
+                file,
+                "time.warmup_s",
+                "must be zero or positive",
+                "set `warmup_s = 0` or more",
+            ));
         }
         let steps = (t.warmup_s + t.duration_s) / t.dt_s;
         if steps > 4.0e7 {
-            return Err(invalid(file, "time.duration_s", format!("{steps:.0} steps per realisation is more than 40 million"), "shorten the duration or lengthen dt_s"));
+            return Err(invalid(
+                file,
+                "time.duration_s",
+                format!("{steps:.0} steps per realisation is more than 40 million"),
+                "shorten the duration or lengthen dt_s",
+            ));
         }
         let vessel_path = path.parent().unwrap_or(Path::new(".")).join(&spec.vessel);
         let (vessel, vessel_text, vessel_file) = vessel::load(&vessel_path, &spec, rho)?;
         if spec.headings_deg.is_empty() {
-            return Err(invalid(file, "headings_deg", "is empty", "list at least one wave heading, e.g. `headings_deg = [0, 45, 90]`"));
+            return Err(invalid(
+                file,
+                "headings_deg",
+                "is empty",
+                "list at least one wave heading, e.g. `headings_deg = [0, 45, 90]`",
+            ));
         }
         if spec.methods.is_empty() {
-            return Err(invalid(file, "methods", "is empty", "list at least one of \"dp\", \"mooring_<name>\""));
+            return Err(invalid(
+                file,
+                "methods",
+                "is empty",
+                "list at least one of \"dp\", \"mooring_<name>\"",
+            ));
         }
         if spec.environments.is_empty() {
-            return Err(invalid(file, "environment", "no [[environment]] tables", "add at least one [[environment]] with a `name`"));
+            return Err(invalid(
+                file,
+                "environment",
+                "no [[environment]] tables",
+                "add at least one [[environment]] with a `name`",
+            ));
         }
         let settings = Settings {
             dt: t.dt_s,
@@ -153,28 +188,63 @@ impl Campaign {
             let key = format!("methods[{mi}]");
             let gain_sets: Vec<Option<&String>> = if method == "dp" {
                 if spec.gain_sets.is_empty() {
-                    return Err(invalid(file, "gain_sets", "is empty but the `dp` method is listed", "list a gain set, e.g. `gain_sets = [\"dp\"]`"));
+                    return Err(invalid(
+                        file,
+                        "gain_sets",
+                        "is empty but the `dp` method is listed",
+                        "list a gain set, e.g. `gain_sets = [\"dp\"]`",
+                    ));
                 }
                 spec.gain_sets.iter().map(Some).collect()
             } else if let Some(name) = method.strip_prefix("mooring_") {
                 if !vessel_file.mooring.contains_key(name) {
-                    return Err(invalid(file, &key, format!("method `{method}` needs `[mooring.{name}]` in {}", vessel_path.display()), format!("use one of: {}", vessel_file.mooring.keys().map(|k| format!("mooring_{k}")).collect::<Vec<_>>().join(", "))));
+                    return Err(invalid(
+                        file,
+                        &key,
+                        format!(
+                            "method `{method}` needs `[mooring.{name}]` in {}",
+                            vessel_path.display()
+                        ),
+                        format!(
+                            "use one of: {}",
+                            vessel_file
+                                .mooring
+                                .keys()
+                                .map(|k| format!("mooring_{k}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ));
                 }
                 vec![None]
             } else {
-                return Err(invalid(file, &key, format!("unknown method `{method}`"), "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file"));
+                return Err(invalid(
+                    file,
+                    &key,
+                    format!("unknown method `{method}`"),
+                    "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file",
+                ));
             };
             for &heading in &spec.headings_deg {
                 for (ei, env) in spec.environments.iter().enumerate() {
                     for gain_set in &gain_sets {
                         let holding = match gain_set {
-                            Some(g) => Holding::Dp(Box::new(vessel::dp_system(&vessel, &vessel_file, &vessel_path, &spec, file, g, env_peak(&spec, ei))?)),
+                            Some(g) => Holding::Dp(Box::new(vessel::dp_system(
+                                &vessel,
+                                &vessel_file,
+                                &vessel_path,
+                                &spec,
+                                file,
+                                g,
+                                env_peak(&spec, ei),
+                            )?)),
                             None => {
                                 let m = &vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
                                 vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
                             }
                         };
-                        let (condition, wind_label) = environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
+                        let (condition, wind_label) =
+                            environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
                         conditions.push(ConditionEntry {
                             labels: ConditionLabels {
                                 method: method.clone(),
@@ -242,15 +312,29 @@ fn environment(
     let waves = match env_waves(spec, ei) {
         None => None,
         Some(w) => {
-            let k = if env.waves.is_some() { key("waves") } else { "waves".to_string() };
+            let k = if env.waves.is_some() {
+                key("waves")
+            } else {
+                "waves".to_string()
+            };
             positive(file, &format!("{k}.hs_m"), w.hs_m)?;
             positive(file, &format!("{k}.tp_s"), w.tp_s)?;
             positive(file, &format!("{k}.gamma"), w.gamma)?;
             if w.components == 0 || w.components > 100_000 {
-                return Err(invalid(file, &format!("{k}.components"), format!("{} components", w.components), "use between 1 and 100,000 (typically 100-300)"));
+                return Err(invalid(
+                    file,
+                    &format!("{k}.components"),
+                    format!("{} components", w.components),
+                    "use between 1 and 100,000 (typically 100-300)",
+                ));
             }
             if !(w.omega_min_factor > 0.0 && w.omega_max_factor > w.omega_min_factor) {
-                return Err(invalid(file, &format!("{k}.omega_min_factor"), "needs 0 < omega_min_factor < omega_max_factor", "use e.g. 0.6 and 3.5"));
+                return Err(invalid(
+                    file,
+                    &format!("{k}.omega_min_factor"),
+                    "needs 0 < omega_min_factor < omega_max_factor",
+                    "use e.g. 0.6 and 3.5",
+                ));
             }
             let spectrum = Jonswap::new(w.hs_m, w.tp_s, w.gamma);
             let wp = spectrum.peak_omega();
@@ -271,9 +355,17 @@ fn environment(
         None => None,
         Some(w) => {
             if !(w.speed_mps >= 0.0) {
-                return Err(invalid(file, &key("wind.speed_mps"), "must be zero or positive", "give the mean wind speed in m/s at the campaign scale"));
+                return Err(invalid(
+                    file,
+                    &key("wind.speed_mps"),
+                    "must be zero or positive",
+                    "give the mean wind speed in m/s at the campaign scale",
+                ));
             }
-            label = w.label.clone().unwrap_or_else(|| format!("{}mps_{}deg", w.speed_mps, w.direction_deg));
+            label = w
+                .label
+                .clone()
+                .unwrap_or_else(|| format!("{}mps_{}deg", w.speed_mps, w.direction_deg));
             let gust = if w.gust_components > 0 {
                 Some(npd_gust(w, to_full))
             } else {
@@ -290,7 +382,12 @@ fn environment(
         None => None,
         Some(c) => {
             if !(c.speed_mps >= 0.0) {
-                return Err(invalid(file, &key("current.speed_mps"), "must be zero or positive", "give the current speed in m/s at the campaign scale"));
+                return Err(invalid(
+                    file,
+                    &key("current.speed_mps"),
+                    "must be zero or positive",
+                    "give the current speed in m/s at the campaign scale",
+                ));
             }
             Some(Current {
                 speed: c.speed_mps,
@@ -336,14 +433,23 @@ pub(crate) fn losses(spec: &schema::LossSpec, vessel: &Vessel, file: &Path) -> R
         if v > 0.0 && v <= 1.0 {
             Ok(v)
         } else {
-            Err(invalid(file, key, format!("efficiency {v} is outside (0, 1]"), "give a fraction, e.g. 0.93"))
+            Err(invalid(
+                file,
+                key,
+                format!("efficiency {v} is outside (0, 1]"),
+                "give a fraction, e.g. 0.93",
+            ))
         }
     };
     if let Some(e) = spec.uniform_efficiency {
-        out.push(ThrustLoss::UniformEfficiency { efficiency: frac("dp.losses.uniform_efficiency", e)? });
+        out.push(ThrustLoss::UniformEfficiency {
+            efficiency: frac("dp.losses.uniform_efficiency", e)?,
+        });
     }
     if let Some(e) = spec.thruster_hull {
-        out.push(ThrustLoss::ThrusterHull { efficiency: frac("dp.losses.thruster_hull", e)? });
+        out.push(ThrustLoss::ThrusterHull {
+            efficiency: frac("dp.losses.thruster_hull", e)?,
+        });
     }
     if spec.thruster_interaction {
         out.push(ThrustLoss::ThrusterInteraction {

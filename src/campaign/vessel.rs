@@ -67,12 +67,25 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         [x_rel(v.hydro.wamit_origin_from_ap_m), 0.0, 0.0],
     );
     let added_mass = hydro.added_mass_3dof(v.hydro.added_mass).ok_or_else(|| {
-        invalid(path, "hydro.added_mass", format!("the WAMIT .1 file has no {:?} rows", v.hydro.added_mass), "choose the other of \"zero_frequency\" / \"infinite_frequency\", or rerun WAMIT with PER = 0 and -1")
+        invalid(
+            path,
+            "hydro.added_mass",
+            format!("the WAMIT .1 file has no {:?} rows", v.hydro.added_mass),
+            "choose the other of \"zero_frequency\" / \"infinite_frequency\", or rerun WAMIT with PER = 0 and -1",
+        )
     })?;
-    let diag = [added_mass[0][0] + mass, added_mass[1][1] + mass, added_mass[2][2] + inertia_z];
+    let diag = [
+        added_mass[0][0] + mass,
+        added_mass[1][1] + mass,
+        added_mass[2][2] + inertia_z,
+    ];
     let mut linear_damping = [0.0; 3];
     for k in 0..3 {
-        let tc = positive(path, &format!("hydro.damping_time_constants_s[{k}]"), v.hydro.damping_time_constants_s[k])?;
+        let tc = positive(
+            path,
+            &format!("hydro.damping_time_constants_s[{k}]"),
+            v.hydro.damping_time_constants_s[k],
+        )?;
         linear_damping[k] = diag[k] / f.time(tc);
     }
     let ts = &v.thrusters;
@@ -85,7 +98,12 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         positive(path, key, val)?;
     }
     if v.thruster_list.is_empty() {
-        return Err(invalid(path, "thruster", "no [[thruster]] tables", "add one [[thruster]] per unit with id, x_from_ap_m, y_m, bollard_k"));
+        return Err(invalid(
+            path,
+            "thruster",
+            "no [[thruster]] tables",
+            "add one [[thruster]] per unit with id, x_from_ap_m, y_m, bollard_k",
+        ));
     }
     let mut thrusters = Vec::new();
     for (i, t) in v.thruster_list.iter().enumerate() {
@@ -107,7 +125,11 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         inertia_z,
         added_mass,
         linear_damping,
-        measurement_point: [x_rel(v.measurement_point.x_from_ap_m), f.length(v.measurement_point.y_m), f.length(v.measurement_point.z_m)],
+        measurement_point: [
+            x_rel(v.measurement_point.x_from_ap_m),
+            f.length(v.measurement_point.y_m),
+            f.length(v.measurement_point.z_m),
+        ],
         wind: Blendermann {
             frontal_area: f.area(positive(path, "wind.frontal_area_m2", w.frontal_area_m2)?),
             lateral_area: f.area(positive(path, "wind.lateral_area_m2", w.lateral_area_m2)?),
@@ -142,9 +164,21 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
 fn gains(g: &GainSpec, f: &Froude) -> Gains {
     let per_rad = 180.0 / PI;
     Gains {
-        p: [f.scale(g.p_surge_n_per_m, 2.0, 1.0), f.scale(g.p_sway_n_per_m, 2.0, 1.0), f.scale(g.p_yaw_nm_per_deg * per_rad, 4.0, 1.0)],
-        d: [f.scale(g.d_surge_ns_per_m, 2.5, 1.0), f.scale(g.d_sway_ns_per_m, 2.5, 1.0), f.scale(g.d_yaw_nms_per_deg * per_rad, 4.5, 1.0)],
-        i: [f.scale(g.i_surge_n_per_ms, 1.5, 1.0), f.scale(g.i_sway_n_per_ms, 1.5, 1.0), f.scale(g.i_yaw_nm_per_degs * per_rad, 3.5, 1.0)],
+        p: [
+            f.scale(g.p_surge_n_per_m, 2.0, 1.0),
+            f.scale(g.p_sway_n_per_m, 2.0, 1.0),
+            f.scale(g.p_yaw_nm_per_deg * per_rad, 4.0, 1.0),
+        ],
+        d: [
+            f.scale(g.d_surge_ns_per_m, 2.5, 1.0),
+            f.scale(g.d_sway_ns_per_m, 2.5, 1.0),
+            f.scale(g.d_yaw_nms_per_deg * per_rad, 4.5, 1.0),
+        ],
+        i: [
+            f.scale(g.i_surge_n_per_ms, 1.5, 1.0),
+            f.scale(g.i_sway_n_per_ms, 1.5, 1.0),
+            f.scale(g.i_yaw_nm_per_degs * per_rad, 3.5, 1.0),
+        ],
     }
 }
 
@@ -166,10 +200,22 @@ pub(super) fn dp_system(
     peak: Option<f64>,
 ) -> Result<DpSystem, CampaignError> {
     let f = conversion(v, spec, campaign_rho(spec));
-    let g = spec.gains.get(gain_set).or_else(|| v.gains.get(gain_set)).ok_or_else(|| {
-        let known: Vec<&String> = spec.gains.keys().chain(v.gains.keys()).collect();
-        invalid(campaign_path, "gain_sets", format!("no gain set `{gain_set}` in the campaign's [gains] or in {}", vessel_path.display()), format!("use one of {known:?} or add [gains.{gain_set}]"))
-    })?;
+    let g = spec
+        .gains
+        .get(gain_set)
+        .or_else(|| v.gains.get(gain_set))
+        .ok_or_else(|| {
+            let known: Vec<&String> = spec.gains.keys().chain(v.gains.keys()).collect();
+            invalid(
+                campaign_path,
+                "gain_sets",
+                format!(
+                    "no gain set `{gain_set}` in the campaign's [gains] or in {}",
+                    vessel_path.display()
+                ),
+                format!("use one of {known:?} or add [gains.{gain_set}]"),
+            )
+        })?;
     let gains = gains(g, &f);
     let o = &v.observer;
     let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(f.scale(0.65, -0.5, 0.0));
@@ -188,12 +234,26 @@ pub(super) fn dp_system(
         }
     });
     let keepouts = if spec.dp.keepout {
-        let ko = v.keepout.as_ref().ok_or_else(|| invalid(campaign_path, "dp.keepout", format!("{} defines no [keepout]", vessel_path.display()), "add [keepout] groups to the vessel file or set keepout = false"))?;
+        let ko = v.keepout.as_ref().ok_or_else(|| {
+            invalid(
+                campaign_path,
+                "dp.keepout",
+                format!("{} defines no [keepout]", vessel_path.display()),
+                "add [keepout] groups to the vessel file or set keepout = false",
+            )
+        })?;
         let mut groups = Vec::new();
         for (gi, grp) in ko.groups.iter().enumerate() {
             let mut idx = Vec::new();
             for id in grp {
-                let i = v.thruster_list.iter().position(|t| t.id == *id).ok_or_else(|| invalid(vessel_path, &format!("keepout.groups[{gi}]"), format!("no thruster with id {id}"), "use the ids of the [[thruster]] tables"))?;
+                let i = v.thruster_list.iter().position(|t| t.id == *id).ok_or_else(|| {
+                    invalid(
+                        vessel_path,
+                        &format!("keepout.groups[{gi}]"),
+                        format!("no thruster with id {id}"),
+                        "use the ids of the [[thruster]] tables",
+                    )
+                })?;
                 idx.push(i);
             }
             groups.push(idx);
@@ -212,12 +272,21 @@ pub(super) fn dp_system(
 }
 
 /// Mooring springs converted to the campaign scale (N/m: L^2 rho; N m/rad: L^4 rho).
-pub(super) fn mooring_stiffness(m: &MooringSpec, path: &Path, v: &VesselFile, spec: &CampaignFile) -> Result<Holding, CampaignError> {
+pub(super) fn mooring_stiffness(
+    m: &MooringSpec,
+    path: &Path,
+    v: &VesselFile,
+    spec: &CampaignFile,
+) -> Result<Holding, CampaignError> {
     let f = conversion(v, spec, campaign_rho(spec));
     positive(path, "mooring.surge_n_per_m", m.surge_n_per_m)?;
     positive(path, "mooring.sway_n_per_m", m.sway_n_per_m)?;
     positive(path, "mooring.yaw_nm_per_deg", m.yaw_nm_per_deg)?;
     Ok(Holding::Mooring {
-        stiffness: [f.scale(m.surge_n_per_m, 2.0, 1.0), f.scale(m.sway_n_per_m, 2.0, 1.0), f.scale(m.yaw_nm_per_deg * 180.0 / PI, 4.0, 1.0)],
+        stiffness: [
+            f.scale(m.surge_n_per_m, 2.0, 1.0),
+            f.scale(m.sway_n_per_m, 2.0, 1.0),
+            f.scale(m.yaw_nm_per_deg * 180.0 / PI, 4.0, 1.0),
+        ],
     })
 }

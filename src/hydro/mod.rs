@@ -88,11 +88,7 @@ impl Hydro {
         for (i, &mi) in modes.iter().enumerate() {
             for (j, &mj) in modes.iter().enumerate() {
                 let k = 3 + (mi >= 3) as i32 + (mj >= 3) as i32;
-                a[i][j] = BODY_SIGN[mi]
-                    * BODY_SIGN[mj]
-                    * self.rho
-                    * self.length_unit.powi(k)
-                    * abar[mi][mj];
+                a[i][j] = BODY_SIGN[mi] * BODY_SIGN[mj] * self.rho * self.length_unit.powi(k) * abar[mi][mj];
             }
         }
         // Refer to the CG: nu_origin = H nu_cg, A_cg = H^T A H (kinetic energy is invariant).

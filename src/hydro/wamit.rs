@@ -20,16 +20,9 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum WamitError {
     #[error("cannot read WAMIT file {path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}: {msg}")]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    Parse { path: PathBuf, line: usize, msg: String },
     #[error("no WAMIT output in {dir}: expected a `<stem>.1` file (added mass and damping); set `hydro.wamit_stem` if the folder holds several")]
     NoStem { dir: PathBuf },
 }
@@ -126,12 +119,7 @@ fn position(grid: &[f64], x: f64) -> usize {
 /// Read a `.1` file.
 pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitError> {
     let rows = read_rows(path)?;
-    let periods = sorted_unique(
-        rows.iter()
-            .map(|(_, r)| r[0])
-            .filter(|&p| p > 0.0)
-            .collect(),
-    );
+    let periods = sorted_unique(rows.iter().map(|(_, r)| r[0]).filter(|&p| p > 0.0).collect());
     let mut out = AddedMassDamping {
         added_mass: vec![[[0.0; 6]; 6]; periods.len()],
         damping: vec![[[0.0; 6]; 6]; periods.len()],
@@ -243,19 +231,13 @@ impl WamitDatabase {
                     .collect();
                 stems.sort();
                 if stems.len() != 1 {
-                    return Err(WamitError::NoStem {
-                        dir: dir.to_path_buf(),
-                    });
+                    return Err(WamitError::NoStem { dir: dir.to_path_buf() });
                 }
                 stems.remove(0)
             }
         };
         let file = |ext: &str| dir.join(format!("{stem}.{ext}"));
-        let drift_path = if file("9").exists() {
-            file("9")
-        } else {
-            file("8")
-        };
+        let drift_path = if file("9").exists() { file("9") } else { file("8") };
         Ok(Self {
             radiation: read_added_mass_damping(&file("1"))?,
             excitation: if file("3").exists() {

@@ -165,10 +165,18 @@ impl Allocator {
         for i in 0..n {
             let fi = self.project(i, f[i]);
             let mut t = fi.0.hypot(fi.1);
-            let scale = if t > self.max_thrust[i] { self.max_thrust[i] / t } else { 1.0 };
+            let scale = if t > self.max_thrust[i] {
+                self.max_thrust[i] / t
+            } else {
+                1.0
+            };
             t *= scale;
             out.thrust[i] = t;
-            out.azimuth[i] = if t > 1e-9 * self.max_thrust[i] { fi.1.atan2(fi.0) } else { previous_azimuth[i] };
+            out.azimuth[i] = if t > 1e-9 * self.max_thrust[i] {
+                fi.1.atan2(fi.0)
+            } else {
+                previous_azimuth[i]
+            };
             let (fx, fy) = (fi.0 * scale, fi.1 * scale);
             let (lx, ly) = self.lever[i];
             out.achieved[0] += fx;

@@ -75,7 +75,9 @@ pub enum Holding {
     Dp(Box<DpSystem>),
     /// Linear springs about the rest position, mooring force = -K x per axis (paper Tables 10,
     /// 11): [N/m, N/m, N m/rad].
-    Mooring { stiffness: [f64; 3] },
+    Mooring {
+        stiffness: [f64; 3],
+    },
 }
 
 /// Irregular waves of one environment.

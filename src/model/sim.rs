@@ -161,7 +161,16 @@ impl<'a> Environment<'a> {
                 .collect();
             PhasorBank::new(&g.omega, settings.dt, &coefs)
         });
-        (Self { exact: settings.exact_wave_sums, vessel, cond, waves, gust }, sea)
+        (
+            Self {
+                exact: settings.exact_wave_sums,
+                vessel,
+                cond,
+                waves,
+                gust,
+            },
+            sea,
+        )
     }
 
     fn wave_step(&mut self) -> WaveStep {
@@ -172,7 +181,11 @@ impl<'a> Environment<'a> {
                 elevation: 0.0,
             },
             Some(bank) => {
-                let s = if self.exact { bank.sums_exact_and_advance() } else { bank.sums_and_advance() };
+                let s = if self.exact {
+                    bank.sums_exact_and_advance()
+                } else {
+                    bank.sums_and_advance()
+                };
                 let newman = |k: usize| s[k][0] * s[0][0] + s[k][1] * s[0][1];
                 WaveStep {
                     drift: [newman(1), newman(2), newman(3)],
@@ -253,7 +266,13 @@ fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
 }
 
 /// Simulate one realisation: wave seed `seed` of condition `cond`.
-pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32, mut trace: Option<&mut Trace>) -> Outcome {
+pub fn simulate(
+    vessel: &Vessel,
+    cond: &Condition,
+    settings: &Settings,
+    seed: u32,
+    mut trace: Option<&mut Trace>,
+) -> Outcome {
     let dt = settings.dt;
     let (mut env, sea) = Environment::new(vessel, cond, settings, seed);
     let m_inv = inverse3(vessel.mass_matrix());
@@ -272,7 +291,11 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
         }
         let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), 0.0, [0.0; 3]);
         let hull = env.hull_load(env.relative_velocity(0.0, [0.0; 3]));
-        [f[0] + wind[0] + hull[0], f[1] + wind[1] + hull[1], f[2] + wind[2] + hull[2]]
+        [
+            f[0] + wind[0] + hull[0],
+            f[1] + wind[1] + hull[1],
+            f[2] + wind[2] + hull[2],
+        ]
     };
     // Earth origin: the measurement point at rest; the CG rests at -r_mp.
     let rest = [-rmp[0], -rmp[1], 0.0];
@@ -285,7 +308,13 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
         if integral {
             [0.0; 3]
         } else {
-            std::array::from_fn(|k| if stiffness[k] > 0.0 { mean_env[k] / stiffness[k] } else { 0.0 })
+            std::array::from_fn(|k| {
+                if stiffness[k] > 0.0 {
+                    mean_env[k] / stiffness[k]
+                } else {
+                    0.0
+                }
+            })
         }
     });
     let mut eta = [rest[0] + offset[0], rest[1] + offset[1], offset[2]];
@@ -362,7 +391,11 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
                 let e = [e[0], e[1], wrap(-psi_hat)];
                 let v = rot_t(psi_hat, [obs[0].lf_velocity(), obs[1].lf_velocity()]);
                 let v = [v[0], v[1], obs[2].lf_velocity()];
-                let ff = if d.wind_feedforward { env.wind_load(wind_speed, psi, nu) } else { [0.0; 3] };
+                let ff = if d.wind_feedforward {
+                    env.wind_load(wind_speed, psi, nu)
+                } else {
+                    [0.0; 3]
+                };
                 let mut tau = [0.0; 3];
                 for k in 0..3 {
                     if d.gains.i[k] > 0.0 {
@@ -372,8 +405,9 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
                 }
                 d.allocator.allocate(tau, &thr.azimuth, &mut alloc);
                 for i in 0..n_thr {
-                    out.max_thrust_utilisation =
-                        out.max_thrust_utilisation.max(alloc.thrust[i] / vessel.thrusters[i].max_thrust);
+                    out.max_thrust_utilisation = out
+                        .max_thrust_utilisation
+                        .max(alloc.thrust[i] / vessel.thrusters[i].max_thrust);
                 }
                 let delivered = thr.step(&vessel.thrusters, &d.losses, &alloc.thrust, &alloc.azimuth, dt);
                 // The DP predicts with its own demand, rotated to the earth frame.
@@ -405,7 +439,8 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u3
             tr.t.push(t);
             tr.eta.push(eta);
             tr.measured.push([meas[0], meas[1]]);
-            tr.estimate.push([obs[0].lf_position(), obs[1].lf_position(), obs[2].lf_position()]);
+            tr.estimate
+                .push([obs[0].lf_position(), obs[1].lf_position(), obs[2].lf_position()]);
             tr.force.push(station_force);
         }
         if step >= warm {

@@ -90,9 +90,7 @@ impl ThrustLoss {
     /// Factor on thruster `i` given every thruster's actual azimuth (rad) and thrust (N).
     pub fn factor(&self, i: usize, azimuth: &[f64], thrust: &[f64]) -> f64 {
         match self {
-            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => {
-                *efficiency
-            }
+            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => *efficiency,
             ThrustLoss::ThrusterInteraction { pairs } => {
                 let mut f = 1.0;
                 for p in pairs.iter().filter(|p| p.downstream == i) {

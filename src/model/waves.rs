@@ -52,8 +52,7 @@ impl Jonswap {
         }
         let wp = self.peak_omega();
         let sigma = if w <= wp { 0.07 } else { 0.09 };
-        let pm = 5.0 / 16.0 * self.hs * self.hs * wp.powi(4) * w.powi(-5)
-            * (-1.25 * (w / wp).powi(-4)).exp();
+        let pm = 5.0 / 16.0 * self.hs * self.hs * wp.powi(4) * w.powi(-5) * (-1.25 * (w / wp).powi(-4)).exp();
         let a_gamma = 1.0 - 0.287 * self.gamma.ln();
         let r = (-0.5 * ((w - wp) / (sigma * wp)).powi(2)).exp();
         self.norm * a_gamma * pm * self.gamma.powf(r)
@@ -153,12 +152,10 @@ impl SeaRealisation {
         for (i, &w) in freqs.omega.iter().enumerate() {
             let r = draw(campaign_seed, wave_seed, Stream::WaveComponents, i as u32);
             let mean_square = 2.0 * spectrum.density(w) * freqs.d_omega;
-            out.amplitude
-                .push((mean_square * -uniform_open(r[0]).ln()).sqrt());
+            out.amplitude.push((mean_square * -uniform_open(r[0]).ln()).sqrt());
             out.phase.push(2.0 * PI * uniform_open(r[1]));
-            out.direction.push(
-                mean_direction + spreading.map_or(0.0, |s| s.sample(uniform_open(r[2]))),
-            );
+            out.direction
+                .push(mean_direction + spreading.map_or(0.0, |s| s.sample(uniform_open(r[2]))));
         }
         out
     }

@@ -1,0 +1,223 @@
+//! Whole runs: determinism across threads, every shipped campaign, the command line, bad input,
+//! and resuming an interrupted run.
+
+mod common;
+
+use std::process::Command;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::backend::Backend;
+use dpmc::campaign::Campaign;
+use dpmc::matrix::expand;
+use dpmc::runner::{run, RunOptions};
+
+fn small_body() -> String {
+    format!(
+        "methods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n\
+         [dp]\nkeepout = true\n[dp.losses]\nthruster_interaction = true\n\
+         [[environment]]\nname = \"beam\"\nwind = {{ label = \"beam\", speed_mps = 1.79, direction_deg = 90.0, gust_components = 16 }}\n\
+         current = {{ speed_mps = 0.02, direction_deg = 30.0, relative_to = \"waves\" }}\n",
+        common::header(3, 0.05, 60.0, 5.0)
+    )
+}
+
+#[test]
+fn bit_identical_for_one_and_two_threads_and_repeat_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = common::campaign(dir.path(), "det", &small_body());
+    let batch = expand(&c, 3).unwrap();
+    let one = CpuBackend::new(1).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let two = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let again = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    assert_eq!(one, two);
+    assert_eq!(two, again);
+    // Different seeds are different seas.
+    assert_ne!(one[0].mean_force, one[1].mean_force);
+    // The same seed is the same sea in every condition: identical realised Hs.
+    assert_eq!(one[0].hs_components, one[3].hs_components);
+}
+
+/// Every campaign in campaigns/ (drillship-1to40.toml and any other) loads and runs, shortened.
+#[test]
+fn every_shipped_campaign_runs() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(common::repo().join("campaigns")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        n += 1;
+        let mut c = Campaign::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        c.settings.duration = 10.0 * c.settings.dt.max(0.05);
+        c.settings.warmup = 0.0;
+        let out = tempfile::tempdir().unwrap();
+        let summary = run(
+            &c,
+            &CpuBackend::new(2).unwrap(),
+            &RunOptions {
+                out: out.path().to_path_buf(),
+                seeds: Some(1),
+                fresh: false,
+                progress: false,
+            },
+        )
+        .unwrap();
+        let mut lines = summary.lines();
+        let header = lines.next().unwrap();
+        for col in [
+            "method",
+            "wave_heading_deg",
+            "wind",
+            "gain_set",
+            "seeds",
+            "mean_fx_n",
+            "mean_fx_n_ci95",
+            "mean_fy_n",
+            "mean_mz_nm",
+            "sd_position_m",
+            "radius_max_mean_m",
+            "radius_max_mean_m_ci95",
+        ] {
+            assert!(
+                header.split(',').any(|h| h == col),
+                "{}: summary lacks {col}",
+                path.display()
+            );
+        }
+        assert_eq!(lines.count(), c.conditions.len());
+        assert!(out.path().join("manifest.toml").exists() && out.path().join("realisations.csv").exists());
+    }
+    assert!(n >= 1);
+    assert!(common::repo().join("campaigns/drillship-1to40.toml").exists());
+}
+
+fn dpmc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dpmc"))
+}
+
+#[test]
+fn bad_input_names_file_key_and_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = format!(
+        "vessel = {:?}\n{}",
+        common::vessel_path().display().to_string(),
+        small_body()
+    );
+    let cases = [
+        (
+            good.replace("tp_s = 1.534", "tp_s = -1.0"),
+            "waves.tp_s",
+            "greater than zero",
+        ),
+        (
+            good.replace("\"mooring_s1\"", "\"mooring_s9\""),
+            "methods[1]",
+            "mooring_s1",
+        ),
+        (
+            good.replace("components = 60", "componets = 60"),
+            "componets",
+            "unknown field",
+        ),
+        (good.replace("dt_s = 0.05", "dt_s = 0.0"), "time.dt_s", "Fix"),
+    ];
+    for (i, (text, key, hint)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("bad{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = dpmc().args(["check", path.to_str().unwrap()]).output().unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("bad{i}.toml")) && err.contains(key) && err.contains(hint),
+            "case {i}: {err}"
+        );
+    }
+}
+
+#[test]
+fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "vessel = {:?}\n{}",
+        common::vessel_path().display().to_string(),
+        small_body()
+    );
+    let campaign = dir.path().join("c.toml");
+    std::fs::write(&campaign, text).unwrap();
+    let full = dir.path().join("full");
+    let st = dpmc()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            full.to_str().unwrap(),
+            "--seeds",
+            "2",
+            "--threads",
+            "2",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let rows = std::fs::read_to_string(full.join("realisations.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 4 * 2);
+    let manifest = std::fs::read_to_string(full.join("manifest.toml")).unwrap();
+    let hash = manifest
+        .lines()
+        .find_map(|l| l.strip_prefix("campaign_hash = "))
+        .unwrap()
+        .trim_matches('"')
+        .to_string();
+
+    // An interrupted run: two finished rows and a third cut off mid-line.
+    let part = dir.path().join("part");
+    std::fs::create_dir_all(&part).unwrap();
+    let lines: Vec<&str> = rows.lines().collect();
+    let torn = &lines[3][..lines[3].len() / 2];
+    std::fs::write(
+        part.join("realisations.partial.csv"),
+        format!(
+            "# dpmc partial {hash}\n{}\n{}\n{}\n{torn}",
+            lines[0], lines[1], lines[2]
+        ),
+    )
+    .unwrap();
+    let st = dpmc()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            part.to_str().unwrap(),
+            "--seeds",
+            "2",
+            "--threads",
+            "1",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert_eq!(std::fs::read_to_string(part.join("realisations.csv")).unwrap(), rows);
+    let m2 = std::fs::read_to_string(part.join("manifest.toml")).unwrap();
+    assert!(m2.contains("resumed_realisations = 2"), "{m2}");
+    assert!(!part.join("realisations.partial.csv").exists());
+
+    // A partial file of another campaign is refused, not mixed in.
+    std::fs::write(
+        part.join("realisations.partial.csv"),
+        "# dpmc partial 0000000000000000\n",
+    )
+    .unwrap();
+    let out = dpmc()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            part.to_str().unwrap(),
+            "--seeds",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--fresh"));
+}
