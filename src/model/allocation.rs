@@ -64,6 +64,8 @@ pub struct Allocation {
     pub azimuth: Vec<f64>,
     /// Net force [X, Y, N] the commanded thrusts would give without losses.
     pub achieved: [f64; 3],
+    force: Vec<(f64, f64)>,
+    free: Vec<bool>,
 }
 
 impl Allocator {
@@ -135,8 +137,12 @@ impl Allocator {
     /// Allocate `tau`; `previous_azimuth` is kept for thrusters given no thrust.
     pub fn allocate(&self, tau: [f64; 3], previous_azimuth: &[f64], out: &mut Allocation) {
         let n = self.lever.len();
-        let mut f = vec![(0.0, 0.0); n];
-        let mut free = vec![true; n];
+        let mut f = std::mem::take(&mut out.force);
+        let mut free = std::mem::take(&mut out.free);
+        f.clear();
+        f.resize(n, (0.0, 0.0));
+        free.clear();
+        free.resize(n, true);
         let mut residual = tau;
         for _pass in 0..3 {
             self.solve(residual, &free, &mut f);
@@ -183,6 +189,8 @@ impl Allocator {
             out.achieved[1] += fy;
             out.achieved[2] += lx * fy - ly * fx;
         }
+        out.force = f;
+        out.free = free;
     }
 }
 

@@ -10,6 +10,8 @@
 use std::f64::consts::PI;
 
 const RESYNC: u64 = 256;
+/// Components per vector group; banks are padded with zero-coefficient components to a multiple.
+const LANES: usize = 4;
 const TWO_POW_64: f64 = 18_446_744_073_709_551_616.0;
 
 /// The phase increment per step of a component of frequency `omega` (rad/s) with step `dt` (s).
@@ -41,6 +43,13 @@ pub struct PhasorBank<const K: usize> {
 impl<const K: usize> PhasorBank<K> {
     /// `coefs[i][k]` is the complex coefficient of output k for component i.
     pub fn new(omega: &[f64], dt: f64, coefs: &[[[f64; 2]; K]]) -> Self {
+        let pad = omega.len().next_multiple_of(LANES) - omega.len();
+        let omega: Vec<f64> = omega.iter().copied().chain(std::iter::repeat_n(0.0, pad)).collect();
+        let coefs: Vec<[[f64; 2]; K]> = coefs
+            .iter()
+            .copied()
+            .chain(std::iter::repeat_n([[0.0; 2]; K], pad))
+            .collect();
         let inc: Vec<u64> = omega.iter().map(|&w| phase_increment(w, dt)).collect();
         let rot: Vec<(f64, f64)> = inc.iter().map(|&p| phase_angle(p).sin_cos()).collect();
         let n = omega.len();
@@ -72,28 +81,47 @@ impl<const K: usize> PhasorBank<K> {
     }
 
     /// The K sums at the current step, then advance one step.
+    ///
+    /// Components are processed in groups of `LANES` with one partial sum per lane, added in a
+    /// fixed order at the end: the compiler can vectorise this without reassociating floating
+    /// point, so the result is the same on every machine and thread count.
     pub fn sums_and_advance(&mut self) -> [[f64; 2]; K] {
         let n = self.w_re.len();
-        let (wr, wi) = (&mut self.w_re[..n], &mut self.w_im[..n]);
-        let (rr, ri) = (&self.rot_re[..n], &self.rot_im[..n]);
-        let cr: [&[f64]; K] = std::array::from_fn(|k| &self.coef_re[k][..n]);
-        let ci: [&[f64]; K] = std::array::from_fn(|k| &self.coef_im[k][..n]);
-        let mut acc_re = [0.0f64; K];
-        let mut acc_im = [0.0f64; K];
-        for i in 0..n {
-            let (a, b) = (wr[i], wi[i]);
+        let groups = n / LANES;
+        let mut acc_re = [[0.0f64; LANES]; K];
+        let mut acc_im = [[0.0f64; LANES]; K];
+        for g in 0..groups {
+            let base = g * LANES;
+            let wr: &mut [f64; LANES] = (&mut self.w_re[base..base + LANES]).try_into().unwrap();
+            let wi: &mut [f64; LANES] = (&mut self.w_im[base..base + LANES]).try_into().unwrap();
+            let rr: &[f64; LANES] = self.rot_re[base..base + LANES].try_into().unwrap();
+            let ri: &[f64; LANES] = self.rot_im[base..base + LANES].try_into().unwrap();
             for k in 0..K {
-                acc_re[k] += cr[k][i] * a - ci[k][i] * b;
-                acc_im[k] += cr[k][i] * b + ci[k][i] * a;
+                let cr: &[f64; LANES] = self.coef_re[k][base..base + LANES].try_into().unwrap();
+                let ci: &[f64; LANES] = self.coef_im[k][base..base + LANES].try_into().unwrap();
+                for l in 0..LANES {
+                    acc_re[k][l] += cr[l] * wr[l] - ci[l] * wi[l];
+                    acc_im[k][l] += cr[l] * wi[l] + ci[l] * wr[l];
+                }
             }
-            wr[i] = a * rr[i] - b * ri[i];
-            wi[i] = a * ri[i] + b * rr[i];
+            for l in 0..LANES {
+                let (a, b) = (wr[l], wi[l]);
+                wr[l] = a * rr[l] - b * ri[l];
+                wi[l] = a * ri[l] + b * rr[l];
+            }
         }
         self.step += 1;
         if self.step % RESYNC == 0 {
             self.resync();
         }
-        std::array::from_fn(|k| [acc_re[k], acc_im[k]])
+        std::array::from_fn(|k| {
+            let mut s = [0.0; 2];
+            for l in 0..LANES {
+                s[0] += acc_re[k][l];
+                s[1] += acc_im[k][l];
+            }
+            s
+        })
     }
 
     /// The same sums as [`Self::sums_and_advance`] by direct trigonometry, then advance.

@@ -115,6 +115,8 @@ pub struct ThrusterState {
     pub azimuth: Vec<f64>,
     /// Delivered thrust (N) after losses, per thruster.
     pub thrust: Vec<f64>,
+    /// Bollard thrust k n^2 before losses (N).
+    bollard: Vec<f64>,
 }
 
 impl ThrusterState {
@@ -123,6 +125,7 @@ impl ThrusterState {
             rps: vec![0.0; n],
             azimuth: vec![0.0; n],
             thrust: vec![0.0; n],
+            bollard: vec![0.0; n],
         }
     }
 
@@ -152,13 +155,15 @@ impl ThrusterState {
             self.rps[i] += (n_cmd - self.rps[i]) * lag;
             let max_turn = t.azimuth_rate * dt;
             self.azimuth[i] = wrap(self.azimuth[i] + wrap(azimuth_cmd[i] - self.azimuth[i]).clamp(-max_turn, max_turn));
-            self.thrust[i] = t.bollard_k * self.rps[i] * self.rps[i];
+            self.bollard[i] = t.bollard_k * self.rps[i] * self.rps[i];
         }
-        let bollard = self.thrust.clone();
         let mut force = [0.0; 3];
         for (i, t) in thrusters.iter().enumerate() {
-            let f: f64 = losses.iter().map(|l| l.factor(i, &self.azimuth, &bollard)).product();
-            self.thrust[i] = bollard[i] * f;
+            let f: f64 = losses
+                .iter()
+                .map(|l| l.factor(i, &self.azimuth, &self.bollard))
+                .product();
+            self.thrust[i] = self.bollard[i] * f;
             let (s, c) = self.azimuth[i].sin_cos();
             let (fx, fy) = (self.thrust[i] * c, self.thrust[i] * s);
             force[0] += fx;
