@@ -112,65 +112,180 @@ struct WaveStep {
     elevation: f64,
 }
 
+/// Per-component coefficients of one realisation's harmonic sums: frequencies (rad/s) and, per
+/// component, the complex coefficients of the 7 wave outputs (elevation; Newman drift sums for X,
+/// Y, N; WF surge, sway, yaw of the measurement point) or of the gust speed.
+#[derive(Clone, Debug, Default)]
+pub struct Harmonics<const K: usize> {
+    pub omega: Vec<f64>,
+    pub coefs: Vec<[[f64; 2]; K]>,
+}
+
+/// Everything a realisation starts from, shared by the CPU loop and the GPU setup.
+#[derive(Clone, Debug)]
+pub struct Start {
+    pub sea: Option<SeaRealisation>,
+    pub waves: Option<Harmonics<7>>,
+    pub gust: Option<Harmonics<1>>,
+    /// Mean environmental load at the start (N, N, N m), body axes.
+    pub mean_env: [f64; 3],
+    /// Rest position of the CG (earth frame) and the initial CG position and heading.
+    pub rest: [f64; 3],
+    pub eta: [f64; 3],
+    pub observer: [AxisState; 3],
+    pub filters: Option<[AxisFilter; 3]>,
+    pub integral: [f64; 3],
+    pub thrusters: ThrusterState,
+}
+
+/// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
+/// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
+pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
+    let mut sea = None;
+    let waves = cond.waves.as_ref().map(|w| {
+        let s = SeaRealisation::draw(
+            &w.spectrum,
+            &w.frequencies,
+            w.direction,
+            w.spreading.as_ref(),
+            settings.campaign_seed,
+            seed,
+        );
+        let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
+            .map(|i| {
+                let om = w.frequencies.omega[i];
+                let (sn, cs) = s.phase[i].sin_cos();
+                let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
+                let t = vessel.hydro.drift_coefficient(om, s.direction[i]);
+                let h = vessel.hydro.point_rao(om, s.direction[i], vessel.measurement_point);
+                let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
+                [
+                    c0,
+                    [c0[0] * t[0], c0[1] * t[0]],
+                    [c0[0] * t[1], c0[1] * t[1]],
+                    [c0[0] * t[2], c0[1] * t[2]],
+                    cm(c0, h[0]),
+                    cm(c0, h[1]),
+                    cm(c0, h[2]),
+                ]
+            })
+            .collect();
+        sea = Some(s);
+        Harmonics {
+            omega: w.frequencies.omega.clone(),
+            coefs,
+        }
+    });
+    let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| Harmonics {
+        omega: g.omega.clone(),
+        coefs: g
+            .amplitude
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let r = draw(settings.campaign_seed, seed, Stream::Gust, i as u32);
+                let amp = a * (-uniform_open(r[0]).ln()).sqrt();
+                let (sn, cs) = (2.0 * PI * uniform_open(r[1])).sin_cos();
+                [[amp * cs, amp * sn]]
+            })
+            .collect(),
+    });
+    let env = Environment {
+        exact: false,
+        vessel,
+        cond,
+        waves: None,
+        gust: None,
+    };
+    let mut mean_env = [0.0; 3];
+    if let (Some(s), Some(w)) = (sea.as_ref(), cond.waves.as_ref()) {
+        for i in 0..s.amplitude.len() {
+            let t = vessel.hydro.drift_coefficient(w.frequencies.omega[i], s.direction[i]);
+            for k in 0..3 {
+                mean_env[k] += s.amplitude[i] * s.amplitude[i] * t[k];
+            }
+        }
+    }
+    let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), 0.0, [0.0; 3]);
+    let hull = env.hull_load(env.relative_velocity(0.0, [0.0; 3]));
+    for k in 0..3 {
+        mean_env[k] += wind[k] + hull[k];
+    }
+    // Earth origin: the measurement point at rest; the CG rests at -r_mp.
+    let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
+    let rest = [-rmp[0], -rmp[1], 0.0];
+    let (stiffness, integral_action) = match &cond.holding {
+        Holding::Dp(dp) => (dp.gains.p, dp.gains.i.iter().any(|&k| k > 0.0)),
+        Holding::Mooring { stiffness } => (*stiffness, false),
+    };
+    let offset = settings.initial_offset.unwrap_or_else(|| {
+        if integral_action {
+            [0.0; 3]
+        } else {
+            std::array::from_fn(|k| {
+                if stiffness[k] > 0.0 {
+                    mean_env[k] / stiffness[k]
+                } else {
+                    0.0
+                }
+            })
+        }
+    });
+    let eta = [rest[0] + offset[0], rest[1] + offset[1], offset[2]];
+    let p = rot(eta[2], rmp);
+    let mp0 = [eta[0] + p[0], eta[1] + p[1], eta[2]];
+    // The observer starts at the equilibrium: LF estimate at the offset, bias holding the mean
+    // load (earth frame; heading is zero at the start).
+    let observer = std::array::from_fn(|k| AxisState::at_equilibrium(mp0[k], mean_env[k]));
+    let mut integral = [0.0; 3];
+    let n_thr = vessel.thrusters.len();
+    let mut thrusters = ThrusterState::new(n_thr);
+    let mut filters = None;
+    if let Holding::Dp(d) = &cond.holding {
+        filters = Some(std::array::from_fn(|k| AxisFilter::new(&d.observer[k], settings.dt)));
+        // Integral action starts already holding the mean load.
+        for k in 0..3 {
+            if d.gains.i[k] > 0.0 {
+                integral[k] = -mean_env[k] / d.gains.i[k];
+            }
+        }
+        let mut alloc = Allocation::default();
+        d.allocator.allocate(
+            [-mean_env[0], -mean_env[1], -mean_env[2]],
+            &vec![0.0; n_thr],
+            &mut alloc,
+        );
+        thrusters.settle(&vessel.thrusters, &alloc.thrust, &alloc.azimuth);
+    }
+    Start {
+        sea,
+        waves,
+        gust,
+        mean_env,
+        rest,
+        eta,
+        observer,
+        filters,
+        integral,
+        thrusters,
+    }
+}
+
 impl<'a> Environment<'a> {
-    fn new(vessel: &'a Vessel, cond: &'a Condition, settings: &Settings, seed: u32) -> (Self, Option<SeaRealisation>) {
-        let mut sea = None;
-        let waves = cond.waves.as_ref().map(|w| {
-            let s = SeaRealisation::draw(
-                &w.spectrum,
-                &w.frequencies,
-                w.direction,
-                w.spreading.as_ref(),
-                settings.campaign_seed,
-                seed,
-            );
-            let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
-                .map(|i| {
-                    let om = w.frequencies.omega[i];
-                    let (sn, cs) = s.phase[i].sin_cos();
-                    let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
-                    let t = vessel.hydro.drift_coefficient(om, s.direction[i]);
-                    let h = vessel.hydro.point_rao(om, s.direction[i], vessel.measurement_point);
-                    let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
-                    [
-                        c0,
-                        [c0[0] * t[0], c0[1] * t[0]],
-                        [c0[0] * t[1], c0[1] * t[1]],
-                        [c0[0] * t[2], c0[1] * t[2]],
-                        cm(c0, h[0]),
-                        cm(c0, h[1]),
-                        cm(c0, h[2]),
-                    ]
-                })
-                .collect();
-            let bank = PhasorBank::new(&w.frequencies.omega, settings.dt, &coefs);
-            sea = Some(s);
-            bank
-        });
-        let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
-            let coefs: Vec<[[f64; 2]; 1]> = g
-                .amplitude
-                .iter()
-                .enumerate()
-                .map(|(i, a)| {
-                    let r = draw(settings.campaign_seed, seed, Stream::Gust, i as u32);
-                    let amp = a * (-uniform_open(r[0]).ln()).sqrt();
-                    let (sn, cs) = (2.0 * PI * uniform_open(r[1])).sin_cos();
-                    [[amp * cs, amp * sn]]
-                })
-                .collect();
-            PhasorBank::new(&g.omega, settings.dt, &coefs)
-        });
-        (
-            Self {
-                exact: settings.exact_wave_sums,
-                vessel,
-                cond,
-                waves,
-                gust,
-            },
-            sea,
-        )
+    fn new(vessel: &'a Vessel, cond: &'a Condition, settings: &Settings, start: &Start) -> Self {
+        Self {
+            exact: settings.exact_wave_sums,
+            vessel,
+            cond,
+            waves: start
+                .waves
+                .as_ref()
+                .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
+            gust: start
+                .gust
+                .as_ref()
+                .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
+        }
     }
 
     fn wave_step(&mut self) -> WaveStep {
@@ -254,7 +369,7 @@ fn coriolis(v: &Vessel, nu: [f64; 3], nu_r: [f64; 3]) -> [f64; 3] {
     [rb[0] + am[0], rb[1] + am[1], rb[2] + am[2]]
 }
 
-fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+pub fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let mut inv = [[0.0; 3]; 3];
     for (c, e) in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].iter().enumerate() {
         let x = super::allocation::solve3(m, *e).expect("singular mass matrix");
@@ -274,81 +389,24 @@ pub fn simulate(
     mut trace: Option<&mut Trace>,
 ) -> Outcome {
     let dt = settings.dt;
-    let (mut env, sea) = Environment::new(vessel, cond, settings, seed);
+    let st = start(vessel, cond, settings, seed);
+    let mut env = Environment::new(vessel, cond, settings, &st);
     let m_inv = inverse3(vessel.mass_matrix());
     let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
-
-    // Static equilibrium of the mean loads (mean drift sum a_i^2 T_i, mean wind, current).
-    let mean_env = {
-        let mut f = [0.0; 3];
-        if let (Some(s), Some(w)) = (sea.as_ref(), cond.waves.as_ref()) {
-            for i in 0..s.amplitude.len() {
-                let t = vessel.hydro.drift_coefficient(w.frequencies.omega[i], s.direction[i]);
-                for k in 0..3 {
-                    f[k] += s.amplitude[i] * s.amplitude[i] * t[k];
-                }
-            }
-        }
-        let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), 0.0, [0.0; 3]);
-        let hull = env.hull_load(env.relative_velocity(0.0, [0.0; 3]));
-        [
-            f[0] + wind[0] + hull[0],
-            f[1] + wind[1] + hull[1],
-            f[2] + wind[2] + hull[2],
-        ]
-    };
-    // Earth origin: the measurement point at rest; the CG rests at -r_mp.
-    let rest = [-rmp[0], -rmp[1], 0.0];
-    let stiffness = match &cond.holding {
-        Holding::Dp(dp) => dp.gains.p,
-        Holding::Mooring { stiffness } => *stiffness,
-    };
-    let offset = settings.initial_offset.unwrap_or_else(|| {
-        let integral = matches!(&cond.holding, Holding::Dp(dp) if dp.gains.i.iter().any(|&k| k > 0.0));
-        if integral {
-            [0.0; 3]
-        } else {
-            std::array::from_fn(|k| {
-                if stiffness[k] > 0.0 {
-                    mean_env[k] / stiffness[k]
-                } else {
-                    0.0
-                }
-            })
-        }
-    });
-    let mut eta = [rest[0] + offset[0], rest[1] + offset[1], offset[2]];
+    let rest = st.rest;
+    let mut eta = st.eta;
     let mut nu = [0.0f64; 3];
-
-    // DP state.
     let dp = match &cond.holding {
         Holding::Dp(dp) => Some(dp.as_ref()),
         _ => None,
     };
-    let filters: Option<[AxisFilter; 3]> = dp.map(|d| std::array::from_fn(|k| AxisFilter::new(&d.observer[k], dt)));
-    let mp0 = {
-        let p = rot(eta[2], rmp);
-        [eta[0] + p[0], eta[1] + p[1], eta[2]]
-    };
-    // The observer starts at the equilibrium: LF estimate at the offset, bias holding the mean load
-    // (earth frame; heading is zero at the start).
-    let mut obs: [AxisState; 3] = std::array::from_fn(|k| AxisState::at_equilibrium(mp0[k], mean_env[k]));
-    let mut integral = [0.0f64; 3];
+    let filters = st.filters;
+    let mut obs = st.observer;
+    let mut integral = st.integral;
     let n_thr = vessel.thrusters.len();
     let mut alloc = Allocation::default();
-    let mut thr = ThrusterState::new(n_thr);
-    if let Some(d) = dp {
-        let gains_i = d.gains.i;
-        // Integral action starts already holding the mean load.
-        for k in 0..3 {
-            if gains_i[k] > 0.0 {
-                integral[k] = -mean_env[k] / gains_i[k];
-            }
-        }
-        let tau0 = [-mean_env[0], -mean_env[1], -mean_env[2]];
-        d.allocator.allocate(tau0, &vec![0.0; n_thr], &mut alloc);
-        thr.settle(&vessel.thrusters, &alloc.thrust, &alloc.azimuth);
-    }
+    let mut thr = st.thrusters.clone();
+    let sea = st.sea.as_ref();
 
     let warm = settings.warmup_steps();
     let total = warm + settings.record_steps();
@@ -464,7 +522,7 @@ pub fn simulate(
     out.sd_position_xy = [pm[0].sd(), pm[1].sd()];
     out.sd_position = (pm[0].sd().powi(2) + pm[1].sd().powi(2)).sqrt();
     out.sd_heading_deg = hm.sd();
-    out.hs_components = sea.as_ref().map_or(0.0, |s| 4.0 * s.m0().sqrt());
+    out.hs_components = sea.map_or(0.0, |s| 4.0 * s.m0().sqrt());
     out.hs_record = 4.0 * em.sd();
     out
 }
