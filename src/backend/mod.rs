@@ -1,6 +1,7 @@
 //! Backends compute outcomes for a list of realisations, in input order, with no I/O.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::campaign::Campaign;
 use crate::matrix::Realisation;

@@ -108,6 +108,11 @@ impl AxisFilter {
         }
     }
 
+    /// Transition matrix, input vector and stationary gain (the GPU's copy of the filter).
+    pub fn matrices(&self) -> ([[f64; 5]; 5], [f64; 5], [f64; 5]) {
+        (self.phi, self.gamma, self.gain)
+    }
+
     /// The stationary Kalman gain (for the GPU parameter block and for tests).
     pub fn gain(&self) -> [f64; 5] {
         self.gain

@@ -1,0 +1,506 @@
+// The time-domain simulation of one realisation per invocation: the WGSL mirror of
+// src/model/sim.rs (see it for the physics and sources). f32 throughout; wave phases are exact
+// integers (inc * step mod 2^64, high word), as on the CPU. Each dispatch advances every
+// realisation by at most `steps_per_dispatch` steps, so no invocation loops anywhere near
+// lavapipe's 65,535-iteration limit; the state lives in `states` between dispatches.
+//
+// The parameter layout mirrors src/backend/gpu/layout.rs (checked by a naga test).
+
+const MAX_THRUSTERS: u32 = 8u;
+const ZONES_PER_THRUSTER: u32 = 4u;
+const PAIRS_PER_THRUSTER: u32 = 7u;
+const PI: f32 = 3.14159265358979;
+const TWO_PI: f32 = 6.28318530717959;
+const PHASE_TO_RAD: f32 = 1.4629180792671596e-9; // 2 pi / 2^32
+
+struct Globals {
+    n_wave: u32,
+    n_gust: u32,
+    steps_per_dispatch: u32,
+    total_steps: u32,
+    warm_steps: u32,
+    n_realisations: u32,
+    dt: f32,
+    rho_air: f32,
+}
+
+struct Condition {
+    m_inv: array<vec4<f32>, 3>,
+    added: array<vec4<f32>, 3>,
+    body: vec4<f32>,        // mass, inertia_z, measurement point x, y (relative to CG)
+    damping: vec4<f32>,     // linear damping surge, sway, yaw
+    wind_geom: vec4<f32>,   // A_F, A_L, L_oa, s_L
+    wind_cd: vec4<f32>,     // CDt, CDl bow, CDl stern, delta
+    wind: vec4<f32>,        // speed, direction, has wind, -
+    current: vec4<f32>,     // speed, direction, has current, -
+    drag_a: vec4<f32>,      // rho, viscosity, length, draft
+    drag_b: vec4<f32>,      // wetted surface, form factor, cross-flow Cd, -
+    holding: vec4<u32>,     // 0 mooring / 1 dp, wind feed-forward, thrusters, -
+    stiffness: vec4<f32>,   // mooring K or DP P gains
+    gain_d: vec4<f32>,
+    gain_i: vec4<f32>,
+    obs_phi: array<vec4<f32>, 19>,   // [axis][row][col] flat, 3 x 5 x 5
+    obs_gamma: array<vec4<f32>, 4>,  // [axis][row] flat, 3 x 5
+    obs_gain: array<vec4<f32>, 4>,
+    thr_a: array<vec4<f32>, 8>,      // x, y, bollard k, max thrust
+    thr_b: array<vec4<f32>, 8>,      // rpm time constant, azimuth rate, zones, pairs
+    zones: array<vec4<f32>, 32>,     // [thruster][k]: centre, half width
+    losses: vec4<f32>,               // uniform efficiency, hull efficiency, interaction on, -
+    pairs: array<vec4<f32>, 56>,     // [downstream][k]: upstream, bearing, axial factor
+}
+
+struct State {
+    eta: vec4<f32>,
+    nu: vec4<f32>,
+    obs: array<vec4<f32>, 4>,        // [axis][state] flat, 3 x 5
+    integral: vec4<f32>,
+    rps: array<vec4<f32>, 2>,
+    azimuth: array<vec4<f32>, 2>,
+    acc: array<vec4<f32>, 10>,       // per quantity: sum, compensation, sum of squares, compensation
+    shift: array<vec4<f32>, 3>,      // per quantity: value subtracted before accumulating
+    maxima: vec4<f32>,               // max force, watch-circle radius, |heading| deg, thrust use
+    rest: vec4<f32>,                 // rest position of the CG
+    counters: vec4<u32>,                 // step, condition, recorded steps, -
+}
+
+@group(0) @binding(0) var<uniform> g: Globals;
+@group(0) @binding(1) var<storage, read> conditions: array<Condition>;
+@group(0) @binding(2) var<storage, read> wave_inc: array<vec2<u32>>;
+@group(0) @binding(3) var<storage, read> wave_coef: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> gust_inc: array<vec2<u32>>;
+@group(0) @binding(5) var<storage, read> gust_coef: array<vec2<f32>>;
+@group(0) @binding(6) var<storage, read_write> states: array<State>;
+
+// Observer state i (0..5) of axis a, flat in State.obs.
+fn ob(s: ptr<function, State>, a: u32, i: u32) -> f32 {
+    let j = a * 5u + i;
+    return (*s).obs[j / 4u][j % 4u];
+}
+
+fn flat4(a: array<vec4<f32>, 19>, i: u32) -> f32 {
+    return a[i / 4u][i % 4u];
+}
+
+fn wrap(a: f32) -> f32 {
+    return a - TWO_PI * floor((a + PI) / TWO_PI);
+}
+
+fn rot(psi: f32, v: vec2<f32>) -> vec2<f32> {
+    let s = sin(psi);
+    let c = cos(psi);
+    return vec2<f32>(c * v.x - s * v.y, s * v.x + c * v.y);
+}
+
+// High word of inc * step (mod 2^64) as an angle in [-pi, pi).
+fn phase(inc: vec2<u32>, step: u32) -> f32 {
+    let hi = inc.y * step + mulhi32(inc.x, step);
+    return f32(bitcast<i32>(hi)) * PHASE_TO_RAD;
+}
+
+// Blendermann (1994) wind load for a relative wind `speed` from `angle`.
+fn wind_coeff_load(c: Condition, speed: f32, angle: f32) -> vec3<f32> {
+    let q = 0.5 * g.rho_air * speed * speed;
+    let gw = atan2(sin(angle), cos(angle));
+    let side = sign(gw);
+    let ga = abs(gw);
+    var cdl = c.wind_cd.z;
+    if (ga < PI / 2.0) {
+        cdl = c.wind_cd.y;
+    }
+    let s2 = sin(2.0 * ga);
+    let d = 1.0 - 0.5 * c.wind_cd.w * (1.0 - cdl / c.wind_cd.x) * s2 * s2;
+    let cx = -cdl * cos(ga) / d;
+    let cy = -c.wind_cd.x * sin(ga) / d;
+    let cn = (c.wind_geom.w / c.wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
+    return vec3<f32>(q * cx * c.wind_geom.x, side * q * cy * c.wind_geom.y, side * q * cn * c.wind_geom.y * c.wind_geom.z);
+}
+
+fn wind_load(c: Condition, speed: f32, psi: f32, nu: vec3<f32>) -> vec3<f32> {
+    if (c.wind.z == 0.0) {
+        return vec3<f32>(0.0);
+    }
+    let air = vec2<f32>(-speed * cos(c.wind.y), -speed * sin(c.wind.y));
+    let a = rot(-psi, air);
+    let rel = vec2<f32>(a.x - nu.x, a.y - nu.y);
+    let v = length(rel);
+    if (v == 0.0) {
+        return vec3<f32>(0.0);
+    }
+    return wind_coeff_load(c, v, atan2(-rel.y, -rel.x));
+}
+
+fn relative_velocity(c: Condition, psi: f32, nu: vec3<f32>) -> vec3<f32> {
+    if (c.current.z == 0.0) {
+        return nu;
+    }
+    let water = rot(-psi, vec2<f32>(-c.current.x * cos(c.current.y), -c.current.x * sin(c.current.y)));
+    return vec3<f32>(nu.x - water.x, nu.y - water.y, nu.z);
+}
+
+// ITTC-57 friction in surge, cross-flow drag (8-point Gauss) in sway and yaw, linear damping.
+fn hull_load(c: Condition, nu_r: vec3<f32>) -> vec3<f32> {
+    var drag = vec3<f32>(0.0);
+    if (c.current.z != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
+        let re = max(abs(nu_r.x) * c.drag_a.z / c.drag_a.y, 1e5);
+        let lg = log2(re) * 0.30102999566 - 2.0;
+        let cf = 0.075 / (lg * lg);
+        let x = -0.5 * c.drag_a.x * (1.0 + c.drag_b.y) * cf * c.drag_b.x * nu_r.x * abs(nu_r.x);
+        let half = 0.5 * c.drag_a.z;
+        let k = -0.5 * c.drag_a.x * c.drag_a.w * c.drag_b.z;
+        var nodes = array<vec2<f32>, 8>(
+            vec2<f32>(-0.9602898564975363, 0.10122853629037626),
+            vec2<f32>(-0.7966664774136267, 0.22238103445337447),
+            vec2<f32>(-0.525532409916329, 0.3137066458778873),
+            vec2<f32>(-0.1834346424956498, 0.362683783378362),
+            vec2<f32>(0.1834346424956498, 0.362683783378362),
+            vec2<f32>(0.525532409916329, 0.3137066458778873),
+            vec2<f32>(0.7966664774136267, 0.22238103445337447),
+            vec2<f32>(0.9602898564975363, 0.10122853629037626),
+        );
+        var y = 0.0;
+        var n = 0.0;
+        for (var j = 0u; j < 8u; j = j + 1u) {
+            let xs = nodes[j].x * half;
+            let vl = nu_r.y + xs * nu_r.z;
+            y = y + nodes[j].y * vl * abs(vl);
+            n = n + nodes[j].y * xs * vl * abs(vl);
+        }
+        drag = vec3<f32>(x, k * y * half, k * n * half);
+    }
+    return drag - c.damping.xyz * nu_r;
+}
+
+fn coriolis(c: Condition, nu: vec3<f32>, nu_r: vec3<f32>) -> vec3<f32> {
+    let m = c.body.x;
+    let rb = vec3<f32>(m * nu.y * nu.z, -m * nu.x * nu.z, 0.0);
+    let ya = c.added[1].y * nu_r.y + c.added[1].z * nu.z;
+    let xa = c.added[0].x * nu_r.x;
+    let am = vec3<f32>(ya * nu.z, -xa * nu.z, -(ya * nu_r.x) + xa * nu_r.y);
+    return rb + am;
+}
+
+// ---- allocation (src/model/allocation.rs) ----
+
+fn det3(a: mat3x3<f32>) -> f32 {
+    return determinant(a);
+}
+
+fn zone_of(c: Condition, i: u32, az: f32) -> i32 {
+    let nz = u32(c.thr_b[i].z);
+    for (var k = 0u; k < nz; k = k + 1u) {
+        let z = c.zones[i * ZONES_PER_THRUSTER + k];
+        if (abs(wrap(az - z.x)) < z.y - 1e-6) {
+            return i32(k);
+        }
+    }
+    return -1;
+}
+
+fn project(c: Condition, i: u32, f: vec2<f32>) -> vec2<f32> {
+    let az = atan2(f.y, f.x);
+    let k = zone_of(c, i, az);
+    if (k < 0) {
+        return f;
+    }
+    let z = c.zones[i * ZONES_PER_THRUSTER + u32(k)];
+    var side = -1.0;
+    if (wrap(az - z.x) >= 0.0) {
+        side = 1.0;
+    }
+    let edge = z.x + side * z.y;
+    let e = vec2<f32>(cos(edge), sin(edge));
+    let along = max(dot(f, e), 0.0);
+    if (zone_of(c, i, edge) >= 0) {
+        return vec2<f32>(0.0);
+    }
+    return along * e;
+}
+
+struct Alloc {
+    thrust: array<f32, 8>,
+    azimuth: array<f32, 8>,
+}
+
+fn solve_free(c: Condition, tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<function, array<vec2<f32>, 8>>) {
+    let n = c.holding.z;
+    // A = sum over free thrusters of the columns (1, 0, -ly) and (0, 1, lx), outer products.
+    var a = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    for (var i = 0u; i < n; i = i + 1u) {
+        if (!(*free)[i]) {
+            continue;
+        }
+        let lx = c.thr_a[i].x;
+        let ly = c.thr_a[i].y;
+        let c1 = vec3<f32>(1.0, 0.0, -ly);
+        let c2 = vec3<f32>(0.0, 1.0, lx);
+        a = a + mat3x3<f32>(c1 * c1.x, c1 * c1.y, c1 * c1.z) + mat3x3<f32>(c2 * c2.x, c2 * c2.y, c2 * c2.z);
+    }
+    a = a + mat3x3<f32>(vec3<f32>(1e-12, 0.0, 0.0), vec3<f32>(0.0, 1e-12, 0.0), vec3<f32>(0.0, 0.0, 1e-12));
+    let d = det3(a);
+    if (abs(d) < 1e-30) {
+        return;
+    }
+    // Cramer's rule (A is symmetric, so columns and rows agree).
+    let l0 = det3(mat3x3<f32>(tau, a[1], a[2])) / d;
+    let l1 = det3(mat3x3<f32>(a[0], tau, a[2])) / d;
+    let l2 = det3(mat3x3<f32>(a[0], a[1], tau)) / d;
+    for (var i = 0u; i < n; i = i + 1u) {
+        if ((*free)[i]) {
+            (*f)[i] = vec2<f32>(l0 - c.thr_a[i].y * l2, l1 + c.thr_a[i].x * l2);
+        }
+    }
+}
+
+fn allocate(c: Condition, tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
+    let n = c.holding.z;
+    var f: array<vec2<f32>, 8>;
+    var free: array<bool, 8>;
+    for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+        f[i] = vec2<f32>(0.0);
+        free[i] = true;
+    }
+    var residual = tau;
+    for (var sweep = 0u; sweep < 3u; sweep = sweep + 1u) {
+        solve_free(c, residual, &free, &f);
+        var changed = false;
+        for (var i = 0u; i < n; i = i + 1u) {
+            if (free[i] && (f[i].x != 0.0 || f[i].y != 0.0) && zone_of(c, i, atan2(f[i].y, f[i].x)) >= 0) {
+                f[i] = project(c, i, f[i]);
+                free[i] = false;
+                changed = true;
+            }
+        }
+        if (!changed) {
+            break;
+        }
+        residual = tau;
+        for (var i = 0u; i < n; i = i + 1u) {
+            if (!free[i]) {
+                residual = residual - vec3<f32>(f[i].x, f[i].y, c.thr_a[i].x * f[i].y - c.thr_a[i].y * f[i].x);
+            }
+        }
+    }
+    var out: Alloc;
+    for (var i = 0u; i < n; i = i + 1u) {
+        let fi = project(c, i, f[i]);
+        var t = length(fi);
+        let cap = c.thr_a[i].w;
+        if (t > cap) {
+            t = cap;
+        }
+        out.thrust[i] = t;
+        if (t > 1e-9 * cap) {
+            out.azimuth[i] = atan2(fi.y, fi.x);
+        } else {
+            out.azimuth[i] = previous[i];
+        }
+    }
+    return out;
+}
+
+// Lehn's recovery of the Dang & Laheij factor.
+fn interaction_factor(t: f32, phi_deg: f32) -> f32 {
+    let p3 = pow(abs(phi_deg), 3.0);
+    return t + (1.0 - t) * p3 / (130.0 / (t * t * t) + p3);
+}
+
+// Kahan-compensated running sums of quantity q (shifted).
+fn accumulate(s: ptr<function, State>, q: u32, value: f32) {
+    let x = value - (*s).shift[q / 4u][q % 4u];
+    var a = (*s).acc[q];
+    let y1 = x - a.y;
+    let t1 = a.x + y1;
+    a.y = (t1 - a.x) - y1;
+    a.x = t1;
+    let y2 = x * x - a.w;
+    let t2 = a.z + y2;
+    a.w = (t2 - a.z) - y2;
+    a.z = t2;
+    (*s).acc[q] = a;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= g.n_realisations) {
+        return;
+    }
+    var s = states[r];
+    let ci = s.counters.y;
+    let c = conditions[ci];
+    let dt = g.dt;
+    let n_thr = c.holding.z;
+    let end = min(s.counters.x + g.steps_per_dispatch, g.total_steps);
+    let rmp = c.body.zw;
+    for (var step = s.counters.x; step < end; step = step + 1u) {
+        // Wave sums: elevation, Newman drift (X, Y, N), WF motion (x, y, psi).
+        var s0 = vec2<f32>(0.0);
+        var st_x = vec2<f32>(0.0);
+        var st_y = vec2<f32>(0.0);
+        var st_n = vec2<f32>(0.0);
+        var wf = vec3<f32>(0.0);
+        for (var i = 0u; i < g.n_wave; i = i + 1u) {
+            let th = phase(wave_inc[ci * g.n_wave + i], step);
+            let w = vec2<f32>(cos(th), sin(th));
+            let base = (r * g.n_wave + i) * 4u;
+            let k0 = wave_coef[base];
+            let k1 = wave_coef[base + 1u];
+            let k2 = wave_coef[base + 2u];
+            let k3 = wave_coef[base + 3u];
+            s0 = s0 + vec2<f32>(k0.x * w.x - k0.y * w.y, k0.x * w.y + k0.y * w.x);
+            st_x = st_x + vec2<f32>(k0.z * w.x - k0.w * w.y, k0.z * w.y + k0.w * w.x);
+            st_y = st_y + vec2<f32>(k1.x * w.x - k1.y * w.y, k1.x * w.y + k1.y * w.x);
+            st_n = st_n + vec2<f32>(k1.z * w.x - k1.w * w.y, k1.z * w.y + k1.w * w.x);
+            wf = wf + vec3<f32>(k2.x * w.x - k2.y * w.y, k2.z * w.x - k2.w * w.y, k3.x * w.x - k3.y * w.y);
+        }
+        let drift = vec3<f32>(dot(st_x, s0), dot(st_y, s0), dot(st_n, s0));
+        var wind_speed = 0.0;
+        if (c.wind.z != 0.0) {
+            var gust = 0.0;
+            for (var i = 0u; i < g.n_gust; i = i + 1u) {
+                let th = phase(gust_inc[ci * g.n_gust + i], step);
+                let k = gust_coef[r * g.n_gust + i];
+                gust = gust + k.x * cos(th) - k.y * sin(th);
+            }
+            wind_speed = max(c.wind.x + gust, 0.0);
+        }
+        let eta = s.eta.xyz;
+        let nu = s.nu.xyz;
+        let psi = eta.z;
+        let mp_lf = rot(psi, rmp);
+        let wfe = rot(psi, wf.xy);
+        let meas = vec3<f32>(eta.x + mp_lf.x + wfe.x, eta.y + mp_lf.y + wfe.y, psi + wf.z);
+
+        var hold = vec3<f32>(0.0);
+        var station = vec3<f32>(0.0);
+        var delivered = vec3<f32>(0.0);
+        if (c.holding.x == 0u) {
+            let fe = vec2<f32>(-c.stiffness.x * (eta.x - s.rest.x), -c.stiffness.y * (eta.y - s.rest.y));
+            let fb = rot(-psi, fe);
+            hold = vec3<f32>(fb.x, fb.y, -c.stiffness.z * eta.z);
+            station = hold;
+        } else {
+            // Kalman filter update, per axis (yaw innovation wrapped).
+            for (var a = 0u; a < 3u; a = a + 1u) {
+                let b = a * 5u;
+                var innov = meas[a] - (ob(&s, a, 1u) + ob(&s, a, 2u));
+                if (a == 2u) {
+                    innov = wrap(innov);
+                }
+                for (var i = 0u; i < 5u; i = i + 1u) {
+                    let j = b + i;
+                    s.obs[j / 4u][j % 4u] = s.obs[j / 4u][j % 4u] + c.obs_gain[j / 4u][j % 4u] * innov;
+                }
+            }
+            let psi_hat = ob(&s, 2u, 2u);
+            let e2 = rot(-psi_hat, vec2<f32>(-ob(&s, 0u, 2u), -ob(&s, 1u, 2u)));
+            let e = vec3<f32>(e2.x, e2.y, wrap(-psi_hat));
+            let v2 = rot(-psi_hat, vec2<f32>(ob(&s, 0u, 3u), ob(&s, 1u, 3u)));
+            let v = vec3<f32>(v2.x, v2.y, ob(&s, 2u, 3u));
+            var ff = vec3<f32>(0.0);
+            if (c.holding.y != 0u) {
+                ff = wind_load(c, wind_speed, psi, nu);
+            }
+            var tau = vec3<f32>(0.0);
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                if (c.gain_i[k] > 0.0) {
+                    s.integral[k] = s.integral[k] + e[k] * dt;
+                }
+                tau[k] = c.stiffness[k] * e[k] - c.gain_d[k] * v[k] + c.gain_i[k] * s.integral[k] - ff[k];
+            }
+            var prev: array<f32, 8>;
+            var rps: array<f32, 8>;
+            var az: array<f32, 8>;
+            for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+                prev[i] = s.azimuth[i / 4u][i % 4u];
+                rps[i] = s.rps[i / 4u][i % 4u];
+            }
+            let al = allocate(c, tau, prev);
+            var bollard: array<f32, 8>;
+            for (var i = 0u; i < n_thr; i = i + 1u) {
+                s.maxima.w = max(s.maxima.w, al.thrust[i] / c.thr_a[i].w);
+                let k = c.thr_a[i].z;
+                let n_cmd = sqrt(al.thrust[i] / k);
+                let lag = 1.0 - exp(-dt / c.thr_b[i].x);
+                rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
+                let max_turn = c.thr_b[i].y * dt;
+                prev[i] = wrap(prev[i] + clamp(wrap(al.azimuth[i] - prev[i]), -max_turn, max_turn));
+                bollard[i] = k * rps[i] * rps[i];
+            }
+            for (var i = 0u; i < n_thr; i = i + 1u) {
+                var factor = c.losses.x * c.losses.y;
+                if (c.losses.z != 0.0) {
+                    let np = u32(c.thr_b[i].w);
+                    for (var p = 0u; p < np; p = p + 1u) {
+                        let pr = c.pairs[i * PAIRS_PER_THRUSTER + p];
+                        let up = u32(pr.x);
+                        if (bollard[up] <= 0.0) {
+                            continue;
+                        }
+                        let phi = wrap(prev[up] + PI - pr.y) * 57.29577951308232;
+                        factor = factor * interaction_factor(pr.z, phi);
+                    }
+                }
+                let t = bollard[i] * factor;
+                let fx = t * cos(prev[i]);
+                let fy = t * sin(prev[i]);
+                delivered = delivered + vec3<f32>(fx, fy, c.thr_a[i].x * fy - c.thr_a[i].y * fx);
+            }
+            for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+                s.azimuth[i / 4u][i % 4u] = prev[i];
+                s.rps[i / 4u][i % 4u] = rps[i];
+            }
+            // Observer time update with the DP's own demand, in the earth frame.
+            let te2 = rot(psi_hat, tau.xy);
+            let te = vec3<f32>(te2.x, te2.y, tau.z);
+            for (var a = 0u; a < 3u; a = a + 1u) {
+                let b = a * 5u;
+                var x: array<f32, 5>;
+                for (var i = 0u; i < 5u; i = i + 1u) {
+                    x[i] = s.obs[(b + i) / 4u][(b + i) % 4u];
+                }
+                for (var i = 0u; i < 5u; i = i + 1u) {
+                    var acc = 0.0;
+                    for (var j = 0u; j < 5u; j = j + 1u) {
+                        acc = acc + flat4(c.obs_phi, a * 25u + i * 5u + j) * x[j];
+                    }
+                    let gi = b + i;
+                    s.obs[gi / 4u][gi % 4u] = acc + c.obs_gamma[gi / 4u][gi % 4u] * te[a];
+                }
+            }
+            hold = delivered;
+            station = tau;
+        }
+
+        // Dynamics: semi-implicit Euler.
+        let wl = wind_load(c, wind_speed, psi, nu);
+        let nu_r = relative_velocity(c, psi, nu);
+        let hull = hull_load(c, nu_r);
+        let cor = coriolis(c, nu, nu_r);
+        let f = drift + wl + hull + cor + hold;
+        var nn = nu;
+        for (var k = 0u; k < 3u; k = k + 1u) {
+            nn[k] = nn[k] + dt * (c.m_inv[k].x * f.x + c.m_inv[k].y * f.y + c.m_inv[k].z * f.z);
+        }
+        let vel = rot(psi, nn.xy);
+        s.nu = vec4<f32>(nn, 0.0);
+        s.eta = vec4<f32>(eta.x + dt * vel.x, eta.y + dt * vel.y, eta.z + dt * nn.z, 0.0);
+
+        if (step >= g.warm_steps) {
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                accumulate(&s, k, -station[k]);
+                accumulate(&s, 3u + k, -delivered[k]);
+            }
+            accumulate(&s, 6u, meas.x);
+            accumulate(&s, 7u, meas.y);
+            accumulate(&s, 8u, meas.z * 57.29577951308232);
+            accumulate(&s, 9u, s0.x);
+            s.maxima.x = max(s.maxima.x, length(station.xy));
+            s.maxima.y = max(s.maxima.y, length(meas.xy));
+            s.maxima.z = max(s.maxima.z, abs(meas.z * 57.29577951308232));
+            s.counters.z = s.counters.z + 1u;
+        }
+    }
+    s.counters.x = end;
+    states[r] = s;
+}

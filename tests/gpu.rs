@@ -1,0 +1,275 @@
+//! The GPU path: shaders validate (no GPU needed), the parameter layout matches the WGSL, and on a
+//! real adapter (lavapipe in CI) Philox streams are bit-identical and every kernel feature agrees
+//! with the CPU reference.
+//!
+//! Without an adapter these tests fail where `DPMC_CI` is set (CI installs lavapipe) and
+//! elsewhere print why they were skipped.
+
+mod common;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::backend::gpu::layout::{GpuCondition, GpuGlobals, GpuState};
+use dpmc::backend::gpu::{self, AdapterChoice, GpuContext};
+use dpmc::backend::Backend;
+use dpmc::matrix::expand;
+use dpmc::model::sim::Outcome;
+
+fn module(src: &str) -> naga::Module {
+    let m = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&m)
+        .unwrap_or_else(|e| panic!("{e:?}"));
+    m
+}
+
+#[test]
+fn every_shader_validates() {
+    module(&gpu::sim_source());
+    module(&gpu::philox_test_source());
+}
+
+/// Each Rust struct has the WGSL struct's size, and every field the WGSL member's offset.
+#[test]
+fn parameter_layout_matches_wgsl() {
+    let m = module(&gpu::sim_source());
+    let find = |name: &str| {
+        m.types
+            .iter()
+            .find_map(|(_, t)| match (&t.name, &t.inner) {
+                (Some(n), naga::TypeInner::Struct { members, span }) if n == name => Some((
+                    members
+                        .iter()
+                        .map(|mm| (mm.name.clone().unwrap(), mm.offset as usize))
+                        .collect::<Vec<_>>(),
+                    *span as usize,
+                )),
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("no struct {name} in sim.wgsl"))
+    };
+    macro_rules! check {
+        ($ty:ty, $name:literal, [$($field:ident),*]) => {{
+            let (members, span) = find($name);
+            assert_eq!(span, std::mem::size_of::<$ty>(), "{} size", $name);
+            let rust: Vec<(String, usize)> = vec![$((stringify!($field).to_string(), std::mem::offset_of!($ty, $field))),*];
+            assert_eq!(members, rust, "{} fields", $name);
+        }};
+    }
+    check!(
+        GpuGlobals,
+        "Globals",
+        [
+            n_wave,
+            n_gust,
+            steps_per_dispatch,
+            total_steps,
+            warm_steps,
+            n_realisations,
+            dt,
+            rho_air
+        ]
+    );
+    check!(
+        GpuCondition,
+        "Condition",
+        [
+            m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag_a, drag_b, holding, stiffness, gain_d,
+            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs
+        ]
+    );
+    check!(
+        GpuState,
+        "State",
+        [eta, nu, obs, integral, rps, azimuth, acc, shift, maxima, rest, counters]
+    );
+}
+
+/// A device, or None with a clear message (a failure under CI, where lavapipe is installed).
+fn context() -> Option<GpuContext> {
+    let choice = match std::env::var("DPMC_ADAPTER") {
+        Ok(name) => AdapterChoice::Named(name),
+        Err(_) => {
+            let any_hw = gpu::adapters().iter().any(|a| gpu::is_hardware(&a.get_info()));
+            if any_hw {
+                AdapterChoice::Hardware
+            } else {
+                AdapterChoice::Named(String::new())
+            }
+        }
+    };
+    match GpuContext::new(&choice) {
+        Ok(c) => {
+            eprintln!("GPU tests on {}", c.describe());
+            Some(c)
+        }
+        Err(e) => {
+            if std::env::var_os("DPMC_CI").is_some() {
+                panic!("DPMC_CI is set but no wgpu adapter is usable: {e:#}");
+            }
+            eprintln!("SKIPPED (no wgpu adapter: {e:#}); install mesa-vulkan-drivers to run the GPU tests");
+            None
+        }
+    }
+}
+
+#[test]
+fn philox_streams_are_bit_identical() {
+    let Some(ctx) = context() else { return };
+    let mut keys = Vec::new();
+    for i in 0..4096u32 {
+        let c = [i.wrapping_mul(2_654_435_761), i % 7, i / 3, u32::MAX - i];
+        let k = [i.wrapping_mul(40_503), 0xdead_beef ^ i];
+        keys.push((c, k));
+    }
+    let gpu_words = gpu::philox_on_gpu(&ctx, &keys).unwrap();
+    for ((c, k), g) in keys.iter().zip(&gpu_words) {
+        assert_eq!(*g, dpmc::rng::philox4x32_10(*c, *k), "counter {c:?} key {k:?}");
+    }
+}
+
+/// Relative-plus-absolute agreement of one statistic.
+fn close(name: &str, cpu: f64, gpu: f64, rel: f64, abs: f64) {
+    assert!(
+        (cpu - gpu).abs() <= rel * cpu.abs() + abs,
+        "{name}: cpu {cpu} gpu {gpu}"
+    );
+}
+
+fn compare(c: &Outcome, g: &Outcome, scale_force: f64, scale_pos: f64) {
+    for k in 0..3 {
+        close("mean force", c.mean_force[k], g.mean_force[k], 1e-3, 1e-3 * scale_force);
+        close("sd force", c.sd_force[k], g.sd_force[k], 5e-3, 2e-3 * scale_force);
+        close(
+            "mean delivered",
+            c.mean_delivered[k],
+            g.mean_delivered[k],
+            1e-3,
+            1e-3 * scale_force,
+        );
+    }
+    for k in 0..2 {
+        close(
+            "mean position",
+            c.mean_position[k],
+            g.mean_position[k],
+            1e-3,
+            1e-3 * scale_pos,
+        );
+        close(
+            "sd position",
+            c.sd_position_xy[k],
+            g.sd_position_xy[k],
+            5e-3,
+            1e-3 * scale_pos,
+        );
+    }
+    close("radius max", c.radius_max, g.radius_max, 5e-3, 1e-3 * scale_pos);
+    close("max force", c.max_force, g.max_force, 5e-3, 2e-3 * scale_force);
+    close("heading sd", c.sd_heading_deg, g.sd_heading_deg, 1e-2, 1e-3);
+    close("hs record", c.hs_record, g.hs_record, 1e-3, 1e-5);
+}
+
+/// Every kernel feature at once: DP with keep-out, all three loss effects, wind feed-forward and
+/// integral action; both moorings; spread seas; NPD gusts; current.
+fn every_feature(duration: f64, components: usize) -> String {
+    format!(
+        "methods = [\"dp\", \"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [30.0, 90.0]\ngain_sets = [\"dp\", \"pid\"]\n{}\
+         [gains.pid]\np_surge_n_per_m = 150.0\nd_surge_ns_per_m = 427.2\np_sway_n_per_m = 151.4\nd_sway_ns_per_m = 980.6\n\
+         p_yaw_nm_per_deg = 13.6\nd_yaw_nms_per_deg = 100.0\ni_surge_n_per_ms = 5.0\ni_sway_n_per_ms = 5.0\ni_yaw_nm_per_degs = 0.5\n\
+         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = {components}\nspreading_s = 6.0\n\
+         [dp]\nkeepout = true\nwind_feedforward = true\n[dp.losses]\nuniform_efficiency = 0.95\nthruster_hull = 0.97\nthruster_interaction = true\n\
+         [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, relative_to = \"waves\", gust_components = 24 }}\n\
+         current = {{ speed_mps = 0.03, direction_deg = 100.0 }}\n",
+        common::header(2, 0.05, duration, 5.0)
+    )
+}
+
+#[test]
+fn gpu_matches_cpu_for_every_feature() {
+    let Some(ctx) = context() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let c = common::campaign(dir.path(), "parity", &every_feature(120.0, 80));
+    let batch = expand(&c, 2).unwrap();
+    let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+        eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.conditions[batch[i].condition].labels);
+        compare(a, b, 30.0, 0.5);
+    }
+}
+
+/// A full 3-hour model-scale record (34,152 + warm-up steps): a truncated loop or a drifting
+/// phase cannot pass.
+#[test]
+fn gpu_matches_cpu_over_a_full_length_record() {
+    let Some(ctx) = context() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let body = format!(
+        "methods = [\"dp\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 100\n\
+         [[environment]]\nname = \"beam\"\nwind = {{ speed_mps = 1.79, direction_deg = 90.0 }}\n",
+        common::header(2, 0.05, 1707.6, 20.0)
+    );
+    let c = common::campaign(dir.path(), "long", &body);
+    let batch = expand(&c, 2).unwrap();
+    let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    for (a, b) in cpu.iter().zip(&gpu) {
+        compare(a, b, 30.0, 0.5);
+    }
+}
+
+/// The analytic cases on the GPU: a steady current offset F / K (mooring) and F / P (DP), and the
+/// statistics of a free decay against the closed-form damped oscillation.
+#[test]
+fn analytic_cases_on_the_gpu() {
+    let Some(ctx) = context() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let body = format!(
+        "methods = [\"mooring_s2\", \"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"current\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        common::header(1, 0.05, 200.0, 400.0)
+    );
+    let mut c = common::campaign(dir.path(), "offset", &body);
+    c.settings.initial_offset = Some([0.0; 3]);
+    let f = -(0.5 * 1000.0 * 0.3 * 0.65 * 5.053 * 0.05 * 0.05 + c.vessel.linear_damping[1] * 0.05);
+    let (out, _, _) = ctx.run_timed(&c, &expand(&c, 1).unwrap()).unwrap();
+    for (o, k) in out.iter().zip([619.0, 151.4]) {
+        assert!(
+            (o.mean_position[1] / (f / k) - 1.0).abs() < 0.01,
+            "offset {} vs {}",
+            o.mean_position[1],
+            f / k
+        );
+    }
+
+    let body = format!(
+        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, 0.01, 60.0, 0.0)
+    );
+    let mut c = common::campaign(dir.path(), "decay", &body);
+    c.settings.initial_offset = Some([0.1, 0.0, 0.0]);
+    let (out, _, _) = ctx.run_timed(&c, &expand(&c, 1).unwrap()).unwrap();
+    let (m, d, k) = (c.vessel.mass_matrix()[0][0], c.vessel.linear_damping[0], 541.0);
+    let (wn, zeta) = ((k / m).sqrt(), d / (2.0 * (k * m).sqrt()));
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let n = (60.0f64 / 0.01).round() as usize;
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 * 0.01;
+            0.1 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let o = &out[0];
+    assert!(
+        (o.mean_position[0] - mean).abs() < 0.01 * 0.1,
+        "mean {} vs {mean}",
+        o.mean_position[0]
+    );
+    assert!(
+        (o.sd_position_xy[0] / sd - 1.0).abs() < 0.01,
+        "sd {} vs {sd}",
+        o.sd_position_xy[0]
+    );
+}
