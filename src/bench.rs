@@ -70,3 +70,21 @@ pub fn line(backend: &str, threads: usize, realisations: u32, steps: u64, compon
         realisations as f64 * steps as f64 / seconds
     )
 }
+
+/// Time `realisations` realisations on a GPU context: (GPU seconds, steps, how it was timed).
+pub fn time_gpu(
+    campaign: &Campaign,
+    ctx: &crate::backend::gpu::GpuContext,
+    realisations: u32,
+) -> anyhow::Result<(f64, u64, &'static str)> {
+    let batch: Vec<Realisation> = (0..realisations)
+        .map(|s| Realisation {
+            index: s as u64,
+            condition: 0,
+            seed: s,
+        })
+        .collect();
+    let (_, secs, how) = ctx.run_timed(campaign, &batch)?;
+    let steps = campaign.settings.warmup_steps() + campaign.settings.record_steps();
+    Ok((secs, steps, how))
+}

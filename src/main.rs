@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use dpmc::backend::cpu::CpuBackend;
-use dpmc::backend::Backend;
+use dpmc::backend::gpu::{AdapterChoice, GpuBackend, GpuContext};
+use dpmc::backend::{Backend, WithFallback};
 use dpmc::campaign::Campaign;
 use dpmc::{bench, runner};
 
@@ -21,9 +22,38 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 enum BackendChoice {
+    /// The CPU reference path (rayon).
     Cpu,
+    /// A GPU through wgpu: a hardware GPU, or the adapter named by --adapter.
+    Gpu,
+    /// A hardware GPU when present, else the CPU path (software adapters only by name).
+    Auto,
+}
+
+/// Build the backend a user asked for, saying which one runs and why.
+fn make_backend(choice: BackendChoice, adapter: Option<&str>, threads: usize) -> anyhow::Result<Box<dyn Backend>> {
+    let gpu = || -> anyhow::Result<Box<dyn Backend>> {
+        let pick = match adapter {
+            Some(name) => AdapterChoice::Named(name.to_string()),
+            None => AdapterChoice::Hardware,
+        };
+        Ok(Box::new(GpuBackend {
+            context: GpuContext::new(&pick)?,
+        }))
+    };
+    match choice {
+        BackendChoice::Cpu => Ok(Box::new(CpuBackend::new(threads)?)),
+        BackendChoice::Gpu => gpu(),
+        BackendChoice::Auto => match gpu() {
+            Ok(b) => Ok(Box::new(WithFallback::new(b, Box::new(CpuBackend::new(threads)?)))),
+            Err(e) => {
+                eprintln!("dpmc: backend auto: no GPU used ({e:#}); running on the CPU");
+                Ok(Box::new(CpuBackend::new(threads)?))
+            }
+        },
+    }
 }
 
 #[derive(Subcommand)]
@@ -40,8 +70,11 @@ enum Command {
         /// Worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
         backend: BackendChoice,
+        /// Use the wgpu adapter whose name contains this text (e.g. "llvmpipe", "H100").
+        #[arg(long)]
+        adapter: Option<String>,
         /// Discard partial results of an interrupted run in --out instead of resuming them.
         #[arg(long)]
         fresh: bool,
@@ -55,10 +88,14 @@ enum Command {
         #[arg(long)]
         seeds: Option<u32>,
     },
+    /// List the GPU adapters wgpu sees and whether dpmc would use them.
+    Info,
     /// Benchmark the reference configuration (3 h full scale, 200 components, DP).
     Bench {
         #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
         backend: BackendChoice,
+        #[arg(long)]
+        adapter: Option<String>,
         #[arg(long, default_value_t = 0)]
         threads: usize,
         /// Realisations to time (default: 2 per thread).
@@ -96,14 +133,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seeds,
             threads,
             backend,
+            adapter,
             fresh,
             print,
         } => {
             let path = campaign.unwrap_or_else(default_campaign);
             let campaign = Campaign::load(&path)?;
-            let backend: Box<dyn Backend> = match backend {
-                BackendChoice::Cpu => Box::new(CpuBackend::new(threads)?),
-            };
+            let backend = make_backend(backend, adapter.as_deref(), threads)?;
             let summary = runner::run(
                 &campaign,
                 backend.as_ref(),
@@ -135,32 +171,90 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
         }
+        Command::Info => info(),
         Command::Bench {
             backend,
+            adapter,
             threads,
             realisations,
             no_baseline,
         } => {
             let campaign = bench::reference_campaign(&repo_root())?;
-            let cpu = match backend {
-                BackendChoice::Cpu => CpuBackend::new(threads)?,
-            };
-            let r = realisations.unwrap_or(2 * cpu.threads() as u32);
             let comps = campaign.spec.waves.as_ref().map_or(0, |w| w.components);
-            if !no_baseline {
-                let mut base = campaign.clone();
-                base.settings.exact_wave_sums = true;
-                let (s, steps) = bench::time_backend(&base, &cpu, r)?;
-                println!(
-                    "baseline (sin/cos per component per step): {}",
-                    bench::line("cpu", cpu.threads(), r, steps, comps, s)
-                );
+            let cpu = CpuBackend::new(threads)?;
+            if backend == BackendChoice::Cpu {
+                let r = realisations.unwrap_or(2 * cpu.threads() as u32);
+                if !no_baseline {
+                    let mut base = campaign.clone();
+                    base.settings.exact_wave_sums = true;
+                    let (s, steps) = bench::time_backend(&base, &cpu, r)?;
+                    println!(
+                        "baseline (sin/cos per component per step): {}",
+                        bench::line("cpu", cpu.threads(), r, steps, comps, s)
+                    );
+                }
+                let (s, steps) = bench::time_backend(&campaign, &cpu, r)?;
+                println!("{}", bench::line("cpu", cpu.threads(), r, steps, comps, s));
+            } else {
+                let pick = match adapter {
+                    Some(name) => AdapterChoice::Named(name),
+                    None => AdapterChoice::Hardware,
+                };
+                let ctx = GpuContext::new(&pick)?;
+                let r = realisations.unwrap_or(10_000);
+                eprintln!("bench on {}", ctx.describe());
+                if !no_baseline {
+                    let rc = (2 * cpu.threads() as u32).min(r);
+                    let (s, steps) = bench::time_backend(&campaign, &cpu, rc)?;
+                    println!(
+                        "baseline (CPU reference, same run): {}",
+                        bench::line("cpu", cpu.threads(), rc, steps, comps, s)
+                    );
+                }
+                let (s, steps, how) = bench::time_gpu(&campaign, &ctx, r)?;
+                println!("{} timing={how}", bench::line("gpu", 0, r, steps, comps, s));
             }
-            let (s, steps) = bench::time_backend(&campaign, &cpu, r)?;
-            println!("{}", bench::line("cpu", cpu.threads(), r, steps, comps, s));
         }
     }
     Ok(())
+}
+
+fn info() {
+    let adapters = dpmc::backend::gpu::adapters();
+    if adapters.is_empty() {
+        println!("wgpu sees no adapter: no Vulkan/Metal/DX12/GL driver is installed or visible.");
+        println!("  On a GPU server install the vendor's Vulkan ICD (NVIDIA: nvidia_icd.json); for a software");
+        println!("  adapter install mesa-vulkan-drivers (lavapipe). `--backend auto` runs on the CPU.");
+        return;
+    }
+    for a in &adapters {
+        let i = a.get_info();
+        let l = a.limits();
+        let hw = dpmc::backend::gpu::is_hardware(&i);
+        println!(
+            "{} [{:?}, {:?}] driver: {} {}",
+            i.name, i.device_type, i.backend, i.driver, i.driver_info
+        );
+        println!(
+            "  max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, max invocations/workgroup {}, timestamps: {}",
+            l.max_storage_buffer_binding_size >> 20,
+            l.max_buffer_size >> 20,
+            l.max_compute_workgroups_per_dimension,
+            l.max_compute_invocations_per_workgroup,
+            a.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+        );
+        if hw {
+            println!("  used by --backend gpu and --backend auto");
+        } else {
+            println!(
+                "  software adapter: slower than the CPU path, used only with --adapter {:?}",
+                i.name.split_whitespace().next().unwrap_or("")
+            );
+        }
+    }
+    if !adapters.iter().any(|a| dpmc::backend::gpu::is_hardware(&a.get_info())) {
+        println!("no hardware GPU: `--backend auto` runs on the CPU.");
+    }
 }
 
 fn main() -> ExitCode {

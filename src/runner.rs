@@ -154,7 +154,7 @@ pub fn run(campaign: &Campaign, backend: &dyn Backend, opts: &RunOptions) -> any
     bar.set_position(resumed as u64);
     let start = Instant::now();
     let mut partial = std::fs::OpenOptions::new().append(true).open(&partial_path)?;
-    let chunk = (rayon::current_num_threads() * 8).max(16);
+    let chunk = backend.preferred_batch().max(1);
     for batch in todo.chunks(chunk) {
         let outcomes = backend.run(campaign, batch, &|n| bar.inc(n))?;
         let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());

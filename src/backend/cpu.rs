@@ -30,6 +30,10 @@ impl Backend for CpuBackend {
         format!("cpu (rayon, {} threads)", self.threads())
     }
 
+    fn preferred_batch(&self) -> usize {
+        (self.threads() * 8).max(16)
+    }
+
     fn run(
         &self,
         campaign: &Campaign,

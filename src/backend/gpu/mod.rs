@@ -483,6 +483,10 @@ impl Backend for GpuBackend {
         self.context.describe()
     }
 
+    fn preferred_batch(&self) -> usize {
+        4096
+    }
+
     fn run(
         &self,
         campaign: &Campaign,
