@@ -137,14 +137,14 @@ fn close(name: &str, cpu: f64, gpu: f64, rel: f64, abs: f64) {
 
 fn compare(c: &Outcome, g: &Outcome, scale_force: f64, scale_pos: f64) {
     for k in 0..3 {
-        close("mean force", c.mean_force[k], g.mean_force[k], 1e-3, 1e-3 * scale_force);
+        close("mean force", c.mean_force[k], g.mean_force[k], 1e-3, 1e-4 * scale_force);
         close("sd force", c.sd_force[k], g.sd_force[k], 5e-3, 2e-3 * scale_force);
         close(
             "mean delivered",
             c.mean_delivered[k],
             g.mean_delivered[k],
             1e-3,
-            1e-3 * scale_force,
+            1e-4 * scale_force,
         );
     }
     for k in 0..2 {

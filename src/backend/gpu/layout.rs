@@ -189,7 +189,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
 }
 
 /// The initial state of one realisation.
-pub fn state(start: &Start, condition: u32) -> GpuState {
+pub fn state(start: &Start, condition: u32, dp: bool) -> GpuState {
     let mut s = GpuState::zeroed();
     s.eta = v4([start.eta[0], start.eta[1], start.eta[2], 0.0]);
     for (a, o) in start.observer.iter().enumerate() {
@@ -204,9 +204,11 @@ pub fn state(start: &Start, condition: u32) -> GpuState {
     }
     // Shift each accumulated quantity by a value near its mean (the equilibrium), so that
     // f32 sums of squares keep their precision.
+    // Moorings deliver no thrust: that shift stays zero so the zero mean is exact.
     let m = start.mean_env;
+    let d = if dp { m } else { [0.0; 3] };
     let mp = [start.observer[0].lf_position(), start.observer[1].lf_position()];
-    for (q, v) in [m[0], m[1], m[2], m[0], m[1], m[2], mp[0], mp[1], 0.0, 0.0]
+    for (q, v) in [m[0], m[1], m[2], d[0], d[1], d[2], mp[0], mp[1], 0.0, 0.0]
         .iter()
         .enumerate()
     {

@@ -270,7 +270,11 @@ impl GpuContext {
                     gust_coef[k * n_gust + i] = [c[0][0] as f32, c[0][1] as f32];
                 }
             }
-            states.push(layout::state(st, cond_index[r.condition]));
+            let dp = matches!(
+                campaign.conditions[r.condition].condition.holding,
+                crate::model::Holding::Dp(_)
+            );
+            states.push(layout::state(st, cond_index[r.condition], dp));
         }
         if wave_inc.is_empty() {
             wave_inc.push([0, 0]);
