@@ -47,15 +47,20 @@ wind = {{ label = "beam", speed_mps = 11.32, direction_deg = 90.0 }}
     Ok(Campaign::load(&path)?)
 }
 
+/// Wave seeds 0..n of the reference's single condition.
+fn reference_batch(n: u32) -> Vec<Realisation> {
+    (0..n)
+        .map(|seed| Realisation {
+            index: seed as u64,
+            condition: 0,
+            seed,
+        })
+        .collect()
+}
+
 /// Time `realisations` realisations of the reference on `backend`; returns (seconds, steps).
 pub fn time_backend(campaign: &Campaign, backend: &dyn Backend, realisations: u32) -> anyhow::Result<(f64, u64)> {
-    let batch: Vec<Realisation> = (0..realisations)
-        .map(|s| Realisation {
-            index: s as u64,
-            condition: 0,
-            seed: s,
-        })
-        .collect();
+    let batch = reference_batch(realisations);
     let start = Instant::now();
     backend.run(campaign, &batch, &|_| {})?;
     let secs = start.elapsed().as_secs_f64();
@@ -77,13 +82,7 @@ pub fn time_gpu(
     ctx: &crate::backend::gpu::GpuContext,
     realisations: u32,
 ) -> anyhow::Result<(f64, u64, &'static str)> {
-    let batch: Vec<Realisation> = (0..realisations)
-        .map(|s| Realisation {
-            index: s as u64,
-            condition: 0,
-            seed: s,
-        })
-        .collect();
+    let batch = reference_batch(realisations);
     let (_, secs, how) = ctx.run_timed(campaign, &batch)?;
     let steps = campaign.settings.warmup_steps() + campaign.settings.record_steps();
     Ok((secs, steps, how))

@@ -224,16 +224,9 @@ fn gpu_matches_cpu_over_a_full_length_record() {
 fn analytic_cases_on_the_gpu() {
     let Some(ctx) = context() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let body = format!(
-        "methods = [\"mooring_s2\", \"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"current\"\n\
-         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
-        common::header(1, 0.05, 200.0, 400.0)
-    );
-    let mut c = common::campaign(dir.path(), "offset", &body);
-    c.settings.initial_offset = Some([0.0; 3]);
-    let f = -(0.5 * 1000.0 * 0.3 * 0.65 * 5.053 * 0.05 * 0.05 + c.vessel.linear_damping[1] * 0.05);
+    let (c, f) = common::steady_current_case(dir.path());
     let (out, _, _) = ctx.run_timed(&c, &expand(&c, 1).unwrap()).unwrap();
-    for (o, k) in out.iter().zip([619.0, 151.4]) {
+    for (o, k) in out.iter().zip(common::SWAY_STIFFNESS) {
         assert!(
             (o.mean_position[1] / (f / k) - 1.0).abs() < 0.01,
             "offset {} vs {}",

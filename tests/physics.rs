@@ -71,18 +71,8 @@ fn mooring_decay_period_and_rate() {
 #[test]
 fn steady_current_offset_is_force_over_stiffness() {
     let dir = tempfile::tempdir().unwrap();
-    let body = format!(
-        "methods = [\"mooring_s2\", \"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"current\"\n\
-         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
-        common::header(1, 0.05, 200.0, 400.0)
-    );
-    let mut c = common::campaign(dir.path(), "offset", &body);
-    // Start away from the equilibrium so the test checks where the system settles.
-    c.settings.initial_offset = Some([0.0, 0.0, 0.0]);
-    let (rho, t, cd, l, v) = (1000.0, 0.3, 0.65, 5.053, 0.05);
-    let drag = 0.5 * rho * t * cd * l * v * v;
-    let f = -(drag + c.vessel.linear_damping[1] * v); // pushes to port
-    for (i, stiffness) in [(0usize, 619.0), (1, 151.4)] {
+    let (c, f) = common::steady_current_case(dir.path());
+    for (i, stiffness) in common::SWAY_STIFFNESS.into_iter().enumerate() {
         let o = simulate(&c.vessel, &c.conditions[i].condition, &c.settings, 0, None);
         let expect = f / stiffness;
         let y = o.mean_position[1];

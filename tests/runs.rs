@@ -91,6 +91,15 @@ fn every_shipped_campaign_runs() {
     assert!(common::repo().join("campaigns/drillship-1to40.toml").exists());
 }
 
+/// `dpmc run CAMPAIGN --out OUT --seeds 2 --threads THREADS`.
+fn run_seeds2(campaign: &std::path::Path, out: &std::path::Path, threads: &str) -> std::process::Output {
+    let (c, o) = (campaign.to_str().unwrap(), out.to_str().unwrap());
+    dpmc()
+        .args(["run", c, "--out", o, "--seeds", "2", "--threads", threads])
+        .output()
+        .unwrap()
+}
+
 fn dpmc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dpmc"))
 }
@@ -145,20 +154,7 @@ fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
     let campaign = dir.path().join("c.toml");
     std::fs::write(&campaign, text).unwrap();
     let full = dir.path().join("full");
-    let st = dpmc()
-        .args([
-            "run",
-            campaign.to_str().unwrap(),
-            "--out",
-            full.to_str().unwrap(),
-            "--seeds",
-            "2",
-            "--threads",
-            "2",
-        ])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    assert!(run_seeds2(&campaign, &full, "2").status.success());
     let rows = std::fs::read_to_string(full.join("realisations.csv")).unwrap();
     assert_eq!(rows.lines().count(), 1 + 4 * 2);
     let manifest = std::fs::read_to_string(full.join("manifest.toml")).unwrap();
@@ -182,20 +178,7 @@ fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
         ),
     )
     .unwrap();
-    let st = dpmc()
-        .args([
-            "run",
-            campaign.to_str().unwrap(),
-            "--out",
-            part.to_str().unwrap(),
-            "--seeds",
-            "2",
-            "--threads",
-            "1",
-        ])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    assert!(run_seeds2(&campaign, &part, "1").status.success());
     assert_eq!(std::fs::read_to_string(part.join("realisations.csv")).unwrap(), rows);
     let m2 = std::fs::read_to_string(part.join("manifest.toml")).unwrap();
     assert!(m2.contains("resumed_realisations = 2"), "{m2}");
@@ -207,17 +190,7 @@ fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
         "# dpmc partial 0000000000000000\n",
     )
     .unwrap();
-    let out = dpmc()
-        .args([
-            "run",
-            campaign.to_str().unwrap(),
-            "--out",
-            part.to_str().unwrap(),
-            "--seeds",
-            "2",
-        ])
-        .output()
-        .unwrap();
+    let out = run_seeds2(&campaign, &part, "2");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--fresh"));
 }

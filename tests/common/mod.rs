@@ -29,3 +29,24 @@ pub fn header(seeds: u32, dt: f64, duration: f64, warmup: f64) -> String {
          [time]\ndt_s = {dt}\nduration_s = {duration}\nwarmup_s = {warmup}\n"
     )
 }
+
+/// The steady-offset case: a 0.05 m/s beam current on mooring S2 and on DP, started at the set
+/// point; returns the campaign and the expected steady sway force (N): cross-flow drag
+/// 0.5 rho T C_D L V^2 plus linear damping D V, from the vessel file's numbers (T 0.3 m, L 5.053 m,
+/// C_D 0.65, fresh water).
+pub fn steady_current_case(dir: &Path) -> (Campaign, f64) {
+    let body = format!(
+        "methods = [\"mooring_s2\", \"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"current\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        header(1, 0.05, 200.0, 400.0)
+    );
+    let mut c = campaign(dir, "offset", &body);
+    // Start away from the equilibrium so the test checks where the system settles.
+    c.settings.initial_offset = Some([0.0; 3]);
+    let (rho, t, cd, l, v) = (1000.0, 0.3, 0.65, 5.053, 0.05);
+    let f = -(0.5 * rho * t * cd * l * v * v + c.vessel.linear_damping[1] * v); // pushes to port
+    (c, f)
+}
+
+/// Mooring S2 sway stiffness (Table 11) and DP sway P gain (Table 12), N/m.
+pub const SWAY_STIFFNESS: [f64; 2] = [619.0, 151.4];
