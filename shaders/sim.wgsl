@@ -31,7 +31,7 @@ struct Condition {
     damping: vec4<f32>,     // linear damping surge, sway, yaw
     wind_geom: vec4<f32>,   // A_F, A_L, L_oa, s_L
     wind_cd: vec4<f32>,     // CDt, CDl bow, CDl stern, delta
-    wind: vec4<f32>,        // speed, direction, has wind, -
+    wind: vec4<f32>,        // speed, direction, has wind, wind-table entries (0: Blendermann)
     current: vec4<f32>,     // speed, direction, has current, -
     drag_a: vec4<f32>,      // rho, viscosity, length, draft
     drag_b: vec4<f32>,      // wetted surface, form factor, cross-flow Cd, -
@@ -47,6 +47,7 @@ struct Condition {
     zones: array<vec4<f32>, 32>,     // [thruster][k]: centre, half width
     losses: vec4<f32>,               // uniform efficiency, hull efficiency, interaction on, -
     pairs: array<vec4<f32>, 56>,     // [downstream][k]: upstream, bearing, axial factor
+    wind_table: array<vec4<f32>, 37>,// angle (rad), CX, CY, CN
 }
 
 struct State {
@@ -103,15 +104,36 @@ fn wind_coeff_load(c: Condition, speed: f32, angle: f32) -> vec3<f32> {
     let gw = atan2(sin(angle), cos(angle));
     let side = sign(gw);
     let ga = abs(gw);
-    var cdl = c.wind_cd.z;
-    if (ga < PI / 2.0) {
-        cdl = c.wind_cd.y;
+    var cx = 0.0;
+    var cy = 0.0;
+    var cn = 0.0;
+    let n = u32(c.wind.w);
+    if (n > 0u) {
+        // Table: linear in angle, clamped (src/model/environment.rs WindTable::at).
+        var k = 1u;
+        for (var j = 1u; j < n - 1u; j = j + 1u) {
+            if (c.wind_table[j].x <= ga) {
+                k = j + 1u;
+            }
+        }
+        let t0 = c.wind_table[k - 1u];
+        let t1 = c.wind_table[k];
+        let f = clamp((ga - t0.x) / (t1.x - t0.x), 0.0, 1.0);
+        let v = t0.yzw + f * (t1.yzw - t0.yzw);
+        cx = v.x;
+        cy = v.y;
+        cn = v.z;
+    } else {
+        var cdl = c.wind_cd.z;
+        if (ga < PI / 2.0) {
+            cdl = c.wind_cd.y;
+        }
+        let s2 = sin(2.0 * ga);
+        let d = 1.0 - 0.5 * c.wind_cd.w * (1.0 - cdl / c.wind_cd.x) * s2 * s2;
+        cx = -cdl * cos(ga) / d;
+        cy = -c.wind_cd.x * sin(ga) / d;
+        cn = (c.wind_geom.w / c.wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
     }
-    let s2 = sin(2.0 * ga);
-    let d = 1.0 - 0.5 * c.wind_cd.w * (1.0 - cdl / c.wind_cd.x) * s2 * s2;
-    let cx = -cdl * cos(ga) / d;
-    let cy = -c.wind_cd.x * sin(ga) / d;
-    let cn = (c.wind_geom.w / c.wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
     return vec3<f32>(q * cx * c.wind_geom.x, side * q * cy * c.wind_geom.y, side * q * cn * c.wind_geom.y * c.wind_geom.z);
 }
 

@@ -74,7 +74,7 @@ fn parameter_layout_matches_wgsl() {
         "Condition",
         [
             m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag_a, drag_b, holding, stiffness, gain_d,
-            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs
+            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs, wind_table
         ]
     );
     check!(
@@ -188,13 +188,17 @@ fn every_feature(duration: f64, components: usize) -> String {
 fn gpu_matches_cpu_for_every_feature() {
     let Some(ctx) = context() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let c = common::campaign(dir.path(), "parity", &every_feature(120.0, 80));
-    let batch = expand(&c, 2).unwrap();
-    let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
-    for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-        eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.conditions[batch[i].condition].labels);
-        compare(a, b, 30.0, 0.5);
+    let table = common::vessel_with_wind_table(dir.path());
+    // The drillship with Blendermann wind coefficients, then with a wind table.
+    for vessel in [common::vessel_path(), table] {
+        let c = common::campaign_with_vessel(dir.path(), "parity", &every_feature(120.0, 80), &vessel);
+        let batch = expand(&c, 2).unwrap();
+        let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+        let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+        for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+            eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.conditions[batch[i].condition].labels);
+            compare(a, b, 30.0, 0.5);
+        }
     }
 }
 

@@ -324,6 +324,18 @@ pub struct WindCoefficientsSpec {
     pub cd_longitudinal_stern: f64,
     #[serde(default = "delta")]
     pub delta: f64,
+    /// A coefficient table (CX, CY, CN against the relative wind angle, 0-180 deg from
+    /// starboard, CY < 0 pushing to port) used instead of Blendermann's formulas.
+    pub table: Option<WindTableSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindTableSpec {
+    pub angle_deg: Vec<f64>,
+    pub cx: Vec<f64>,
+    pub cy: Vec<f64>,
+    pub cn: Vec<f64>,
 }
 
 fn one() -> f64 {

@@ -8,7 +8,7 @@ use super::schema::{CampaignFile, GainSpec, MooringSpec, Scale, VesselFile};
 use super::{invalid, losses, positive, read_toml, CampaignError};
 use crate::hydro::{Hydro, WamitDatabase};
 use crate::model::allocation::{Allocator, KeepOut};
-use crate::model::environment::{Blendermann, CurrentDrag};
+use crate::model::environment::{CurrentDrag, WindCoefficients, WindTable};
 use crate::model::observer::AxisTuning;
 use crate::model::thrusters::Thruster;
 use crate::model::{DpSystem, Gains, Holding, Vessel};
@@ -130,7 +130,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
             f.length(v.measurement_point.y_m),
             f.length(v.measurement_point.z_m),
         ],
-        wind: Blendermann {
+        wind: WindCoefficients {
             frontal_area: f.area(positive(path, "wind.frontal_area_m2", w.frontal_area_m2)?),
             lateral_area: f.area(positive(path, "wind.lateral_area_m2", w.lateral_area_m2)?),
             length_overall: f.length(v.hull.length_overall_m),
@@ -139,6 +139,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
             cd_longitudinal_bow: w.cd_longitudinal_bow,
             cd_longitudinal_stern: w.cd_longitudinal_stern,
             delta: w.delta,
+            table: wind_table(w.table.as_ref(), path)?,
         },
         rho_air: spec.campaign.rho_air,
         current_drag: CurrentDrag {
@@ -157,6 +158,39 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         hydro: Arc::new(hydro),
     };
     Ok((vessel, text, v))
+}
+
+/// Validate a wind coefficient table: equal lengths, 2 to 37 ascending angles in [0, 180] deg.
+fn wind_table(t: Option<&super::schema::WindTableSpec>, path: &Path) -> Result<Option<WindTable>, CampaignError> {
+    let Some(t) = t else { return Ok(None) };
+    let n = t.angle_deg.len();
+    if !(2..=37).contains(&n) || t.cx.len() != n || t.cy.len() != n || t.cn.len() != n {
+        return Err(invalid(
+            path,
+            "wind.table",
+            format!(
+                "angle_deg has {n} entries, cx {}, cy {}, cn {}",
+                t.cx.len(),
+                t.cy.len(),
+                t.cn.len()
+            ),
+            "give 2 to 37 angles and one cx, cy, cn per angle",
+        ));
+    }
+    if t.angle_deg.windows(2).any(|w| w[1] <= w[0]) || t.angle_deg[0] < 0.0 || t.angle_deg[n - 1] > 180.0 {
+        return Err(invalid(
+            path,
+            "wind.table.angle_deg",
+            "angles must ascend within 0..180 deg",
+            "list angles from the bow (0) to the stern (180), starboard side",
+        ));
+    }
+    Ok(Some(WindTable {
+        angle: t.angle_deg.iter().map(|a| a.to_radians()).collect(),
+        cx: t.cx.clone(),
+        cy: t.cy.clone(),
+        cn: t.cn.clone(),
+    }))
 }
 
 /// A gain set from the campaign's `[gains]` or the vessel's, converted to the campaign scale

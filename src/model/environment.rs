@@ -2,16 +2,16 @@
 
 use std::f64::consts::PI;
 
-/// Blendermann (1994) wind-load coefficients, as coded in the MSS toolbox `blendermann94.m`.
-/// Loads X = q CX A_F, Y = q CY A_L, N = q CN A_L L_oa with q = 0.5 rho_air V_r^2.
+/// Wind-load coefficients: Blendermann (1994), as coded in the MSS toolbox `blendermann94.m`, or a
+/// user table. Loads X = q CX A_F, Y = q CY A_L, N = q CN A_L L_oa with q = 0.5 rho_air V_r^2.
 #[derive(Clone, Debug)]
-pub struct Blendermann {
+pub struct WindCoefficients {
     /// Frontal and lateral projected wind areas A_F, A_L (m^2).
     pub frontal_area: f64,
     pub lateral_area: f64,
     /// Length overall L_oa (m).
     pub length_overall: f64,
-    /// Centroid of the lateral area ahead of the CG, s_L (m) (Blendermann measures it from
+    /// Centroid of the lateral area ahead of the CG, s_L (m) (WindCoefficients measures it from
     /// midships; the campaign gives it relative to the CG).
     pub lateral_centroid: f64,
     /// Transverse drag coefficient CDt (-) (drilling vessel: 1.0).
@@ -21,9 +21,34 @@ pub struct Blendermann {
     pub cd_longitudinal_stern: f64,
     /// Cross-force parameter delta (-) (0.10).
     pub delta: f64,
+    /// A measured or published coefficient table, used instead of Blendermann's formulas.
+    pub table: Option<WindTable>,
 }
 
-impl Blendermann {
+/// CX, CY, CN against the relative wind angle from the bow, for winds from 0 to 180 deg on the
+/// starboard side (CY < 0 pushes to port), linearly interpolated; port winds are mirrored.
+#[derive(Clone, Debug)]
+pub struct WindTable {
+    /// Angles (rad), ascending, within [0, pi]; at most 37 entries (the GPU's table size).
+    pub angle: Vec<f64>,
+    pub cx: Vec<f64>,
+    pub cy: Vec<f64>,
+    pub cn: Vec<f64>,
+}
+
+impl WindTable {
+    /// Interpolated (CX, CY, CN) at angle g in [0, pi], clamped at the ends.
+    pub fn at(&self, g: f64) -> (f64, f64, f64) {
+        let n = self.angle.len();
+        let k = self.angle.partition_point(|&a| a <= g).clamp(1, n - 1);
+        let (a0, a1) = (self.angle[k - 1], self.angle[k]);
+        let f = ((g - a0) / (a1 - a0)).clamp(0.0, 1.0);
+        let lerp = |v: &[f64]| v[k - 1] + f * (v[k] - v[k - 1]);
+        (lerp(&self.cx), lerp(&self.cy), lerp(&self.cn))
+    }
+}
+
+impl WindCoefficients {
     /// Wind load about the CG in body axes [X (N), Y (N), N (N m)] for a relative wind of speed
     /// `speed` (m/s) coming from `angle` (rad; 0 = on the bow, +pi/2 = from starboard).
     /// A wind from starboard pushes to port: Y < 0.
@@ -32,15 +57,23 @@ impl Blendermann {
         let g = angle.sin().atan2(angle.cos()); // wrap to (-pi, pi]
         let side = g.signum();
         let g = g.abs(); // 0..pi, mirrored for port winds
-        let cdl = if g < PI / 2.0 {
-            self.cd_longitudinal_bow
-        } else {
-            self.cd_longitudinal_stern
+        let (cx, cy, cn) = match &self.table {
+            Some(t) => t.at(g),
+            None => {
+                let cdl = if g < PI / 2.0 {
+                    self.cd_longitudinal_bow
+                } else {
+                    self.cd_longitudinal_stern
+                };
+                let d = 1.0 - 0.5 * self.delta * (1.0 - cdl / self.cd_transverse) * (2.0 * g).sin().powi(2);
+                let cy = -self.cd_transverse * g.sin() / d;
+                (
+                    -cdl * g.cos() / d,
+                    cy,
+                    (self.lateral_centroid / self.length_overall - 0.18 * (g - PI / 2.0)) * cy,
+                )
+            }
         };
-        let d = 1.0 - 0.5 * self.delta * (1.0 - cdl / self.cd_transverse) * (2.0 * g).sin().powi(2);
-        let cx = -cdl * g.cos() / d;
-        let cy = -self.cd_transverse * g.sin() / d;
-        let cn = (self.lateral_centroid / self.length_overall - 0.18 * (g - PI / 2.0)) * cy;
         [
             q * cx * self.frontal_area,
             side * q * cy * self.lateral_area,
@@ -113,8 +146,8 @@ impl CurrentDrag {
 mod tests {
     use super::*;
 
-    fn drillship() -> Blendermann {
-        Blendermann {
+    fn drillship() -> WindCoefficients {
+        WindCoefficients {
             frontal_area: 1.0,
             lateral_area: 4.0,
             length_overall: 5.0,
@@ -123,6 +156,7 @@ mod tests {
             cd_longitudinal_bow: 0.85,
             cd_longitudinal_stern: 0.925,
             delta: 0.1,
+            table: None,
         }
     }
 
@@ -140,6 +174,47 @@ mod tests {
         let port = b.load(1.2, 2.0, -PI / 3.0);
         let stbd = b.load(1.2, 2.0, PI / 3.0);
         assert!((port[0] - stbd[0]).abs() < 1e-12 && (port[1] + stbd[1]).abs() < 1e-12);
+    }
+
+    /// A table holding Blendermann's own values at 5 deg steps reproduces the formula at the
+    /// nodes and interpolates linearly between them.
+    #[test]
+    fn wind_table_interpolates() {
+        let b = drillship();
+        let angles: Vec<f64> = (0..=36).map(|k| (k as f64 * 5.0).to_radians()).collect();
+        let q = 0.5 * 1.2 * 4.0;
+        let coef = |g: f64| {
+            let f = b.load(1.2, 2.0, g);
+            (f[0] / (q * 1.0), f[1] / (q * 4.0), f[2] / (q * 4.0 * 5.0))
+        };
+        let mut t = WindCoefficients {
+            table: Some(WindTable {
+                angle: angles.clone(),
+                cx: vec![],
+                cy: vec![],
+                cn: vec![],
+            }),
+            ..b.clone()
+        };
+        let tab = t.table.as_mut().unwrap();
+        for &a in &angles {
+            let (x, y, n) = coef(a);
+            tab.cx.push(x);
+            tab.cy.push(y);
+            tab.cn.push(n);
+        }
+        let node = t.load(1.2, 2.0, 35f64.to_radians());
+        let exact = b.load(1.2, 2.0, 35f64.to_radians());
+        for k in 0..3 {
+            assert!((node[k] - exact[k]).abs() < 1e-12);
+        }
+        let mid = t.load(1.2, 2.0, 37.5f64.to_radians());
+        let a = b.load(1.2, 2.0, 35f64.to_radians());
+        let c = b.load(1.2, 2.0, 40f64.to_radians());
+        assert!((mid[1] - 0.5 * (a[1] + c[1])).abs() < 1e-12);
+        // Port winds mirror.
+        let port = t.load(1.2, 2.0, -37.5f64.to_radians());
+        assert!((port[1] + mid[1]).abs() < 1e-12 && (port[0] - mid[0]).abs() < 1e-12);
     }
 
     #[test]

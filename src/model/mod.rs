@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use crate::hydro::Hydro;
 use allocation::Allocator;
-use environment::{Blendermann, CurrentDrag};
+use environment::{CurrentDrag, WindCoefficients};
 use observer::AxisTuning;
 use thrusters::{ThrustLoss, Thruster};
 use waves::{FrequencySet, Jonswap, Spreading};
@@ -31,7 +31,7 @@ pub struct Vessel {
     pub linear_damping: [f64; 3],
     /// Measurement point (paper: station 5, centreline, waterline) relative to the CG (m).
     pub measurement_point: [f64; 3],
-    pub wind: Blendermann,
+    pub wind: WindCoefficients,
     /// Air density (kg/m^3).
     pub rho_air: f64,
     pub current_drag: CurrentDrag,

@@ -4,7 +4,7 @@
 //! 1. wave sums from the phasor bank: slowly varying drift by Newman's approximation,
 //!    F_j(t) = Re[(sum_i a_i T_ij e^{i th_i}) conj(sum_k a_k e^{i th_k})] (physics.md section 3),
 //!    and wave-frequency motion of the measurement point from the RAOs;
-//! 2. wind (Blendermann, relative wind, optional NPD gusts) and current drag on the relative
+//! 2. wind (WindCoefficients, relative wind, optional NPD gusts) and current drag on the relative
 //!    velocity;
 //! 3. the holding system: mooring springs, or the DP loop (measurement = LF + WF position,
 //!    Kalman filter, PD(+I) law in body axes, allocation, thruster dynamics and losses);

@@ -16,7 +16,12 @@ pub fn vessel_path() -> PathBuf {
 /// Write a campaign whose body is `body` (methods, headings, environments...) with the drillship
 /// vessel, and load it.
 pub fn campaign(dir: &Path, name: &str, body: &str) -> Campaign {
-    let text = format!("vessel = {:?}\n{body}", vessel_path().display().to_string());
+    campaign_with_vessel(dir, name, body, &vessel_path())
+}
+
+/// As [`campaign`], with another vessel file.
+pub fn campaign_with_vessel(dir: &Path, name: &str, body: &str, vessel: &Path) -> Campaign {
+    let text = format!("vessel = {:?}\n{body}", vessel.display().to_string());
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
     Campaign::load(&path).unwrap_or_else(|e| panic!("{e}"))
@@ -50,3 +55,22 @@ pub fn steady_current_case(dir: &Path) -> (Campaign, f64) {
 
 /// Mooring S2 sway stiffness (Table 11) and DP sway P gain (Table 12), N/m.
 pub const SWAY_STIFFNESS: [f64; 2] = [619.0, 151.4];
+
+/// The drillship with a wind coefficient table instead of Blendermann's formulas (values shaped
+/// like a drillship's: CX from -0.8 ahead to +0.7 astern, CY peaking at -1.0 abeam).
+pub fn vessel_with_wind_table(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(vessel_path()).unwrap().replace(
+        "wamit_dir = \"../wamit/mss-fpso\"",
+        &format!(
+            "wamit_dir = {:?}",
+            repo().join("data/wamit/mss-fpso").display().to_string()
+        ),
+    );
+    let table = "\n[wind.table]\nangle_deg = [0, 30, 60, 90, 120, 150, 180]\n\
+                 cx = [-0.80, -0.70, -0.35, 0.0, 0.30, 0.60, 0.70]\n\
+                 cy = [0.0, -0.55, -0.90, -1.0, -0.88, -0.50, 0.0]\n\
+                 cn = [0.0, -0.08, -0.06, 0.0, 0.05, 0.06, 0.0]\n";
+    let path = dir.join("vessel-table.toml");
+    std::fs::write(&path, text + table).unwrap();
+    path
+}

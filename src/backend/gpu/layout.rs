@@ -11,6 +11,7 @@ use crate::model::{Condition, Holding, Vessel};
 pub const MAX_THRUSTERS: usize = 8;
 pub const ZONES_PER_THRUSTER: usize = 4;
 pub const PAIRS_PER_THRUSTER: usize = 7;
+pub const WIND_TABLE: usize = 37;
 
 type V4 = [f32; 4];
 
@@ -52,6 +53,7 @@ pub struct GpuCondition {
     pub zones: [V4; MAX_THRUSTERS * ZONES_PER_THRUSTER],
     pub losses: V4,
     pub pairs: [V4; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
+    pub wind_table: [V4; WIND_TABLE],
 }
 
 #[repr(C)]
@@ -80,6 +82,9 @@ fn set_flat(slots: &mut [V4], i: usize, v: f64) {
 
 /// Why a condition cannot go to the GPU kernel (it can still run on the CPU).
 pub fn unsupported(vessel: &Vessel, cond: &Condition) -> Option<String> {
+    if vessel.wind.table.as_ref().is_some_and(|t| t.angle.len() > WIND_TABLE) {
+        return Some(format!("a wind table of more than {WIND_TABLE} angles"));
+    }
     if vessel.thrusters.len() > MAX_THRUSTERS {
         return Some(format!(
             "{} thrusters (the kernel takes at most {MAX_THRUSTERS})",
@@ -127,8 +132,14 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
     let w = &vessel.wind;
     c.wind_geom = v4([w.frontal_area, w.lateral_area, w.length_overall, w.lateral_centroid]);
     c.wind_cd = v4([w.cd_transverse, w.cd_longitudinal_bow, w.cd_longitudinal_stern, w.delta]);
+    let table = w.table.as_ref().map_or(0, |t| t.angle.len());
+    if let Some(t) = &w.table {
+        for k in 0..table {
+            c.wind_table[k] = v4([t.angle[k], t.cx[k], t.cy[k], t.cn[k]]);
+        }
+    }
     if let Some(wd) = &cond.wind {
-        c.wind = v4([wd.speed, wd.direction, 1.0, 0.0]);
+        c.wind = v4([wd.speed, wd.direction, 1.0, table as f64]);
     }
     if let Some(cu) = &cond.current {
         c.current = v4([cu.speed, cu.direction, 1.0, 0.0]);
