@@ -87,8 +87,15 @@ fn every_shipped_campaign_runs() {
         assert_eq!(lines.count(), c.conditions.len());
         assert!(out.path().join("manifest.toml").exists() && out.path().join("realisations.csv").exists());
     }
-    assert!(n >= 1);
-    assert!(common::repo().join("campaigns/drillship-1to40.toml").exists());
+    // The shipped campaigns, by name (a new file here is picked up by the loop above too).
+    for name in [
+        "drillship-1to40.toml",
+        "drillship-1to40-gains-keepout.toml",
+        "drillship-full-scale.toml",
+    ] {
+        assert!(common::repo().join("campaigns").join(name).exists(), "{name}");
+    }
+    assert!(n >= 3);
 }
 
 /// `dpmc run CAMPAIGN --out OUT --seeds 2 --threads THREADS`.
