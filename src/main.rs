@@ -98,7 +98,7 @@ enum Command {
         adapter: Option<String>,
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// Realisations to time (default: 2 per thread).
+        /// Realisations to time (default: 4 per thread on the CPU, 10,000 on a GPU).
         #[arg(long)]
         realisations: Option<u32>,
         /// Skip the trigonometric baseline.
@@ -183,7 +183,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let comps = campaign.spec.waves.as_ref().map_or(0, |w| w.components);
             let cpu = CpuBackend::new(threads)?;
             if backend == BackendChoice::Cpu {
-                let r = realisations.unwrap_or(2 * cpu.threads() as u32);
+                let r = realisations.unwrap_or(4 * cpu.threads() as u32);
                 if !no_baseline {
                     let mut base = campaign.clone();
                     base.settings.exact_wave_sums = true;

@@ -116,8 +116,15 @@ impl Allocator {
         self.keepouts.iter().find(|k| k.thruster == i && k.contains(az))
     }
 
+    fn has_zones(&self, i: usize) -> bool {
+        self.keepouts.iter().any(|k| k.thruster == i)
+    }
+
     /// Project thruster i's force onto the nearest edge of the zone it is in.
     fn project(&self, i: usize, f: (f64, f64)) -> (f64, f64) {
+        if !self.has_zones(i) {
+            return f;
+        }
         let az = f.1.atan2(f.0);
         let Some(k) = self.zone_of(i, az) else {
             return f;
@@ -148,7 +155,11 @@ impl Allocator {
             self.solve(residual, &free, &mut f);
             let mut changed = false;
             for i in 0..n {
-                if free[i] && (f[i].0 != 0.0 || f[i].1 != 0.0) && self.zone_of(i, f[i].1.atan2(f[i].0)).is_some() {
+                if free[i]
+                    && (f[i].0 != 0.0 || f[i].1 != 0.0)
+                    && self.has_zones(i)
+                    && self.zone_of(i, f[i].1.atan2(f[i].0)).is_some()
+                {
                     f[i] = self.project(i, f[i]);
                     free[i] = false;
                     changed = true;
@@ -170,7 +181,7 @@ impl Allocator {
         out.achieved = [0.0; 3];
         for i in 0..n {
             let fi = self.project(i, f[i]);
-            let mut t = fi.0.hypot(fi.1);
+            let mut t = (fi.0 * fi.0 + fi.1 * fi.1).sqrt();
             let scale = if t > self.max_thrust[i] {
                 self.max_thrust[i] / t
             } else {

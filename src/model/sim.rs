@@ -510,8 +510,10 @@ pub fn simulate(
             pm[1].add(meas[1]);
             hm.add(meas[2].to_degrees());
             em.add(w.elevation);
-            out.max_force = out.max_force.max(station_force[0].hypot(station_force[1]));
-            out.radius_max = out.radius_max.max(meas[0].hypot(meas[1]));
+            out.max_force = out
+                .max_force
+                .max((station_force[0].powi(2) + station_force[1].powi(2)).sqrt());
+            out.radius_max = out.radius_max.max((meas[0] * meas[0] + meas[1] * meas[1]).sqrt());
             out.max_heading_deg = out.max_heading_deg.max(meas[2].to_degrees().abs());
         }
     }
