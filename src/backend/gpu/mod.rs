@@ -118,18 +118,7 @@ impl GpuContext {
             ..Default::default()
         }))
         .with_context(|| format!("cannot open a device on {}", info.name))?;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("sim.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(sim_source().into()),
-        });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("sim"),
-            layout: None,
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let pipeline = compile(&device, "sim.wgsl", &sim_source())?;
         Ok(Self {
             info,
             limits,
@@ -428,6 +417,28 @@ impl GpuContext {
     }
 }
 
+/// Compile a WGSL compute shader with entry point `main`; a rejected shader is an error naming it,
+/// not a panic.
+fn compile(device: &wgpu::Device, label: &str, source: &str) -> anyhow::Result<wgpu::ComputePipeline> {
+    device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(label),
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(device.pop_error_scope()) {
+        bail!("the GPU driver rejected {label}: {e}");
+    }
+    Ok(pipeline)
+}
+
 fn map_read<T>(dev: &wgpu::Device, buf: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> anyhow::Result<T> {
     let slice = buf.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();
@@ -506,18 +517,7 @@ impl Backend for GpuBackend {
 /// Run Philox on the GPU for a list of (counter, key) pairs (the bit-identity test).
 pub fn philox_on_gpu(ctx: &GpuContext, keys: &[([u32; 4], [u32; 2])]) -> anyhow::Result<Vec<[u32; 4]>> {
     let dev = &ctx.device;
-    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("philox_test"),
-        source: wgpu::ShaderSource::Wgsl(philox_test_source().into()),
-    });
-    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("philox"),
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
+    let pipeline = compile(dev, "philox_test.wgsl", &philox_test_source())?;
     let packed: Vec<[u32; 8]> = keys
         .iter()
         .map(|(c, k)| [c[0], c[1], c[2], c[3], k[0], k[1], 0, 0])
