@@ -196,7 +196,27 @@ impl GpuContext {
         Ok((out, seconds, how))
     }
 
+    /// One batch inside error scopes: out-of-memory and validation errors (buffer creation, a
+    /// failed dispatch) come back as errors instead of panicking in wgpu's default handler.
     fn run_chunk(
+        &self,
+        campaign: &Campaign,
+        batch: &[Realisation],
+        n_wave: usize,
+        n_gust: usize,
+    ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
+        self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = self.run_chunk_inner(campaign, batch, n_wave, n_gust);
+        let validation = pollster::block_on(self.device.pop_error_scope());
+        let memory = pollster::block_on(self.device.pop_error_scope());
+        if let Some(e) = memory.or(validation) {
+            bail!("GPU batch of {} realisations failed: {e}", batch.len());
+        }
+        result
+    }
+
+    fn run_chunk_inner(
         &self,
         campaign: &Campaign,
         batch: &[Realisation],
