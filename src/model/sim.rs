@@ -9,6 +9,9 @@
 //! 3. the holding system: mooring springs, or the DP loop (measurement = LF + WF position,
 //!    Kalman filter, PD(+I) law in body axes, allocation, thruster dynamics and losses);
 //! 4. M nu' = tau - C(nu_r) nu_r - D nu_r, eta' = R(psi) nu, by semi-implicit Euler.
+//!
+//! Wave directions relative to the hull are fixed when the sea is drawn: the RAOs and drift
+//! coefficients are not re-looked-up as the heading moves (a few degrees under DP or moorings).
 
 use std::f64::consts::PI;
 
