@@ -72,6 +72,10 @@ struct State {
 @group(0) @binding(5) var<storage, read> gust_coef: array<vec2<f32>>;
 @group(0) @binding(6) var<storage, read_write> states: array<State>;
 
+// The invocation's condition: read in place from the storage buffer (copying the whole struct
+// into private memory would spill registers on real GPUs).
+var<private> cid: u32;
+
 // Observer state i (0..5) of axis a, flat in State.obs.
 fn ob(s: ptr<function, State>, a: u32, i: u32) -> f32 {
     let j = a * 5u + i;
@@ -99,7 +103,7 @@ fn phase(inc: vec2<u32>, step: u32) -> f32 {
 }
 
 // Blendermann (1994) wind load for a relative wind `speed` from `angle`.
-fn wind_coeff_load(c: Condition, speed: f32, angle: f32) -> vec3<f32> {
+fn wind_coeff_load(speed: f32, angle: f32) -> vec3<f32> {
     let q = 0.5 * g.rho_air * speed * speed;
     let gw = atan2(sin(angle), cos(angle));
     let side = sign(gw);
@@ -107,68 +111,68 @@ fn wind_coeff_load(c: Condition, speed: f32, angle: f32) -> vec3<f32> {
     var cx = 0.0;
     var cy = 0.0;
     var cn = 0.0;
-    let n = u32(c.wind.w);
+    let n = u32(conditions[cid].wind.w);
     if (n > 0u) {
         // Table: linear in angle, clamped (src/model/environment.rs WindTable::at).
         var k = 1u;
         for (var j = 1u; j < n - 1u; j = j + 1u) {
-            if (c.wind_table[j].x <= ga) {
+            if (conditions[cid].wind_table[j].x <= ga) {
                 k = j + 1u;
             }
         }
-        let t0 = c.wind_table[k - 1u];
-        let t1 = c.wind_table[k];
+        let t0 = conditions[cid].wind_table[k - 1u];
+        let t1 = conditions[cid].wind_table[k];
         let f = clamp((ga - t0.x) / (t1.x - t0.x), 0.0, 1.0);
         let v = t0.yzw + f * (t1.yzw - t0.yzw);
         cx = v.x;
         cy = v.y;
         cn = v.z;
     } else {
-        var cdl = c.wind_cd.z;
+        var cdl = conditions[cid].wind_cd.z;
         if (ga < PI / 2.0) {
-            cdl = c.wind_cd.y;
+            cdl = conditions[cid].wind_cd.y;
         }
         let s2 = sin(2.0 * ga);
-        let d = 1.0 - 0.5 * c.wind_cd.w * (1.0 - cdl / c.wind_cd.x) * s2 * s2;
+        let d = 1.0 - 0.5 * conditions[cid].wind_cd.w * (1.0 - cdl / conditions[cid].wind_cd.x) * s2 * s2;
         cx = -cdl * cos(ga) / d;
-        cy = -c.wind_cd.x * sin(ga) / d;
-        cn = (c.wind_geom.w / c.wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
+        cy = -conditions[cid].wind_cd.x * sin(ga) / d;
+        cn = (conditions[cid].wind_geom.w / conditions[cid].wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
     }
-    return vec3<f32>(q * cx * c.wind_geom.x, side * q * cy * c.wind_geom.y, side * q * cn * c.wind_geom.y * c.wind_geom.z);
+    return vec3<f32>(q * cx * conditions[cid].wind_geom.x, side * q * cy * conditions[cid].wind_geom.y, side * q * cn * conditions[cid].wind_geom.y * conditions[cid].wind_geom.z);
 }
 
-fn wind_load(c: Condition, speed: f32, psi: f32, nu: vec3<f32>) -> vec3<f32> {
-    if (c.wind.z == 0.0) {
+fn wind_load(speed: f32, psi: f32, nu: vec3<f32>) -> vec3<f32> {
+    if (conditions[cid].wind.z == 0.0) {
         return vec3<f32>(0.0);
     }
-    let air = vec2<f32>(-speed * cos(c.wind.y), -speed * sin(c.wind.y));
+    let air = vec2<f32>(-speed * cos(conditions[cid].wind.y), -speed * sin(conditions[cid].wind.y));
     let a = rot(-psi, air);
     let rel = vec2<f32>(a.x - nu.x, a.y - nu.y);
     let v = length(rel);
     if (v == 0.0) {
         return vec3<f32>(0.0);
     }
-    return wind_coeff_load(c, v, atan2(-rel.y, -rel.x));
+    return wind_coeff_load(v, atan2(-rel.y, -rel.x));
 }
 
-fn relative_velocity(c: Condition, psi: f32, nu: vec3<f32>) -> vec3<f32> {
-    if (c.current.z == 0.0) {
+fn relative_velocity(psi: f32, nu: vec3<f32>) -> vec3<f32> {
+    if (conditions[cid].current.z == 0.0) {
         return nu;
     }
-    let water = rot(-psi, vec2<f32>(-c.current.x * cos(c.current.y), -c.current.x * sin(c.current.y)));
+    let water = rot(-psi, vec2<f32>(-conditions[cid].current.x * cos(conditions[cid].current.y), -conditions[cid].current.x * sin(conditions[cid].current.y)));
     return vec3<f32>(nu.x - water.x, nu.y - water.y, nu.z);
 }
 
 // ITTC-57 friction in surge, cross-flow drag (8-point Gauss) in sway and yaw, linear damping.
-fn hull_load(c: Condition, nu_r: vec3<f32>) -> vec3<f32> {
+fn hull_load(nu_r: vec3<f32>) -> vec3<f32> {
     var drag = vec3<f32>(0.0);
-    if (c.current.z != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
-        let re = max(abs(nu_r.x) * c.drag_a.z / c.drag_a.y, 1e5);
+    if (conditions[cid].current.z != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
+        let re = max(abs(nu_r.x) * conditions[cid].drag_a.z / conditions[cid].drag_a.y, 1e5);
         let lg = log2(re) * 0.30102999566 - 2.0;
         let cf = 0.075 / (lg * lg);
-        let x = -0.5 * c.drag_a.x * (1.0 + c.drag_b.y) * cf * c.drag_b.x * nu_r.x * abs(nu_r.x);
-        let half = 0.5 * c.drag_a.z;
-        let k = -0.5 * c.drag_a.x * c.drag_a.w * c.drag_b.z;
+        let x = -0.5 * conditions[cid].drag_a.x * (1.0 + conditions[cid].drag_b.y) * cf * conditions[cid].drag_b.x * nu_r.x * abs(nu_r.x);
+        let half = 0.5 * conditions[cid].drag_a.z;
+        let k = -0.5 * conditions[cid].drag_a.x * conditions[cid].drag_a.w * conditions[cid].drag_b.z;
         var nodes = array<vec2<f32>, 8>(
             vec2<f32>(-0.9602898564975363, 0.10122853629037626),
             vec2<f32>(-0.7966664774136267, 0.22238103445337447),
@@ -189,14 +193,14 @@ fn hull_load(c: Condition, nu_r: vec3<f32>) -> vec3<f32> {
         }
         drag = vec3<f32>(x, k * y * half, k * n * half);
     }
-    return drag - c.damping.xyz * nu_r;
+    return drag - conditions[cid].damping.xyz * nu_r;
 }
 
-fn coriolis(c: Condition, nu: vec3<f32>, nu_r: vec3<f32>) -> vec3<f32> {
-    let m = c.body.x;
+fn coriolis(nu: vec3<f32>, nu_r: vec3<f32>) -> vec3<f32> {
+    let m = conditions[cid].body.x;
     let rb = vec3<f32>(m * nu.y * nu.z, -m * nu.x * nu.z, 0.0);
-    let ya = c.added[1].y * nu_r.y + c.added[1].z * nu.z;
-    let xa = c.added[0].x * nu_r.x;
+    let ya = conditions[cid].added[1].y * nu_r.y + conditions[cid].added[1].z * nu.z;
+    let xa = conditions[cid].added[0].x * nu_r.x;
     let am = vec3<f32>(ya * nu.z, -xa * nu.z, -(ya * nu_r.x) + xa * nu_r.y);
     return rb + am;
 }
@@ -207,10 +211,10 @@ fn det3(a: mat3x3<f32>) -> f32 {
     return determinant(a);
 }
 
-fn zone_of(c: Condition, i: u32, az: f32) -> i32 {
-    let nz = u32(c.thr_b[i].z);
+fn zone_of(i: u32, az: f32) -> i32 {
+    let nz = u32(conditions[cid].thr_b[i].z);
     for (var k = 0u; k < nz; k = k + 1u) {
-        let z = c.zones[i * ZONES_PER_THRUSTER + k];
+        let z = conditions[cid].zones[i * ZONES_PER_THRUSTER + k];
         if (abs(wrap(az - z.x)) < z.y - 1e-6) {
             return i32(k);
         }
@@ -218,13 +222,13 @@ fn zone_of(c: Condition, i: u32, az: f32) -> i32 {
     return -1;
 }
 
-fn project(c: Condition, i: u32, f: vec2<f32>) -> vec2<f32> {
+fn project(i: u32, f: vec2<f32>) -> vec2<f32> {
     let az = atan2(f.y, f.x);
-    let k = zone_of(c, i, az);
+    let k = zone_of(i, az);
     if (k < 0) {
         return f;
     }
-    let z = c.zones[i * ZONES_PER_THRUSTER + u32(k)];
+    let z = conditions[cid].zones[i * ZONES_PER_THRUSTER + u32(k)];
     var side = -1.0;
     if (wrap(az - z.x) >= 0.0) {
         side = 1.0;
@@ -232,7 +236,7 @@ fn project(c: Condition, i: u32, f: vec2<f32>) -> vec2<f32> {
     let edge = z.x + side * z.y;
     let e = vec2<f32>(cos(edge), sin(edge));
     let along = max(dot(f, e), 0.0);
-    if (zone_of(c, i, edge) >= 0) {
+    if (zone_of(i, edge) >= 0) {
         return vec2<f32>(0.0);
     }
     return along * e;
@@ -243,16 +247,16 @@ struct Alloc {
     azimuth: array<f32, 8>,
 }
 
-fn solve_free(c: Condition, tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<function, array<vec2<f32>, 8>>) {
-    let n = c.holding.z;
+fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<function, array<vec2<f32>, 8>>) {
+    let n = conditions[cid].holding.z;
     // A = sum over free thrusters of the columns (1, 0, -ly) and (0, 1, lx), outer products.
     var a = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     for (var i = 0u; i < n; i = i + 1u) {
         if (!(*free)[i]) {
             continue;
         }
-        let lx = c.thr_a[i].x;
-        let ly = c.thr_a[i].y;
+        let lx = conditions[cid].thr_a[i].x;
+        let ly = conditions[cid].thr_a[i].y;
         let c1 = vec3<f32>(1.0, 0.0, -ly);
         let c2 = vec3<f32>(0.0, 1.0, lx);
         a = a + mat3x3<f32>(c1 * c1.x, c1 * c1.y, c1 * c1.z) + mat3x3<f32>(c2 * c2.x, c2 * c2.y, c2 * c2.z);
@@ -268,13 +272,13 @@ fn solve_free(c: Condition, tau: vec3<f32>, free: ptr<function, array<bool, 8>>,
     let l2 = det3(mat3x3<f32>(a[0], a[1], tau)) / d;
     for (var i = 0u; i < n; i = i + 1u) {
         if ((*free)[i]) {
-            (*f)[i] = vec2<f32>(l0 - c.thr_a[i].y * l2, l1 + c.thr_a[i].x * l2);
+            (*f)[i] = vec2<f32>(l0 - conditions[cid].thr_a[i].y * l2, l1 + conditions[cid].thr_a[i].x * l2);
         }
     }
 }
 
-fn allocate(c: Condition, tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
-    let n = c.holding.z;
+fn allocate(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
+    let n = conditions[cid].holding.z;
     var f: array<vec2<f32>, 8>;
     var free: array<bool, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
@@ -283,11 +287,11 @@ fn allocate(c: Condition, tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
     }
     var residual = tau;
     for (var sweep = 0u; sweep < 3u; sweep = sweep + 1u) {
-        solve_free(c, residual, &free, &f);
+        solve_free(residual, &free, &f);
         var changed = false;
         for (var i = 0u; i < n; i = i + 1u) {
-            if (free[i] && (f[i].x != 0.0 || f[i].y != 0.0) && zone_of(c, i, atan2(f[i].y, f[i].x)) >= 0) {
-                f[i] = project(c, i, f[i]);
+            if (free[i] && (f[i].x != 0.0 || f[i].y != 0.0) && zone_of(i, atan2(f[i].y, f[i].x)) >= 0) {
+                f[i] = project(i, f[i]);
                 free[i] = false;
                 changed = true;
             }
@@ -298,15 +302,15 @@ fn allocate(c: Condition, tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
         residual = tau;
         for (var i = 0u; i < n; i = i + 1u) {
             if (!free[i]) {
-                residual = residual - vec3<f32>(f[i].x, f[i].y, c.thr_a[i].x * f[i].y - c.thr_a[i].y * f[i].x);
+                residual = residual - vec3<f32>(f[i].x, f[i].y, conditions[cid].thr_a[i].x * f[i].y - conditions[cid].thr_a[i].y * f[i].x);
             }
         }
     }
     var out: Alloc;
     for (var i = 0u; i < n; i = i + 1u) {
-        let fi = project(c, i, f[i]);
+        let fi = project(i, f[i]);
         var t = length(fi);
-        let cap = c.thr_a[i].w;
+        let cap = conditions[cid].thr_a[i].w;
         if (t > cap) {
             t = cap;
         }
@@ -349,11 +353,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var s = states[r];
     let ci = s.counters.y;
-    let c = conditions[ci];
+    cid = ci;
     let dt = g.dt;
-    let n_thr = c.holding.z;
+    let n_thr = conditions[cid].holding.z;
     let end = min(s.counters.x + g.steps_per_dispatch, g.total_steps);
-    let rmp = c.body.zw;
+    let rmp = conditions[cid].body.zw;
     for (var step = s.counters.x; step < end; step = step + 1u) {
         // Wave sums: elevation, Newman drift (X, Y, N), WF motion (x, y, psi).
         var s0 = vec2<f32>(0.0);
@@ -377,14 +381,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let drift = vec3<f32>(dot(st_x, s0), dot(st_y, s0), dot(st_n, s0));
         var wind_speed = 0.0;
-        if (c.wind.z != 0.0) {
+        if (conditions[cid].wind.z != 0.0) {
             var gust = 0.0;
             for (var i = 0u; i < g.n_gust; i = i + 1u) {
                 let th = phase(gust_inc[ci * g.n_gust + i], step);
                 let k = gust_coef[r * g.n_gust + i];
                 gust = gust + k.x * cos(th) - k.y * sin(th);
             }
-            wind_speed = max(c.wind.x + gust, 0.0);
+            wind_speed = max(conditions[cid].wind.x + gust, 0.0);
         }
         let eta = s.eta.xyz;
         let nu = s.nu.xyz;
@@ -396,10 +400,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var hold = vec3<f32>(0.0);
         var station = vec3<f32>(0.0);
         var delivered = vec3<f32>(0.0);
-        if (c.holding.x == 0u) {
-            let fe = vec2<f32>(-c.stiffness.x * (eta.x - s.rest.x), -c.stiffness.y * (eta.y - s.rest.y));
+        if (conditions[cid].holding.x == 0u) {
+            let fe = vec2<f32>(-conditions[cid].stiffness.x * (eta.x - s.rest.x), -conditions[cid].stiffness.y * (eta.y - s.rest.y));
             let fb = rot(-psi, fe);
-            hold = vec3<f32>(fb.x, fb.y, -c.stiffness.z * eta.z);
+            hold = vec3<f32>(fb.x, fb.y, -conditions[cid].stiffness.z * eta.z);
             station = hold;
         } else {
             // Kalman filter update, per axis (yaw innovation wrapped).
@@ -411,7 +415,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
                 for (var i = 0u; i < 5u; i = i + 1u) {
                     let j = b + i;
-                    s.obs[j / 4u][j % 4u] = s.obs[j / 4u][j % 4u] + c.obs_gain[j / 4u][j % 4u] * innov;
+                    s.obs[j / 4u][j % 4u] = s.obs[j / 4u][j % 4u] + conditions[cid].obs_gain[j / 4u][j % 4u] * innov;
                 }
             }
             let psi_hat = ob(&s, 2u, 2u);
@@ -420,15 +424,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let v2 = rot(-psi_hat, vec2<f32>(ob(&s, 0u, 3u), ob(&s, 1u, 3u)));
             let v = vec3<f32>(v2.x, v2.y, ob(&s, 2u, 3u));
             var ff = vec3<f32>(0.0);
-            if (c.holding.y != 0u) {
-                ff = wind_load(c, wind_speed, psi, nu);
+            if (conditions[cid].holding.y != 0u) {
+                ff = wind_load(wind_speed, psi, nu);
             }
             var tau = vec3<f32>(0.0);
             for (var k = 0u; k < 3u; k = k + 1u) {
-                if (c.gain_i[k] > 0.0) {
+                if (conditions[cid].gain_i[k] > 0.0) {
                     s.integral[k] = s.integral[k] + e[k] * dt;
                 }
-                tau[k] = c.stiffness[k] * e[k] - c.gain_d[k] * v[k] + c.gain_i[k] * s.integral[k] - ff[k];
+                tau[k] = conditions[cid].stiffness[k] * e[k] - conditions[cid].gain_d[k] * v[k] + conditions[cid].gain_i[k] * s.integral[k] - ff[k];
             }
             var prev: array<f32, 8>;
             var rps: array<f32, 8>;
@@ -437,24 +441,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 prev[i] = s.azimuth[i / 4u][i % 4u];
                 rps[i] = s.rps[i / 4u][i % 4u];
             }
-            let al = allocate(c, tau, prev);
+            let al = allocate(tau, prev);
             var bollard: array<f32, 8>;
             for (var i = 0u; i < n_thr; i = i + 1u) {
-                s.maxima.w = max(s.maxima.w, al.thrust[i] / c.thr_a[i].w);
-                let k = c.thr_a[i].z;
+                s.maxima.w = max(s.maxima.w, al.thrust[i] / conditions[cid].thr_a[i].w);
+                let k = conditions[cid].thr_a[i].z;
                 let n_cmd = sqrt(al.thrust[i] / k);
-                let lag = 1.0 - exp(-dt / c.thr_b[i].x);
+                let lag = 1.0 - exp(-dt / conditions[cid].thr_b[i].x);
                 rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
-                let max_turn = c.thr_b[i].y * dt;
+                let max_turn = conditions[cid].thr_b[i].y * dt;
                 prev[i] = wrap(prev[i] + clamp(wrap(al.azimuth[i] - prev[i]), -max_turn, max_turn));
                 bollard[i] = k * rps[i] * rps[i];
             }
             for (var i = 0u; i < n_thr; i = i + 1u) {
-                var factor = c.losses.x * c.losses.y;
-                if (c.losses.z != 0.0) {
-                    let np = u32(c.thr_b[i].w);
+                var factor = conditions[cid].losses.x * conditions[cid].losses.y;
+                if (conditions[cid].losses.z != 0.0) {
+                    let np = u32(conditions[cid].thr_b[i].w);
                     for (var p = 0u; p < np; p = p + 1u) {
-                        let pr = c.pairs[i * PAIRS_PER_THRUSTER + p];
+                        let pr = conditions[cid].pairs[i * PAIRS_PER_THRUSTER + p];
                         let up = u32(pr.x);
                         if (bollard[up] <= 0.0) {
                             continue;
@@ -466,7 +470,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let t = bollard[i] * factor;
                 let fx = t * cos(prev[i]);
                 let fy = t * sin(prev[i]);
-                delivered = delivered + vec3<f32>(fx, fy, c.thr_a[i].x * fy - c.thr_a[i].y * fx);
+                delivered = delivered + vec3<f32>(fx, fy, conditions[cid].thr_a[i].x * fy - conditions[cid].thr_a[i].y * fx);
             }
             for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
                 s.azimuth[i / 4u][i % 4u] = prev[i];
@@ -484,10 +488,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 for (var i = 0u; i < 5u; i = i + 1u) {
                     var acc = 0.0;
                     for (var j = 0u; j < 5u; j = j + 1u) {
-                        acc = acc + flat4(c.obs_phi, a * 25u + i * 5u + j) * x[j];
+                        acc = acc + flat4(conditions[cid].obs_phi, a * 25u + i * 5u + j) * x[j];
                     }
                     let gi = b + i;
-                    s.obs[gi / 4u][gi % 4u] = acc + c.obs_gamma[gi / 4u][gi % 4u] * te[a];
+                    s.obs[gi / 4u][gi % 4u] = acc + conditions[cid].obs_gamma[gi / 4u][gi % 4u] * te[a];
                 }
             }
             hold = delivered;
@@ -495,14 +499,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
 
         // Dynamics: semi-implicit Euler.
-        let wl = wind_load(c, wind_speed, psi, nu);
-        let nu_r = relative_velocity(c, psi, nu);
-        let hull = hull_load(c, nu_r);
-        let cor = coriolis(c, nu, nu_r);
+        let wl = wind_load(wind_speed, psi, nu);
+        let nu_r = relative_velocity(psi, nu);
+        let hull = hull_load(nu_r);
+        let cor = coriolis(nu, nu_r);
         let f = drift + wl + hull + cor + hold;
         var nn = nu;
         for (var k = 0u; k < 3u; k = k + 1u) {
-            nn[k] = nn[k] + dt * (c.m_inv[k].x * f.x + c.m_inv[k].y * f.y + c.m_inv[k].z * f.z);
+            nn[k] = nn[k] + dt * (conditions[cid].m_inv[k].x * f.x + conditions[cid].m_inv[k].y * f.y + conditions[cid].m_inv[k].z * f.z);
         }
         let vel = rot(psi, nn.xy);
         s.nu = vec4<f32>(nn, 0.0);
