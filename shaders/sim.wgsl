@@ -22,6 +22,10 @@ struct Globals {
     n_realisations: u32,
     dt: f32,
     rho_air: f32,
+    factored: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 struct Condition {
@@ -71,6 +75,11 @@ struct State {
 @group(0) @binding(4) var<storage, read> gust_inc: array<vec2<u32>>;
 @group(0) @binding(5) var<storage, read> gust_coef: array<vec2<f32>>;
 @group(0) @binding(6) var<storage, read_write> states: array<State>;
+// Factored layout (long-crested seas): per-realisation complex amplitude a e^{i eps} and, per
+// condition and component, drift coefficients (X, Y, N) and RAOs (x, y, psi; complex):
+// [tx, ty, tn, hx.re], [hx.im, hy.re, hy.im, hn.re], [hn.im, -, -, -].
+@group(0) @binding(7) var<storage, read> wave_amp: array<vec2<f32>>;
+@group(0) @binding(8) var<storage, read> wave_base: array<vec4<f32>>;
 
 // The invocation's condition: read in place from the storage buffer (copying the whole struct
 // into private memory would spill registers on real GPUs).
@@ -365,19 +374,37 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var st_y = vec2<f32>(0.0);
         var st_n = vec2<f32>(0.0);
         var wf = vec3<f32>(0.0);
-        for (var i = 0u; i < g.n_wave; i = i + 1u) {
-            let th = phase(wave_inc[ci * g.n_wave + i], step);
-            let w = vec2<f32>(cos(th), sin(th));
-            let base = (r * g.n_wave + i) * 4u;
-            let k0 = wave_coef[base];
-            let k1 = wave_coef[base + 1u];
-            let k2 = wave_coef[base + 2u];
-            let k3 = wave_coef[base + 3u];
-            s0 = s0 + vec2<f32>(k0.x * w.x - k0.y * w.y, k0.x * w.y + k0.y * w.x);
-            st_x = st_x + vec2<f32>(k0.z * w.x - k0.w * w.y, k0.z * w.y + k0.w * w.x);
-            st_y = st_y + vec2<f32>(k1.x * w.x - k1.y * w.y, k1.x * w.y + k1.y * w.x);
-            st_n = st_n + vec2<f32>(k1.z * w.x - k1.w * w.y, k1.z * w.y + k1.w * w.x);
-            wf = wf + vec3<f32>(k2.x * w.x - k2.y * w.y, k2.z * w.x - k2.w * w.y, k3.x * w.x - k3.y * w.y);
+        if (g.factored != 0u) {
+            for (var i = 0u; i < g.n_wave; i = i + 1u) {
+                let th = phase(wave_inc[ci * g.n_wave + i], step);
+                let w = vec2<f32>(cos(th), sin(th));
+                let a = wave_amp[r * g.n_wave + i];
+                let z = vec2<f32>(a.x * w.x - a.y * w.y, a.x * w.y + a.y * w.x);
+                let bi = (ci * g.n_wave + i) * 3u;
+                let b0 = wave_base[bi];
+                let b1 = wave_base[bi + 1u];
+                let b2 = wave_base[bi + 2u];
+                s0 = s0 + z;
+                st_x = st_x + b0.x * z;
+                st_y = st_y + b0.y * z;
+                st_n = st_n + b0.z * z;
+                wf = wf + vec3<f32>(b0.w * z.x - b1.x * z.y, b1.y * z.x - b1.z * z.y, b1.w * z.x - b2.x * z.y);
+            }
+        } else {
+            for (var i = 0u; i < g.n_wave; i = i + 1u) {
+                let th = phase(wave_inc[ci * g.n_wave + i], step);
+                let w = vec2<f32>(cos(th), sin(th));
+                let base = (r * g.n_wave + i) * 4u;
+                let k0 = wave_coef[base];
+                let k1 = wave_coef[base + 1u];
+                let k2 = wave_coef[base + 2u];
+                let k3 = wave_coef[base + 3u];
+                s0 = s0 + vec2<f32>(k0.x * w.x - k0.y * w.y, k0.x * w.y + k0.y * w.x);
+                st_x = st_x + vec2<f32>(k0.z * w.x - k0.w * w.y, k0.z * w.y + k0.w * w.x);
+                st_y = st_y + vec2<f32>(k1.x * w.x - k1.y * w.y, k1.x * w.y + k1.y * w.x);
+                st_n = st_n + vec2<f32>(k1.z * w.x - k1.w * w.y, k1.z * w.y + k1.w * w.x);
+                wf = wf + vec3<f32>(k2.x * w.x - k2.y * w.y, k2.z * w.x - k2.w * w.y, k3.x * w.x - k3.y * w.y);
+            }
         }
         let drift = vec3<f32>(dot(st_x, s0), dot(st_y, s0), dot(st_n, s0));
         var wind_speed = 0.0;

@@ -66,7 +66,11 @@ fn parameter_layout_matches_wgsl() {
             warm_steps,
             n_realisations,
             dt,
-            rho_air
+            rho_air,
+            factored,
+            pad0,
+            pad1,
+            pad2
         ]
     );
     check!(
@@ -203,7 +207,8 @@ fn gpu_matches_cpu_for_every_feature() {
 }
 
 /// A full 3-hour model-scale record (34,152 + warm-up steps): a truncated loop or a drifting
-/// phase cannot pass.
+/// phase cannot pass. Long-crested, so the kernel's factored wave layout is the one tested here
+/// (the every-feature test, with spreading, tests the per-realisation layout).
 #[test]
 fn gpu_matches_cpu_over_a_full_length_record() {
     let Some(ctx) = context() else { return };

@@ -26,6 +26,11 @@ pub struct GpuGlobals {
     pub n_realisations: u32,
     pub dt: f32,
     pub rho_air: f32,
+    /// 1: wave coefficients are per-condition factors times per-realisation amplitudes.
+    pub factored: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
 
 #[repr(C)]

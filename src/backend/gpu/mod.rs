@@ -144,10 +144,10 @@ impl GpuContext {
     }
 
     /// Largest batch whose buffers fit the adapter's per-binding limit.
-    fn batch_limit(&self, n_wave: usize, n_gust: usize) -> usize {
+    fn batch_limit(&self, n_wave: usize, n_gust: usize, factored: bool) -> usize {
         let max_binding =
             (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size) as usize;
-        let per = (n_wave.max(1) * 64)
+        let per = (n_wave.max(1) * if factored { 8 } else { 64 })
             .max(n_gust.max(1) * 8)
             .max(std::mem::size_of::<GpuState>());
         (max_binding / per).clamp(1, 65_535 * 64)
@@ -183,7 +183,7 @@ impl GpuContext {
             })
             .max()
             .unwrap_or(0);
-        let limit = self.batch_limit(n_wave, n_gust);
+        let limit = self.batch_limit(n_wave, n_gust, factored(campaign, batch));
         let mut out = Vec::with_capacity(batch.len());
         let mut seconds = 0.0;
         let mut how = "wall";
@@ -259,11 +259,46 @@ impl GpuContext {
                 gust_inc.extend(inc_words(st.gust.as_ref().map_or(&[][..], |h| &h.omega), n_gust));
             }
         }
-        let mut wave_coef: Vec<[f32; 4]> = vec![[0.0; 4]; batch.len() * n_wave.max(1) * 4];
+        // Long-crested seas: every realisation of a condition shares its RAOs and drift
+        // coefficients, so only the complex amplitude (8 bytes per component) is per realisation
+        // and the per-condition factors sit in `wave_base`. Spread seas give each component its
+        // own direction: then the full 7 complex coefficients travel per realisation.
+        let factored = factored(campaign, batch);
+        let mut wave_base: Vec<[f32; 4]> = vec![[0.0; 4]; 3];
+        if factored {
+            wave_base = vec![[0.0; 4]; conditions.len() * n_wave.max(1) * 3];
+            for (ci, &slot) in cond_index.iter().enumerate() {
+                if slot == u32::MAX {
+                    continue;
+                }
+                let Some(w) = &campaign.conditions[ci].condition.waves else {
+                    continue;
+                };
+                let v = &campaign.vessel;
+                for (i, &om) in w.frequencies.omega.iter().enumerate() {
+                    let t = v.hydro.drift_coefficient(om, w.direction).map(|x| x as f32);
+                    let h = v
+                        .hydro
+                        .point_rao(om, w.direction, v.measurement_point)
+                        .map(|c| c.map(|x| x as f32));
+                    let b = (slot as usize * n_wave + i) * 3;
+                    wave_base[b] = [t[0], t[1], t[2], h[0][0]];
+                    wave_base[b + 1] = [h[0][1], h[1][0], h[1][1], h[2][0]];
+                    wave_base[b + 2] = [h[2][1], 0.0, 0.0, 0.0];
+                }
+            }
+        }
+        let per_realisation = if factored { 0 } else { n_wave.max(1) * 4 };
+        let mut wave_coef: Vec<[f32; 4]> = vec![[0.0; 4]; (batch.len() * per_realisation).max(1)];
+        let mut wave_amp: Vec<[f32; 2]> = vec![[0.0; 2]; if factored { batch.len() * n_wave.max(1) } else { 1 }];
         let mut gust_coef: Vec<[f32; 2]> = vec![[0.0; 2]; batch.len() * n_gust.max(1)];
         let mut states: Vec<GpuState> = Vec::with_capacity(batch.len());
         for (k, (r, st)) in batch.iter().zip(&starts).enumerate() {
-            if let Some(h) = &st.waves {
+            if let (Some(h), true) = (&st.waves, factored) {
+                for (i, c) in h.coefs.iter().enumerate() {
+                    wave_amp[k * n_wave + i] = [c[0][0] as f32, c[0][1] as f32];
+                }
+            } else if let Some(h) = &st.waves {
                 for (i, c) in h.coefs.iter().enumerate() {
                     let f = |a: [f64; 2]| [a[0] as f32, a[1] as f32];
                     let base = (k * n_wave + i) * 4;
@@ -303,6 +338,10 @@ impl GpuContext {
             n_realisations: batch.len() as u32,
             dt: settings.dt as f32,
             rho_air: campaign.vessel.rho_air as f32,
+            factored: factored as u32,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         };
         let dev = &self.device;
         let storage = |label: &str, bytes: &[u8]| {
@@ -320,6 +359,8 @@ impl GpuContext {
         let cond_buf = storage("conditions", bytemuck::cast_slice(&conditions));
         let winc_buf = storage("wave_inc", bytemuck::cast_slice(&wave_inc));
         let wcoef_buf = storage("wave_coef", bytemuck::cast_slice(&wave_coef));
+        let wamp_buf = storage("wave_amp", bytemuck::cast_slice(&wave_amp));
+        let wbase_buf = storage("wave_base", bytemuck::cast_slice(&wave_base));
         let ginc_buf = storage("gust_inc", bytemuck::cast_slice(&gust_inc));
         let gcoef_buf = storage("gust_coef", bytemuck::cast_slice(&gust_coef));
         let state_bytes: &[u8] = bytemuck::cast_slice(&states);
@@ -345,6 +386,8 @@ impl GpuContext {
                 &ginc_buf,
                 &gcoef_buf,
                 &state_buf,
+                &wamp_buf,
+                &wbase_buf,
             ]
             .iter()
             .enumerate()
@@ -435,6 +478,17 @@ impl GpuContext {
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok((outcomes, secs, how))
     }
+}
+
+/// Whether a batch can use the factored wave layout: no condition in it has spread seas.
+fn factored(campaign: &Campaign, batch: &[Realisation]) -> bool {
+    batch.iter().all(|r| {
+        campaign.conditions[r.condition]
+            .condition
+            .waves
+            .as_ref()
+            .is_none_or(|w| w.spreading.is_none())
+    })
 }
 
 /// Compile a WGSL compute shader with entry point `main`; a rejected shader is an error naming it,
