@@ -258,6 +258,11 @@ fn info() {
 }
 
 fn main() -> ExitCode {
+    // Mesa's Vulkan loader complains on every adapter query when XDG_RUNTIME_DIR is unset (as on
+    // headless servers); it only needs a writable folder. Set before any thread starts.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
