@@ -73,10 +73,6 @@ impl Hydro {
         }
     }
 
-    pub fn database(&self) -> &WamitDatabase {
-        &self.db
-    }
-
     /// Surge-sway-yaw added mass about the CG in body axes: [[kg, kg, kg m], .., [.., kg m^2]].
     pub fn added_mass_3dof(&self, limit: AddedMassLimit) -> Option<[[f64; 3]; 3]> {
         let abar = match limit {

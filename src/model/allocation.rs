@@ -62,8 +62,6 @@ pub struct Allocator {
 pub struct Allocation {
     pub thrust: Vec<f64>,
     pub azimuth: Vec<f64>,
-    /// Net force [X, Y, N] the commanded thrusts would give without losses.
-    pub achieved: [f64; 3],
     force: Vec<(f64, f64)>,
     free: Vec<bool>,
 }
@@ -178,27 +176,15 @@ impl Allocator {
         }
         out.thrust.resize(n, 0.0);
         out.azimuth.resize(n, 0.0);
-        out.achieved = [0.0; 3];
         for i in 0..n {
             let fi = self.project(i, f[i]);
-            let mut t = (fi.0 * fi.0 + fi.1 * fi.1).sqrt();
-            let scale = if t > self.max_thrust[i] {
-                self.max_thrust[i] / t
-            } else {
-                1.0
-            };
-            t *= scale;
+            let t = (fi.0 * fi.0 + fi.1 * fi.1).sqrt().min(self.max_thrust[i]);
             out.thrust[i] = t;
             out.azimuth[i] = if t > 1e-9 * self.max_thrust[i] {
                 fi.1.atan2(fi.0)
             } else {
                 previous_azimuth[i]
             };
-            let (fx, fy) = (fi.0 * scale, fi.1 * scale);
-            let (lx, ly) = self.lever[i];
-            out.achieved[0] += fx;
-            out.achieved[1] += fy;
-            out.achieved[2] += lx * fy - ly * fx;
         }
         out.force = f;
         out.free = free;

@@ -112,11 +112,6 @@ impl AxisFilter {
     pub fn matrices(&self) -> ([[f64; 5]; 5], [f64; 5], [f64; 5]) {
         (self.phi, self.gamma, self.gain)
     }
-
-    /// The stationary Kalman gain (for the GPU parameter block and for tests).
-    pub fn gain(&self) -> [f64; 5] {
-        self.gain
-    }
 }
 
 /// Filter state of one axis.
@@ -126,13 +121,6 @@ pub struct AxisState {
 }
 
 impl AxisState {
-    /// Start at rest at LF position `eta_l`.
-    pub fn at(eta_l: f64) -> Self {
-        Self {
-            x: [0.0, 0.0, eta_l, 0.0, 0.0],
-        }
-    }
-
     /// Measurement update with innovation `y - y_hat` computed by the caller (so yaw can wrap).
     pub fn predicted_measurement(&self) -> f64 {
         self.x[1] + self.x[2]

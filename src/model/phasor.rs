@@ -67,11 +67,6 @@ impl<const K: usize> PhasorBank<K> {
         bank
     }
 
-    /// Integer phase increments per step (the GPU receives the same words).
-    pub fn increments(&self) -> &[u64] {
-        &self.inc
-    }
-
     fn resync(&mut self) {
         for i in 0..self.inc.len() {
             let (s, c) = phase_angle(self.inc[i].wrapping_mul(self.step)).sin_cos();
