@@ -1,0 +1,71 @@
+//! The golden test: the SHA-256 of the outcome table of a small fixed campaign
+//! (`tests/data/golden.toml`) on the CPU reference path. It pins every result: a refactor must
+//! leave it unchanged, and an intentional physics change updates `GOLDEN_SHA256` in the same
+//! commit, with the reason in the history below (like rapier's determinism hashes).
+//!
+//! History:
+//! - initial value, taken before the "engine as a library" refactor (commit after 9234810).
+
+mod common;
+
+use sha2::{Digest, Sha256};
+use std::process::Command;
+
+/// The columns the hash covers, by name: the index, seed and labels, and every per-realisation
+/// statistic that existed when the hash was taken. Columns added later do not change it; a column
+/// listed here that disappears fails the test.
+const GOLDEN_COLUMNS: &[&str] = &[
+    "index", "seed", "method", "wave_heading_deg", "environment", "wind", "gain_set",
+    "mean_fx_n", "mean_fy_n", "mean_mz_nm", "sd_fx_n", "sd_fy_n", "sd_mz_nm",
+    "mean_fx_delivered_n", "mean_fy_delivered_n", "mean_mz_delivered_nm", "max_force_n",
+    "mean_x_m", "mean_y_m", "sd_x_m", "sd_y_m", "sd_position_m", "radius_max_m",
+    "sd_heading_deg", "max_heading_deg", "max_thrust_utilisation", "hs_components_m",
+    "hs_record_m", "mean_force_n", "radius_max_fs_m", "mean_force_fs_kn",
+];
+
+const GOLDEN_SHA256: &str = "2d7b3da79b668d953262527ed89856a4633ba16ab935e5d3b652d6848018df6f";
+
+/// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
+fn table_hash(csv_text: &str) -> String {
+    let mut rdr = csv::Reader::from_reader(csv_text.as_bytes());
+    let header = rdr.headers().unwrap().clone();
+    let idx: Vec<usize> = GOLDEN_COLUMNS
+        .iter()
+        .map(|c| {
+            header
+                .iter()
+                .position(|h| h == *c)
+                .unwrap_or_else(|| panic!("realisations.csv lacks column {c}"))
+        })
+        .collect();
+    let mut h = Sha256::new();
+    let mut rows = 0;
+    for rec in rdr.records() {
+        let rec = rec.unwrap();
+        let line: Vec<&str> = idx.iter().map(|&i| &rec[i]).collect();
+        h.update(line.join(",").as_bytes());
+        h.update(b"\n");
+        rows += 1;
+    }
+    assert_eq!(rows, 3 * 2 * 2 * 2, "golden campaign: 3 methods x 2 headings x 2 environments x 2 seeds");
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn golden_outcome_table_is_unchanged() {
+    let out = tempfile::tempdir().unwrap();
+    let campaign = common::repo().join("tests/data/golden.toml");
+    let status = Command::new(env!("CARGO_BIN_EXE_dpmc"))
+        .args(["run", campaign.to_str().unwrap(), "--out", out.path().to_str().unwrap()])
+        .args(["--backend", "cpu", "--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let text = std::fs::read_to_string(out.path().join("realisations.csv")).unwrap();
+    let hash = table_hash(&text);
+    assert_eq!(
+        hash, GOLDEN_SHA256,
+        "the CPU outcome table of tests/data/golden.toml changed; if the physics change is intended, \
+         update GOLDEN_SHA256 and say why in tests/golden.rs"
+    );
+}
