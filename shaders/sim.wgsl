@@ -12,6 +12,25 @@ const PAIRS_PER_THRUSTER: u32 = 7u;
 const PI: f32 = 3.14159265358979;
 const TWO_PI: f32 = 6.28318530717959;
 const PHASE_TO_RAD: f32 = 1.4629180792671596e-9; // 2 pi / 2^32
+const DEG: f32 = 57.29577951308232;
+
+// Accumulated quantities (State.acc) and running maxima (State.maxima), by name: the same
+// indices as `slot` in src/backend/gpu/layout.rs (checked by a naga test).
+const Q_FORCE: u32 = 0u;          // stationkeeping X, Y, N: 3 slots
+const Q_DELIVERED: u32 = 3u;      // delivered X, Y, N: 3 slots
+const Q_POSITION_X: u32 = 6u;
+const Q_POSITION_Y: u32 = 7u;
+const Q_HEADING: u32 = 8u;
+const Q_ELEVATION: u32 = 9u;
+const Q_POWER: u32 = 10u;
+const Q_AZIMUTH_TRAVEL: u32 = 11u;
+const Q_QUANTITIES: u32 = 12u;
+const M_FORCE: u32 = 0u;
+const M_RADIUS: u32 = 1u;
+const M_HEADING: u32 = 2u;
+const M_UTILISATION: u32 = 3u;
+const M_X: u32 = 4u;
+const M_Y: u32 = 5u;
 
 struct Globals {
     n_wave: u32,
@@ -21,7 +40,7 @@ struct Globals {
     warm_steps: u32,
     n_realisations: u32,
     dt: f32,
-    rho_air: f32,
+    exceedance_radius2: f32,
     factored: u32,
     pad0: u32,
     pad1: u32,
@@ -52,6 +71,7 @@ struct Condition {
     losses: vec4<f32>,               // uniform efficiency, hull efficiency, interaction on, -
     pairs: array<vec4<f32>, 56>,     // [downstream][k]: upstream, bearing, axial factor
     wind_table: array<vec4<f32>, 37>,// angle (rad), CX, CY, CN
+    air: vec4<f32>,                  // rho_air, -, -, -
 }
 
 struct State {
@@ -61,11 +81,13 @@ struct State {
     integral: vec4<f32>,
     rps: array<vec4<f32>, 2>,
     azimuth: array<vec4<f32>, 2>,
-    acc: array<vec4<f32>, 10>,       // per quantity: sum, compensation, sum of squares, compensation
-    shift: array<vec4<f32>, 3>,      // per quantity: value subtracted before accumulating
-    maxima: vec4<f32>,               // max force, watch-circle radius, |heading| deg, thrust use
+    acc: array<vec4<f32>, 12>,       // per quantity Q_*: sum, compensation, sum of squares, compensation
+    shift: array<vec4<f32>, 3>,      // per quantity: value subtracted before accumulating (flat)
+    maxima: array<vec4<f32>, 2>,     // running maxima M_* (flat)
+    thruster_utilisation: array<vec4<f32>, 4>, // per thruster i: [2i] sum of T_cmd / cap, [2i+1] compensation
+    thruster_peak: array<vec4<f32>, 2>,        // per thruster: peak T_cmd / cap
     rest: vec4<f32>,                 // rest position of the CG
-    counters: vec4<u32>,                 // step, condition, recorded steps, -
+    counters: vec4<u32>,             // step, condition, recorded steps, recorded steps outside the radius
 }
 
 @group(0) @binding(0) var<uniform> g: Globals;
@@ -113,7 +135,7 @@ fn phase(inc: vec2<u32>, step: u32) -> f32 {
 
 // Blendermann (1994) wind load for a relative wind `speed` from `angle`.
 fn wind_coeff_load(speed: f32, angle: f32) -> vec3<f32> {
-    let q = 0.5 * g.rho_air * speed * speed;
+    let q = 0.5 * conditions[cid].air.x * speed * speed;
     let gw = atan2(sin(angle), cos(angle));
     let side = sign(gw);
     let ga = abs(gw);
@@ -339,6 +361,23 @@ fn interaction_factor(t: f32, phi_deg: f32) -> f32 {
     return t + (1.0 - t) * p3 / (130.0 / (t * t * t) + p3);
 }
 
+// Running maximum m.
+fn keep_max(s: ptr<function, State>, m: u32, value: f32) {
+    (*s).maxima[m / 4u][m % 4u] = max((*s).maxima[m / 4u][m % 4u], value);
+}
+
+// Kahan-compensated sum of thruster i's utilisation, and its peak.
+fn accumulate_utilisation(s: ptr<function, State>, i: u32, u: f32) {
+    let j = 2u * i;
+    let sum = (*s).thruster_utilisation[j / 4u][j % 4u];
+    let comp = (*s).thruster_utilisation[(j + 1u) / 4u][(j + 1u) % 4u];
+    let y = u - comp;
+    let t = sum + y;
+    (*s).thruster_utilisation[(j + 1u) / 4u][(j + 1u) % 4u] = (t - sum) - y;
+    (*s).thruster_utilisation[j / 4u][j % 4u] = t;
+    (*s).thruster_peak[i / 4u][i % 4u] = max((*s).thruster_peak[i / 4u][i % 4u], u);
+}
+
 // Kahan-compensated running sums of quantity q (shifted).
 fn accumulate(s: ptr<function, State>, q: u32, value: f32) {
     let x = value - (*s).shift[q / 4u][q % 4u];
@@ -469,9 +508,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 rps[i] = s.rps[i / 4u][i % 4u];
             }
             let al = allocate(tau, prev);
+            let recording = step >= g.warm_steps;
             var bollard: array<f32, 8>;
+            var travel = 0.0;
+            var power = 0.0;
             for (var i = 0u; i < n_thr; i = i + 1u) {
-                s.maxima.w = max(s.maxima.w, al.thrust[i] / conditions[cid].thr_a[i].w);
+                let u = al.thrust[i] / conditions[cid].thr_a[i].w;
+                keep_max(&s, M_UTILISATION, u);
+                if (recording) {
+                    accumulate_utilisation(&s, i, u);
+                }
+                let before = prev[i];
                 let k = conditions[cid].thr_a[i].z;
                 let n_cmd = sqrt(al.thrust[i] / k);
                 let lag = 1.0 - exp(-dt / conditions[cid].thr_b[i].x);
@@ -479,6 +526,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let max_turn = conditions[cid].thr_b[i].y * dt;
                 prev[i] = wrap(prev[i] + clamp(wrap(al.azimuth[i] - prev[i]), -max_turn, max_turn));
                 bollard[i] = k * rps[i] * rps[i];
+                travel = travel + abs(wrap(prev[i] - before)) * DEG;
+                power = power + pow(bollard[i], 1.5);
+            }
+            if (recording) {
+                accumulate(&s, Q_AZIMUTH_TRAVEL, travel);
+                accumulate(&s, Q_POWER, power);
             }
             for (var i = 0u; i < n_thr; i = i + 1u) {
                 var factor = conditions[cid].losses.x * conditions[cid].losses.y;
@@ -490,7 +543,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                         if (bollard[up] <= 0.0) {
                             continue;
                         }
-                        let phi = wrap(prev[up] + PI - pr.y) * 57.29577951308232;
+                        let phi = wrap(prev[up] + PI - pr.y) * DEG;
                         factor = factor * interaction_factor(pr.z, phi);
                     }
                 }
@@ -541,16 +594,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
         if (step >= g.warm_steps) {
             for (var k = 0u; k < 3u; k = k + 1u) {
-                accumulate(&s, k, -station[k]);
-                accumulate(&s, 3u + k, -delivered[k]);
+                accumulate(&s, Q_FORCE + k, -station[k]);
+                accumulate(&s, Q_DELIVERED + k, -delivered[k]);
             }
-            accumulate(&s, 6u, meas.x);
-            accumulate(&s, 7u, meas.y);
-            accumulate(&s, 8u, meas.z * 57.29577951308232);
-            accumulate(&s, 9u, s0.x);
-            s.maxima.x = max(s.maxima.x, length(station.xy));
-            s.maxima.y = max(s.maxima.y, length(meas.xy));
-            s.maxima.z = max(s.maxima.z, abs(meas.z * 57.29577951308232));
+            accumulate(&s, Q_POSITION_X, meas.x);
+            accumulate(&s, Q_POSITION_Y, meas.y);
+            accumulate(&s, Q_HEADING, meas.z * DEG);
+            accumulate(&s, Q_ELEVATION, s0.x);
+            keep_max(&s, M_FORCE, length(station.xy));
+            keep_max(&s, M_RADIUS, length(meas.xy));
+            keep_max(&s, M_HEADING, abs(meas.z * DEG));
+            keep_max(&s, M_X, abs(meas.x));
+            keep_max(&s, M_Y, abs(meas.y));
+            if (dot(meas.xy, meas.xy) > g.exceedance_radius2) {
+                s.counters.w = s.counters.w + 1u;
+            }
             s.counters.z = s.counters.z + 1u;
         }
     }

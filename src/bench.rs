@@ -9,6 +9,7 @@ use std::time::Instant;
 use crate::backend::Backend;
 use crate::campaign::Campaign;
 use crate::matrix::Realisation;
+use crate::scenario::Scenario;
 
 /// The reference campaign text: the drillship campaign at full scale, one condition.
 pub fn reference_campaign(repo: &Path) -> anyhow::Result<Campaign> {
@@ -40,11 +41,7 @@ wind = {{ label = "beam", speed_mps = 11.32, direction_deg = 90.0 }}
 "#,
         vessel = repo.join("data/vessels/drillship-1to40.toml").display()
     );
-    let dir = std::env::temp_dir().join(format!("dpmc-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let path = dir.join("bench.toml");
-    std::fs::write(&path, text)?;
-    Ok(Campaign::load(&path)?)
+    Ok(Campaign::from_str(&text, repo)?)
 }
 
 /// Wave seeds 0..n of the reference's single condition.
@@ -59,12 +56,12 @@ fn reference_batch(n: u32) -> Vec<Realisation> {
 }
 
 /// Time `realisations` realisations of the reference on `backend`; returns (seconds, steps).
-pub fn time_backend(campaign: &Campaign, backend: &dyn Backend, realisations: u32) -> anyhow::Result<(f64, u64)> {
+pub fn time_backend(scenario: &Scenario, backend: &dyn Backend, realisations: u32) -> anyhow::Result<(f64, u64)> {
     let batch = reference_batch(realisations);
     let start = Instant::now();
-    backend.run(campaign, &batch, &|_| {})?;
+    backend.run(scenario, &batch, &|_| {})?;
     let secs = start.elapsed().as_secs_f64();
-    let steps = campaign.settings.warmup_steps() + campaign.settings.record_steps();
+    let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     Ok((secs, steps))
 }
 
@@ -78,12 +75,12 @@ pub fn line(backend: &str, threads: usize, realisations: u32, steps: u64, compon
 
 /// Time `realisations` realisations on a GPU context: (GPU seconds, steps, how it was timed).
 pub fn time_gpu(
-    campaign: &Campaign,
+    scenario: &Scenario,
     ctx: &crate::backend::gpu::GpuContext,
     realisations: u32,
 ) -> anyhow::Result<(f64, u64, &'static str)> {
     let batch = reference_batch(realisations);
-    let (_, secs, how) = ctx.run_timed(campaign, &batch)?;
-    let steps = campaign.settings.warmup_steps() + campaign.settings.record_steps();
+    let (_, secs, how) = ctx.run_timed(scenario, &batch)?;
+    let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     Ok((secs, steps, how))
 }

@@ -9,7 +9,50 @@ use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::gpu::{AdapterChoice, GpuBackend, GpuContext};
 use dpmc::backend::{Backend, WithFallback};
 use dpmc::campaign::Campaign;
-use dpmc::{bench, runner};
+use dpmc::run::{Monitor, RunPlan, RunReport};
+use dpmc::{bench, run as runner};
+
+/// The command line's view of a run: a progress bar on stderr and a line at each end.
+struct CliMonitor {
+    bar: indicatif::ProgressBar,
+}
+
+impl CliMonitor {
+    fn new() -> Self {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} realisations  {per_sec}  elapsed {elapsed}  left {eta}",
+            )
+            .unwrap(),
+        );
+        Self { bar }
+    }
+}
+
+impl Monitor for CliMonitor {
+    fn planned(&self, p: &RunPlan) {
+        eprintln!(
+            "dpmc: campaign `{}`: {} conditions x {} seeds = {} realisations ({} already done) on {}",
+            p.name, p.cases, p.seeds, p.realisations, p.resumed, p.backend
+        );
+        self.bar.set_length(p.realisations as u64);
+        self.bar.set_position(p.resumed as u64);
+    }
+    fn advanced(&self, n: u64) {
+        self.bar.inc(n);
+    }
+    fn finished(&self, r: &RunReport) {
+        self.bar.finish_and_clear();
+        eprintln!(
+            "dpmc: {} realisations in {:.1} s ({:.3e} realisation-steps/s); wrote {}",
+            r.computed,
+            r.wall_seconds,
+            r.realisation_steps_per_second,
+            r.out.display()
+        );
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -47,7 +90,11 @@ fn make_backend(choice: BackendChoice, adapter: Option<&str>, threads: usize) ->
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new(threads)?)),
         BackendChoice::Gpu => gpu(),
         BackendChoice::Auto => match gpu() {
-            Ok(b) => Ok(Box::new(WithFallback::new(b, Box::new(CpuBackend::new(threads)?)))),
+            Ok(b) => Ok(Box::new(WithFallback::new(
+                b,
+                Box::new(CpuBackend::new(threads)?),
+                Box::new(|e| eprintln!("dpmc: GPU batch failed ({e}); continuing on the CPU")),
+            ))),
             Err(e) => {
                 eprintln!("dpmc: backend auto: no GPU used ({e:#}); running on the CPU");
                 Ok(Box::new(CpuBackend::new(threads)?))
@@ -140,30 +187,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let path = campaign.unwrap_or_else(default_campaign);
             let campaign = Campaign::load(&path)?;
             let backend = make_backend(backend, adapter.as_deref(), threads)?;
-            let summary = runner::run(
+            let report = runner::run(
                 &campaign,
                 backend.as_ref(),
                 &runner::RunOptions {
-                    out,
+                    out: out.clone(),
                     seeds,
                     fresh,
-                    progress: true,
                 },
+                &CliMonitor::new(),
             )?;
             if print {
-                print!("{summary}");
+                use dpmc::summary::SummaryExporter;
+                print!(
+                    "{}",
+                    String::from_utf8(dpmc::summary::MarkdownSummary.export(&report.summary)?)?
+                );
             }
         }
         Command::Check { campaign, seeds } => {
             let c = Campaign::load(&campaign)?;
-            let seeds = seeds.unwrap_or(c.spec.campaign.seeds);
-            let n = dpmc::matrix::expand(&c, seeds)?.len();
+            let seeds = seeds.unwrap_or(c.scenario.seeds);
+            let n = c.realisations(seeds)?.len();
             println!(
                 "{}: ok: {} conditions x {seeds} seeds = {n} realisations",
                 campaign.display(),
-                c.conditions.len()
+                c.scenario.cases.len()
             );
-            for (i, e) in c.conditions.iter().enumerate() {
+            for (i, e) in c.scenario.cases.iter().enumerate() {
                 let l = &e.labels;
                 println!(
                     "  {i:4}  {:12} heading {:6.1}  env {:10} wind {:8} gains {}",
@@ -185,7 +236,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if backend == BackendChoice::Cpu {
                 let r = realisations.unwrap_or(4 * cpu.threads() as u32);
                 if !no_baseline {
-                    let mut base = campaign.clone();
+                    let mut base = campaign.scenario.clone();
                     base.settings.exact_wave_sums = true;
                     let (s, steps) = bench::time_backend(&base, &cpu, r)?;
                     println!(
@@ -193,7 +244,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         bench::line("cpu", cpu.threads(), r, steps, comps, s)
                     );
                 }
-                let (s, steps) = bench::time_backend(&campaign, &cpu, r)?;
+                let (s, steps) = bench::time_backend(&campaign.scenario, &cpu, r)?;
                 println!("{}", bench::line("cpu", cpu.threads(), r, steps, comps, s));
             } else {
                 let pick = match adapter {
@@ -205,13 +256,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 eprintln!("bench on {}", ctx.describe());
                 if !no_baseline {
                     let rc = (2 * cpu.threads() as u32).min(r);
-                    let (s, steps) = bench::time_backend(&campaign, &cpu, rc)?;
+                    let (s, steps) = bench::time_backend(&campaign.scenario, &cpu, rc)?;
                     println!(
                         "baseline (CPU reference, same run): {}",
                         bench::line("cpu", cpu.threads(), rc, steps, comps, s)
                     );
                 }
-                let (s, steps, how) = bench::time_gpu(&campaign, &ctx, r)?;
+                let (s, steps, how) = bench::time_gpu(&campaign.scenario, &ctx, r)?;
                 println!("{} timing={how}", bench::line("gpu", 0, r, steps, comps, s));
             }
         }

@@ -7,12 +7,11 @@ use dpmc::model::thrusters::wrap;
 use dpmc::rng::{draw, uniform_open, Stream};
 
 fn thrusters() -> Vec<dpmc::model::thrusters::Thruster> {
-    let dir = tempfile::tempdir().unwrap();
     let body = format!(
         "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
         common::header(1, 0.05, 1.0, 0.0)
     );
-    common::campaign(dir.path(), "alloc", &body).vessel.thrusters
+    common::campaign(&body).scenario.vessels[0].thrusters.clone()
 }
 
 /// Net force of an allocation computed from its thrusts and azimuths.

@@ -15,12 +15,37 @@ use std::process::Command;
 /// statistic that existed when the hash was taken. Columns added later do not change it; a column
 /// listed here that disappears fails the test.
 const GOLDEN_COLUMNS: &[&str] = &[
-    "index", "seed", "method", "wave_heading_deg", "environment", "wind", "gain_set",
-    "mean_fx_n", "mean_fy_n", "mean_mz_nm", "sd_fx_n", "sd_fy_n", "sd_mz_nm",
-    "mean_fx_delivered_n", "mean_fy_delivered_n", "mean_mz_delivered_nm", "max_force_n",
-    "mean_x_m", "mean_y_m", "sd_x_m", "sd_y_m", "sd_position_m", "radius_max_m",
-    "sd_heading_deg", "max_heading_deg", "max_thrust_utilisation", "hs_components_m",
-    "hs_record_m", "mean_force_n", "radius_max_fs_m", "mean_force_fs_kn",
+    "index",
+    "seed",
+    "method",
+    "wave_heading_deg",
+    "environment",
+    "wind",
+    "gain_set",
+    "mean_fx_n",
+    "mean_fy_n",
+    "mean_mz_nm",
+    "sd_fx_n",
+    "sd_fy_n",
+    "sd_mz_nm",
+    "mean_fx_delivered_n",
+    "mean_fy_delivered_n",
+    "mean_mz_delivered_nm",
+    "max_force_n",
+    "mean_x_m",
+    "mean_y_m",
+    "sd_x_m",
+    "sd_y_m",
+    "sd_position_m",
+    "radius_max_m",
+    "sd_heading_deg",
+    "max_heading_deg",
+    "max_thrust_utilisation",
+    "hs_components_m",
+    "hs_record_m",
+    "mean_force_n",
+    "radius_max_fs_m",
+    "mean_force_fs_kn",
 ];
 
 const GOLDEN_SHA256: &str = "2d7b3da79b668d953262527ed89856a4633ba16ab935e5d3b652d6848018df6f";
@@ -47,7 +72,11 @@ fn table_hash(csv_text: &str) -> String {
         h.update(b"\n");
         rows += 1;
     }
-    assert_eq!(rows, 3 * 2 * 2 * 2, "golden campaign: 3 methods x 2 headings x 2 environments x 2 seeds");
+    assert_eq!(
+        rows,
+        3 * 2 * 2 * 2,
+        "golden campaign: 3 methods x 2 headings x 2 environments x 2 seeds"
+    );
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 

@@ -8,11 +8,11 @@
 mod common;
 
 use dpmc::backend::cpu::CpuBackend;
+use dpmc::backend::gpu::layout;
 use dpmc::backend::gpu::layout::{GpuCondition, GpuGlobals, GpuState};
 use dpmc::backend::gpu::{self, AdapterChoice, GpuContext};
 use dpmc::backend::Backend;
-use dpmc::matrix::expand;
-use dpmc::model::sim::Outcome;
+use dpmc::outcome::{columns_for, Outcome, Quantity};
 
 fn module(src: &str) -> naga::Module {
     let m = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
@@ -66,7 +66,7 @@ fn parameter_layout_matches_wgsl() {
             warm_steps,
             n_realisations,
             dt,
-            rho_air,
+            exceedance_radius2,
             factored,
             pad0,
             pad1,
@@ -78,14 +78,72 @@ fn parameter_layout_matches_wgsl() {
         "Condition",
         [
             m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag_a, drag_b, holding, stiffness, gain_d,
-            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs, wind_table
+            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs, wind_table, air
         ]
     );
     check!(
         GpuState,
         "State",
-        [eta, nu, obs, integral, rps, azimuth, acc, shift, maxima, rest, counters]
+        [
+            eta,
+            nu,
+            obs,
+            integral,
+            rps,
+            azimuth,
+            acc,
+            shift,
+            maxima,
+            thruster_utilisation,
+            thruster_peak,
+            rest,
+            counters
+        ]
     );
+}
+
+/// The shader binds `layout::BINDINGS[i]` at group 0, binding i, and nothing else.
+#[test]
+fn bind_group_slots_match_their_names() {
+    let m = module(&gpu::sim_source());
+    let mut bound: Vec<(u32, String)> = m
+        .global_variables
+        .iter()
+        .filter_map(|(_, v)| {
+            v.binding
+                .as_ref()
+                .map(|b| (b.group, b.binding, v.name.clone().unwrap()))
+        })
+        .map(|(group, binding, name)| {
+            assert_eq!(group, 0, "{name} is not in group 0");
+            (binding, name)
+        })
+        .collect();
+    bound.sort();
+    let expected: Vec<(u32, String)> = layout::BINDINGS
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (i as u32, n.to_string()))
+        .collect();
+    assert_eq!(bound, expected);
+}
+
+/// The WGSL accumulator and maximum slot constants (Q_*, M_*) equal `layout::slot`.
+#[test]
+fn accumulator_slots_match_their_names() {
+    let m = module(&gpu::sim_source());
+    for (name, value) in layout::slot::WGSL_NAMES {
+        let (_, c) = m
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("sim.wgsl has no constant {name}"));
+        let lit = match &m.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => *v as usize,
+            other => panic!("{name}: not a u32 literal: {other:?}"),
+        };
+        assert_eq!(lit, value, "{name}");
+    }
 }
 
 /// A device, or None with a clear message (a failure under CI, where lavapipe is installed).
@@ -139,38 +197,29 @@ fn close(name: &str, cpu: f64, gpu: f64, rel: f64, abs: f64) {
     );
 }
 
-fn compare(c: &Outcome, g: &Outcome, scale_force: f64, scale_pos: f64) {
-    for k in 0..3 {
-        close("mean force", c.mean_force[k], g.mean_force[k], 1e-3, 1e-4 * scale_force);
-        close("sd force", c.sd_force[k], g.sd_force[k], 5e-3, 2e-3 * scale_force);
-        close(
-            "mean delivered",
-            c.mean_delivered[k],
-            g.mean_delivered[k],
-            1e-3,
-            1e-4 * scale_force,
-        );
+/// Every column of the outcome table, with a tolerance by quantity (f32 on the GPU against f64
+/// on the CPU; maxima and standard deviations are more sensitive than means).
+fn compare(c: &Outcome, g: &Outcome, thrusters: usize, scale_force: f64, scale_pos: f64) {
+    let mut n = 0;
+    for col in columns_for(thrusters) {
+        let (a, b) = (col.get(c), col.get(g));
+        let sd_or_max = col.name.starts_with("sd_") || col.name.starts_with("max_") || col.name.contains("peak");
+        let (rel, abs) = match col.quantity {
+            Quantity::Force if sd_or_max => (5e-3, 2e-3 * scale_force),
+            Quantity::Force => (1e-3, 1e-4 * scale_force),
+            Quantity::Position if sd_or_max => (5e-3, 1e-3 * scale_pos),
+            Quantity::Position => (1e-3, 1e-3 * scale_pos),
+            Quantity::Angle if col.name == "azimuth_travel_deg" => (5e-3, 1.0),
+            Quantity::Angle => (1e-2, 1e-3),
+            Quantity::Fraction if col.name == "time_outside_radius" => (0.0, 2e-3),
+            Quantity::Fraction => (5e-3, 1e-4),
+            Quantity::Power => (2e-3, 1e-3),
+            Quantity::Wave => (1e-3, 1e-5),
+        };
+        close(&col.name, a, b, rel, abs);
+        n += 1;
     }
-    for k in 0..2 {
-        close(
-            "mean position",
-            c.mean_position[k],
-            g.mean_position[k],
-            1e-3,
-            1e-3 * scale_pos,
-        );
-        close(
-            "sd position",
-            c.sd_position_xy[k],
-            g.sd_position_xy[k],
-            5e-3,
-            1e-3 * scale_pos,
-        );
-    }
-    close("radius max", c.radius_max, g.radius_max, 5e-3, 1e-3 * scale_pos);
-    close("max force", c.max_force, g.max_force, 5e-3, 2e-3 * scale_force);
-    close("heading sd", c.sd_heading_deg, g.sd_heading_deg, 1e-2, 1e-3);
-    close("hs record", c.hs_record, g.hs_record, 1e-3, 1e-5);
+    assert!(n >= 28 + 2 * thrusters.min(1));
 }
 
 /// Every kernel feature at once: DP with keep-out, all three loss effects, wind feed-forward and
@@ -195,13 +244,13 @@ fn gpu_matches_cpu_for_every_feature() {
     let table = common::vessel_with_wind_table(dir.path());
     // The drillship with Blendermann wind coefficients, then with a wind table.
     for vessel in [common::vessel_path(), table] {
-        let c = common::campaign_with_vessel(dir.path(), "parity", &every_feature(120.0, 80), &vessel);
-        let batch = expand(&c, 2).unwrap();
+        let c = common::campaign_with_vessel(&every_feature(120.0, 80), &vessel).scenario;
+        let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
         let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-            eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.conditions[batch[i].condition].labels);
-            compare(a, b, 30.0, 0.5);
+            eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.cases[batch[i].condition].labels);
+            compare(a, b, c.max_thrusters(), 30.0, 0.5);
         }
     }
 }
@@ -212,18 +261,17 @@ fn gpu_matches_cpu_for_every_feature() {
 #[test]
 fn gpu_matches_cpu_over_a_full_length_record() {
     let Some(ctx) = context() else { return };
-    let dir = tempfile::tempdir().unwrap();
     let body = format!(
         "methods = [\"dp\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 100\n\
          [[environment]]\nname = \"beam\"\nwind = {{ speed_mps = 1.79, direction_deg = 90.0 }}\n",
         common::header(2, 0.05, 1707.6, 20.0)
     );
-    let c = common::campaign(dir.path(), "long", &body);
-    let batch = expand(&c, 2).unwrap();
+    let c = common::campaign(&body).scenario;
+    let batch = c.realisations(2).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
     let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
     for (a, b) in cpu.iter().zip(&gpu) {
-        compare(a, b, 30.0, 0.5);
+        compare(a, b, c.max_thrusters(), 30.0, 0.5);
     }
 }
 
@@ -232,9 +280,8 @@ fn gpu_matches_cpu_over_a_full_length_record() {
 #[test]
 fn analytic_cases_on_the_gpu() {
     let Some(ctx) = context() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (c, f) = common::steady_current_case(dir.path());
-    let (out, _, _) = ctx.run_timed(&c, &expand(&c, 1).unwrap()).unwrap();
+    let (c, f) = common::steady_current_case();
+    let (out, _, _) = ctx.run_timed(&c, &c.realisations(1).unwrap()).unwrap();
     for (o, k) in out.iter().zip(common::SWAY_STIFFNESS) {
         assert!(
             (o.mean_position[1] / (f / k) - 1.0).abs() < 0.01,
@@ -248,10 +295,10 @@ fn analytic_cases_on_the_gpu() {
         "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
         common::header(1, 0.01, 60.0, 0.0)
     );
-    let mut c = common::campaign(dir.path(), "decay", &body);
+    let mut c = common::campaign(&body).scenario;
     c.settings.initial_offset = Some([0.1, 0.0, 0.0]);
-    let (out, _, _) = ctx.run_timed(&c, &expand(&c, 1).unwrap()).unwrap();
-    let (m, d, k) = (c.vessel.mass_matrix()[0][0], c.vessel.linear_damping[0], 541.0);
+    let (out, _, _) = ctx.run_timed(&c, &c.realisations(1).unwrap()).unwrap();
+    let (m, d, k) = (c.vessels[0].mass_matrix()[0][0], c.vessels[0].linear_damping[0], 541.0);
     let (wn, zeta) = ((k / m).sqrt(), d / (2.0 * (k * m).sqrt()));
     let wd = wn * (1.0 - zeta * zeta).sqrt();
     let n = (60.0f64 / 0.01).round() as usize;

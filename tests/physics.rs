@@ -21,19 +21,18 @@ fn crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
 /// zeta = D / (2 sqrt(K M)), with M = m + A11 and D the linear damping of the vessel file.
 #[test]
 fn mooring_decay_period_and_rate() {
-    let dir = tempfile::tempdir().unwrap();
     let body = format!(
         "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
         common::header(1, 0.01, 90.0, 0.0)
     );
-    let mut c = common::campaign(dir.path(), "decay", &body);
+    let mut c = common::campaign(&body).scenario;
     c.settings.initial_offset = Some([0.1, 0.0, 0.0]);
-    let cond = &c.conditions[0].condition;
+    let cond = &c.cases[0].condition;
     let Holding::Mooring { stiffness } = cond.holding else {
         panic!()
     };
-    let m = c.vessel.mass_matrix()[0][0];
-    let d = c.vessel.linear_damping[0];
+    let m = c.vessels[0].mass_matrix()[0][0];
+    let d = c.vessels[0].linear_damping[0];
     let k = stiffness[0];
     // Independent inputs: Table 11 surge stiffness 541 N/m; m = 1522 kg; D = M / 23.7 s.
     assert!((k - 541.0).abs() < 1e-9);
@@ -42,7 +41,7 @@ fn mooring_decay_period_and_rate() {
     let td = 2.0 * std::f64::consts::PI / (wn * (1.0 - zeta * zeta).sqrt());
 
     let mut tr = Trace::default();
-    simulate(&c.vessel, cond, &c.settings, 0, Some(&mut tr));
+    simulate(&c.vessels[0], cond, &c.settings, 0, Some(&mut tr));
     let x0 = tr.eta[0][0] - 0.1; // rest position of the CG
     let x: Vec<f64> = tr.eta.iter().map(|e| e[0] - x0).collect();
     let z = crossings(&tr.t, &x);
@@ -70,16 +69,15 @@ fn mooring_decay_period_and_rate() {
 /// velocity, computed here from the vessel file's numbers.
 #[test]
 fn steady_current_offset_is_force_over_stiffness() {
-    let dir = tempfile::tempdir().unwrap();
-    let (c, f) = common::steady_current_case(dir.path());
+    let (c, f) = common::steady_current_case();
     for (i, stiffness) in common::SWAY_STIFFNESS.into_iter().enumerate() {
-        let o = simulate(&c.vessel, &c.conditions[i].condition, &c.settings, 0, None);
+        let o = simulate(&c.vessels[0], &c.cases[i].condition, &c.settings, 0, None);
         let expect = f / stiffness;
         let y = o.mean_position[1];
         assert!(
             (y / expect - 1.0).abs() < 0.01,
             "{}: offset {y:.5} m vs F/K {expect:.5} m",
-            c.conditions[i].labels.method
+            c.cases[i].labels.method
         );
         // And the stationkeeping force reports the environmental load, F.
         assert!(
@@ -94,14 +92,13 @@ fn steady_current_offset_is_force_over_stiffness() {
 /// sum a_i^2 / 2, and over seeds that matches the discretised spectrum, whose m0 is Hs^2 / 16.
 #[test]
 fn wave_record_variance_matches_spectrum() {
-    let dir = tempfile::tempdir().unwrap();
     let body = format!(
         "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ngamma = 3.3\ncomponents = 200\n\
          [[environment]]\nname = \"waves\"\n",
         common::header(1, 0.05, 1707.6, 0.0)
     );
-    let c = common::campaign(dir.path(), "waves", &body);
-    let cond = &c.conditions[0].condition;
+    let c = common::campaign(&body).scenario;
+    let cond = &c.cases[0].condition;
     let w = cond.waves.as_ref().unwrap();
     let discrete_m0: f64 = w
         .frequencies
@@ -114,7 +111,7 @@ fn wave_record_variance_matches_spectrum() {
     let seeds = 24;
     let mut m0_mean = 0.0;
     for s in 0..seeds {
-        let o = simulate(&c.vessel, cond, &c.settings, s, None);
+        let o = simulate(&c.vessels[0], cond, &c.settings, s, None);
         // 3-hour record, 200 components: record variance within 6% of the component sum.
         let (hr, hc) = (o.hs_record, o.hs_components);
         assert!(

@@ -8,8 +8,7 @@ use std::process::Command;
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::Backend;
 use dpmc::campaign::Campaign;
-use dpmc::matrix::expand;
-use dpmc::runner::{run, RunOptions};
+use dpmc::run::{run, RunOptions, Silent};
 
 fn small_body() -> String {
     format!(
@@ -23,9 +22,8 @@ fn small_body() -> String {
 
 #[test]
 fn bit_identical_for_one_and_two_threads_and_repeat_runs() {
-    let dir = tempfile::tempdir().unwrap();
-    let c = common::campaign(dir.path(), "det", &small_body());
-    let batch = expand(&c, 3).unwrap();
+    let c = common::campaign(&small_body()).scenario;
+    let batch = c.realisations(3).unwrap();
     let one = CpuBackend::new(1).unwrap().run(&c, &batch, &|_| {}).unwrap();
     let two = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
     let again = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
@@ -48,20 +46,22 @@ fn every_shipped_campaign_runs() {
         }
         n += 1;
         let mut c = Campaign::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        c.settings.duration = 10.0 * c.settings.dt.max(0.05);
-        c.settings.warmup = 0.0;
+        c.scenario.settings.duration = 10.0 * c.scenario.settings.dt.max(0.05);
+        c.scenario.settings.warmup = 0.0;
         let out = tempfile::tempdir().unwrap();
-        let summary = run(
+        let report = run(
             &c,
             &CpuBackend::new(2).unwrap(),
             &RunOptions {
                 out: out.path().to_path_buf(),
                 seeds: Some(1),
                 fresh: false,
-                progress: false,
             },
+            &Silent,
         )
         .unwrap();
+        assert_eq!(report.summary.cases.len(), c.scenario.cases.len());
+        let summary = std::fs::read_to_string(out.path().join("summary.csv")).unwrap();
         let mut lines = summary.lines();
         let header = lines.next().unwrap();
         for col in [
@@ -84,8 +84,10 @@ fn every_shipped_campaign_runs() {
                 path.display()
             );
         }
-        assert_eq!(lines.count(), c.conditions.len());
-        assert!(out.path().join("manifest.toml").exists() && out.path().join("realisations.csv").exists());
+        assert_eq!(lines.count(), c.scenario.cases.len());
+        for f in ["manifest.toml", "realisations.csv", "summary.json", "summary.md"] {
+            assert!(out.path().join(f).exists(), "{}: no {f}", path.display());
+        }
     }
     // The shipped campaigns, by name (a new file here is picked up by the loop above too).
     for name in [

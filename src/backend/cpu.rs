@@ -3,10 +3,11 @@
 
 use rayon::prelude::*;
 
-use super::Backend;
-use crate::campaign::Campaign;
+use super::{Backend, BackendError};
 use crate::matrix::Realisation;
-use crate::model::sim::{simulate, Outcome};
+use crate::model::sim::simulate;
+use crate::outcome::Outcome;
+use crate::scenario::Scenario;
 
 pub struct CpuBackend {
     pool: rayon::ThreadPool,
@@ -14,9 +15,12 @@ pub struct CpuBackend {
 
 impl CpuBackend {
     /// `threads = 0` uses every core.
-    pub fn new(threads: usize) -> anyhow::Result<Self> {
+    pub fn new(threads: usize) -> Result<Self, BackendError> {
         Ok(Self {
-            pool: rayon::ThreadPoolBuilder::new().num_threads(threads).build()?,
+            pool: rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| BackendError::Pool(e.to_string()))?,
         })
     }
 
@@ -36,16 +40,23 @@ impl Backend for CpuBackend {
 
     fn run(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
         progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<Outcome>> {
+    ) -> Result<Vec<Outcome>, BackendError> {
+        scenario.validate()?;
         Ok(self.pool.install(|| {
             batch
                 .par_iter()
                 .map(|r| {
-                    let c = &campaign.conditions[r.condition].condition;
-                    let o = simulate(&campaign.vessel, c, &campaign.settings, r.seed, None);
+                    let case = &scenario.cases[r.condition];
+                    let o = simulate(
+                        scenario.vessel_of(r.condition),
+                        &case.condition,
+                        &scenario.settings,
+                        r.seed,
+                        None,
+                    );
                     progress(1);
                     o
                 })

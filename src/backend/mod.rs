@@ -1,14 +1,38 @@
-//! Backends compute outcomes for a list of realisations, in input order, with no I/O.
+//! Backends compute outcomes for a list of realisations of a [`Scenario`], in input order, with
+//! no I/O and no printing. No backend reads campaign files: they see only the scenario.
 
 pub mod cpu;
 pub mod gpu;
 
-use crate::campaign::Campaign;
+use thiserror::Error;
+
 use crate::matrix::Realisation;
-use crate::model::sim::Outcome;
+use crate::outcome::Outcome;
+use crate::scenario::Scenario;
+
+/// Why a backend could not compute a batch.
+#[derive(Debug, Error)]
+pub enum BackendError {
+    /// A case uses a feature this backend does not implement (it can still run on the CPU).
+    #[error("case {case} cannot run on {backend}: {reason}")]
+    Unsupported {
+        backend: String,
+        case: usize,
+        reason: String,
+    },
+    /// The scenario itself is inconsistent.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// The device failed: lost, out of memory, a rejected dispatch or an incomplete result.
+    #[error("GPU: {0}")]
+    Device(String),
+    /// The CPU thread pool could not be built.
+    #[error("CPU thread pool: {0}")]
+    Pool(String),
+}
 
 /// A way to run realisations.
-pub trait Backend {
+pub trait Backend: Send + Sync {
     /// Short description for logs and the manifest (e.g. "cpu (rayon, 2 threads)").
     fn describe(&self) -> String;
     /// How many realisations the runner should hand over at a time (results are written to disk
@@ -17,25 +41,32 @@ pub trait Backend {
     /// Outcomes of `batch`, in the same order; `progress(n)` is called as realisations finish.
     fn run(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
         progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<Outcome>>;
+    ) -> Result<Vec<Outcome>, BackendError>;
 }
 
 /// `--backend auto` with a GPU: the GPU, and the CPU path if a GPU batch fails (lost device,
-/// failed dispatch, incomplete result), said on stderr. Both compute the same model.
+/// failed dispatch, incomplete result). Both compute the same model. `on_fallback` is told once,
+/// with the reason (the command line prints it).
 pub struct WithFallback {
     pub primary: Box<dyn Backend>,
     pub fallback: Box<dyn Backend>,
+    on_fallback: Box<dyn Fn(&BackendError) + Send + Sync>,
     failed: std::sync::atomic::AtomicBool,
 }
 
 impl WithFallback {
-    pub fn new(primary: Box<dyn Backend>, fallback: Box<dyn Backend>) -> Self {
+    pub fn new(
+        primary: Box<dyn Backend>,
+        fallback: Box<dyn Backend>,
+        on_fallback: Box<dyn Fn(&BackendError) + Send + Sync>,
+    ) -> Self {
         Self {
             primary,
             fallback,
+            on_fallback,
             failed: Default::default(),
         }
     }
@@ -56,23 +87,20 @@ impl Backend for WithFallback {
 
     fn run(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
         progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<Outcome>> {
+    ) -> Result<Vec<Outcome>, BackendError> {
         use std::sync::atomic::Ordering;
         if !self.failed.load(Ordering::Relaxed) {
-            match self.primary.run(campaign, batch, progress) {
+            match self.primary.run(scenario, batch, progress) {
                 Ok(o) => return Ok(o),
                 Err(e) => {
-                    eprintln!(
-                        "dpmc: GPU batch failed ({e:#}); continuing on {}",
-                        self.fallback.describe()
-                    );
+                    (self.on_fallback)(&e);
                     self.failed.store(true, Ordering::Relaxed);
                 }
             }
         }
-        self.fallback.run(campaign, batch, progress)
+        self.fallback.run(scenario, batch, progress)
     }
 }

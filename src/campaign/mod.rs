@@ -6,7 +6,12 @@ pub mod schema;
 mod vessel;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use thiserror::Error;
+
+use crate::matrix::{self, Realisation};
+use crate::outcome::MAX_THRUSTERS;
+use crate::scenario::{Case, CaseLabels, Scenario, ScenarioError};
 
 use crate::model::thrusters::ThrustLoss;
 use crate::model::waves::{FrequencySet, Jonswap, Spreading};
@@ -64,52 +69,52 @@ pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(file: &Path) -> Result<(
         file: file.to_path_buf(),
         source,
     })?;
-    let value = toml::from_str(&text).map_err(|e| CampaignError::Syntax {
+    Ok((parse_toml(file, &text)?, text))
+}
+
+fn parse_toml<T: serde::de::DeserializeOwned>(file: &Path, text: &str) -> Result<T, CampaignError> {
+    toml::from_str(text).map_err(|e| CampaignError::Syntax {
         file: file.to_path_buf(),
         message: e.to_string(),
-    })?;
-    Ok((value, text))
+    })
 }
 
-/// The labels of one condition (a cell of the matrix), as written to the outputs.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConditionLabels {
-    pub method: String,
-    pub wave_heading_deg: f64,
-    pub environment: String,
-    pub wind: String,
-    pub gain_set: String,
-}
-
-/// One resolved condition.
-#[derive(Clone, Debug)]
-pub struct ConditionEntry {
-    pub labels: ConditionLabels,
-    pub condition: Condition,
-}
-
-/// A validated campaign, ready to expand and run.
+/// A validated campaign file: its text (for the manifest and the resume fingerprint) and the
+/// [`Scenario`] it resolves to.
 #[derive(Clone, Debug)]
 pub struct Campaign {
     pub path: PathBuf,
     pub text: String,
+    pub vessel_path: PathBuf,
     pub vessel_text: String,
     pub spec: CampaignFile,
-    pub vessel: Vessel,
-    pub settings: Settings,
-    pub conditions: Vec<ConditionEntry>,
-    /// Conversion from the campaign's scale to full scale (identity for full-scale campaigns).
-    pub to_full_scale: Froude,
+    pub scenario: Scenario,
 }
 
 impl Campaign {
+    /// Read and resolve a campaign file.
     pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let (spec, text): (CampaignFile, String) = read_toml(path)?;
+        let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::resolve(&text, path, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// Resolve campaign text as if read from a file in `base_dir` (the vessel path is relative
+    /// to it); errors name `<base_dir>/<campaign name>.toml`.
+    pub fn from_str(text: &str, base_dir: &Path) -> Result<Self, CampaignError> {
+        let label = base_dir.join("(campaign text)");
+        Self::resolve(text, &label, base_dir)
+    }
+
+    fn resolve(text: &str, file: &Path, base_dir: &Path) -> Result<Self, CampaignError> {
+        let spec: CampaignFile = parse_toml(file, text)?;
         let c = &spec.campaign;
-        let file = path;
         positive(file, "campaign.lambda", c.lambda)?;
         positive(file, "campaign.g", c.g)?;
         positive(file, "campaign.rho_air", c.rho_air)?;
+        positive(file, "campaign.exceedance_radius_fs_m", c.exceedance_radius_fs_m)?;
         if c.seeds == 0 {
             return Err(invalid(
                 file,
@@ -149,8 +154,19 @@ impl Campaign {
                 "shorten the duration or lengthen dt_s",
             ));
         }
-        let vessel_path = path.parent().unwrap_or(Path::new(".")).join(&spec.vessel);
+        let vessel_path = base_dir.join(&spec.vessel);
         let (vessel, vessel_text, vessel_file) = vessel::load(&vessel_path, &spec, rho)?;
+        if vessel.thrusters.len() > MAX_THRUSTERS {
+            return Err(invalid(
+                &vessel_path,
+                "thruster",
+                format!(
+                    "{} thrusters; dpmc takes at most {MAX_THRUSTERS}",
+                    vessel.thrusters.len()
+                ),
+                "model at most 8 thrusters (combine identical neighbours into one)",
+            ));
+        }
         if spec.headings_deg.is_empty() {
             return Err(invalid(
                 file,
@@ -175,18 +191,10 @@ impl Campaign {
                 "add at least one [[environment]] with a `name`",
             ));
         }
-        let settings = Settings {
-            dt: t.dt_s,
-            warmup: t.warmup_s,
-            duration: t.duration_s,
-            campaign_seed: c.seed,
-            initial_offset: None,
-            exact_wave_sums: false,
-        };
-        let mut conditions = Vec::new();
+        // Check every method before expanding the matrix.
         for (mi, method) in spec.methods.iter().enumerate() {
             let key = format!("methods[{mi}]");
-            let gain_sets: Vec<Option<&String>> = if method == "dp" {
+            if method == "dp" {
                 if spec.gain_sets.is_empty() {
                     return Err(invalid(
                         file,
@@ -195,7 +203,6 @@ impl Campaign {
                         "list a gain set, e.g. `gain_sets = [\"dp\"]`",
                     ));
                 }
-                spec.gain_sets.iter().map(Some).collect()
             } else if let Some(name) = method.strip_prefix("mooring_") {
                 if !vessel_file.mooring.contains_key(name) {
                     return Err(invalid(
@@ -216,7 +223,6 @@ impl Campaign {
                         ),
                     ));
                 }
-                vec![None]
             } else {
                 return Err(invalid(
                     file,
@@ -224,56 +230,95 @@ impl Campaign {
                     format!("unknown method `{method}`"),
                     "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file",
                 ));
-            };
-            for &heading in &spec.headings_deg {
-                for (ei, env) in spec.environments.iter().enumerate() {
-                    for gain_set in &gain_sets {
-                        let holding = match gain_set {
-                            Some(g) => Holding::Dp(Box::new(vessel::dp_system(
-                                &vessel,
-                                &vessel_file,
-                                &vessel_path,
-                                &spec,
-                                file,
-                                g,
-                                env_peak(&spec, ei),
-                            )?)),
-                            None => {
-                                let m = &vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
-                                vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
-                            }
-                        };
-                        let (condition, wind_label) =
-                            environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
-                        conditions.push(ConditionEntry {
-                            labels: ConditionLabels {
-                                method: method.clone(),
-                                wave_heading_deg: heading,
-                                environment: env.name.clone(),
-                                wind: wind_label,
-                                gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
-                            },
-                            condition,
-                        });
-                    }
-                }
             }
         }
+        let settings = Settings {
+            dt: t.dt_s,
+            warmup: t.warmup_s,
+            duration: t.duration_s,
+            campaign_seed: c.seed,
+            initial_offset: None,
+            exact_wave_sums: false,
+            exceedance_radius: c.exceedance_radius_fs_m / to_full_scale.length(1.0),
+        };
+        let cells = matrix::cells(
+            spec.methods.len(),
+            spec.headings_deg.len(),
+            spec.environments.len(),
+            spec.gain_sets.len(),
+            |m| spec.methods[m] == "dp",
+        );
+        let mut cases = Vec::with_capacity(cells.len());
+        for cell in cells {
+            let method = &spec.methods[cell.method];
+            let heading = spec.headings_deg[cell.heading];
+            let ei = cell.environment;
+            let gain_set = cell.gain_set.map(|g| &spec.gain_sets[g]);
+            let holding = match gain_set {
+                Some(g) => Holding::Dp(Box::new(vessel::dp_system(
+                    &vessel,
+                    &vessel_file,
+                    &vessel_path,
+                    &spec,
+                    file,
+                    g,
+                    env_peak(&spec, ei),
+                )?)),
+                None => {
+                    let m = &vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
+                    vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
+                }
+            };
+            let (condition, wind_label) = environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
+            cases.push(Case {
+                vessel: 0,
+                labels: CaseLabels {
+                    method: method.clone(),
+                    wave_heading_deg: heading,
+                    environment: spec.environments[ei].name.clone(),
+                    wind: wind_label,
+                    gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
+                },
+                params: Vec::new(),
+                condition,
+            });
+        }
+        let scenario = Scenario {
+            name: c.name.clone(),
+            vessels: vec![Arc::new(vessel)],
+            cases,
+            settings,
+            to_full_scale,
+            seeds: c.seeds,
+            max_realisations: c.max_realisations,
+        };
         Ok(Self {
-            path: path.to_path_buf(),
-            text,
+            path: file.to_path_buf(),
+            text: text.to_string(),
+            vessel_path,
             vessel_text,
             spec,
-            vessel,
-            settings,
-            conditions,
-            to_full_scale,
+            scenario,
         })
     }
 
-    /// Number of realisations with `seeds` per condition.
-    pub fn realisation_count(&self, seeds: u32) -> u64 {
-        self.conditions.len() as u64 * seeds as u64
+    /// The realisation matrix with `seeds` per case; a matrix over the guard names the key.
+    pub fn realisations(&self, seeds: u32) -> Result<Vec<Realisation>, CampaignError> {
+        self.scenario.realisations(seeds).map_err(|e| match e {
+            ScenarioError::TooLarge { .. } => invalid(
+                &self.path,
+                "campaign.max_realisations",
+                e.to_string(),
+                "use fewer seeds, headings or environments, or raise max_realisations",
+            ),
+            ScenarioError::NoSeeds { .. } => invalid(
+                &self.path,
+                "campaign.seeds",
+                "must be at least 1",
+                "use --seeds 1 or more",
+            ),
+            other => invalid(&self.path, "vessel", other.to_string(), "check the vessel file"),
+        })
     }
 }
 

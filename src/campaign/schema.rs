@@ -67,6 +67,14 @@ pub struct CampaignSection {
     /// Refuse to expand to more realisations than this.
     #[serde(default = "default_max_realisations")]
     pub max_realisations: u64,
+    /// Radius (m, full scale) for the `time_outside_radius` statistic; 5 m is DNV-ST-0111's
+    /// excursion criterion.
+    #[serde(default = "default_exceedance_radius")]
+    pub exceedance_radius_fs_m: f64,
+}
+
+fn default_exceedance_radius() -> f64 {
+    5.0
 }
 
 fn default_rho_model() -> f64 {

@@ -144,6 +144,9 @@ pub struct Settings {
     /// Evaluate wave sums with one sin/cos per component and step (the benchmark baseline)
     /// instead of the phasor recurrence; the results agree to ~1e-12 relative.
     pub exact_wave_sums: bool,
+    /// Radius (m, campaign scale) for `Outcome::time_outside_radius`; campaigns default it to
+    /// 5 m full scale (the DNV-ST-0111 excursion criterion), converted to their scale.
+    pub exceedance_radius: f64,
 }
 
 impl Settings {

@@ -21,41 +21,15 @@ use super::phasor::PhasorBank;
 use super::thrusters::{wrap, ThrusterState};
 use super::waves::SeaRealisation;
 use super::{Condition, Holding, Settings, Vessel};
+use crate::outcome::Outcome;
 use crate::rng::{draw, uniform_open, Stream};
 
-/// Statistics of one realisation, in the campaign's units. Forces follow the sign convention of
-/// the paper's tables: the environmental load the holding system counters, body axes.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Outcome {
-    /// Mean stationkeeping force: DP commanded force or mooring force, negated (N, N, N m).
-    pub mean_force: [f64; 3],
-    pub sd_force: [f64; 3],
-    /// Mean delivered thruster force, negated (N, N, N m); zero for moorings.
-    pub mean_delivered: [f64; 3],
-    /// Largest horizontal stationkeeping force magnitude (N).
-    pub max_force: f64,
-    /// Mean and standard deviation of the measurement point position, LF + WF (m).
-    pub mean_position: [f64; 2],
-    pub sd_position_xy: [f64; 2],
-    /// sqrt(var x + var y) of the measurement point (m).
-    pub sd_position: f64,
-    /// Watch circle: largest horizontal distance of the measurement point from the set point
-    /// (DP) or rest position (moorings) (m).
-    pub radius_max: f64,
-    /// Heading standard deviation and largest |heading| (deg).
-    pub sd_heading_deg: f64,
-    pub max_heading_deg: f64,
-    /// Largest thruster load, commanded thrust / cap (-); zero for moorings.
-    pub max_thrust_utilisation: f64,
-    /// Hs of the realised sea, 4 sqrt(sum a_i^2 / 2) (m), and of the recorded elevation at the
-    /// WAMIT origin, 4 sd(eta) (m).
-    pub hs_components: f64,
-    pub hs_record: f64,
-}
-
-/// Time series of one run, for tests and plots.
+/// A time series of one run, for plots and for fitting decay tests, recorded every
+/// `every_steps` steps (1 = every step; warm-up included).
 #[derive(Clone, Debug, Default)]
 pub struct Trace {
+    /// Record every this many steps (0 is taken as 1).
+    pub every_steps: usize,
     pub t: Vec<f64>,
     /// CG position and heading, earth frame (m, m, rad).
     pub eta: Vec<[f64; 3]>,
@@ -63,7 +37,20 @@ pub struct Trace {
     pub measured: Vec<[f64; 2]>,
     /// LF estimate of the measurement point from the observer (m, m, rad); DP only.
     pub estimate: Vec<[f64; 3]>,
+    /// Stationkeeping force: DP commanded or mooring force (N, N, N m), body axes.
     pub force: Vec<[f64; 3]>,
+    /// Delivered thruster force (N, N, N m), body axes; zero for moorings.
+    pub delivered: Vec<[f64; 3]>,
+}
+
+impl Trace {
+    /// An empty trace that keeps every `every_steps`-th step.
+    pub fn every(every_steps: usize) -> Self {
+        Self {
+            every_steps: every_steps.max(1),
+            ..Default::default()
+        }
+    }
 }
 
 fn rot(psi: f64, v: [f64; 2]) -> [f64; 2] {
@@ -418,6 +405,10 @@ pub fn simulate(
     let mut pm: [Moments; 2] = Default::default();
     let mut hm = Moments::default();
     let mut em = Moments::default();
+    let mut power = Moments::default();
+    let mut util_sum = [0.0f64; crate::outcome::MAX_THRUSTERS];
+    let mut outside = 0u64;
+    let r_out = settings.exceedance_radius;
     let mut out = Outcome::default();
 
     for step in 0..total {
@@ -465,12 +456,26 @@ pub fn simulate(
                     tau[k] = d.gains.p[k] * e[k] - d.gains.d[k] * v[k] + d.gains.i[k] * integral[k] - ff[k];
                 }
                 d.allocator.allocate(tau, &thr.azimuth, &mut alloc);
+                let recording = step >= warm;
+                let mut p = 0.0;
                 for i in 0..n_thr {
-                    out.max_thrust_utilisation = out
-                        .max_thrust_utilisation
-                        .max(alloc.thrust[i] / vessel.thrusters[i].max_thrust);
+                    let u = alloc.thrust[i] / vessel.thrusters[i].max_thrust;
+                    out.max_thrust_utilisation = out.max_thrust_utilisation.max(u);
+                    if recording {
+                        util_sum[i] += u;
+                        out.thruster_peak_utilisation[i] = out.thruster_peak_utilisation[i].max(u);
+                    }
                 }
+                let mut before = [0.0; crate::outcome::MAX_THRUSTERS];
+                before[..n_thr].copy_from_slice(&thr.azimuth);
                 let delivered = thr.step(&vessel.thrusters, &d.losses, &alloc.thrust, &alloc.azimuth, dt);
+                if recording {
+                    for i in 0..n_thr {
+                        out.azimuth_travel_deg += wrap(thr.azimuth[i] - before[i]).abs().to_degrees();
+                        p += thr.bollard(i).powf(1.5);
+                    }
+                    power.add(p);
+                }
                 // The DP predicts with its own demand, rotated to the earth frame.
                 let te = rot(psi_hat, [tau[0], tau[1]]);
                 let te = [te[0], te[1], tau[2]];
@@ -496,13 +501,17 @@ pub fn simulate(
         eta[1] += dt * v[1];
         eta[2] += dt * nu[2];
 
-        if let Some(tr) = trace.as_deref_mut() {
+        if let Some(tr) = trace
+            .as_deref_mut()
+            .filter(|tr| step as usize % tr.every_steps.max(1) == 0)
+        {
             tr.t.push(t);
             tr.eta.push(eta);
             tr.measured.push([meas[0], meas[1]]);
             tr.estimate
                 .push([obs[0].lf_position(), obs[1].lf_position(), obs[2].lf_position()]);
             tr.force.push(station_force);
+            tr.delivered.push(delivered);
         }
         if step >= warm {
             for k in 0..3 {
@@ -518,6 +527,11 @@ pub fn simulate(
                 .max((station_force[0].powi(2) + station_force[1].powi(2)).sqrt());
             out.radius_max = out.radius_max.max((meas[0] * meas[0] + meas[1] * meas[1]).sqrt());
             out.max_heading_deg = out.max_heading_deg.max(meas[2].to_degrees().abs());
+            out.max_excursion[0] = out.max_excursion[0].max(meas[0].abs());
+            out.max_excursion[1] = out.max_excursion[1].max(meas[1].abs());
+            if meas[0] * meas[0] + meas[1] * meas[1] > r_out * r_out {
+                outside += 1;
+            }
         }
     }
     out.mean_force = std::array::from_fn(|k| fm[k].mean());
@@ -527,6 +541,12 @@ pub fn simulate(
     out.sd_position_xy = [pm[0].sd(), pm[1].sd()];
     out.sd_position = (pm[0].sd().powi(2) + pm[1].sd().powi(2)).sqrt();
     out.sd_heading_deg = hm.sd();
+    out.mean_heading_deg = hm.mean();
+    out.time_outside_radius = outside as f64 / hm.n.max(1.0);
+    out.mean_power_proxy = power.mean();
+    for i in 0..n_thr {
+        out.thruster_mean_utilisation[i] = util_sum[i] / hm.n.max(1.0);
+    }
     out.hs_components = sea.map_or(0.0, |s| 4.0 * s.m0().sqrt());
     out.hs_record = 4.0 * em.sd();
     out

@@ -129,6 +129,11 @@ impl ThrusterState {
         }
     }
 
+    /// Bollard thrust k n^2 of thruster `i` before losses (N), as of the last step.
+    pub fn bollard(&self, i: usize) -> f64 {
+        self.bollard[i]
+    }
+
     /// Start in steady state at the commanded thrusts and azimuths.
     pub fn settle(&mut self, thrusters: &[Thruster], thrust_cmd: &[f64], azimuth_cmd: &[f64]) {
         for (i, t) in thrusters.iter().enumerate() {

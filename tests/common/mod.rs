@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use dpmc::campaign::Campaign;
+use dpmc::scenario::Scenario;
 
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -13,18 +14,16 @@ pub fn vessel_path() -> PathBuf {
     repo().join("data/vessels/drillship-1to40.toml")
 }
 
-/// Write a campaign whose body is `body` (methods, headings, environments...) with the drillship
-/// vessel, and load it.
-pub fn campaign(dir: &Path, name: &str, body: &str) -> Campaign {
-    campaign_with_vessel(dir, name, body, &vessel_path())
+/// A campaign whose body is `body` (methods, headings, environments...) with the drillship
+/// vessel, resolved from text (no file is written).
+pub fn campaign(body: &str) -> Campaign {
+    campaign_with_vessel(body, &vessel_path())
 }
 
 /// As [`campaign`], with another vessel file.
-pub fn campaign_with_vessel(dir: &Path, name: &str, body: &str, vessel: &Path) -> Campaign {
+pub fn campaign_with_vessel(body: &str, vessel: &Path) -> Campaign {
     let text = format!("vessel = {:?}\n{body}", vessel.display().to_string());
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(&path, text).unwrap();
-    Campaign::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    Campaign::from_str(&text, &repo()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A model-scale `[campaign]` + `[time]` block.
@@ -39,18 +38,18 @@ pub fn header(seeds: u32, dt: f64, duration: f64, warmup: f64) -> String {
 /// point; returns the campaign and the expected steady sway force (N): cross-flow drag
 /// 0.5 rho T C_D L V^2 plus linear damping D V, from the vessel file's numbers (T 0.3 m, L 5.053 m,
 /// C_D 0.65, fresh water).
-pub fn steady_current_case(dir: &Path) -> (Campaign, f64) {
+pub fn steady_current_case() -> (Scenario, f64) {
     let body = format!(
         "methods = [\"mooring_s2\", \"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"current\"\n\
          current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
         header(1, 0.05, 200.0, 400.0)
     );
-    let mut c = campaign(dir, "offset", &body);
+    let mut c = campaign(&body);
     // Start away from the equilibrium so the test checks where the system settles.
-    c.settings.initial_offset = Some([0.0; 3]);
+    c.scenario.settings.initial_offset = Some([0.0; 3]);
     let (rho, t, cd, l, v) = (1000.0, 0.3, 0.65, 5.053, 0.05);
-    let f = -(0.5 * rho * t * cd * l * v * v + c.vessel.linear_damping[1] * v); // pushes to port
-    (c, f)
+    let f = -(0.5 * rho * t * cd * l * v * v + c.scenario.vessels[0].linear_damping[1] * v); // pushes to port
+    (c.scenario, f)
 }
 
 /// Mooring S2 sway stiffness (Table 11) and DP sway P gain (Table 12), N/m.

@@ -6,9 +6,9 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::model::sim::Start;
 use crate::model::thrusters::ThrustLoss;
-use crate::model::{Condition, Holding, Vessel};
+use crate::model::{Condition, Holding, Settings, Vessel};
 
-pub const MAX_THRUSTERS: usize = 8;
+pub use crate::outcome::MAX_THRUSTERS;
 pub const ZONES_PER_THRUSTER: usize = 4;
 pub const PAIRS_PER_THRUSTER: usize = 7;
 pub const WIND_TABLE: usize = 37;
@@ -25,7 +25,8 @@ pub struct GpuGlobals {
     pub warm_steps: u32,
     pub n_realisations: u32,
     pub dt: f32,
-    pub rho_air: f32,
+    /// Squared exceedance radius (m^2) for `time_outside_radius`.
+    pub exceedance_radius2: f32,
     /// 1: wave coefficients are per-condition factors times per-realisation amplitudes.
     pub factored: u32,
     pub pad0: u32,
@@ -59,6 +60,8 @@ pub struct GpuCondition {
     pub losses: V4,
     pub pairs: [V4; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
     pub wind_table: [V4; WIND_TABLE],
+    /// rho_air (kg/m^3), -, -, -.
+    pub air: V4,
 }
 
 #[repr(C)]
@@ -70,12 +73,78 @@ pub struct GpuState {
     pub integral: V4,
     pub rps: [V4; 2],
     pub azimuth: [V4; 2],
-    pub acc: [V4; 10],
+    /// Per accumulated quantity (`slot::FORCE`...): sum, compensation, sum of squares,
+    /// compensation, of the value minus its shift.
+    pub acc: [V4; slot::QUANTITIES],
+    /// Per quantity, the value subtracted before accumulating (flat, 4 a slot).
     pub shift: [V4; 3],
-    pub maxima: V4,
+    /// Running maxima, flat: `slot::MAX_FORCE`...
+    pub maxima: [V4; 2],
+    /// Per thruster i, flat: [2i] Kahan sum of commanded thrust / cap, [2i + 1] its compensation.
+    pub thruster_utilisation: [V4; 4],
+    /// Per thruster, flat: peak commanded thrust / cap over the record.
+    pub thruster_peak: [V4; 2],
     pub rest: V4,
+    /// Steps done, case slot in `conditions`, recorded steps, recorded steps outside the
+    /// exceedance radius.
     pub counters: [u32; 4],
 }
+
+/// Named indices into `GpuState::acc` (accumulated quantities) and `GpuState::maxima`, shared
+/// with the WGSL constants `Q_*` and `M_*` (a naga test checks they agree).
+pub mod slot {
+    /// Stationkeeping force X, Y, N (3 slots).
+    pub const FORCE: usize = 0;
+    /// Delivered thruster force X, Y, N (3 slots).
+    pub const DELIVERED: usize = 3;
+    pub const POSITION_X: usize = 6;
+    pub const POSITION_Y: usize = 7;
+    pub const HEADING: usize = 8;
+    pub const ELEVATION: usize = 9;
+    pub const POWER: usize = 10;
+    pub const AZIMUTH_TRAVEL: usize = 11;
+    pub const QUANTITIES: usize = 12;
+
+    pub const MAX_FORCE: usize = 0;
+    pub const MAX_RADIUS: usize = 1;
+    pub const MAX_HEADING: usize = 2;
+    pub const MAX_UTILISATION: usize = 3;
+    pub const MAX_X: usize = 4;
+    pub const MAX_Y: usize = 5;
+
+    /// (WGSL constant, value) for the naga check.
+    pub const WGSL_NAMES: [(&str, usize); 15] = [
+        ("Q_FORCE", FORCE),
+        ("Q_DELIVERED", DELIVERED),
+        ("Q_POSITION_X", POSITION_X),
+        ("Q_POSITION_Y", POSITION_Y),
+        ("Q_HEADING", HEADING),
+        ("Q_ELEVATION", ELEVATION),
+        ("Q_POWER", POWER),
+        ("Q_AZIMUTH_TRAVEL", AZIMUTH_TRAVEL),
+        ("Q_QUANTITIES", QUANTITIES),
+        ("M_FORCE", MAX_FORCE),
+        ("M_RADIUS", MAX_RADIUS),
+        ("M_HEADING", MAX_HEADING),
+        ("M_UTILISATION", MAX_UTILISATION),
+        ("M_X", MAX_X),
+        ("M_Y", MAX_Y),
+    ];
+}
+
+/// The kernel's bind group 0, by slot: the WGSL variable bound at each index (a naga test checks
+/// the shader binds these names at these slots).
+pub const BINDINGS: [&str; 9] = [
+    "g",
+    "conditions",
+    "wave_inc",
+    "wave_coef",
+    "gust_inc",
+    "gust_coef",
+    "states",
+    "wave_amp",
+    "wave_base",
+];
 
 fn v4(a: [f64; 4]) -> V4 {
     a.map(|x| x as f32)
@@ -146,6 +215,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
     if let Some(wd) = &cond.wind {
         c.wind = v4([wd.speed, wd.direction, 1.0, table as f64]);
     }
+    c.air = v4([vessel.rho_air, 0.0, 0.0, 0.0]);
     if let Some(cu) = &cond.current {
         c.current = v4([cu.speed, cu.direction, 1.0, 0.0]);
     }
@@ -205,7 +275,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
 }
 
 /// The initial state of one realisation.
-pub fn state(start: &Start, condition: u32, dp: bool) -> GpuState {
+pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuState {
     let mut s = GpuState::zeroed();
     s.eta = v4([start.eta[0], start.eta[1], start.eta[2], 0.0]);
     for (a, o) in start.observer.iter().enumerate() {
@@ -224,13 +294,53 @@ pub fn state(start: &Start, condition: u32, dp: bool) -> GpuState {
     let m = start.mean_env;
     let d = if dp { m } else { [0.0; 3] };
     let mp = [start.observer[0].lf_position(), start.observer[1].lf_position()];
-    for (q, v) in [m[0], m[1], m[2], d[0], d[1], d[2], mp[0], mp[1], 0.0, 0.0]
-        .iter()
-        .enumerate()
-    {
+    // The power proxy is shifted by its value at the start (the thrusters settled on the mean
+    // load).
+    let power: f64 = if dp {
+        vessel
+            .thrusters
+            .iter()
+            .zip(&start.thrusters.rps)
+            .map(|(t, n)| (t.bollard_k * n * n).powf(1.5))
+            .sum()
+    } else {
+        0.0
+    };
+    let mut shifts = [0.0; slot::QUANTITIES];
+    shifts[slot::FORCE..slot::FORCE + 3].copy_from_slice(&m);
+    shifts[slot::DELIVERED..slot::DELIVERED + 3].copy_from_slice(&d);
+    shifts[slot::POSITION_X] = mp[0];
+    shifts[slot::POSITION_Y] = mp[1];
+    shifts[slot::POWER] = power;
+    for (q, v) in shifts.iter().enumerate() {
         set_flat(&mut s.shift, q, *v);
     }
     s.rest = v4([start.rest[0], start.rest[1], start.rest[2], 0.0]);
     s.counters = [0, condition, 0, 0];
     s
+}
+
+/// The kernel's globals for a batch.
+pub fn globals(
+    settings: &Settings,
+    n_wave: usize,
+    n_gust: usize,
+    steps_per_dispatch: u32,
+    n_realisations: usize,
+    factored: bool,
+) -> GpuGlobals {
+    GpuGlobals {
+        n_wave: n_wave as u32,
+        n_gust: n_gust as u32,
+        steps_per_dispatch,
+        total_steps: (settings.warmup_steps() + settings.record_steps()) as u32,
+        warm_steps: settings.warmup_steps() as u32,
+        n_realisations: n_realisations as u32,
+        dt: settings.dt as f32,
+        exceedance_radius2: (settings.exceedance_radius * settings.exceedance_radius) as f32,
+        factored: factored as u32,
+        pad0: 0,
+        pad1: 0,
+        pad2: 0,
+    }
 }

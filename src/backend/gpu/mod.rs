@@ -14,10 +14,11 @@ use anyhow::{anyhow, bail, Context};
 use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
-use super::Backend;
-use crate::campaign::Campaign;
+use super::{Backend, BackendError};
 use crate::matrix::Realisation;
-use crate::model::sim::{start, Outcome};
+use crate::model::sim::{start, Start};
+use crate::outcome::{GpuSource, Outcome};
+use crate::scenario::Scenario;
 use layout::{GpuCondition, GpuGlobals, GpuState};
 
 /// WGSL sources, concatenated: the shared Philox first.
@@ -144,11 +145,11 @@ impl GpuContext {
     }
 
     /// Largest batch whose buffers fit the adapter's per-binding limit.
-    fn batch_limit(&self, n_wave: usize, n_gust: usize, factored: bool) -> usize {
+    fn batch_limit(&self, sizes: &BatchSizes) -> usize {
         let max_binding =
             (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size) as usize;
-        let per = (n_wave.max(1) * if factored { 8 } else { 64 })
-            .max(n_gust.max(1) * 8)
+        let per = (sizes.n_wave.max(1) * if sizes.factored { 8 } else { 64 })
+            .max(sizes.n_gust.max(1) * 8)
             .max(std::mem::size_of::<GpuState>());
         (max_binding / per).clamp(1, 65_535 * 64)
     }
@@ -157,38 +158,30 @@ impl GpuContext {
     /// timestamp queries when supported, else wall clock) with which it was measured.
     pub fn run_timed(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
-    ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
+    ) -> Result<(Vec<Outcome>, f64, &'static str), BackendError> {
+        scenario.validate()?;
         for r in batch {
-            if let Some(why) = layout::unsupported(&campaign.vessel, &campaign.conditions[r.condition].condition) {
-                bail!("condition {} cannot run on the GPU kernel: {why}", r.condition);
+            if let Some(reason) =
+                layout::unsupported(scenario.vessel_of(r.condition), &scenario.cases[r.condition].condition)
+            {
+                return Err(BackendError::Unsupported {
+                    backend: self.describe(),
+                    case: r.condition,
+                    reason,
+                });
             }
         }
-        let n_wave = campaign
-            .conditions
-            .iter()
-            .map(|c| c.condition.waves.as_ref().map_or(0, |w| w.frequencies.omega.len()))
-            .max()
-            .unwrap_or(0);
-        let n_gust = campaign
-            .conditions
-            .iter()
-            .map(|c| {
-                c.condition
-                    .wind
-                    .as_ref()
-                    .and_then(|w| w.gust.as_ref())
-                    .map_or(0, |g| g.omega.len())
-            })
-            .max()
-            .unwrap_or(0);
-        let limit = self.batch_limit(n_wave, n_gust, factored(campaign, batch));
+        let sizes = BatchSizes::of(scenario, batch);
+        let limit = self.batch_limit(&sizes);
         let mut out = Vec::with_capacity(batch.len());
         let mut seconds = 0.0;
         let mut how = "wall";
         for chunk in batch.chunks(limit) {
-            let (o, s, h) = self.run_chunk(campaign, chunk, n_wave, n_gust)?;
+            let (o, s, h) = self
+                .run_chunk(scenario, chunk, &sizes)
+                .map_err(|e| BackendError::Device(format!("{e:#}")))?;
             out.extend(o);
             seconds += s;
             how = h;
@@ -200,14 +193,35 @@ impl GpuContext {
     /// failed dispatch) come back as errors instead of panicking in wgpu's default handler.
     fn run_chunk(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
-        n_wave: usize,
-        n_gust: usize,
+        sizes: &BatchSizes,
     ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
         self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let result = self.run_chunk_inner(campaign, batch, n_wave, n_gust);
+        let result = (|| {
+            let packed = Packed::new(scenario, batch, sizes);
+            let buffers = Buffers::upload(&self.device, &packed);
+            let bind = buffers.bind_group(&self.device, &self.pipeline);
+            let timer = Timer::new(self);
+            let wall = Instant::now();
+            self.dispatch_all(&packed.globals, &bind, &buffers, timer.as_ref())?;
+            let (secs, how) = match &timer {
+                Some(t) => t
+                    .seconds(self)
+                    .map_or((wall.elapsed().as_secs_f64(), "wall"), |s| (s, "timestamp")),
+                None => (wall.elapsed().as_secs_f64(), "wall"),
+            };
+            let states: Vec<GpuState> = map_read(&self.device, &buffers.readback, |b| {
+                bytemuck::cast_slice::<u8, GpuState>(b).to_vec()
+            })?;
+            let outcomes = states
+                .iter()
+                .zip(&packed.starts)
+                .map(|(s, st)| decode(s, st, packed.globals.total_steps))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Ok((outcomes, secs, how))
+        })();
         let validation = pollster::block_on(self.device.pop_error_scope());
         let memory = pollster::block_on(self.device.pop_error_scope());
         if let Some(e) = memory.or(validation) {
@@ -216,27 +230,124 @@ impl GpuContext {
         result
     }
 
-    fn run_chunk_inner(
+    /// Advance every realisation through all steps, in dispatches of `steps_per_dispatch` steps,
+    /// submitted in groups so that no single submission runs long enough to trip a watchdog;
+    /// then copy the states (and timestamps) back.
+    fn dispatch_all(
         &self,
-        campaign: &Campaign,
-        batch: &[Realisation],
-        n_wave: usize,
-        n_gust: usize,
-    ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
-        let settings = &campaign.settings;
-        let starts: Vec<_> = batch
+        globals: &GpuGlobals,
+        bind: &wgpu::BindGroup,
+        buffers: &Buffers,
+        timer: Option<&Timer>,
+    ) -> anyhow::Result<()> {
+        let dispatches = globals.total_steps.div_ceil(globals.steps_per_dispatch);
+        let groups = globals.n_realisations.div_ceil(64);
+        let per_submit = 16u32;
+        let mut d = 0;
+        while d < dispatches {
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            let n = per_submit.min(dispatches - d);
+            for k in 0..n {
+                let first = d == 0 && k == 0;
+                let last = d + k + 1 == dispatches;
+                let ts = timer
+                    .filter(|_| first || last)
+                    .map(|t| wgpu::ComputePassTimestampWrites {
+                        query_set: &t.set,
+                        beginning_of_pass_write_index: first.then_some(0),
+                        end_of_pass_write_index: last.then_some(1),
+                    });
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("step"),
+                    timestamp_writes: ts,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, bind, &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            d += n;
+            if d == dispatches {
+                enc.copy_buffer_to_buffer(&buffers.states, 0, &buffers.readback, 0, buffers.states.size());
+                if let Some(t) = timer {
+                    enc.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
+                    enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
+                }
+            }
+            self.queue.submit([enc.finish()]);
+            self.wait()?;
+        }
+        Ok(())
+    }
+}
+
+/// Component counts of a batch: every case is padded to the largest.
+struct BatchSizes {
+    n_wave: usize,
+    n_gust: usize,
+    factored: bool,
+}
+
+impl BatchSizes {
+    fn of(scenario: &Scenario, batch: &[Realisation]) -> Self {
+        let cases = &scenario.cases;
+        Self {
+            n_wave: cases
+                .iter()
+                .map(|c| c.condition.waves.as_ref().map_or(0, |w| w.frequencies.omega.len()))
+                .max()
+                .unwrap_or(0),
+            n_gust: cases
+                .iter()
+                .map(|c| {
+                    c.condition
+                        .wind
+                        .as_ref()
+                        .and_then(|w| w.gust.as_ref())
+                        .map_or(0, |g| g.omega.len())
+                })
+                .max()
+                .unwrap_or(0),
+            factored: factored(scenario, batch),
+        }
+    }
+}
+
+/// A batch packed into the kernel's layout: per case (vessel, loads, holding; phase increments;
+/// for long-crested seas the RAO and drift factors) and per realisation (state; wave and gust
+/// coefficients).
+struct Packed {
+    starts: Vec<Start>,
+    globals: GpuGlobals,
+    conditions: Vec<GpuCondition>,
+    wave_inc: Vec<[u32; 2]>,
+    gust_inc: Vec<[u32; 2]>,
+    wave_base: Vec<[f32; 4]>,
+    wave_coef: Vec<[f32; 4]>,
+    wave_amp: Vec<[f32; 2]>,
+    gust_coef: Vec<[f32; 2]>,
+    states: Vec<GpuState>,
+}
+
+impl Packed {
+    fn new(scenario: &Scenario, batch: &[Realisation], sizes: &BatchSizes) -> Self {
+        let settings = &scenario.settings;
+        let (n_wave, n_gust) = (sizes.n_wave, sizes.n_gust);
+        let starts: Vec<Start> = batch
             .par_iter()
             .map(|r| {
                 start(
-                    &campaign.vessel,
-                    &campaign.conditions[r.condition].condition,
+                    scenario.vessel_of(r.condition),
+                    &scenario.cases[r.condition].condition,
                     settings,
                     r.seed,
                 )
             })
             .collect();
-        // Conditions and their phase increments (the frequency set is shared per condition).
-        let mut cond_index = vec![u32::MAX; campaign.conditions.len()];
+        // Cases in the batch, and their phase increments (the frequency set is shared per case).
+        let mut slot_of = vec![u32::MAX; scenario.cases.len()];
+        let mut cases_in_batch: Vec<usize> = Vec::new();
         let mut conditions: Vec<GpuCondition> = Vec::new();
         let mut wave_inc: Vec<[u32; 2]> = Vec::new();
         let mut gust_inc: Vec<[u32; 2]> = Vec::new();
@@ -251,43 +362,21 @@ impl GpuContext {
                 .collect()
         };
         for (r, st) in batch.iter().zip(&starts) {
-            if cond_index[r.condition] == u32::MAX {
-                cond_index[r.condition] = conditions.len() as u32;
-                let cond = &campaign.conditions[r.condition].condition;
-                conditions.push(layout::condition(&campaign.vessel, cond, st));
+            if slot_of[r.condition] == u32::MAX {
+                slot_of[r.condition] = conditions.len() as u32;
+                cases_in_batch.push(r.condition);
+                let cond = &scenario.cases[r.condition].condition;
+                conditions.push(layout::condition(scenario.vessel_of(r.condition), cond, st));
                 wave_inc.extend(inc_words(st.waves.as_ref().map_or(&[][..], |h| &h.omega), n_wave));
                 gust_inc.extend(inc_words(st.gust.as_ref().map_or(&[][..], |h| &h.omega), n_gust));
             }
         }
-        // Long-crested seas: every realisation of a condition shares its RAOs and drift
-        // coefficients, so only the complex amplitude (8 bytes per component) is per realisation
-        // and the per-condition factors sit in `wave_base`. Spread seas give each component its
-        // own direction: then the full 7 complex coefficients travel per realisation.
-        let factored = factored(campaign, batch);
-        let mut wave_base: Vec<[f32; 4]> = vec![[0.0; 4]; 3];
-        if factored {
-            wave_base = vec![[0.0; 4]; conditions.len() * n_wave.max(1) * 3];
-            for (ci, &slot) in cond_index.iter().enumerate() {
-                if slot == u32::MAX {
-                    continue;
-                }
-                let Some(w) = &campaign.conditions[ci].condition.waves else {
-                    continue;
-                };
-                let v = &campaign.vessel;
-                for (i, &om) in w.frequencies.omega.iter().enumerate() {
-                    let t = v.hydro.drift_coefficient(om, w.direction).map(|x| x as f32);
-                    let h = v
-                        .hydro
-                        .point_rao(om, w.direction, v.measurement_point)
-                        .map(|c| c.map(|x| x as f32));
-                    let b = (slot as usize * n_wave + i) * 3;
-                    wave_base[b] = [t[0], t[1], t[2], h[0][0]];
-                    wave_base[b + 1] = [h[0][1], h[1][0], h[1][1], h[2][0]];
-                    wave_base[b + 2] = [h[2][1], 0.0, 0.0, 0.0];
-                }
-            }
-        }
+        let factored = sizes.factored;
+        let wave_base = if factored {
+            wave_factors(scenario, &cases_in_batch, n_wave)
+        } else {
+            vec![[0.0; 4]; 3]
+        };
         let per_realisation = if factored { 0 } else { n_wave.max(1) * 4 };
         let mut wave_coef: Vec<[f32; 4]> = vec![[0.0; 4]; (batch.len() * per_realisation).max(1)];
         let mut wave_amp: Vec<[f32; 2]> = vec![[0.0; 2]; if factored { batch.len() * n_wave.max(1) } else { 1 }];
@@ -315,10 +404,15 @@ impl GpuContext {
                 }
             }
             let dp = matches!(
-                campaign.conditions[r.condition].condition.holding,
+                scenario.cases[r.condition].condition.holding,
                 crate::model::Holding::Dp(_)
             );
-            states.push(layout::state(st, cond_index[r.condition], dp));
+            states.push(layout::state(
+                st,
+                scenario.vessel_of(r.condition),
+                slot_of[r.condition],
+                dp,
+            ));
         }
         if wave_inc.is_empty() {
             wave_inc.push([0, 0]);
@@ -326,164 +420,159 @@ impl GpuContext {
         if gust_inc.is_empty() {
             gust_inc.push([0, 0]);
         }
-        let total = (settings.warmup_steps() + settings.record_steps()) as u32;
         let per_step = n_wave as u32 + n_gust as u32 + 300;
         let steps_per_dispatch = (ITERATION_BUDGET / per_step).max(1);
-        let globals = GpuGlobals {
-            n_wave: n_wave as u32,
-            n_gust: n_gust as u32,
-            steps_per_dispatch,
-            total_steps: total,
-            warm_steps: settings.warmup_steps() as u32,
-            n_realisations: batch.len() as u32,
-            dt: settings.dt as f32,
-            rho_air: campaign.vessel.rho_air as f32,
-            factored: factored as u32,
-            pad0: 0,
-            pad1: 0,
-            pad2: 0,
+        Self {
+            globals: layout::globals(settings, n_wave, n_gust, steps_per_dispatch, batch.len(), factored),
+            starts,
+            conditions,
+            wave_inc,
+            gust_inc,
+            wave_base,
+            wave_coef,
+            wave_amp,
+            gust_coef,
+            states,
+        }
+    }
+}
+
+/// Long-crested seas: every realisation of a case shares its RAOs and drift coefficients, so
+/// only the complex amplitude (8 bytes per component) is per realisation and the per-case factors
+/// sit here, 3 vec4 per case and component: [tx, ty, tn, hx.re], [hx.im, hy.re, hy.im, hn.re],
+/// [hn.im, -, -, -]. (Spread seas give each component its own direction: then the full 7
+/// complex coefficients travel per realisation.)
+fn wave_factors(scenario: &Scenario, cases_in_batch: &[usize], n_wave: usize) -> Vec<[f32; 4]> {
+    let mut base = vec![[0.0; 4]; cases_in_batch.len() * n_wave.max(1) * 3];
+    for (slot, &ci) in cases_in_batch.iter().enumerate() {
+        let Some(w) = &scenario.cases[ci].condition.waves else {
+            continue;
         };
-        let dev = &self.device;
-        let storage = |label: &str, bytes: &[u8]| {
+        let v = scenario.vessel_of(ci);
+        for (i, &om) in w.frequencies.omega.iter().enumerate() {
+            let t = v.hydro.drift_coefficient(om, w.direction).map(|x| x as f32);
+            let h = v
+                .hydro
+                .point_rao(om, w.direction, v.measurement_point)
+                .map(|c| c.map(|x| x as f32));
+            let b = (slot * n_wave + i) * 3;
+            base[b] = [t[0], t[1], t[2], h[0][0]];
+            base[b + 1] = [h[0][1], h[1][0], h[1][1], h[2][0]];
+            base[b + 2] = [h[2][1], 0.0, 0.0, 0.0];
+        }
+    }
+    base
+}
+
+/// The batch's device buffers, one per binding of `layout::BINDINGS`, and the readback buffer.
+struct Buffers {
+    bound: Vec<wgpu::Buffer>,
+    states: wgpu::Buffer,
+    readback: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn upload(dev: &wgpu::Device, p: &Packed) -> Self {
+        let make = |label: &str, bytes: &[u8], usage: wgpu::BufferUsages| {
             dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
                 contents: bytes,
-                usage: wgpu::BufferUsages::STORAGE,
+                usage,
             })
         };
-        let globals_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("globals"),
-            contents: bytemuck::bytes_of(&globals),
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
-        let cond_buf = storage("conditions", bytemuck::cast_slice(&conditions));
-        let winc_buf = storage("wave_inc", bytemuck::cast_slice(&wave_inc));
-        let wcoef_buf = storage("wave_coef", bytemuck::cast_slice(&wave_coef));
-        let wamp_buf = storage("wave_amp", bytemuck::cast_slice(&wave_amp));
-        let wbase_buf = storage("wave_base", bytemuck::cast_slice(&wave_base));
-        let ginc_buf = storage("gust_inc", bytemuck::cast_slice(&gust_inc));
-        let gcoef_buf = storage("gust_coef", bytemuck::cast_slice(&gust_coef));
-        let state_bytes: &[u8] = bytemuck::cast_slice(&states);
-        let state_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("states"),
-            contents: state_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        });
+        let storage = wgpu::BufferUsages::STORAGE;
+        let state_bytes: &[u8] = bytemuck::cast_slice(&p.states);
+        let states = make("states", state_bytes, storage | wgpu::BufferUsages::COPY_SRC);
         let readback = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size: state_bytes.len() as u64,
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });
-        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sim"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                &globals_buf,
-                &cond_buf,
-                &winc_buf,
-                &wcoef_buf,
-                &ginc_buf,
-                &gcoef_buf,
-                &state_buf,
-                &wamp_buf,
-                &wbase_buf,
-            ]
+        let bound = layout::BINDINGS
+            .iter()
+            .map(|&name| match name {
+                "g" => make(name, bytemuck::bytes_of(&p.globals), wgpu::BufferUsages::UNIFORM),
+                "conditions" => make(name, bytemuck::cast_slice(&p.conditions), storage),
+                "wave_inc" => make(name, bytemuck::cast_slice(&p.wave_inc), storage),
+                "wave_coef" => make(name, bytemuck::cast_slice(&p.wave_coef), storage),
+                "gust_inc" => make(name, bytemuck::cast_slice(&p.gust_inc), storage),
+                "gust_coef" => make(name, bytemuck::cast_slice(&p.gust_coef), storage),
+                "states" => states.clone(),
+                "wave_amp" => make(name, bytemuck::cast_slice(&p.wave_amp), storage),
+                "wave_base" => make(name, bytemuck::cast_slice(&p.wave_base), storage),
+                other => unreachable!("layout::BINDINGS names an unknown buffer {other}"),
+            })
+            .collect();
+        Self {
+            bound,
+            states,
+            readback,
+        }
+    }
+
+    fn bind_group(&self, dev: &wgpu::Device, pipeline: &wgpu::ComputePipeline) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = self
+            .bound
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry {
                 binding: i as u32,
                 resource: b.as_entire_binding(),
             })
-            .collect::<Vec<_>>(),
-        });
-        let dispatches = total.div_ceil(steps_per_dispatch);
-        let groups = (batch.len() as u32).div_ceil(64);
-        let query = self.timestamps.then(|| {
-            let set = dev.create_query_set(&wgpu::QuerySetDescriptor {
+            .collect();
+        dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sim"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+}
+
+/// Timestamp queries around the whole batch, where the adapter has them.
+struct Timer {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+}
+
+impl Timer {
+    fn new(ctx: &GpuContext) -> Option<Self> {
+        let dev = &ctx.device;
+        ctx.timestamps.then(|| Self {
+            set: dev.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("ts"),
                 ty: wgpu::QueryType::Timestamp,
                 count: 2,
-            });
-            let resolve = dev.create_buffer(&wgpu::BufferDescriptor {
+            }),
+            resolve: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("ts"),
                 size: 16,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
-            });
-            let read = dev.create_buffer(&wgpu::BufferDescriptor {
+            }),
+            read: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("ts-read"),
                 size: 16,
                 usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
                 mapped_at_creation: false,
-            });
-            (set, resolve, read)
-        });
-        let wall = Instant::now();
-        // Submit in groups of dispatches so that no single submission runs long enough to trip a
-        // watchdog, and wait between them.
-        let per_submit = 16u32;
-        let mut d = 0;
-        while d < dispatches {
-            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
-            let n = per_submit.min(dispatches - d);
-            for k in 0..n {
-                let first = d == 0 && k == 0;
-                let last = d + k + 1 == dispatches;
-                let ts = query
-                    .as_ref()
-                    .filter(|_| first || last)
-                    .map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
-                        query_set: set,
-                        beginning_of_pass_write_index: first.then_some(0),
-                        end_of_pass_write_index: last.then_some(1),
-                    });
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("step"),
-                    timestamp_writes: ts,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind, &[]);
-                pass.dispatch_workgroups(groups, 1, 1);
-            }
-            d += n;
-            if d == dispatches {
-                enc.copy_buffer_to_buffer(&state_buf, 0, &readback, 0, state_bytes.len() as u64);
-                if let Some((set, resolve, read)) = &query {
-                    enc.resolve_query_set(set, 0..2, resolve, 0);
-                    enc.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
-                }
-            }
-            self.queue.submit([enc.finish()]);
-            self.wait()?;
-        }
-        let wall_s = wall.elapsed().as_secs_f64();
-        let (secs, how) = match &query {
-            Some((_, _, read)) => {
-                let words: Vec<u64> = map_read(dev, read, |b| bytemuck::cast_slice::<u8, u64>(b).to_vec())?;
-                let ns = (words[1].wrapping_sub(words[0])) as f64 * self.queue.get_timestamp_period() as f64;
-                if ns > 0.0 {
-                    (ns * 1e-9, "timestamp")
-                } else {
-                    (wall_s, "wall")
-                }
-            }
-            None => (wall_s, "wall"),
-        };
-        let result: Vec<GpuState> = map_read(dev, &readback, |b| bytemuck::cast_slice::<u8, GpuState>(b).to_vec())?;
-        let outcomes = result
-            .iter()
-            .zip(&starts)
-            .map(|(s, st)| outcome(s, st, total))
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        Ok((outcomes, secs, how))
+            }),
+        })
+    }
+
+    /// GPU seconds between the two timestamps, if the adapter gave a usable interval.
+    fn seconds(&self, ctx: &GpuContext) -> Option<f64> {
+        let words: Vec<u64> =
+            map_read(&ctx.device, &self.read, |b| bytemuck::cast_slice::<u8, u64>(b).to_vec()).ok()?;
+        let ns = (words[1].wrapping_sub(words[0])) as f64 * ctx.queue.get_timestamp_period() as f64;
+        (ns > 0.0).then_some(ns * 1e-9)
     }
 }
 
-/// Whether a batch can use the factored wave layout: no condition in it has spread seas.
-fn factored(campaign: &Campaign, batch: &[Realisation]) -> bool {
+/// Whether a batch can use the factored wave layout: no case in it has spread seas.
+fn factored(scenario: &Scenario, batch: &[Realisation]) -> bool {
     batch.iter().all(|r| {
-        campaign.conditions[r.condition]
+        scenario.cases[r.condition]
             .condition
             .waves
             .as_ref()
@@ -529,8 +618,9 @@ fn map_read<T>(dev: &wgpu::Device, buf: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> 
     Ok(v)
 }
 
-/// Means and standard deviations from the GPU's shifted, compensated sums.
-fn outcome(s: &GpuState, st: &crate::model::sim::Start, total: u32) -> anyhow::Result<Outcome> {
+/// An outcome from the GPU's shifted, compensated sums, column by column as
+/// `outcome::columns` says where each one is kept.
+fn decode(s: &GpuState, st: &Start, total: u32) -> anyhow::Result<Outcome> {
     if s.counters[0] != total {
         bail!(
             "GPU result incomplete: a realisation stopped at step {} of {total} (truncated loop or failed dispatch)",
@@ -538,28 +628,57 @@ fn outcome(s: &GpuState, st: &crate::model::sim::Start, total: u32) -> anyhow::R
         );
     }
     let n = s.counters[2].max(1) as f64;
-    let shift = |q: usize| s.shift[q / 4][q % 4] as f64;
-    let mean = |q: usize| shift(q) + (s.acc[q][0] as f64 - s.acc[q][1] as f64) / n;
+    let flat = |a: &[[f32; 4]], i: usize| a[i / 4][i % 4] as f64;
+    let shift = |q: usize| flat(&s.shift, q);
+    let sum = |q: usize| s.acc[q][0] as f64 - s.acc[q][1] as f64;
+    let mean = |q: usize| shift(q) + sum(q) / n;
     let sd = |q: usize| {
-        let m = (s.acc[q][0] as f64 - s.acc[q][1] as f64) / n;
+        let m = sum(q) / n;
         ((s.acc[q][2] as f64 - s.acc[q][3] as f64) / n - m * m).max(0.0).sqrt()
     };
-    let (sx, sy) = (sd(6), sd(7));
-    Ok(Outcome {
-        mean_force: [mean(0), mean(1), mean(2)],
-        sd_force: [sd(0), sd(1), sd(2)],
-        mean_delivered: [mean(3), mean(4), mean(5)],
-        max_force: s.maxima[0] as f64,
-        mean_position: [mean(6), mean(7)],
-        sd_position_xy: [sx, sy],
-        sd_position: (sx * sx + sy * sy).sqrt(),
-        radius_max: s.maxima[1] as f64,
-        sd_heading_deg: sd(8),
-        max_heading_deg: s.maxima[2] as f64,
-        max_thrust_utilisation: s.maxima[3] as f64,
-        hs_components: st.sea.as_ref().map_or(0.0, |x| 4.0 * x.m0().sqrt()),
-        hs_record: 4.0 * sd(9),
-    })
+    let mut o = Outcome::default();
+    let mut later = Vec::new();
+    for c in crate::outcome::columns() {
+        let v = match c.gpu {
+            GpuSource::Mean(q) => mean(q),
+            GpuSource::Sd(q) => sd(q),
+            GpuSource::Sum(q) => shift(q) * n + sum(q),
+            GpuSource::FourSd(q) => 4.0 * sd(q),
+            GpuSource::Max(m) => flat(&s.maxima, m),
+            GpuSource::OutsideFraction => s.counters[3] as f64 / n,
+            GpuSource::ThrusterMean(i) => {
+                (flat(&s.thruster_utilisation, 2 * i) - flat(&s.thruster_utilisation, 2 * i + 1)) / n
+            }
+            GpuSource::ThrusterPeak(i) => flat(&s.thruster_peak, i),
+            GpuSource::Host => host_value(&c.name, st),
+            GpuSource::FromOthers => {
+                later.push(c);
+                continue;
+            }
+        };
+        c.set(&mut o, v);
+    }
+    for c in later {
+        let v = from_others(&c.name, &o);
+        c.set(&mut o, v);
+    }
+    Ok(o)
+}
+
+/// Columns the host computes from the realisation's start rather than the kernel.
+fn host_value(name: &str, st: &Start) -> f64 {
+    match name {
+        "hs_components_m" => st.sea.as_ref().map_or(0.0, |x| 4.0 * x.m0().sqrt()),
+        other => unreachable!("no host value for column {other}"),
+    }
+}
+
+/// Stored columns that are functions of other columns.
+fn from_others(name: &str, o: &Outcome) -> f64 {
+    match name {
+        "sd_position_m" => o.sd_position_xy[0].hypot(o.sd_position_xy[1]),
+        _ => f64::NAN, // derived columns are not stored; `set` ignores the value
+    }
 }
 
 /// The GPU as a campaign backend.
@@ -578,11 +697,11 @@ impl Backend for GpuBackend {
 
     fn run(
         &self,
-        campaign: &Campaign,
+        scenario: &Scenario,
         batch: &[Realisation],
         progress: &(dyn Fn(u64) + Sync),
-    ) -> anyhow::Result<Vec<Outcome>> {
-        let (o, _, _) = self.context.run_timed(campaign, batch)?;
+    ) -> Result<Vec<Outcome>, BackendError> {
+        let (o, _, _) = self.context.run_timed(scenario, batch)?;
         progress(batch.len() as u64);
         Ok(o)
     }

@@ -1,0 +1,132 @@
+//! The run store: what a run keeps on disk, and how it survives interruption.
+//! - `realisations.partial.csv`: a `# dpmc partial <fingerprint>` line, the header, then one row
+//!   per finished realisation, appended and fsync'd after each batch. A rerun with the same
+//!   fingerprint resumes from it (a row cut short by a kill is dropped and recomputed); a
+//!   different fingerprint is refused.
+//! - Final files are written atomically (temporary file, fsync, rename).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+
+use crate::matrix::Realisation;
+use crate::outcome::Outcome;
+use crate::report;
+use crate::scenario::Scenario;
+
+/// FNV-1a 64-bit: a stable fingerprint of what the results depend on.
+pub fn fingerprint(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.iter().chain(&[0xff]) {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Write a file atomically: to `<path>.tmp`, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(tmp, path)
+}
+
+/// The partial file of a run in progress.
+pub struct PartialFile {
+    pub path: PathBuf,
+    file: std::fs::File,
+}
+
+impl PartialFile {
+    pub const NAME: &'static str = "realisations.partial.csv";
+
+    /// Open the partial file in `dir`: keep the rows of an earlier run with the same
+    /// `fingerprint` (unless `fresh`), rewrite the file with exactly those rows, and return them.
+    pub fn open(
+        dir: &Path,
+        fingerprint: &str,
+        scenario: &Scenario,
+        matrix: &[Realisation],
+        fresh: bool,
+    ) -> anyhow::Result<(Self, Vec<(Realisation, Outcome)>)> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        let path = dir.join(Self::NAME);
+        let done = if path.exists() && !fresh {
+            read_partial(&path, fingerprint, matrix)?
+        } else {
+            Vec::new()
+        };
+        let mut bytes = format!("# dpmc partial {fingerprint}\n").into_bytes();
+        bytes.extend(report::realisations_csv(scenario, &done)?);
+        write_atomic(&path, &bytes)?;
+        let file = std::fs::OpenOptions::new().append(true).open(&path)?;
+        Ok((Self { path, file }, done))
+    }
+
+    /// Append finished rows and flush them to disk.
+    pub fn append(&mut self, scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> anyhow::Result<()> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        for (r, o) in rows {
+            w.write_record(report::realisation_record(scenario, r, o))?;
+        }
+        self.file.write_all(&w.into_inner()?)?;
+        self.file.sync_data()?;
+        Ok(())
+    }
+
+    /// Remove the partial file once the final outputs are written.
+    pub fn remove(self) -> std::io::Result<()> {
+        std::fs::remove_file(&self.path)
+    }
+}
+
+/// Rows already finished by an interrupted run with the same fingerprint, parsed back by column
+/// name through `outcome::columns`.
+fn read_partial(path: &Path, fingerprint: &str, matrix: &[Realisation]) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
+    let mut text = std::fs::read_to_string(path)?;
+    // A row cut short by an interruption is dropped and recomputed.
+    if !text.ends_with('\n') {
+        text.truncate(text.rfind('\n').map_or(0, |i| i + 1));
+    }
+    let first = text.lines().next().unwrap_or("");
+    if first.trim() != format!("# dpmc partial {fingerprint}") {
+        bail!(
+            "{} holds partial results of a different campaign, seed count or dpmc version; rerun with --fresh to discard them, or choose another --out",
+            path.display()
+        );
+    }
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let header = rdr.headers()?.clone();
+    let stored: Vec<(usize, &crate::outcome::Column)> = header
+        .iter()
+        .enumerate()
+        .filter_map(|(i, h)| crate::outcome::column(h).filter(|c| c.is_stored()).map(|c| (i, c)))
+        .collect();
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let Ok(rec) = rec else { continue };
+        if rec.len() != header.len() {
+            continue;
+        }
+        let Ok(index) = rec[0].parse::<u64>() else { continue };
+        let Some(r) = matrix.get(index as usize) else { continue };
+        let mut o = Outcome::default();
+        let ok = stored
+            .iter()
+            .all(|(i, c)| rec[*i].parse::<f64>().map(|v| c.set(&mut o, v)).is_ok());
+        if ok {
+            rows.push((*r, o));
+        }
+    }
+    Ok(rows)
+}

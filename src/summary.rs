@@ -1,0 +1,330 @@
+//! Statistics over seeds as data: one [`CaseSummary`] per case (means with Student-t 95%
+//! intervals, the watch circle's Gumbel MPM and P90, full-scale copies), which programs read
+//! directly, and exporters of the same structs to CSV (`summary.csv`), JSON (`summary.json`) and
+//! Markdown (`summary.md`) behind one trait. Definitions: docs/physics.md section 8.
+
+use serde::Serialize;
+
+use crate::matrix::Realisation;
+use crate::outcome::{column, Outcome};
+use crate::report::{label_fields, LABEL_COLUMNS};
+use crate::scenario::{CaseLabels, Scenario};
+use crate::stats::{gumbel_mpm_p90, mean_ci95};
+
+/// The summarised statistics: (summary name, outcome column it averages over seeds).
+pub const SUMMARY_METRICS: [(&str, &str); 18] = [
+    ("mean_fx_n", "mean_fx_n"),
+    ("mean_fy_n", "mean_fy_n"),
+    ("mean_mz_nm", "mean_mz_nm"),
+    ("mean_force_n", "mean_force_n"),
+    ("sd_fx_n", "sd_fx_n"),
+    ("sd_fy_n", "sd_fy_n"),
+    ("mean_fx_delivered_n", "mean_fx_delivered_n"),
+    ("mean_fy_delivered_n", "mean_fy_delivered_n"),
+    ("mean_mz_delivered_nm", "mean_mz_delivered_nm"),
+    ("max_force_mean_n", "max_force_n"),
+    ("sd_position_m", "sd_position_m"),
+    ("sd_heading_deg", "sd_heading_deg"),
+    ("max_thrust_utilisation_mean", "max_thrust_utilisation"),
+    ("hs_record_mean_m", "hs_record_m"),
+    ("mean_heading_deg", "mean_heading_deg"),
+    ("time_outside_radius_mean", "time_outside_radius"),
+    ("mean_power_proxy", "mean_power_proxy"),
+    ("azimuth_travel_mean_deg", "azimuth_travel_deg"),
+];
+
+/// A mean over seeds and the half-width of its 95% confidence interval.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Estimate {
+    pub name: String,
+    pub unit: String,
+    pub mean: f64,
+    pub ci95: f64,
+}
+
+/// The watch circle (per-seed maximum radius) over seeds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct WatchCircle {
+    pub mean_m: f64,
+    pub mean_ci95_m: f64,
+    /// Gumbel fit by moments of the per-seed maxima: most probable maximum and 90th percentile.
+    pub mpm_m: f64,
+    pub p90_m: f64,
+    pub max_m: f64,
+}
+
+/// Full-scale copies of the headline numbers (model-scale scenarios only).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FullScale {
+    pub mean_force_kn: f64,
+    pub mean_force_kn_ci95: f64,
+    pub sd_position_m: f64,
+    pub radius_max_mean_m: f64,
+    pub radius_max_p90_m: f64,
+}
+
+/// Statistics of one case over its seeds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CaseSummary {
+    pub case: usize,
+    pub labels: CaseLabels,
+    pub params: Vec<(String, f64)>,
+    pub seeds: usize,
+    pub metrics: Vec<Estimate>,
+    pub watch_circle: WatchCircle,
+    pub full_scale: Option<FullScale>,
+}
+
+impl CaseSummary {
+    /// The estimate called `name` (one of `SUMMARY_METRICS`).
+    pub fn metric(&self, name: &str) -> Option<&Estimate> {
+        self.metrics.iter().find(|m| m.name == name)
+    }
+}
+
+/// Every case with results, in matrix order.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    pub scenario: String,
+    pub cases: Vec<CaseSummary>,
+}
+
+/// Summarise finished rows per case.
+pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summary {
+    let model_scale = scenario.to_full_scale != crate::units::Froude::IDENTITY;
+    let fs = scenario.to_full_scale;
+    let mut cases = Vec::new();
+    for (ci, case) in scenario.cases.iter().enumerate() {
+        let outcomes: Vec<&Outcome> = rows.iter().filter(|(r, _)| r.condition == ci).map(|(_, o)| o).collect();
+        if outcomes.is_empty() {
+            continue;
+        }
+        let values = |col: &str| -> Vec<f64> {
+            let c = column(col).unwrap_or_else(|| panic!("summary names unknown column {col}"));
+            outcomes.iter().map(|o| c.get(o)).collect()
+        };
+        let metrics = SUMMARY_METRICS
+            .iter()
+            .map(|(name, col)| {
+                let (mean, ci95) = mean_ci95(&values(col));
+                Estimate {
+                    name: name.to_string(),
+                    unit: column(col).map_or("", |c| c.unit).to_string(),
+                    mean,
+                    ci95,
+                }
+            })
+            .collect::<Vec<_>>();
+        let radius = values("radius_max_m");
+        let (rm, rh) = mean_ci95(&radius);
+        let (mpm, p90) = gumbel_mpm_p90(&radius);
+        let watch_circle = WatchCircle {
+            mean_m: rm,
+            mean_ci95_m: rh,
+            mpm_m: mpm,
+            p90_m: p90,
+            max_m: radius.iter().cloned().fold(f64::MIN, f64::max),
+        };
+        let full_scale = model_scale.then(|| {
+            let (fm, fh) = mean_ci95(&values("mean_force_n"));
+            let (sp, _) = mean_ci95(&values("sd_position_m"));
+            FullScale {
+                mean_force_kn: fs.force(fm) / 1000.0,
+                mean_force_kn_ci95: fs.force(fh) / 1000.0,
+                sd_position_m: fs.length(sp),
+                radius_max_mean_m: fs.length(rm),
+                radius_max_p90_m: fs.length(p90),
+            }
+        });
+        cases.push(CaseSummary {
+            case: ci,
+            labels: case.labels.clone(),
+            params: case.params.clone(),
+            seeds: outcomes.len(),
+            metrics,
+            watch_circle,
+            full_scale,
+        });
+    }
+    Summary {
+        scenario: scenario.name.clone(),
+        cases,
+    }
+}
+
+/// A way to write a [`Summary`].
+pub trait SummaryExporter {
+    /// The file it writes in a run's output folder.
+    fn file_name(&self) -> &'static str;
+    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>>;
+}
+
+/// The flat table: labels, parameters, seeds, then `<metric>` and `<metric>_ci95` per metric, the
+/// watch circle, and full-scale columns when present. Column names are stable.
+fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut params: Vec<String> = Vec::new();
+    for c in &summary.cases {
+        for (n, _) in &c.params {
+            if !params.contains(n) {
+                params.push(n.clone());
+            }
+        }
+    }
+    let full = summary.cases.iter().any(|c| c.full_scale.is_some());
+    let mut header: Vec<String> = LABEL_COLUMNS.iter().map(|s| s.to_string()).collect();
+    header.extend(params.iter().map(|p| format!("param_{p}")));
+    header.push("seeds".into());
+    for (name, _) in SUMMARY_METRICS {
+        header.push(name.into());
+        header.push(format!("{name}_ci95"));
+    }
+    for name in [
+        "radius_max_mean_m",
+        "radius_max_mean_m_ci95",
+        "radius_max_mpm_m",
+        "radius_max_p90_m",
+        "radius_max_max_m",
+    ] {
+        header.push(name.into());
+    }
+    if full {
+        for name in [
+            "mean_force_fs_kn",
+            "mean_force_fs_kn_ci95",
+            "sd_position_fs_m",
+            "radius_max_mean_fs_m",
+            "radius_max_p90_fs_m",
+        ] {
+            header.push(name.into());
+        }
+    }
+    let rows = summary
+        .cases
+        .iter()
+        .map(|c| {
+            let mut rec = label_fields(&c.labels);
+            for p in &params {
+                let v = c.params.iter().find(|(n, _)| n == p).map(|(_, v)| *v);
+                rec.push(v.map_or(String::new(), |v| v.to_string()));
+            }
+            rec.push(c.seeds.to_string());
+            for m in &c.metrics {
+                rec.push(m.mean.to_string());
+                rec.push(m.ci95.to_string());
+            }
+            let w = &c.watch_circle;
+            rec.extend(
+                [w.mean_m, w.mean_ci95_m, w.mpm_m, w.p90_m, w.max_m]
+                    .iter()
+                    .map(|v| v.to_string()),
+            );
+            if let Some(f) = &c.full_scale {
+                rec.extend(
+                    [
+                        f.mean_force_kn,
+                        f.mean_force_kn_ci95,
+                        f.sd_position_m,
+                        f.radius_max_mean_m,
+                        f.radius_max_p90_m,
+                    ]
+                    .iter()
+                    .map(|v| v.to_string()),
+                );
+            }
+            rec
+        })
+        .collect();
+    (header, rows)
+}
+
+/// `summary.csv`.
+pub struct CsvSummary;
+
+impl SummaryExporter for CsvSummary {
+    fn file_name(&self) -> &'static str {
+        "summary.csv"
+    }
+    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+        let (header, rows) = table(summary);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(&header)?;
+        for r in rows {
+            w.write_record(&r)?;
+        }
+        Ok(w.into_inner()?)
+    }
+}
+
+/// `summary.json`: the structs as they are (NaN, e.g. a one-seed interval, becomes null).
+pub struct JsonSummary;
+
+impl SummaryExporter for JsonSummary {
+    fn file_name(&self) -> &'static str {
+        "summary.json"
+    }
+    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+        let mut v = serde_json::to_vec_pretty(summary)?;
+        v.push(b'\n');
+        Ok(v)
+    }
+}
+
+/// `summary.md`: the headline numbers per case, for a report or a pull request.
+pub struct MarkdownSummary;
+
+impl SummaryExporter for MarkdownSummary {
+    fn file_name(&self) -> &'static str {
+        "summary.md"
+    }
+    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+        let shown = [
+            "mean_fx_n",
+            "mean_fy_n",
+            "mean_mz_nm",
+            "sd_position_m",
+            "sd_heading_deg",
+        ];
+        let mut s = format!("# {}\n\n", summary.scenario);
+        s += "Means over seeds with 95% confidence half-widths; watch circle: mean, Gumbel MPM and P90 of the per-seed maximum radius (campaign units).\n\n";
+        s += "| method | heading (deg) | environment | gains | seeds |";
+        for m in shown {
+            s += &format!(" {m} |");
+        }
+        s += " radius mean | radius MPM | radius P90 |\n|";
+        for _ in 0..(5 + shown.len() + 3) {
+            s += "---|";
+        }
+        s += "\n";
+        for c in &summary.cases {
+            let l = &c.labels;
+            s += &format!(
+                "| {} | {} | {} | {} | {} |",
+                l.method, l.wave_heading_deg, l.environment, l.gain_set, c.seeds
+            );
+            for m in shown {
+                let e = c.metric(m).expect("shown metrics are summary metrics");
+                s += &format!(" {} ± {} |", sig(e.mean), sig(e.ci95));
+            }
+            let w = &c.watch_circle;
+            s += &format!(" {} | {} | {} |\n", sig(w.mean_m), sig(w.mpm_m), sig(w.p90_m));
+        }
+        Ok(s.into_bytes())
+    }
+}
+
+/// Four significant figures.
+fn sig(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
+}
+
+/// Every exporter a run writes.
+pub fn exporters() -> Vec<Box<dyn SummaryExporter>> {
+    vec![Box::new(CsvSummary), Box::new(JsonSummary), Box::new(MarkdownSummary)]
+}
