@@ -47,31 +47,121 @@ struct Globals {
     pad2: u32,
 }
 
+struct Body {
+    mass: f32,              // rigid-body mass (kg)
+    inertia_z: f32,         // yaw inertia about the CG (kg m^2)
+    mp_x: f32,              // measurement point relative to the CG (m)
+    mp_y: f32,
+}
+
+struct WindGeometry {
+    frontal_area: f32,      // A_F (m^2)
+    lateral_area: f32,      // A_L (m^2)
+    length_overall: f32,    // L_oa (m)
+    lateral_centroid: f32,  // s_L (m)
+}
+
+struct WindDrag {
+    cd_transverse: f32,     // Blendermann CDt, CDl bow, CDl stern, delta
+    cd_longitudinal_bow: f32,
+    cd_longitudinal_stern: f32,
+    delta: f32,
+}
+
+struct WindCase {
+    speed: f32,             // mean speed (m/s)
+    direction: f32,         // coming from (rad)
+    present: f32,           // 1: the case has wind
+    table_entries: f32,     // wind-table angles (0: Blendermann)
+}
+
+struct CurrentCase {
+    speed: f32,             // (m/s)
+    direction: f32,         // coming from (rad)
+    present: f32,           // 1: the case has current
+    pad: f32,
+}
+
+struct HullDrag {
+    rho: f32,               // water density (kg/m^3)
+    viscosity: f32,         // kinematic viscosity (m^2/s)
+    length: f32,            // waterline length (m)
+    draft: f32,             // (m)
+    wetted_surface: f32,    // (m^2)
+    form_factor: f32,       // ITTC (1 + k) - 1
+    cross_flow_cd: f32,     // cross-flow drag coefficient
+    pad: f32,
+}
+
+struct HoldingCase {
+    dp: u32,                // 0 mooring, 1 DP
+    wind_feedforward: u32,
+    thrusters: u32,         // number of thrusters
+    pad: u32,
+}
+
+struct ThrusterParams {
+    x: f32,                 // position relative to the CG (m)
+    y: f32,
+    bollard_k: f32,         // T = k n^2 (N / rps^2)
+    max_thrust: f32,        // cap (N)
+    rpm_time_constant: f32, // (s)
+    azimuth_rate: f32,      // (rad/s)
+    zones: f32,             // keep-out zones of this thruster
+    pairs: f32,             // interaction pairs with this thruster downstream
+}
+
+struct Zone {
+    centre: f32,            // keep-out zone centre and half width (rad)
+    half_width: f32,
+    pad0: f32,
+    pad1: f32,
+}
+
+struct Pair {
+    upstream: f32,          // index of the upstream thruster
+    bearing: f32,           // bearing of this thruster from it (rad)
+    axial_factor: f32,      // Dang & Laheij t on the race axis
+    pad: f32,
+}
+
+struct Losses {
+    uniform_efficiency: f32,
+    hull_efficiency: f32,
+    interaction: f32,       // 1: thruster-thruster interaction on
+    pad: f32,
+}
+
+struct Air {
+    rho: f32,               // air density (kg/m^3)
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
+}
+
 struct Condition {
-    m_inv: array<vec4<f32>, 3>,
-    added: array<vec4<f32>, 3>,
-    body: vec4<f32>,        // mass, inertia_z, measurement point x, y (relative to CG)
-    damping: vec4<f32>,     // linear damping surge, sway, yaw
-    wind_geom: vec4<f32>,   // A_F, A_L, L_oa, s_L
-    wind_cd: vec4<f32>,     // CDt, CDl bow, CDl stern, delta
-    wind: vec4<f32>,        // speed, direction, has wind, wind-table entries (0: Blendermann)
-    current: vec4<f32>,     // speed, direction, has current, -
-    drag_a: vec4<f32>,      // rho, viscosity, length, draft
-    drag_b: vec4<f32>,      // wetted surface, form factor, cross-flow Cd, -
-    holding: vec4<u32>,     // 0 mooring / 1 dp, wind feed-forward, thrusters, -
-    stiffness: vec4<f32>,   // mooring K or DP P gains
+    m_inv: array<vec4<f32>, 3>,      // (M_RB + A)^-1 rows
+    added: array<vec4<f32>, 3>,      // added mass rows
+    body: Body,
+    damping: vec4<f32>,              // linear damping surge, sway, yaw
+    wind_geom: WindGeometry,
+    wind_cd: WindDrag,
+    wind: WindCase,
+    current: CurrentCase,
+    drag: HullDrag,
+    holding: HoldingCase,
+    stiffness: vec4<f32>,            // mooring K or DP P gains, per axis
     gain_d: vec4<f32>,
     gain_i: vec4<f32>,
     obs_phi: array<vec4<f32>, 19>,   // [axis][row][col] flat, 3 x 5 x 5
     obs_gamma: array<vec4<f32>, 4>,  // [axis][row] flat, 3 x 5
     obs_gain: array<vec4<f32>, 4>,
-    thr_a: array<vec4<f32>, 8>,      // x, y, bollard k, max thrust
-    thr_b: array<vec4<f32>, 8>,      // rpm time constant, azimuth rate, zones, pairs
-    zones: array<vec4<f32>, 32>,     // [thruster][k]: centre, half width
-    losses: vec4<f32>,               // uniform efficiency, hull efficiency, interaction on, -
-    pairs: array<vec4<f32>, 56>,     // [downstream][k]: upstream, bearing, axial factor
+    thrusters: array<ThrusterParams, 8>,
+    zones: array<Zone, 32>,          // [thruster][k]
+    losses: Losses,
+    pairs: array<Pair, 56>,          // [downstream][k]
     wind_table: array<vec4<f32>, 37>,// angle (rad), CX, CY, CN
-    air: vec4<f32>,                  // rho_air, -, -, -
+    air: Air,
 }
 
 struct State {
@@ -135,14 +225,14 @@ fn phase(inc: vec2<u32>, step: u32) -> f32 {
 
 // Blendermann (1994) wind load for a relative wind `speed` from `angle`.
 fn wind_coeff_load(speed: f32, angle: f32) -> vec3<f32> {
-    let q = 0.5 * conditions[cid].air.x * speed * speed;
+    let q = 0.5 * conditions[cid].air.rho * speed * speed;
     let gw = atan2(sin(angle), cos(angle));
     let side = sign(gw);
     let ga = abs(gw);
     var cx = 0.0;
     var cy = 0.0;
     var cn = 0.0;
-    let n = u32(conditions[cid].wind.w);
+    let n = u32(conditions[cid].wind.table_entries);
     if (n > 0u) {
         // Table: linear in angle, clamped (src/model/environment.rs WindTable::at).
         var k = 1u;
@@ -159,24 +249,24 @@ fn wind_coeff_load(speed: f32, angle: f32) -> vec3<f32> {
         cy = v.y;
         cn = v.z;
     } else {
-        var cdl = conditions[cid].wind_cd.z;
+        var cdl = conditions[cid].wind_cd.cd_longitudinal_stern;
         if (ga < PI / 2.0) {
-            cdl = conditions[cid].wind_cd.y;
+            cdl = conditions[cid].wind_cd.cd_longitudinal_bow;
         }
         let s2 = sin(2.0 * ga);
-        let d = 1.0 - 0.5 * conditions[cid].wind_cd.w * (1.0 - cdl / conditions[cid].wind_cd.x) * s2 * s2;
+        let d = 1.0 - 0.5 * conditions[cid].wind_cd.delta * (1.0 - cdl / conditions[cid].wind_cd.cd_transverse) * s2 * s2;
         cx = -cdl * cos(ga) / d;
-        cy = -conditions[cid].wind_cd.x * sin(ga) / d;
-        cn = (conditions[cid].wind_geom.w / conditions[cid].wind_geom.z - 0.18 * (ga - PI / 2.0)) * cy;
+        cy = -conditions[cid].wind_cd.cd_transverse * sin(ga) / d;
+        cn = (conditions[cid].wind_geom.lateral_centroid / conditions[cid].wind_geom.length_overall - 0.18 * (ga - PI / 2.0)) * cy;
     }
-    return vec3<f32>(q * cx * conditions[cid].wind_geom.x, side * q * cy * conditions[cid].wind_geom.y, side * q * cn * conditions[cid].wind_geom.y * conditions[cid].wind_geom.z);
+    return vec3<f32>(q * cx * conditions[cid].wind_geom.frontal_area, side * q * cy * conditions[cid].wind_geom.lateral_area, side * q * cn * conditions[cid].wind_geom.lateral_area * conditions[cid].wind_geom.length_overall);
 }
 
 fn wind_load(speed: f32, psi: f32, nu: vec3<f32>) -> vec3<f32> {
-    if (conditions[cid].wind.z == 0.0) {
+    if (conditions[cid].wind.present == 0.0) {
         return vec3<f32>(0.0);
     }
-    let air = vec2<f32>(-speed * cos(conditions[cid].wind.y), -speed * sin(conditions[cid].wind.y));
+    let air = vec2<f32>(-speed * cos(conditions[cid].wind.direction), -speed * sin(conditions[cid].wind.direction));
     let a = rot(-psi, air);
     let rel = vec2<f32>(a.x - nu.x, a.y - nu.y);
     let v = length(rel);
@@ -187,23 +277,23 @@ fn wind_load(speed: f32, psi: f32, nu: vec3<f32>) -> vec3<f32> {
 }
 
 fn relative_velocity(psi: f32, nu: vec3<f32>) -> vec3<f32> {
-    if (conditions[cid].current.z == 0.0) {
+    if (conditions[cid].current.present == 0.0) {
         return nu;
     }
-    let water = rot(-psi, vec2<f32>(-conditions[cid].current.x * cos(conditions[cid].current.y), -conditions[cid].current.x * sin(conditions[cid].current.y)));
+    let water = rot(-psi, vec2<f32>(-conditions[cid].current.speed * cos(conditions[cid].current.direction), -conditions[cid].current.speed * sin(conditions[cid].current.direction)));
     return vec3<f32>(nu.x - water.x, nu.y - water.y, nu.z);
 }
 
 // ITTC-57 friction in surge, cross-flow drag (8-point Gauss) in sway and yaw, linear damping.
 fn hull_load(nu_r: vec3<f32>) -> vec3<f32> {
     var drag = vec3<f32>(0.0);
-    if (conditions[cid].current.z != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
-        let re = max(abs(nu_r.x) * conditions[cid].drag_a.z / conditions[cid].drag_a.y, 1e5);
+    if (conditions[cid].current.present != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
+        let re = max(abs(nu_r.x) * conditions[cid].drag.length / conditions[cid].drag.viscosity, 1e5);
         let lg = log2(re) * 0.30102999566 - 2.0;
         let cf = 0.075 / (lg * lg);
-        let x = -0.5 * conditions[cid].drag_a.x * (1.0 + conditions[cid].drag_b.y) * cf * conditions[cid].drag_b.x * nu_r.x * abs(nu_r.x);
-        let half = 0.5 * conditions[cid].drag_a.z;
-        let k = -0.5 * conditions[cid].drag_a.x * conditions[cid].drag_a.w * conditions[cid].drag_b.z;
+        let x = -0.5 * conditions[cid].drag.rho * (1.0 + conditions[cid].drag.form_factor) * cf * conditions[cid].drag.wetted_surface * nu_r.x * abs(nu_r.x);
+        let half = 0.5 * conditions[cid].drag.length;
+        let k = -0.5 * conditions[cid].drag.rho * conditions[cid].drag.draft * conditions[cid].drag.cross_flow_cd;
         var nodes = array<vec2<f32>, 8>(
             vec2<f32>(-0.9602898564975363, 0.10122853629037626),
             vec2<f32>(-0.7966664774136267, 0.22238103445337447),
@@ -228,7 +318,7 @@ fn hull_load(nu_r: vec3<f32>) -> vec3<f32> {
 }
 
 fn coriolis(nu: vec3<f32>, nu_r: vec3<f32>) -> vec3<f32> {
-    let m = conditions[cid].body.x;
+    let m = conditions[cid].body.mass;
     let rb = vec3<f32>(m * nu.y * nu.z, -m * nu.x * nu.z, 0.0);
     let ya = conditions[cid].added[1].y * nu_r.y + conditions[cid].added[1].z * nu.z;
     let xa = conditions[cid].added[0].x * nu_r.x;
@@ -243,10 +333,10 @@ fn det3(a: mat3x3<f32>) -> f32 {
 }
 
 fn zone_of(i: u32, az: f32) -> i32 {
-    let nz = u32(conditions[cid].thr_b[i].z);
+    let nz = u32(conditions[cid].thrusters[i].zones);
     for (var k = 0u; k < nz; k = k + 1u) {
         let z = conditions[cid].zones[i * ZONES_PER_THRUSTER + k];
-        if (abs(wrap(az - z.x)) < z.y - 1e-6) {
+        if (abs(wrap(az - z.centre)) < z.half_width - 1e-6) {
             return i32(k);
         }
     }
@@ -261,10 +351,10 @@ fn project(i: u32, f: vec2<f32>) -> vec2<f32> {
     }
     let z = conditions[cid].zones[i * ZONES_PER_THRUSTER + u32(k)];
     var side = -1.0;
-    if (wrap(az - z.x) >= 0.0) {
+    if (wrap(az - z.centre) >= 0.0) {
         side = 1.0;
     }
-    let edge = z.x + side * z.y;
+    let edge = z.centre + side * z.half_width;
     let e = vec2<f32>(cos(edge), sin(edge));
     let along = max(dot(f, e), 0.0);
     if (zone_of(i, edge) >= 0) {
@@ -279,15 +369,15 @@ struct Alloc {
 }
 
 fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<function, array<vec2<f32>, 8>>) {
-    let n = conditions[cid].holding.z;
+    let n = conditions[cid].holding.thrusters;
     // A = sum over free thrusters of the columns (1, 0, -ly) and (0, 1, lx), outer products.
     var a = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     for (var i = 0u; i < n; i = i + 1u) {
         if (!(*free)[i]) {
             continue;
         }
-        let lx = conditions[cid].thr_a[i].x;
-        let ly = conditions[cid].thr_a[i].y;
+        let lx = conditions[cid].thrusters[i].x;
+        let ly = conditions[cid].thrusters[i].y;
         let c1 = vec3<f32>(1.0, 0.0, -ly);
         let c2 = vec3<f32>(0.0, 1.0, lx);
         a = a + mat3x3<f32>(c1 * c1.x, c1 * c1.y, c1 * c1.z) + mat3x3<f32>(c2 * c2.x, c2 * c2.y, c2 * c2.z);
@@ -303,13 +393,13 @@ fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<functi
     let l2 = det3(mat3x3<f32>(a[0], a[1], tau)) / d;
     for (var i = 0u; i < n; i = i + 1u) {
         if ((*free)[i]) {
-            (*f)[i] = vec2<f32>(l0 - conditions[cid].thr_a[i].y * l2, l1 + conditions[cid].thr_a[i].x * l2);
+            (*f)[i] = vec2<f32>(l0 - conditions[cid].thrusters[i].y * l2, l1 + conditions[cid].thrusters[i].x * l2);
         }
     }
 }
 
 fn allocate(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
-    let n = conditions[cid].holding.z;
+    let n = conditions[cid].holding.thrusters;
     var f: array<vec2<f32>, 8>;
     var free: array<bool, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
@@ -333,7 +423,7 @@ fn allocate(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
         residual = tau;
         for (var i = 0u; i < n; i = i + 1u) {
             if (!free[i]) {
-                residual = residual - vec3<f32>(f[i].x, f[i].y, conditions[cid].thr_a[i].x * f[i].y - conditions[cid].thr_a[i].y * f[i].x);
+                residual = residual - vec3<f32>(f[i].x, f[i].y, conditions[cid].thrusters[i].x * f[i].y - conditions[cid].thrusters[i].y * f[i].x);
             }
         }
     }
@@ -341,7 +431,7 @@ fn allocate(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
     for (var i = 0u; i < n; i = i + 1u) {
         let fi = project(i, f[i]);
         var t = length(fi);
-        let cap = conditions[cid].thr_a[i].w;
+        let cap = conditions[cid].thrusters[i].max_thrust;
         if (t > cap) {
             t = cap;
         }
@@ -403,9 +493,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ci = s.counters.y;
     cid = ci;
     let dt = g.dt;
-    let n_thr = conditions[cid].holding.z;
+    let n_thr = conditions[cid].holding.thrusters;
     let end = min(s.counters.x + g.steps_per_dispatch, g.total_steps);
-    let rmp = conditions[cid].body.zw;
+    let rmp = vec2<f32>(conditions[cid].body.mp_x, conditions[cid].body.mp_y);
     for (var step = s.counters.x; step < end; step = step + 1u) {
         // Wave sums: elevation, Newman drift (X, Y, N), WF motion (x, y, psi).
         var s0 = vec2<f32>(0.0);
@@ -447,14 +537,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let drift = vec3<f32>(dot(st_x, s0), dot(st_y, s0), dot(st_n, s0));
         var wind_speed = 0.0;
-        if (conditions[cid].wind.z != 0.0) {
+        if (conditions[cid].wind.present != 0.0) {
             var gust = 0.0;
             for (var i = 0u; i < g.n_gust; i = i + 1u) {
                 let th = phase(gust_inc[ci * g.n_gust + i], step);
                 let k = gust_coef[r * g.n_gust + i];
                 gust = gust + k.x * cos(th) - k.y * sin(th);
             }
-            wind_speed = max(conditions[cid].wind.x + gust, 0.0);
+            wind_speed = max(conditions[cid].wind.speed + gust, 0.0);
         }
         let eta = s.eta.xyz;
         let nu = s.nu.xyz;
@@ -466,7 +556,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var hold = vec3<f32>(0.0);
         var station = vec3<f32>(0.0);
         var delivered = vec3<f32>(0.0);
-        if (conditions[cid].holding.x == 0u) {
+        if (conditions[cid].holding.dp == 0u) {
             let fe = vec2<f32>(-conditions[cid].stiffness.x * (eta.x - s.rest.x), -conditions[cid].stiffness.y * (eta.y - s.rest.y));
             let fb = rot(-psi, fe);
             hold = vec3<f32>(fb.x, fb.y, -conditions[cid].stiffness.z * eta.z);
@@ -490,7 +580,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let v2 = rot(-psi_hat, vec2<f32>(ob(&s, 0u, 3u), ob(&s, 1u, 3u)));
             let v = vec3<f32>(v2.x, v2.y, ob(&s, 2u, 3u));
             var ff = vec3<f32>(0.0);
-            if (conditions[cid].holding.y != 0u) {
+            if (conditions[cid].holding.wind_feedforward != 0u) {
                 ff = wind_load(wind_speed, psi, nu);
             }
             var tau = vec3<f32>(0.0);
@@ -513,17 +603,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             var travel = 0.0;
             var power = 0.0;
             for (var i = 0u; i < n_thr; i = i + 1u) {
-                let u = al.thrust[i] / conditions[cid].thr_a[i].w;
+                let u = al.thrust[i] / conditions[cid].thrusters[i].max_thrust;
                 keep_max(&s, M_UTILISATION, u);
                 if (recording) {
                     accumulate_utilisation(&s, i, u);
                 }
                 let before = prev[i];
-                let k = conditions[cid].thr_a[i].z;
+                let k = conditions[cid].thrusters[i].bollard_k;
                 let n_cmd = sqrt(al.thrust[i] / k);
-                let lag = 1.0 - exp(-dt / conditions[cid].thr_b[i].x);
+                let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
                 rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
-                let max_turn = conditions[cid].thr_b[i].y * dt;
+                let max_turn = conditions[cid].thrusters[i].azimuth_rate * dt;
                 prev[i] = wrap(prev[i] + clamp(wrap(al.azimuth[i] - prev[i]), -max_turn, max_turn));
                 bollard[i] = k * rps[i] * rps[i];
                 travel = travel + abs(wrap(prev[i] - before)) * DEG;
@@ -534,23 +624,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 accumulate(&s, Q_POWER, power);
             }
             for (var i = 0u; i < n_thr; i = i + 1u) {
-                var factor = conditions[cid].losses.x * conditions[cid].losses.y;
-                if (conditions[cid].losses.z != 0.0) {
-                    let np = u32(conditions[cid].thr_b[i].w);
+                var factor = conditions[cid].losses.uniform_efficiency * conditions[cid].losses.hull_efficiency;
+                if (conditions[cid].losses.interaction != 0.0) {
+                    let np = u32(conditions[cid].thrusters[i].pairs);
                     for (var p = 0u; p < np; p = p + 1u) {
                         let pr = conditions[cid].pairs[i * PAIRS_PER_THRUSTER + p];
-                        let up = u32(pr.x);
+                        let up = u32(pr.upstream);
                         if (bollard[up] <= 0.0) {
                             continue;
                         }
-                        let phi = wrap(prev[up] + PI - pr.y) * DEG;
-                        factor = factor * interaction_factor(pr.z, phi);
+                        let phi = wrap(prev[up] + PI - pr.bearing) * DEG;
+                        factor = factor * interaction_factor(pr.axial_factor, phi);
                     }
                 }
                 let t = bollard[i] * factor;
                 let fx = t * cos(prev[i]);
                 let fy = t * sin(prev[i]);
-                delivered = delivered + vec3<f32>(fx, fy, conditions[cid].thr_a[i].x * fy - conditions[cid].thr_a[i].y * fx);
+                delivered = delivered + vec3<f32>(fx, fy, conditions[cid].thrusters[i].x * fy - conditions[cid].thrusters[i].y * fx);
             }
             for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
                 s.azimuth[i / 4u][i % 4u] = prev[i];

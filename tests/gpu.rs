@@ -77,10 +77,64 @@ fn parameter_layout_matches_wgsl() {
         GpuCondition,
         "Condition",
         [
-            m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag_a, drag_b, holding, stiffness, gain_d,
-            gain_i, obs_phi, obs_gamma, obs_gain, thr_a, thr_b, zones, losses, pairs, wind_table, air
+            m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag, holding, stiffness, gain_d, gain_i,
+            obs_phi, obs_gamma, obs_gain, thrusters, zones, losses, pairs, wind_table, air
         ]
     );
+    check!(layout::Body, "Body", [mass, inertia_z, mp_x, mp_y]);
+    check!(
+        layout::WindGeometry,
+        "WindGeometry",
+        [frontal_area, lateral_area, length_overall, lateral_centroid]
+    );
+    check!(
+        layout::WindDrag,
+        "WindDrag",
+        [cd_transverse, cd_longitudinal_bow, cd_longitudinal_stern, delta]
+    );
+    check!(layout::WindCase, "WindCase", [speed, direction, present, table_entries]);
+    check!(layout::CurrentCase, "CurrentCase", [speed, direction, present, pad]);
+    check!(
+        layout::HullDrag,
+        "HullDrag",
+        [
+            rho,
+            viscosity,
+            length,
+            draft,
+            wetted_surface,
+            form_factor,
+            cross_flow_cd,
+            pad
+        ]
+    );
+    check!(
+        layout::HoldingCase,
+        "HoldingCase",
+        [dp, wind_feedforward, thrusters, pad]
+    );
+    check!(
+        layout::ThrusterParams,
+        "ThrusterParams",
+        [
+            x,
+            y,
+            bollard_k,
+            max_thrust,
+            rpm_time_constant,
+            azimuth_rate,
+            zones,
+            pairs
+        ]
+    );
+    check!(layout::Zone, "Zone", [centre, half_width, pad0, pad1]);
+    check!(layout::Pair, "Pair", [upstream, bearing, axial_factor, pad]);
+    check!(
+        layout::Losses,
+        "Losses",
+        [uniform_efficiency, hull_efficiency, interaction, pad]
+    );
+    check!(layout::Air, "Air", [rho, pad0, pad1, pad2]);
     check!(
         GpuState,
         "State",
@@ -321,4 +375,28 @@ fn analytic_cases_on_the_gpu() {
         "sd {} vs {sd}",
         o.sd_position_xy[0]
     );
+}
+
+/// One GPU batch holding cases of two vessels (the second with a different mass, damping and
+/// air density) agrees with the CPU case by case.
+#[test]
+fn gpu_batch_with_cases_of_two_vessels_matches_cpu() {
+    let Some(ctx) = context() else { return };
+    let base = common::campaign(&every_feature(40.0, 40)).scenario;
+    let other = base.map_vessels("variant", 1.0, |v| {
+        v.mass *= 1.2;
+        v.rho_air = 1.3;
+        for d in &mut v.linear_damping {
+            *d *= 1.5;
+        }
+    });
+    let both = base.merged_with(&other);
+    let batch = both.realisations(1).unwrap();
+    let cpu = CpuBackend::new(2).unwrap().run(&both, &batch, &|_| {}).unwrap();
+    let (gpu, _, _) = ctx.run_timed(&both, &batch).unwrap();
+    let half = batch.len() / 2;
+    assert_ne!(cpu[0], cpu[half], "the two vessels differ");
+    for (a, b) in cpu.iter().zip(&gpu) {
+        compare(a, b, both.max_thrusters(), 30.0, 0.5);
+    }
 }

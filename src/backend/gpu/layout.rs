@@ -34,34 +34,68 @@ pub struct GpuGlobals {
     pub pad2: u32,
 }
 
+/// A struct of named f32 fields, mirrored by a WGSL struct of the same name and fields (units
+/// are documented there).
+macro_rules! named_f32s {
+    ($($(#[$m:meta])* $name:ident { $($field:ident),* })*) => {$(
+        $(#[$m])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+        pub struct $name { $(pub $field: f32),* }
+    )*};
+}
+
+named_f32s! {
+    Body { mass, inertia_z, mp_x, mp_y }
+    WindGeometry { frontal_area, lateral_area, length_overall, lateral_centroid }
+    WindDrag { cd_transverse, cd_longitudinal_bow, cd_longitudinal_stern, delta }
+    WindCase { speed, direction, present, table_entries }
+    CurrentCase { speed, direction, present, pad }
+    HullDrag { rho, viscosity, length, draft, wetted_surface, form_factor, cross_flow_cd, pad }
+    ThrusterParams { x, y, bollard_k, max_thrust, rpm_time_constant, azimuth_rate, zones, pairs }
+    Zone { centre, half_width, pad0, pad1 }
+    Pair { upstream, bearing, axial_factor, pad }
+    Losses { uniform_efficiency, hull_efficiency, interaction, pad }
+    Air { rho, pad0, pad1, pad2 }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct HoldingCase {
+    /// 0 mooring, 1 DP.
+    pub dp: u32,
+    pub wind_feedforward: u32,
+    pub thrusters: u32,
+    pub pad: u32,
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct GpuCondition {
     pub m_inv: [V4; 3],
     pub added: [V4; 3],
-    pub body: V4,
+    pub body: Body,
+    /// Linear damping per axis.
     pub damping: V4,
-    pub wind_geom: V4,
-    pub wind_cd: V4,
-    pub wind: V4,
-    pub current: V4,
-    pub drag_a: V4,
-    pub drag_b: V4,
-    pub holding: [u32; 4],
+    pub wind_geom: WindGeometry,
+    pub wind_cd: WindDrag,
+    pub wind: WindCase,
+    pub current: CurrentCase,
+    pub drag: HullDrag,
+    pub holding: HoldingCase,
+    /// Mooring stiffness or DP P gains, per axis; D and I gains.
     pub stiffness: V4,
     pub gain_d: V4,
     pub gain_i: V4,
     pub obs_phi: [V4; 19],
     pub obs_gamma: [V4; 4],
     pub obs_gain: [V4; 4],
-    pub thr_a: [V4; MAX_THRUSTERS],
-    pub thr_b: [V4; MAX_THRUSTERS],
-    pub zones: [V4; MAX_THRUSTERS * ZONES_PER_THRUSTER],
-    pub losses: V4,
-    pub pairs: [V4; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
+    pub thrusters: [ThrusterParams; MAX_THRUSTERS],
+    pub zones: [Zone; MAX_THRUSTERS * ZONES_PER_THRUSTER],
+    pub losses: Losses,
+    pub pairs: [Pair; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
     pub wind_table: [V4; WIND_TABLE],
-    /// rho_air (kg/m^3), -, -, -.
-    pub air: V4,
+    pub air: Air,
 }
 
 #[repr(C)]
@@ -191,12 +225,12 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
             0.0,
         ]);
     }
-    c.body = v4([
-        vessel.mass,
-        vessel.inertia_z,
-        vessel.measurement_point[0],
-        vessel.measurement_point[1],
-    ]);
+    c.body = Body {
+        mass: vessel.mass as f32,
+        inertia_z: vessel.inertia_z as f32,
+        mp_x: vessel.measurement_point[0] as f32,
+        mp_y: vessel.measurement_point[1] as f32,
+    };
     c.damping = v4([
         vessel.linear_damping[0],
         vessel.linear_damping[1],
@@ -204,8 +238,18 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
         0.0,
     ]);
     let w = &vessel.wind;
-    c.wind_geom = v4([w.frontal_area, w.lateral_area, w.length_overall, w.lateral_centroid]);
-    c.wind_cd = v4([w.cd_transverse, w.cd_longitudinal_bow, w.cd_longitudinal_stern, w.delta]);
+    c.wind_geom = WindGeometry {
+        frontal_area: w.frontal_area as f32,
+        lateral_area: w.lateral_area as f32,
+        length_overall: w.length_overall as f32,
+        lateral_centroid: w.lateral_centroid as f32,
+    };
+    c.wind_cd = WindDrag {
+        cd_transverse: w.cd_transverse as f32,
+        cd_longitudinal_bow: w.cd_longitudinal_bow as f32,
+        cd_longitudinal_stern: w.cd_longitudinal_stern as f32,
+        delta: w.delta as f32,
+    };
     let table = w.table.as_ref().map_or(0, |t| t.angle.len());
     if let Some(t) = &w.table {
         for k in 0..table {
@@ -213,25 +257,53 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
         }
     }
     if let Some(wd) = &cond.wind {
-        c.wind = v4([wd.speed, wd.direction, 1.0, table as f64]);
+        c.wind = WindCase {
+            speed: wd.speed as f32,
+            direction: wd.direction as f32,
+            present: 1.0,
+            table_entries: table as f32,
+        };
     }
-    c.air = v4([vessel.rho_air, 0.0, 0.0, 0.0]);
+    c.air = Air {
+        rho: vessel.rho_air as f32,
+        ..Default::default()
+    };
     if let Some(cu) = &cond.current {
-        c.current = v4([cu.speed, cu.direction, 1.0, 0.0]);
+        c.current = CurrentCase {
+            speed: cu.speed as f32,
+            direction: cu.direction as f32,
+            present: 1.0,
+            pad: 0.0,
+        };
     }
     let d = &vessel.current_drag;
-    c.drag_a = v4([d.rho, d.viscosity, d.length, d.draft]);
-    c.drag_b = v4([d.wetted_surface, d.form_factor, d.cross_flow_cd, 0.0]);
+    c.drag = HullDrag {
+        rho: d.rho as f32,
+        viscosity: d.viscosity as f32,
+        length: d.length as f32,
+        draft: d.draft as f32,
+        wetted_surface: d.wetted_surface as f32,
+        form_factor: d.form_factor as f32,
+        cross_flow_cd: d.cross_flow_cd as f32,
+        pad: 0.0,
+    };
     let n = vessel.thrusters.len();
-    c.holding = [0, 0, n as u32, 0];
-    c.losses = [1.0, 1.0, 0.0, 0.0];
+    c.holding = HoldingCase {
+        thrusters: n as u32,
+        ..Default::default()
+    };
+    c.losses = Losses {
+        uniform_efficiency: 1.0,
+        hull_efficiency: 1.0,
+        ..Default::default()
+    };
     match &cond.holding {
         Holding::Mooring { stiffness } => {
             c.stiffness = v4([stiffness[0], stiffness[1], stiffness[2], 0.0]);
         }
         Holding::Dp(dp) => {
-            c.holding[0] = 1;
-            c.holding[1] = dp.wind_feedforward as u32;
+            c.holding.dp = 1;
+            c.holding.wind_feedforward = dp.wind_feedforward as u32;
             c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
             c.gain_d = v4([dp.gains.d[0], dp.gains.d[1], dp.gains.d[2], 0.0]);
             c.gain_i = v4([dp.gains.i[0], dp.gains.i[1], dp.gains.i[2], 0.0]);
@@ -249,25 +321,43 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
             for (i, t) in vessel.thrusters.iter().enumerate() {
                 let zones: Vec<_> = dp.allocator.keepouts().iter().filter(|k| k.thruster == i).collect();
                 for (k, z) in zones.iter().enumerate() {
-                    c.zones[i * ZONES_PER_THRUSTER + k] = v4([z.centre, z.half_width, 0.0, 0.0]);
+                    c.zones[i * ZONES_PER_THRUSTER + k] = Zone {
+                        centre: z.centre as f32,
+                        half_width: z.half_width as f32,
+                        ..Default::default()
+                    };
                 }
                 let mut pairs = 0;
                 for loss in &dp.losses {
                     match loss {
-                        ThrustLoss::UniformEfficiency { efficiency } => c.losses[0] = *efficiency as f32,
-                        ThrustLoss::ThrusterHull { efficiency } => c.losses[1] = *efficiency as f32,
+                        ThrustLoss::UniformEfficiency { efficiency } => {
+                            c.losses.uniform_efficiency = *efficiency as f32
+                        }
+                        ThrustLoss::ThrusterHull { efficiency } => c.losses.hull_efficiency = *efficiency as f32,
                         ThrustLoss::ThrusterInteraction { pairs: ps } => {
-                            c.losses[2] = 1.0;
+                            c.losses.interaction = 1.0;
                             for p in ps.iter().filter(|p| p.downstream == i) {
-                                c.pairs[i * PAIRS_PER_THRUSTER + pairs] =
-                                    v4([p.upstream as f64, p.bearing, p.axial_factor, 0.0]);
+                                c.pairs[i * PAIRS_PER_THRUSTER + pairs] = Pair {
+                                    upstream: p.upstream as f32,
+                                    bearing: p.bearing as f32,
+                                    axial_factor: p.axial_factor as f32,
+                                    pad: 0.0,
+                                };
                                 pairs += 1;
                             }
                         }
                     }
                 }
-                c.thr_a[i] = v4([t.x, t.y, t.bollard_k, t.max_thrust]);
-                c.thr_b[i] = v4([t.rpm_time_constant, t.azimuth_rate, zones.len() as f64, pairs as f64]);
+                c.thrusters[i] = ThrusterParams {
+                    x: t.x as f32,
+                    y: t.y as f32,
+                    bollard_k: t.bollard_k as f32,
+                    max_thrust: t.max_thrust as f32,
+                    rpm_time_constant: t.rpm_time_constant as f32,
+                    azimuth_rate: t.azimuth_rate as f32,
+                    zones: zones.len() as f32,
+                    pairs: pairs as f32,
+                };
             }
         }
     }
