@@ -1,5 +1,5 @@
 // The time-domain simulation of one realisation per invocation: the WGSL mirror of
-// src/model/sim.rs (see it for the physics and sources). f32 throughout; wave phases are exact
+// src/model/sim.rs (see it and docs/physics.md for the physics and sources). f32 throughout; wave phases are exact
 // integers (inc * step mod 2^64, high word), as on the CPU. Each dispatch advances every
 // realisation by at most `steps_per_dispatch` steps, so no invocation loops anywhere near
 // lavapipe's 65,535-iteration limit; the state lives in `states` between dispatches.

@@ -1,4 +1,4 @@
-//! Statistics over seeds (physics.md section 8): means with Student-t 95% confidence intervals,
+//! Statistics over seeds (docs/physics.md section 8): means with Student-t 95% confidence intervals,
 //! and Gumbel extremes fitted by moments.
 
 use statrs::distribution::{ContinuousCDF, StudentsT};

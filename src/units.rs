@@ -1,4 +1,4 @@
-//! Froude scaling (physics.md section 1): with length ratio L and density ratio r between two
+//! Froude scaling (docs/physics.md section 1): with length ratio L and density ratio r between two
 //! scales, time and period scale by L^0.5, velocity L^0.5, frequency L^-0.5, mass and force
 //! L^3 r, moment L^4 r, yaw inertia L^5 r.
 
@@ -51,7 +51,7 @@ mod tests {
 
     #[test]
     fn paper_scale_factors() {
-        // physics.md section 1: at 1:40, time x6.325, force x64,000 (x65,600 with 1025/1000).
+        // docs/physics.md section 1: at 1:40, time x6.325, force x64,000 (x65,600 with 1025/1000).
         let f = Froude {
             length: 40.0,
             density: 1.025,

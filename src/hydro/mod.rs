@@ -1,7 +1,7 @@
 //! Hydrodynamic database at the target hull's scale, in dpmc's body axes.
 //!
 //! A WAMIT run of one hull is used for a geometrically similar hull by Froude scaling (see
-//! `../../shared/reference/physics.md` section 1 and the WAMIT manual's non-dimensionalisation):
+//! `docs/physics.md` section 1 and the WAMIT manual's non-dimensionalisation):
 //! with `s = L_target / L_database` every non-dimensional coefficient is kept and dimensionalised
 //! with the target's length unit `ULEN * s`, its water density and gravity, and database periods
 //! are `T_target / sqrt(s)`. This is how the MSS FPSO database stands in for the 1:40 drillship

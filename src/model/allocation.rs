@@ -1,4 +1,4 @@
-//! Thrust allocation (paper section 4.5.1; physics.md section 6): least-squares (Moore-Penrose)
+//! Thrust allocation (paper section 4.5.1; docs/physics.md section 6): least-squares (Moore-Penrose)
 //! distribution of the demand tau = [X, Y, N] over the thrusters' Cartesian forces,
 //! f = T^T (T T^T)^-1 tau with T the 3 x 2n extended configuration matrix (columns [1 0; 0 1;
 //! -l_y l_x] per thruster), then the per-thruster cap and the keep-out zones.

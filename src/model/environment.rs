@@ -1,4 +1,4 @@
-//! Wind and current loads (`../shared/reference/physics.md` section 4).
+//! Wind and current loads (`docs/physics.md` section 4).
 
 use std::f64::consts::PI;
 
@@ -91,7 +91,7 @@ pub fn npd_spectrum(u0: f64, z: f64, f: f64) -> f64 {
     320.0 * (u0 / 10.0).powi(2) * (z / 10.0).powf(0.45) / (1.0 + ft.powf(n)).powf(5.0 / (3.0 * n))
 }
 
-/// Current drag on the hull (Fossen 2021 section 6.7; physics.md section 4): surge by the ITTC-57
+/// Current drag on the hull (Fossen 2021 section 6.7; docs/physics.md section 4): surge by the ITTC-57
 /// friction line with a form factor, sway and yaw by cross-flow drag integrated along the hull.
 #[derive(Clone, Debug)]
 pub struct CurrentDrag {

@@ -1,7 +1,7 @@
 //! Harmonic sums over many components, advanced step by step with exact phases.
 //!
 //! The phase of component i after k steps is defined exactly as the 64-bit integer
-//! `inc_i * k mod 2^64`, angle = phase * 2 pi / 2^64 (physics.md section 9), so a 3-hour record
+//! `inc_i * k mod 2^64`, angle = phase * 2 pi / 2^64 (docs/physics.md section 9), so a 3-hour record
 //! has no phase drift and the GPU, which keeps the same integer, sees the same angle. On the CPU
 //! the phasor e^{i w t} is advanced by one complex multiplication per step and re-seeded from the
 //! exact phase every `RESYNC` steps, which keeps it within ~1e-13 of the exact value while using no

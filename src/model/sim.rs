@@ -2,7 +2,7 @@
 //!
 //! Per step of `dt` (the DP control period):
 //! 1. wave sums from the phasor bank: slowly varying drift by Newman's approximation,
-//!    F_j(t) = Re[(sum_i a_i T_ij e^{i th_i}) conj(sum_k a_k e^{i th_k})] (physics.md section 3),
+//!    F_j(t) = Re[(sum_i a_i T_ij e^{i th_i}) conj(sum_k a_k e^{i th_k})] (docs/physics.md section 3),
 //!    and wave-frequency motion of the measurement point from the RAOs;
 //! 2. wind (WindCoefficients, relative wind, optional NPD gusts) and current drag on the relative
 //!    velocity;

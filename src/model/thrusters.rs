@@ -1,5 +1,5 @@
 //! Azimuth thrusters: bollard curves, RPM lag, azimuth rate limit, and named thrust-loss effects
-//! (`../shared/reference/physics.md` sections 6 and 7).
+//! (`docs/physics.md` sections 6 and 7).
 
 use std::f64::consts::PI;
 
@@ -22,7 +22,7 @@ pub struct Thruster {
 }
 
 /// A named, switchable thrust-loss effect. Delivered thrust = k n^2 x the product of every enabled
-/// effect's factor (physics.md section 7). To add an effect: add a variant, its `factor` arm,
+/// effect's factor (docs/physics.md section 7). To add an effect: add a variant, its `factor` arm,
 /// its campaign key in `campaign::schema::LossSpec`, and its WGSL arm.
 #[derive(Clone, Debug)]
 pub enum ThrustLoss {

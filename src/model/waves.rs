@@ -1,5 +1,5 @@
 //! Irregular waves: JONSWAP spectrum, random-frequency synthesis, Rayleigh amplitudes, random
-//! phases and cos-2s directional spreading (`../shared/reference/physics.md` section 2).
+//! phases and cos-2s directional spreading (`docs/physics.md` section 2).
 
 use std::f64::consts::PI;
 
@@ -61,7 +61,7 @@ impl Jonswap {
 
 /// The wave frequencies of one environment, shared by every realisation of a campaign: one
 /// frequency drawn uniformly inside each of N equal bins of [w_lo, w_hi], so the record does not
-/// repeat after 2 pi / dw (physics.md section 2).
+/// repeat after 2 pi / dw (docs/physics.md section 2).
 #[derive(Clone, Debug)]
 pub struct FrequencySet {
     /// Component frequencies (rad/s), ascending.
@@ -86,7 +86,7 @@ impl FrequencySet {
 }
 
 /// cos-2s directional spreading D(th) = G(s+1) / (2 sqrt(pi) G(s+1/2)) cos^2s((th - th_p) / 2)
-/// (physics.md section 2), sampled by inverting its tabulated distribution function.
+/// (docs/physics.md section 2), sampled by inverting its tabulated distribution function.
 #[derive(Clone, Debug)]
 pub struct Spreading {
     /// Spreading exponent s (-); larger is narrower.

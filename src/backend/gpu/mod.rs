@@ -35,7 +35,7 @@ pub fn philox_test_source() -> String {
 }
 
 /// Loop iterations one invocation may spend in one dispatch (lavapipe stops at 65,535 in total,
-/// silently: physics.md section 9).
+/// silently: docs/physics.md section 9).
 const ITERATION_BUDGET: u32 = 30_000;
 
 /// Which adapter to use.
