@@ -4,7 +4,10 @@
 //! commit, with the reason in the history below (like rapier's determinism hashes).
 //!
 //! History:
-//! - initial value, taken before the "engine as a library" refactor (commit after 9234810).
+//! - 2d7b3da7...: initial value, taken before the "engine as a library" refactor (commit after
+//!   9234810); unchanged by that refactor.
+//! - 6206635e...: WAMIT `.1` PER = -1 is the zero-frequency limit (it was read as infinite
+//!   frequency): the vessel and observer get A(0), 27% more sway and 22% more yaw inertia.
 
 mod common;
 
@@ -48,7 +51,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "2d7b3da79b668d953262527ed89856a4633ba16ab935e5d3b652d6848018df6f";
+const GOLDEN_SHA256: &str = "6206635e44e27b87dd21d2403ca85ce61c50144a40a5bb2f3221806854fb3ea4";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

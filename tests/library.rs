@@ -150,7 +150,14 @@ fn summaries_are_data_and_every_exporter_writes_them() {
 fn readme_quotes_the_library_example() {
     let example = std::fs::read_to_string(common::repo().join("examples/variant.rs")).unwrap();
     let readme = std::fs::read_to_string(common::repo().join("README.md")).unwrap();
-    let body: String = example.lines().filter(|l| !l.starts_with("//!")).map(|l| format!("{l}\n")).collect();
-    assert!(readme.contains(&body), "README.md does not quote examples/variant.rs as it is");
+    let body: String = example
+        .lines()
+        .filter(|l| !l.starts_with("//!"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(
+        readme.contains(&body),
+        "README.md does not quote examples/variant.rs as it is"
+    );
     assert!(example.lines().count() < 30);
 }

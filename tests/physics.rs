@@ -126,3 +126,31 @@ fn wave_record_variance_matches_spectrum() {
         "mean m0 {m0_mean} vs {discrete_m0}"
     );
 }
+
+/// The decay periods of the moored model (paper Table 25, `data/drillship-1to40/decay.csv`)
+/// against 2 pi sqrt(M / K) with the zero-frequency added mass: S2 sway 13.3 s model scale
+/// (12.7 s here; with the infinite-frequency added mass it was 11.5 s). Left out: S1, whose
+/// Table 25 periods are shorter than its own stiffness allows even without added mass
+/// (data/README.md), and yaw, where 2 pi sqrt(I / K) with Table 11's yaw stiffness gives 6.5 s
+/// against the measured 12.1 s: the yaw stiffness or inertia of the particulars is inconsistent
+/// with the decay test by a factor of about 3.5 (docs/physics.md, known limitations).
+#[test]
+fn mooring_s2_sway_period_matches_table_25() {
+    let body = format!(
+        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, 0.01, 1.0, 0.0)
+    );
+    let c = common::campaign(&body).scenario;
+    let Holding::Mooring { stiffness } = c.cases[0].condition.holding else {
+        panic!()
+    };
+    let m = c.vessels[0].mass_matrix();
+    for (axis, measured) in [(1, 13.3)] {
+        let period = 2.0 * std::f64::consts::PI * (m[axis][axis] / stiffness[axis]).sqrt();
+        eprintln!("axis {axis}: 2 pi sqrt(M/K) = {period:.2} s, Table 25 {measured} s");
+        assert!(
+            (period / measured - 1.0).abs() < 0.10,
+            "axis {axis}: {period} s vs {measured} s"
+        );
+    }
+}

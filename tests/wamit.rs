@@ -12,10 +12,11 @@ fn db() -> WamitDatabase {
 fn spot_values_of_the_shared_files() {
     let d = db();
     assert_eq!(d.stem, "fpso");
-    // fpso.1: "-0.100000E+01 1 1 7.748953E+03", "0.000000E+00 2 2 2.072164E+04",
+    // fpso.1: "-0.100000E+01 1 1 7.748953E+03" (PER = -1: zero frequency),
+    // "0.000000E+00 2 2 2.072164E+04" (PER = 0: infinite frequency),
     // "0.949000E+01 2 2 3.987750E+04 6.643759E+04".
-    assert_eq!(d.radiation.added_mass_infinite.unwrap()[0][0], 7.748953e3);
-    assert_eq!(d.radiation.added_mass_zero.unwrap()[1][1], 2.072164e4);
+    assert_eq!(d.radiation.added_mass_zero.unwrap()[0][0], 7.748953e3);
+    assert_eq!(d.radiation.added_mass_infinite.unwrap()[1][1], 2.072164e4);
     let k = d.radiation.periods.iter().position(|p| *p == 9.49).unwrap();
     assert_eq!(d.radiation.added_mass[k][1][1], 3.987750e4);
     assert_eq!(d.radiation.damping[k][1][1], 6.643759e4);
@@ -33,13 +34,53 @@ fn spot_values_of_the_shared_files() {
     assert_eq!(d.hydrostatics.unwrap()[2][2], 8.316730e3);
 }
 
+/// The two limits are where the frequency-dependent rows converge: the longest period (163.9 s)
+/// toward zero frequency, the shortest (1.05 s) toward infinite frequency, in sway and yaw.
+#[test]
+fn added_mass_limits_match_the_long_and_short_period_rows() {
+    let d = db();
+    let r = &d.radiation;
+    let (zero, inf) = (r.added_mass_zero.unwrap(), r.added_mass_infinite.unwrap());
+    let longest = r
+        .periods
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap()
+        .0;
+    let shortest = r
+        .periods
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap()
+        .0;
+    for m in [1, 5] {
+        let (lo, hi) = (r.added_mass[longest][m][m], r.added_mass[shortest][m][m]);
+        assert!(
+            (lo / zero[m][m] - 1.0).abs() < 0.02,
+            "mode {m}: {lo} vs A(0) {}",
+            zero[m][m]
+        );
+        assert!(
+            (hi / inf[m][m] - 1.0).abs() < 0.05,
+            "mode {m}: {hi} vs A(inf) {}",
+            inf[m][m]
+        );
+        assert!(
+            zero[m][m] > 1.2 * inf[m][m],
+            "mode {m}: A(0) is the larger in sway and yaw"
+        );
+    }
+}
+
 /// Dimensional values at the database's own scale (s = 1), in body axes: head-sea surge drift at
-/// 10.44 s is rho g L Fbar (pushing aft); the zero-frequency surge added mass is rho Abar.
+/// 10.44 s is rho g L Fbar (pushing aft); the zero-frequency (PER = -1) surge added mass is rho Abar.
 #[test]
 fn dimensionalisation_and_axes() {
     let h = Hydro::new(db(), 200.0, 200.0, 1.0, 1025.0, 9.81, [0.0; 3]);
     let a = h.added_mass_3dof(dpmc::hydro::AddedMassLimit::ZeroFrequency).unwrap();
-    assert!((a[0][0] - 1025.0 * 2.970640e3).abs() < 1e-6);
+    assert!((a[0][0] - 1025.0 * 7.748953e3).abs() < 1e-6);
     // Head seas (theta = 0, BETA = 180): mean drift pushes aft.
     let w = 2.0 * std::f64::consts::PI / 10.44;
     let f_head = h.drift_coefficient(w, 0.0);

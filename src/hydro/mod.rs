@@ -24,9 +24,9 @@ pub use wamit::{Complex, HeadingTable, WamitDatabase, WamitError};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AddedMassLimit {
-    /// A(omega -> 0) (PER = 0 rows): the low-frequency limit (Fossen 2021, section 6.3).
+    /// A(omega -> 0) (PER = -1 rows): the low-frequency limit (Fossen 2021, section 6.3).
     ZeroFrequency,
-    /// A(omega -> infinity) (PER = -1 rows).
+    /// A(omega -> infinity) (PER = 0 rows).
     InfiniteFrequency,
 }
 

@@ -2,7 +2,8 @@
 //!
 //! All values are kept non-dimensional, as WAMIT writes them; [`crate::hydro::Hydro`] turns them
 //! into SI at the target hull's scale. Files and their columns:
-//! - `.1`   added mass and damping: `PER I J Abar [Bbar]` (PER = -1: infinite frequency, 0: zero)
+//! - `.1`   added mass and damping: `PER I J Abar [Bbar]` (PER = -1: zero frequency, i.e. infinite period;
+//!   PER = 0: infinite frequency; the longest-period rows converge to PER = -1)
 //! - `.3`   diffraction excitation: `PER BETA I |X| phase Re Im`
 //! - `.4`   motion RAOs: `PER BETA I |xi| phase Re Im`
 //! - `.8`/`.9` mean drift (momentum / pressure): `PER BETA1 BETA2 I |F| phase Re Im`
@@ -39,9 +40,9 @@ pub struct AddedMassDamping {
     pub added_mass: Vec<[[f64; 6]; 6]>,
     /// Bbar(period) [6x6].
     pub damping: Vec<[[f64; 6]; 6]>,
-    /// Abar at zero frequency (PER = 0), if computed.
+    /// Abar at zero frequency (PER = -1), if computed.
     pub added_mass_zero: Option<[[f64; 6]; 6]>,
-    /// Abar at infinite frequency (PER = -1), if computed.
+    /// Abar at infinite frequency (PER = 0), if computed.
     pub added_mass_infinite: Option<[[f64; 6]; 6]>,
 }
 
@@ -137,10 +138,12 @@ pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitErr
         }
         let (i, j) = (mode_index(path, *line, r[1])?, mode_index(path, *line, r[2])?);
         let per = r[0];
+        // WAMIT's PER = -1 is the zero-frequency limit (infinite period), PER = 0 the
+        // infinite-frequency limit (docs/physics.md section 3).
         if per == -1.0 {
-            out.added_mass_infinite.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
-        } else if per == 0.0 {
             out.added_mass_zero.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
+        } else if per == 0.0 {
+            out.added_mass_infinite.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
         } else {
             let k = position(&out.periods, per);
             out.added_mass[k][i][j] = r[3];
