@@ -1,6 +1,6 @@
 // The time-domain simulation of one realisation per invocation: the WGSL mirror of
-// src/model/sim.rs (see it and docs/physics.md for the physics and sources). f32 throughout; wave phases are exact
-// integers (inc * step mod 2^64, high word), as on the CPU. Each dispatch advances every
+// src/model/sim.rs (see it and docs/physics.md for the physics and sources). f32 throughout; the
+// wave and gust signals of every step come precomputed from fft.wgsl. Each dispatch advances every
 // realisation by at most `steps_per_dispatch` steps, so no invocation loops anywhere near
 // lavapipe's 65,535-iteration limit; the state lives in `states` between dispatches.
 //
@@ -11,7 +11,6 @@ const ZONES_PER_THRUSTER: u32 = 4u;
 const PAIRS_PER_THRUSTER: u32 = 7u;
 const PI: f32 = 3.14159265358979;
 const TWO_PI: f32 = 6.28318530717959;
-const PHASE_TO_RAD: f32 = 1.4629180792671596e-9; // 2 pi / 2^32
 const DEG: f32 = 57.29577951308232;
 
 // Accumulated quantities (State.acc) and running maxima (State.maxima), by name: the same
@@ -33,18 +32,14 @@ const M_X: u32 = 4u;
 const M_Y: u32 = 5u;
 
 struct Globals {
-    n_wave: u32,
-    n_gust: u32,
     steps_per_dispatch: u32,
     total_steps: u32,
     warm_steps: u32,
     n_realisations: u32,
     dt: f32,
     exceedance_radius2: f32,
-    factored: u32,
     pad0: u32,
     pad1: u32,
-    pad2: u32,
 }
 
 struct Body {
@@ -182,16 +177,10 @@ struct State {
 
 @group(0) @binding(0) var<uniform> g: Globals;
 @group(0) @binding(1) var<storage, read> conditions: array<Condition>;
-@group(0) @binding(2) var<storage, read> wave_inc: array<vec2<u32>>;
-@group(0) @binding(3) var<storage, read> wave_coef: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> gust_inc: array<vec2<u32>>;
-@group(0) @binding(5) var<storage, read> gust_coef: array<vec2<f32>>;
-@group(0) @binding(6) var<storage, read_write> states: array<State>;
-// Factored layout (long-crested seas): per-realisation complex amplitude a e^{i eps} and, per
-// condition and component, drift coefficients (X, Y, N) and RAOs (x, y, psi; complex):
-// [tx, ty, tn, hx.re], [hx.im, hy.re, hy.im, hn.re], [hn.im, -, -, -].
-@group(0) @binding(7) var<storage, read> wave_amp: array<vec2<f32>>;
-@group(0) @binding(8) var<storage, read> wave_base: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> states: array<State>;
+// The wave and gust signals of every step, from fft.wgsl: per realisation r and step n,
+// [2 (r T + n)] = drift X, Y, N, elevation; [2 (r T + n) + 1] = WF motion x, y, psi, gust speed.
+@group(0) @binding(3) var<storage, read> series: array<vec4<f32>>;
 
 // The invocation's condition: read in place from the storage buffer (copying the whole struct
 // into private memory would spill registers on real GPUs).
@@ -215,12 +204,6 @@ fn rot(psi: f32, v: vec2<f32>) -> vec2<f32> {
     let s = sin(psi);
     let c = cos(psi);
     return vec2<f32>(c * v.x - s * v.y, s * v.x + c * v.y);
-}
-
-// High word of inc * step (mod 2^64) as an angle in [-pi, pi).
-fn phase(inc: vec2<u32>, step: u32) -> f32 {
-    let hi = inc.y * step + mulhi32(inc.x, step);
-    return f32(bitcast<i32>(hi)) * PHASE_TO_RAD;
 }
 
 // Blendermann (1994) wind load for a relative wind `speed` from `angle`.
@@ -497,54 +480,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let end = min(s.counters.x + g.steps_per_dispatch, g.total_steps);
     let rmp = vec2<f32>(conditions[cid].body.mp_x, conditions[cid].body.mp_y);
     for (var step = s.counters.x; step < end; step = step + 1u) {
-        // Wave sums: elevation, Newman drift (X, Y, N), WF motion (x, y, psi).
-        var s0 = vec2<f32>(0.0);
-        var st_x = vec2<f32>(0.0);
-        var st_y = vec2<f32>(0.0);
-        var st_n = vec2<f32>(0.0);
-        var wf = vec3<f32>(0.0);
-        if (g.factored != 0u) {
-            for (var i = 0u; i < g.n_wave; i = i + 1u) {
-                let th = phase(wave_inc[ci * g.n_wave + i], step);
-                let w = vec2<f32>(cos(th), sin(th));
-                let a = wave_amp[r * g.n_wave + i];
-                let z = vec2<f32>(a.x * w.x - a.y * w.y, a.x * w.y + a.y * w.x);
-                let bi = (ci * g.n_wave + i) * 3u;
-                let b0 = wave_base[bi];
-                let b1 = wave_base[bi + 1u];
-                let b2 = wave_base[bi + 2u];
-                s0 = s0 + z;
-                st_x = st_x + b0.x * z;
-                st_y = st_y + b0.y * z;
-                st_n = st_n + b0.z * z;
-                wf = wf + vec3<f32>(b0.w * z.x - b1.x * z.y, b1.y * z.x - b1.z * z.y, b1.w * z.x - b2.x * z.y);
-            }
-        } else {
-            for (var i = 0u; i < g.n_wave; i = i + 1u) {
-                let th = phase(wave_inc[ci * g.n_wave + i], step);
-                let w = vec2<f32>(cos(th), sin(th));
-                let base = (r * g.n_wave + i) * 4u;
-                let k0 = wave_coef[base];
-                let k1 = wave_coef[base + 1u];
-                let k2 = wave_coef[base + 2u];
-                let k3 = wave_coef[base + 3u];
-                s0 = s0 + vec2<f32>(k0.x * w.x - k0.y * w.y, k0.x * w.y + k0.y * w.x);
-                st_x = st_x + vec2<f32>(k0.z * w.x - k0.w * w.y, k0.z * w.y + k0.w * w.x);
-                st_y = st_y + vec2<f32>(k1.x * w.x - k1.y * w.y, k1.x * w.y + k1.y * w.x);
-                st_n = st_n + vec2<f32>(k1.z * w.x - k1.w * w.y, k1.z * w.y + k1.w * w.x);
-                wf = wf + vec3<f32>(k2.x * w.x - k2.y * w.y, k2.z * w.x - k2.w * w.y, k3.x * w.x - k3.y * w.y);
-            }
-        }
-        let drift = vec3<f32>(dot(st_x, s0), dot(st_y, s0), dot(st_n, s0));
+        // Wave and gust signals of this step (precomputed for the whole record by fft.wgsl).
+        let sa = series[(r * g.total_steps + step) * 2u];
+        let sb = series[(r * g.total_steps + step) * 2u + 1u];
+        let drift = sa.xyz;
+        let wf = sb.xyz;
         var wind_speed = 0.0;
         if (conditions[cid].wind.present != 0.0) {
-            var gust = 0.0;
-            for (var i = 0u; i < g.n_gust; i = i + 1u) {
-                let th = phase(gust_inc[ci * g.n_gust + i], step);
-                let k = gust_coef[r * g.n_gust + i];
-                gust = gust + k.x * cos(th) - k.y * sin(th);
-            }
-            wind_speed = max(conditions[cid].wind.speed + gust, 0.0);
+            wind_speed = max(conditions[cid].wind.speed + sb.w, 0.0);
         }
         let eta = s.eta.xyz;
         let nu = s.nu.xyz;
@@ -690,7 +633,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             accumulate(&s, Q_POSITION_X, meas.x);
             accumulate(&s, Q_POSITION_Y, meas.y);
             accumulate(&s, Q_HEADING, meas.z * DEG);
-            accumulate(&s, Q_ELEVATION, s0.x);
+            accumulate(&s, Q_ELEVATION, sa.w);
             keep_max(&s, M_FORCE, length(station.xy));
             keep_max(&s, M_RADIUS, length(meas.xy));
             keep_max(&s, M_HEADING, abs(meas.z * DEG));

@@ -1,7 +1,7 @@
 //! `dpmc bench`: the reference configuration (the drillship at full scale, a 3-hour realisation,
-//! 200 wave components, the DP method, beam seas), timed on a backend, with a baseline computed
-//! in the same run: the same physics with the wave sums evaluated by one sin/cos per component
-//! per step instead of the phasor recurrence.
+//! the DP method, beam seas and beam wind), timed on a backend with repeats (min and median), and
+//! a baseline computed in the same run: the previous engine's sea, 200 random-frequency
+//! components summed directly every step. Throughput is realisation-steps per second.
 
 use std::path::Path;
 use std::time::Instant;
@@ -9,9 +9,10 @@ use std::time::Instant;
 use crate::backend::Backend;
 use crate::campaign::Campaign;
 use crate::matrix::Realisation;
+use crate::model::Synthesis;
 use crate::scenario::Scenario;
 
-/// The reference campaign text: the drillship campaign at full scale, one condition.
+/// The reference campaign: the drillship at full scale, one condition.
 pub fn reference_campaign(repo: &Path) -> anyhow::Result<Campaign> {
     let text = format!(
         r#"
@@ -34,7 +35,6 @@ warmup_s = 0.0
 hs_m = 3.66
 tp_s = 9.7
 gamma = 3.3
-components = 200
 [[environment]]
 name = "beam"
 wind = {{ label = "beam", speed_mps = 11.32, direction_deg = 90.0 }}
@@ -44,8 +44,31 @@ wind = {{ label = "beam", speed_mps = 11.32, direction_deg = 90.0 }}
     Ok(Campaign::from_str(&text, repo)?)
 }
 
+/// The baseline: the reference with the previous engine's sea (200 components, direct sums).
+pub fn baseline(reference: &Scenario) -> Scenario {
+    let mut s = reference.clone();
+    s.settings.synthesis = Synthesis::DirectSum;
+    for c in &mut s.cases {
+        if let Some(w) = c.condition.waves.as_mut() {
+            w.components = Some(200);
+        }
+    }
+    s
+}
+
+/// Wave components of the reference's first case (the record's grid in its band).
+pub fn components(scenario: &Scenario) -> usize {
+    let st = crate::model::sim::start(
+        scenario.vessel_of(0),
+        &scenario.cases[0].condition,
+        &scenario.settings,
+        0,
+    );
+    st.waves.map_or(0, |h| h.bins.len())
+}
+
 /// Wave seeds 0..n of the reference's single condition.
-fn reference_batch(n: u32) -> Vec<Realisation> {
+pub fn reference_batch(n: u32) -> Vec<Realisation> {
     (0..n)
         .map(|seed| Realisation {
             index: seed as u64,
@@ -55,32 +78,85 @@ fn reference_batch(n: u32) -> Vec<Realisation> {
         .collect()
 }
 
-/// Time `realisations` realisations of the reference on `backend`; returns (seconds, steps).
-pub fn time_backend(scenario: &Scenario, backend: &dyn Backend, realisations: u32) -> anyhow::Result<(f64, u64)> {
+/// Timings of `repeats` runs of `realisations` realisations.
+#[derive(Clone, Debug)]
+pub struct Timing {
+    pub realisations: u32,
+    pub steps: u64,
+    pub seconds: Vec<f64>,
+}
+
+impl Timing {
+    pub fn min(&self) -> f64 {
+        self.seconds.iter().cloned().fold(f64::INFINITY, f64::min)
+    }
+    pub fn median(&self) -> f64 {
+        let mut v = self.seconds.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    }
+    /// Realisation-steps per second at a given time.
+    pub fn rate(&self, seconds: f64) -> f64 {
+        self.realisations as f64 * self.steps as f64 / seconds
+    }
+}
+
+/// Time `realisations` realisations on `backend`, `repeats` times.
+pub fn time_backend(
+    scenario: &Scenario,
+    backend: &dyn Backend,
+    realisations: u32,
+    repeats: usize,
+) -> anyhow::Result<Timing> {
     let batch = reference_batch(realisations);
-    let start = Instant::now();
-    backend.run(scenario, &batch, &|_| {})?;
-    let secs = start.elapsed().as_secs_f64();
-    let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
-    Ok((secs, steps))
+    let mut seconds = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        backend.run(scenario, &batch, &|_| {})?;
+        seconds.push(start.elapsed().as_secs_f64());
+    }
+    Ok(Timing {
+        realisations,
+        steps: scenario.settings.total_steps(),
+        seconds,
+    })
 }
 
-/// The benchmark's last line.
-pub fn line(backend: &str, threads: usize, realisations: u32, steps: u64, components: usize, seconds: f64) -> String {
-    format!(
-        "bench backend={backend} threads={threads} realisations={realisations} steps={steps} components={components} seconds={seconds:.3} realisation_steps_per_s={:.4e}",
-        realisations as f64 * steps as f64 / seconds
-    )
-}
-
-/// Time `realisations` realisations on a GPU context: (GPU seconds, steps, how it was timed).
+/// Time `realisations` realisations on a GPU context: (timing, how it was timed).
 pub fn time_gpu(
     scenario: &Scenario,
     ctx: &crate::backend::gpu::GpuContext,
     realisations: u32,
-) -> anyhow::Result<(f64, u64, &'static str)> {
+    repeats: usize,
+) -> anyhow::Result<(Timing, &'static str)> {
     let batch = reference_batch(realisations);
-    let (_, secs, how) = ctx.run_timed(scenario, &batch)?;
-    let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
-    Ok((secs, steps, how))
+    let mut seconds = Vec::new();
+    let mut how = "wall";
+    for _ in 0..repeats.max(1) {
+        let (_, s, h) = ctx.run_timed(scenario, &batch)?;
+        seconds.push(s);
+        how = h;
+    }
+    Ok((
+        Timing {
+            realisations,
+            steps: scenario.settings.total_steps(),
+            seconds,
+        },
+        how,
+    ))
+}
+
+/// A benchmark line: median and min throughput.
+pub fn line(backend: &str, threads: usize, components: usize, t: &Timing) -> String {
+    format!(
+        "bench backend={backend} threads={threads} realisations={} steps={} components={components} repeats={} seconds_median={:.3} seconds_min={:.3} realisation_steps_per_s={:.4e} realisation_steps_per_s_best={:.4e}",
+        t.realisations,
+        t.steps,
+        t.seconds.len(),
+        t.median(),
+        t.min(),
+        t.rate(t.median()),
+        t.rate(t.min())
+    )
 }

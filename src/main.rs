@@ -145,9 +145,12 @@ enum Command {
         adapter: Option<String>,
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// Realisations to time (default: 4 per thread on the CPU, 10,000 on a GPU).
+        /// Realisations to time (default: 16 per thread on the CPU, 10,000 on a GPU).
         #[arg(long)]
         realisations: Option<u32>,
+        /// Timed repeats; the line gives the median and the best.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
         /// Skip the trigonometric baseline.
         #[arg(long)]
         no_baseline: bool,
@@ -228,24 +231,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             adapter,
             threads,
             realisations,
+            repeats,
             no_baseline,
         } => {
-            let campaign = bench::reference_campaign(&repo_root())?;
-            let comps = campaign.spec.waves.as_ref().map_or(0, |w| w.components);
+            let reference = bench::reference_campaign(&repo_root())?.scenario;
+            let base = bench::baseline(&reference);
+            let (comps, base_comps) = (bench::components(&reference), bench::components(&base));
             let cpu = CpuBackend::new(threads)?;
             if backend == BackendChoice::Cpu {
-                let r = realisations.unwrap_or(4 * cpu.threads() as u32);
+                let r = realisations.unwrap_or(16 * cpu.threads() as u32);
                 if !no_baseline {
-                    let mut base = campaign.scenario.clone();
-                    base.settings.exact_wave_sums = true;
-                    let (s, steps) = bench::time_backend(&base, &cpu, r)?;
+                    let t = bench::time_backend(&base, &cpu, r, repeats)?;
                     println!(
-                        "baseline (sin/cos per component per step): {}",
-                        bench::line("cpu", cpu.threads(), r, steps, comps, s)
+                        "baseline (previous engine: 200 components summed every step): {}",
+                        bench::line("cpu", cpu.threads(), base_comps, &t)
                     );
                 }
-                let (s, steps) = bench::time_backend(&campaign.scenario, &cpu, r)?;
-                println!("{}", bench::line("cpu", cpu.threads(), r, steps, comps, s));
+                let t = bench::time_backend(&reference, &cpu, r, repeats)?;
+                println!("{}", bench::line("cpu", cpu.threads(), comps, &t));
             } else {
                 let pick = match adapter {
                     Some(name) => AdapterChoice::Named(name),
@@ -255,15 +258,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 let r = realisations.unwrap_or(10_000);
                 eprintln!("bench on {}", ctx.describe());
                 if !no_baseline {
-                    let rc = (2 * cpu.threads() as u32).min(r);
-                    let (s, steps) = bench::time_backend(&campaign.scenario, &cpu, rc)?;
+                    let rc = (4 * cpu.threads() as u32).min(r);
+                    let t = bench::time_backend(&reference, &cpu, rc, 1)?;
                     println!(
                         "baseline (CPU reference, same run): {}",
-                        bench::line("cpu", cpu.threads(), rc, steps, comps, s)
+                        bench::line("cpu", cpu.threads(), comps, &t)
                     );
                 }
-                let (s, steps, how) = bench::time_gpu(&campaign.scenario, &ctx, r)?;
-                println!("{} timing={how}", bench::line("gpu", 0, r, steps, comps, s));
+                let (t, how) = bench::time_gpu(&reference, &ctx, r, repeats)?;
+                println!("{} timing={how}", bench::line("gpu", 0, comps, &t));
             }
         }
     }

@@ -8,6 +8,9 @@
 //!   9234810); unchanged by that refactor.
 //! - 6206635e...: WAMIT `.1` PER = -1 is the zero-frequency limit (it was read as infinite
 //!   frequency): the vessel and observer get A(0), 27% more sway and 22% more yaw inertia.
+//! - eb050366...: the sea and gusts on the record's own frequency grid (every grid frequency in
+//!   the band, synthesised by inverse FFT) instead of 60 random-frequency components and 16
+//!   log-spaced gust components; the golden campaign now uses the default sea and `gusts = true`.
 
 mod common;
 
@@ -51,7 +54,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "6206635e44e27b87dd21d2403ca85ce61c50144a40a5bb2f3221806854fb3ea4";
+const GOLDEN_SHA256: &str = "eb05036683e68d5c0496e6e9d4c15b650e423c17ab7376ddca450c5dda42e2ab";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

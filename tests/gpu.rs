@@ -26,6 +26,48 @@ fn module(src: &str) -> naga::Module {
 fn every_shader_validates() {
     module(&gpu::sim_source());
     module(&gpu::philox_test_source());
+    module(gpu::signals::FFT_WGSL);
+}
+
+/// fft.wgsl's parameter struct matches `signals::FftParams`.
+#[test]
+fn fft_parameter_layout_matches_wgsl() {
+    let m = module(gpu::signals::FFT_WGSL);
+    let (_, t) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("FftParams"))
+        .expect("FftParams in fft.wgsl");
+    let naga::TypeInner::Struct { members, span } = &t.inner else {
+        panic!()
+    };
+    assert_eq!(*span as usize, std::mem::size_of::<gpu::signals::FftParams>());
+    let names: Vec<String> = members.iter().map(|mm| mm.name.clone().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "n_fft",
+            "log2n",
+            "stage",
+            "n_realisations",
+            "total_steps",
+            "n_wave",
+            "n_gust",
+            "pad"
+        ]
+    );
+    use gpu::signals::FftParams as F;
+    let offsets = [
+        std::mem::offset_of!(F, n_fft),
+        std::mem::offset_of!(F, log2n),
+        std::mem::offset_of!(F, stage),
+        std::mem::offset_of!(F, n_realisations),
+        std::mem::offset_of!(F, total_steps),
+        std::mem::offset_of!(F, n_wave),
+        std::mem::offset_of!(F, n_gust),
+        std::mem::offset_of!(F, pad),
+    ];
+    assert_eq!(members.iter().map(|mm| mm.offset as usize).collect::<Vec<_>>(), offsets);
 }
 
 /// Each Rust struct has the WGSL struct's size, and every field the WGSL member's offset.
@@ -59,18 +101,14 @@ fn parameter_layout_matches_wgsl() {
         GpuGlobals,
         "Globals",
         [
-            n_wave,
-            n_gust,
             steps_per_dispatch,
             total_steps,
             warm_steps,
             n_realisations,
             dt,
             exceedance_radius2,
-            factored,
             pad0,
-            pad1,
-            pad2
+            pad1
         ]
     );
     check!(
@@ -156,10 +194,15 @@ fn parameter_layout_matches_wgsl() {
     );
 }
 
-/// The shader binds `layout::BINDINGS[i]` at group 0, binding i, and nothing else.
+/// Each shader binds its `BINDINGS[i]` at group 0, binding i, and nothing else.
 #[test]
 fn bind_group_slots_match_their_names() {
-    let m = module(&gpu::sim_source());
+    check_bindings(&gpu::sim_source(), &layout::BINDINGS);
+    check_bindings(gpu::signals::FFT_WGSL, &gpu::signals::BINDINGS);
+}
+
+fn check_bindings(src: &str, names: &[&str]) {
+    let m = module(src);
     let mut bound: Vec<(u32, String)> = m
         .global_variables
         .iter()
@@ -174,7 +217,7 @@ fn bind_group_slots_match_their_names() {
         })
         .collect();
     bound.sort();
-    let expected: Vec<(u32, String)> = layout::BINDINGS
+    let expected: Vec<(u32, String)> = names
         .iter()
         .enumerate()
         .map(|(i, n)| (i as u32, n.to_string()))

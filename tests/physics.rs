@@ -2,7 +2,7 @@
 
 mod common;
 
-use dpmc::model::sim::{simulate, Trace};
+use dpmc::model::sim::{simulate, start, Trace};
 use dpmc::model::Holding;
 
 /// Upward zero crossings of a series about its final value.
@@ -88,43 +88,102 @@ fn steady_current_offset_is_force_over_stiffness() {
     }
 }
 
-/// The synthesised sea: the realised elevation record's variance matches the components'
-/// sum a_i^2 / 2, and over seeds that matches the discretised spectrum, whose m0 is Hs^2 / 16.
-#[test]
-fn wave_record_variance_matches_spectrum() {
+fn sea_case(cap: Option<usize>, duration: f64) -> dpmc::scenario::Scenario {
+    let cap = cap.map_or(String::new(), |n| format!("components = {n}\n"));
     let body = format!(
-        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ngamma = 3.3\ncomponents = 200\n\
+        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ngamma = 3.3\n{cap}\
          [[environment]]\nname = \"waves\"\n",
-        common::header(1, 0.05, 1707.6, 0.0)
+        common::header(1, 0.05, duration, 0.0)
     );
-    let c = common::campaign(&body).scenario;
-    let cond = &c.cases[0].condition;
-    let w = cond.waves.as_ref().unwrap();
-    let discrete_m0: f64 = w
-        .frequencies
-        .omega
-        .iter()
-        .map(|&om| w.spectrum.density(om) * w.frequencies.d_omega)
-        .sum();
-    // Truncation to [0.6, 3.5] wp and random frequencies in bins cost under 1.5% of m0.
-    assert!((4.0 * discrete_m0.sqrt() / 0.092 - 1.0).abs() < 0.015);
-    let seeds = 24;
-    let mut m0_mean = 0.0;
-    for s in 0..seeds {
-        let o = simulate(&c.vessels[0], cond, &c.settings, s, None);
-        // 3-hour record, 200 components: record variance within 6% of the component sum.
-        let (hr, hc) = (o.hs_record, o.hs_components);
-        assert!(
-            (hr / hc - 1.0).abs() < 0.06,
-            "seed {s}: Hs record {hr} vs components {hc}"
-        );
-        m0_mean += (hc / 4.0).powi(2) / seeds as f64;
-    }
-    // E[sum a^2/2] = sum S dw; each seed's sum has a relative sd of ~1/sqrt(N_eff) ~ 0.15.
+    common::campaign(&body).scenario
+}
+
+/// The sea on the record's grid (docs/physics.md section 2): over seeds, the realised Hs scatters
+/// as the chi-square theory for the record says (each component's a^2 is exponential with mean
+/// 2 S dw, so var(m0) = sum (S dw)^2), within 1.5x; and the old 200-component sea scatters several
+/// times more. Over a 3-hour record the recorded elevation's Hs is within 3% of the components'.
+#[test]
+fn realised_hs_scatters_as_a_real_three_hour_record() {
+    let sd_of = |s: &dpmc::scenario::Scenario, seeds: u32| {
+        let c = &s.cases[0].condition;
+        let hs: Vec<f64> = (0..seeds)
+            .map(|k| start(&s.vessels[0], c, &s.settings, k).sea.unwrap().m0().sqrt() * 4.0)
+            .collect();
+        let m = hs.iter().sum::<f64>() / hs.len() as f64;
+        let sd = (hs.iter().map(|h| (h - m).powi(2)).sum::<f64>() / (hs.len() - 1) as f64).sqrt();
+        (m, sd / m)
+    };
+    let grid = sea_case(None, 1707.6);
+    // Theory from the grid itself.
+    let st = start(&grid.vessels[0], &grid.cases[0].condition, &grid.settings, 0);
+    let w = grid.cases[0].condition.waves.as_ref().unwrap();
+    let h = st.waves.as_ref().unwrap();
     assert!(
-        (m0_mean / discrete_m0 - 1.0).abs() < 0.1,
-        "mean m0 {m0_mean} vs {discrete_m0}"
+        h.bins.len() > 4000,
+        "a 3-hour record has thousands of components: {}",
+        h.bins.len()
     );
+    let dw = 2.0 * std::f64::consts::PI / (h.n_fft as f64 * grid.settings.dt);
+    let s_dw: Vec<f64> = h.omega.iter().map(|&om| w.spectrum.density(om) * dw).collect();
+    let m0: f64 = s_dw.iter().sum();
+    let theory = 0.5 * s_dw.iter().map(|x| x * x).sum::<f64>().sqrt() / m0; // sd(Hs)/Hs = sd(m0)/(2 m0)
+    assert!(
+        (4.0 * m0.sqrt() / 0.092 - 1.0).abs() < 0.015,
+        "band keeps Hs: {}",
+        4.0 * m0.sqrt()
+    );
+    let (mean, rel) = sd_of(&grid, 160);
+    eprintln!("grid sea: Hs mean {mean:.4} m, relative sd {rel:.4} (theory {theory:.4})");
+    assert!(rel / theory < 1.5 && theory / rel < 1.5, "sd {rel} vs theory {theory}");
+    assert!(rel < 0.035, "a real 3-hour record: 2-3%");
+    let (_, old) = sd_of(&sea_case(Some(200), 1707.6), 160);
+    eprintln!("200-component sea: relative sd {old:.4}");
+    assert!(
+        old > 2.5 * rel,
+        "200 wide components scatter several times more: {old} vs {rel}"
+    );
+    for seed in 0..3 {
+        let o = simulate(&grid.vessels[0], &grid.cases[0].condition, &grid.settings, seed, None);
+        assert!(
+            (o.hs_record / o.hs_components - 1.0).abs() < 0.03,
+            "{} vs {}",
+            o.hs_record,
+            o.hs_components
+        );
+    }
+}
+
+/// The inverse FFT and the direct sum over the same components give the same record: every
+/// statistic of a DP and a mooring case with waves, gusts and current agrees to round-off.
+#[test]
+fn fft_synthesis_matches_the_direct_sum() {
+    let body = format!(
+        "methods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [30.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\nspreading_s = 4.0\n\
+         [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, gusts = true }}\n\
+         current = {{ speed_mps = 0.03, direction_deg = 100.0 }}\n",
+        common::header(1, 0.05, 100.0, 5.0)
+    );
+    let fft = common::campaign(&body).scenario;
+    let mut direct = fft.clone();
+    direct.settings.synthesis = dpmc::model::Synthesis::DirectSum;
+    for (i, c) in fft.cases.iter().enumerate() {
+        let a = simulate(&fft.vessels[0], &c.condition, &fft.settings, 3, None);
+        let b = simulate(
+            &direct.vessels[0],
+            &direct.cases[i].condition,
+            &direct.settings,
+            3,
+            None,
+        );
+        for col in dpmc::outcome::columns_for(6) {
+            let (x, y) = (col.get(&a), col.get(&b));
+            assert!(
+                (x - y).abs() <= 1e-7 * x.abs().max(1e-6),
+                "{}: fft {x} direct {y}",
+                col.name
+            );
+        }
+    }
 }
 
 /// The decay periods of the moored model (paper Table 25, `data/drillship-1to40/decay.csv`)

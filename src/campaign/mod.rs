@@ -14,7 +14,7 @@ use crate::outcome::MAX_THRUSTERS;
 use crate::scenario::{Case, CaseLabels, Scenario, ScenarioError};
 
 use crate::model::thrusters::ThrustLoss;
-use crate::model::waves::{FrequencySet, Jonswap, Spreading};
+use crate::model::waves::{Jonswap, Spreading};
 use crate::model::{Condition, Current, Gust, Holding, Settings, Vessel, Waves, Wind};
 use crate::units::Froude;
 pub use schema::{CampaignFile, Scale};
@@ -238,7 +238,7 @@ impl Campaign {
             duration: t.duration_s,
             campaign_seed: c.seed,
             initial_offset: None,
-            exact_wave_sums: false,
+            synthesis: Default::default(),
             exceedance_radius: c.exceedance_radius_fs_m / to_full_scale.length(1.0),
         };
         let cells = matrix::cells(
@@ -269,7 +269,7 @@ impl Campaign {
                     vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
                 }
             };
-            let (condition, wind_label) = environment(&spec, file, ei, heading, holding, c.seed, &to_full_scale)?;
+            let (condition, wind_label) = environment(&spec, file, ei, heading, holding, &to_full_scale)?;
             cases.push(Case {
                 vessel: 0,
                 labels: CaseLabels {
@@ -349,7 +349,6 @@ fn environment(
     ei: usize,
     heading_deg: f64,
     holding: Holding,
-    seed: u64,
     to_full: &Froude,
 ) -> Result<(Condition, String), CampaignError> {
     let env = &spec.environments[ei];
@@ -365,12 +364,12 @@ fn environment(
             positive(file, &format!("{k}.hs_m"), w.hs_m)?;
             positive(file, &format!("{k}.tp_s"), w.tp_s)?;
             positive(file, &format!("{k}.gamma"), w.gamma)?;
-            if w.components == 0 || w.components > 100_000 {
+            if let Some(n) = w.components.filter(|&n| n == 0 || n > 1_000_000) {
                 return Err(invalid(
                     file,
                     &format!("{k}.components"),
-                    format!("{} components", w.components),
-                    "use between 1 and 100,000 (typically 100-300)",
+                    format!("a cap of {n} components"),
+                    "leave `components` out (every grid frequency of the record), or cap at 1 to 1,000,000",
                 ));
             }
             if !(w.omega_min_factor > 0.0 && w.omega_max_factor > w.omega_min_factor) {
@@ -388,7 +387,8 @@ fn environment(
                 None => None,
             };
             Some(Waves {
-                frequencies: FrequencySet::new(w.omega_min_factor * wp, w.omega_max_factor * wp, w.components, seed),
+                band: [w.omega_min_factor * wp, w.omega_max_factor * wp],
+                components: w.components,
                 spectrum,
                 spreading,
                 direction: heading_deg.to_radians(),
@@ -411,11 +411,12 @@ fn environment(
                 .label
                 .clone()
                 .unwrap_or_else(|| format!("{}mps_{}deg", w.speed_mps, w.direction_deg));
-            let gust = if w.gust_components > 0 {
-                Some(npd_gust(w, to_full))
-            } else {
-                None
-            };
+            let gust = (w.gusts || w.gust_components.is_some_and(|n| n > 0)).then(|| Gust {
+                mean_speed_fs: to_full.velocity(w.speed_mps),
+                height_fs: w.gust_height_fs_m,
+                to_full: *to_full,
+                components: w.gust_components,
+            });
             Some(Wind {
                 speed: w.speed_mps,
                 direction: direction(heading_deg, w.direction_deg, w.relative_to),
@@ -449,26 +450,6 @@ fn environment(
         },
         label,
     ))
-}
-
-/// NPD gust components between 1/3600 Hz and 0.5 Hz full scale, log-spaced, converted to the
-/// campaign scale (frequency / sqrt(L), speed * sqrt(L)).
-fn npd_gust(w: &schema::WindSpec, to_full: &Froude) -> Gust {
-    let u0_fs = to_full.velocity(w.speed_mps);
-    let n = w.gust_components;
-    let (f_lo, f_hi) = (1.0f64 / 3600.0, 0.5f64);
-    let r = (f_hi / f_lo).ln() / n as f64;
-    let mut omega = Vec::with_capacity(n);
-    let mut amplitude = Vec::with_capacity(n);
-    for k in 0..n {
-        let (fa, fb) = (f_lo * (r * k as f64).exp(), f_lo * (r * (k + 1) as f64).exp());
-        let f = (fa * fb).sqrt();
-        let s = crate::model::environment::npd_spectrum(u0_fs, w.gust_height_fs_m, f);
-        let amp_fs = (2.0 * s * (fb - fa)).sqrt();
-        omega.push(2.0 * std::f64::consts::PI * f * to_full.time(1.0));
-        amplitude.push(amp_fs / to_full.velocity(1.0));
-    }
-    Gust { omega, amplitude }
 }
 
 /// The loss effects a campaign switches on, in a fixed order.

@@ -112,8 +112,12 @@ pub struct WaveSpec {
     pub tp_s: f64,
     #[serde(default = "default_gamma")]
     pub gamma: f64,
-    #[serde(default = "default_components")]
-    pub components: usize,
+    /// Optional cap on the number of wave components. Absent (the default): every frequency of
+    /// the record's grid (dw = 2 pi / (N dt)) in the band is a component, thousands for a 3-hour
+    /// record, which gives a real record's seed-to-seed scatter. Set: the band is split into this
+    /// many blocks of grid bins and one bin per block is kept with the block's width (the old
+    /// few-hundred-component sea: cheaper set-up, but several times too much scatter).
+    pub components: Option<usize>,
     /// Frequency range as multiples of the peak frequency.
     #[serde(default = "default_omega_min")]
     pub omega_min_factor: f64,
@@ -125,9 +129,6 @@ pub struct WaveSpec {
 
 fn default_gamma() -> f64 {
     3.3
-}
-fn default_components() -> usize {
-    200
 }
 fn default_omega_min() -> f64 {
     0.6
@@ -168,9 +169,12 @@ pub struct WindSpec {
     pub direction_deg: f64,
     #[serde(default)]
     pub relative_to: RelativeTo,
-    /// NPD gusts: number of components (0 = steady wind, as the basin's fans).
+    /// NPD gusts on the record's grid (false = steady wind, as the basin's fans).
     #[serde(default)]
-    pub gust_components: usize,
+    pub gusts: bool,
+    /// Optional cap on the number of gust components (as `waves.components`); a positive value
+    /// also switches gusts on.
+    pub gust_components: Option<usize>,
     /// Reference height of the NPD spectrum, full scale (m).
     #[serde(default = "default_gust_height")]
     pub gust_height_fs_m: f64,

@@ -6,6 +6,7 @@ pub mod environment;
 pub mod observer;
 pub mod phasor;
 pub mod sim;
+pub mod synthesis;
 pub mod thrusters;
 pub mod waves;
 
@@ -16,7 +17,7 @@ use allocation::Allocator;
 use environment::{CurrentDrag, WindCoefficients};
 use observer::AxisTuning;
 use thrusters::{ThrustLoss, Thruster};
-use waves::{FrequencySet, Jonswap, Spreading};
+use waves::{Jonswap, Spreading};
 
 /// The vessel: 3-DOF low-frequency model about the CG (Fossen 2021: M nu' + C(nu) nu + D nu = tau),
 /// its wave-frequency response and its loads, at the campaign scale.
@@ -84,7 +85,11 @@ pub enum Holding {
 #[derive(Clone, Debug)]
 pub struct Waves {
     pub spectrum: Jonswap,
-    pub frequencies: FrequencySet,
+    /// Frequency band of the components (rad/s); the components are the record's grid
+    /// frequencies in it (`waves::FrequencyGrid`).
+    pub band: [f64; 2],
+    /// Optional cap on the number of components (campaign key `components`).
+    pub components: Option<usize>,
     pub spreading: Option<Spreading>,
     /// Mean coming-from direction (rad, body axes, 0 = head, +pi/2 = from starboard).
     pub direction: f64,
@@ -100,14 +105,40 @@ pub struct Wind {
     pub gust: Option<Gust>,
 }
 
-/// Gust components from the NPD spectrum, at the campaign scale.
+/// Gusts from the NPD spectrum (docs/physics.md section 4): components on the record's grid
+/// between 1/3600 and 0.5 Hz full scale, Rayleigh amplitudes and random phases per realisation.
 #[derive(Clone, Debug)]
 pub struct Gust {
-    /// Component frequencies (rad/s).
-    pub omega: Vec<f64>,
-    /// RMS-equivalent amplitude sqrt(2 S dw) of each component (m/s); each realisation draws
-    /// Rayleigh amplitudes with this mean square, and random phases.
-    pub amplitude: Vec<f64>,
+    /// 1-hour mean wind speed at 10 m, full scale (m/s), and the spectrum's height (m).
+    pub mean_speed_fs: f64,
+    pub height_fs: f64,
+    /// The campaign's scale to full scale.
+    pub to_full: crate::units::Froude,
+    /// Optional cap on the number of components (campaign key `gust_components`).
+    pub components: Option<usize>,
+}
+
+impl Gust {
+    /// NPD band at the campaign scale (rad/s).
+    pub fn band(&self) -> [f64; 2] {
+        let t = self.to_full.time(1.0);
+        [
+            2.0 * std::f64::consts::PI / 3600.0 * t,
+            2.0 * std::f64::consts::PI * 0.5 * t,
+        ]
+    }
+
+    /// RMS-equivalent amplitude sqrt(2 S dw) (m/s, campaign scale) of a component at `omega`
+    /// (rad/s, campaign scale) standing for a width `d_omega`.
+    pub fn amplitude(&self, omega: f64, d_omega: f64) -> f64 {
+        let t = self.to_full.time(1.0);
+        let (f_fs, df_fs) = (
+            omega / (2.0 * std::f64::consts::PI * t),
+            d_omega / (2.0 * std::f64::consts::PI * t),
+        );
+        let s = environment::npd_spectrum(self.mean_speed_fs, self.height_fs, f_fs);
+        (2.0 * s * df_fs).sqrt() / self.to_full.velocity(1.0)
+    }
 }
 
 /// Uniform current.
@@ -128,6 +159,18 @@ pub struct Condition {
     pub current: Option<Current>,
 }
 
+/// Evaluation of the harmonic sums of a record (docs/physics.md section 2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Synthesis {
+    /// One inverse FFT per signal and realisation, before the time loop.
+    #[default]
+    Fft,
+    /// Phasor recurrence per component and step (exact integer phases).
+    DirectSum,
+    /// One sin/cos per component and step (the slowest; for the benchmark baseline).
+    DirectTrig,
+}
+
 /// Time stepping and what to record.
 #[derive(Clone, Debug)]
 pub struct Settings {
@@ -141,9 +184,10 @@ pub struct Settings {
     /// Start from this CG offset [x, y, psi] (earth frame) at rest instead of the static
     /// equilibrium of the mean loads (decay tests).
     pub initial_offset: Option<[f64; 3]>,
-    /// Evaluate wave sums with one sin/cos per component and step (the benchmark baseline)
-    /// instead of the phasor recurrence; the results agree to ~1e-12 relative.
-    pub exact_wave_sums: bool,
+    /// How wave and gust signals are evaluated: by inverse FFT of the whole record (the
+    /// default) or by a direct sum over components every step (the reference and benchmark
+    /// baseline; the two agree to round-off).
+    pub synthesis: Synthesis,
     /// Radius (m, campaign scale) for `Outcome::time_outside_radius`; campaigns default it to
     /// 5 m full scale (the DNV-ST-0111 excursion criterion), converted to their scale.
     pub exceedance_radius: f64,
@@ -156,5 +200,10 @@ impl Settings {
 
     pub fn record_steps(&self) -> u64 {
         (self.duration / self.dt).round() as u64
+    }
+
+    /// Steps simulated per realisation, warm-up included.
+    pub fn total_steps(&self) -> u64 {
+        self.warmup_steps() + self.record_steps()
     }
 }

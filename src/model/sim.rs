@@ -1,7 +1,8 @@
 //! The time-domain simulation of one realisation (the CPU reference; the WGSL kernel mirrors it).
 //!
 //! Per step of `dt` (the DP control period):
-//! 1. wave sums from the phasor bank: slowly varying drift by Newman's approximation,
+//! 1. wave signals of the step (precomputed for the whole record by inverse FFT, or summed
+//!    directly as the reference): slowly varying drift by Newman's approximation,
 //!    F_j(t) = Re[(sum_i a_i T_ij e^{i th_i}) conj(sum_k a_k e^{i th_k})] (docs/physics.md section 3),
 //!    and wave-frequency motion of the measurement point from the RAOs;
 //! 2. wind (WindCoefficients, relative wind, optional NPD gusts) and current drag on the relative
@@ -18,9 +19,10 @@ use std::f64::consts::PI;
 use super::allocation::Allocation;
 use super::observer::{AxisFilter, AxisState};
 use super::phasor::PhasorBank;
+use super::synthesis::{signal, synthesise, Harmonics, SIGNALS};
 use super::thrusters::{wrap, ThrusterState};
-use super::waves::SeaRealisation;
-use super::{Condition, Holding, Settings, Vessel};
+use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
+use super::{Condition, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::Outcome;
 use crate::rng::{draw, uniform_open, Stream};
 
@@ -87,36 +89,72 @@ impl Moments {
 
 /// The environmental loads that do not depend on the holding system.
 struct Environment<'a> {
-    exact: bool,
     vessel: &'a Vessel,
     cond: &'a Condition,
-    waves: Option<PhasorBank<7>>,
-    gust: Option<PhasorBank<1>>,
+    signals: Signals,
+}
+
+/// Where each step's wave and gust signals come from.
+enum Signals {
+    /// Precomputed for the whole record by inverse FFT.
+    Record { steps: Vec<[f64; SIGNALS]>, next: usize },
+    /// Summed over components every step (the reference).
+    Direct {
+        trig: bool,
+        waves: Option<PhasorBank<7>>,
+        gust: Option<PhasorBank<1>>,
+    },
+}
+
+impl Signals {
+    fn next(&mut self) -> [f64; SIGNALS] {
+        match self {
+            Signals::Record { steps, next } => {
+                let v = steps.get(*next).copied().unwrap_or([0.0; SIGNALS]);
+                *next += 1;
+                v
+            }
+            Signals::Direct { trig, waves, gust } => {
+                let mut v = [0.0; SIGNALS];
+                if let Some(bank) = waves.as_mut() {
+                    let s = if *trig {
+                        bank.sums_exact_and_advance()
+                    } else {
+                        bank.sums_and_advance()
+                    };
+                    let newman = |k: usize| s[k][0] * s[0][0] + s[k][1] * s[0][1];
+                    v[signal::DRIFT..signal::DRIFT + 3].copy_from_slice(&[newman(1), newman(2), newman(3)]);
+                    v[signal::MOTION..signal::MOTION + 3].copy_from_slice(&[s[4][0], s[5][0], s[6][0]]);
+                    v[signal::ELEVATION] = s[0][0];
+                }
+                if let Some(g) = gust.as_mut() {
+                    v[signal::GUST] = g.sums_and_advance()[0][0];
+                }
+                v
+            }
+        }
+    }
 }
 
 /// Wave sums of one step: drift force (body, about CG) and WF motion of the measurement point
-/// [dx, dy, dpsi], and the elevation at the WAMIT origin.
+/// [dx, dy, dpsi], the elevation at the WAMIT origin, and the gust speed.
 struct WaveStep {
     drift: [f64; 3],
     motion: [f64; 3],
     elevation: f64,
-}
-
-/// Per-component coefficients of one realisation's harmonic sums: frequencies (rad/s) and, per
-/// component, the complex coefficients of the 7 wave outputs (elevation; Newman drift sums for X,
-/// Y, N; WF surge, sway, yaw of the measurement point) or of the gust speed.
-#[derive(Clone, Debug, Default)]
-pub struct Harmonics<const K: usize> {
-    pub omega: Vec<f64>,
-    pub coefs: Vec<[[f64; 2]; K]>,
+    gust: f64,
 }
 
 /// Everything a realisation starts from, shared by the CPU loop and the GPU setup.
 #[derive(Clone, Debug)]
 pub struct Start {
     pub sea: Option<SeaRealisation>,
+    /// Wave components on the record's grid: per component, the elevation, Newman drift X, Y, N
+    /// and WF motion x, y, psi coefficients.
     pub waves: Option<Harmonics<7>>,
     pub gust: Option<Harmonics<1>>,
+    /// FFT length of the record's grid.
+    pub n_fft: usize,
     /// Mean environmental load at the start (N, N, N m), body axes.
     pub mean_env: [f64; 3],
     /// Rest position of the CG (earth frame) and the initial CG position and heading.
@@ -132,10 +170,21 @@ pub struct Start {
 /// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
 pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
     let mut sea = None;
+    let steps = settings.total_steps();
+    let n_fft = fft_len(steps);
     let waves = cond.waves.as_ref().map(|w| {
+        let grid = FrequencyGrid::new(
+            w.band[0],
+            w.band[1],
+            settings.dt,
+            steps,
+            w.components,
+            settings.campaign_seed,
+            GridUse::Waves,
+        );
         let s = SeaRealisation::draw(
             &w.spectrum,
-            &w.frequencies,
+            &grid,
             w.direction,
             w.spreading.as_ref(),
             settings.campaign_seed,
@@ -143,7 +192,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         );
         let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
             .map(|i| {
-                let om = w.frequencies.omega[i];
+                let om = grid.omega(i);
                 let (sn, cs) = s.phase[i].sin_cos();
                 let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
                 let t = vessel.hydro.drift_coefficient(om, s.direction[i]);
@@ -162,35 +211,53 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             .collect();
         sea = Some(s);
         Harmonics {
-            omega: w.frequencies.omega.clone(),
+            n_fft,
+            omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
+            bins: grid.bins,
             coefs,
         }
     });
-    let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| Harmonics {
-        omega: g.omega.clone(),
-        coefs: g
-            .amplitude
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
+    let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
+        let [lo, hi] = g.band();
+        let grid = FrequencyGrid::new(
+            lo,
+            hi,
+            settings.dt,
+            steps,
+            g.components,
+            settings.campaign_seed,
+            GridUse::Gust,
+        );
+        let coefs = (0..grid.len())
+            .map(|i| {
+                let a = g.amplitude(grid.omega(i), grid.bin_width);
                 let r = draw(settings.campaign_seed, seed, Stream::Gust, i as u32);
                 let amp = a * (-uniform_open(r[0]).ln()).sqrt();
                 let (sn, cs) = (2.0 * PI * uniform_open(r[1])).sin_cos();
                 [[amp * cs, amp * sn]]
             })
-            .collect(),
+            .collect();
+        Harmonics {
+            n_fft,
+            omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
+            bins: grid.bins,
+            coefs,
+        }
     });
     let env = Environment {
-        exact: false,
         vessel,
         cond,
-        waves: None,
-        gust: None,
+        signals: Signals::Record {
+            steps: Vec::new(),
+            next: 0,
+        },
     };
     let mut mean_env = [0.0; 3];
-    if let (Some(s), Some(w)) = (sea.as_ref(), cond.waves.as_ref()) {
+    if let Some(s) = sea.as_ref() {
         for i in 0..s.amplitude.len() {
-            let t = vessel.hydro.drift_coefficient(w.frequencies.omega[i], s.direction[i]);
+            let t = vessel
+                .hydro
+                .drift_coefficient(waves.as_ref().map_or(0.0, |h| h.omega[i]), s.direction[i]);
             for k in 0..3 {
                 mean_env[k] += s.amplitude[i] * s.amplitude[i] * t[k];
             }
@@ -251,6 +318,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         sea,
         waves,
         gust,
+        n_fft,
         mean_env,
         rest,
         eta,
@@ -263,50 +331,44 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
 
 impl<'a> Environment<'a> {
     fn new(vessel: &'a Vessel, cond: &'a Condition, settings: &Settings, start: &Start) -> Self {
-        Self {
-            exact: settings.exact_wave_sums,
-            vessel,
-            cond,
-            waves: start
-                .waves
-                .as_ref()
-                .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
-            gust: start
-                .gust
-                .as_ref()
-                .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
-        }
+        let signals = match settings.synthesis {
+            Synthesis::Fft => Signals::Record {
+                steps: synthesise(
+                    start.n_fft,
+                    settings.total_steps() as usize,
+                    start.waves.as_ref(),
+                    start.gust.as_ref(),
+                ),
+                next: 0,
+            },
+            direct => Signals::Direct {
+                trig: direct == Synthesis::DirectTrig,
+                waves: start
+                    .waves
+                    .as_ref()
+                    .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
+                gust: start
+                    .gust
+                    .as_ref()
+                    .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
+            },
+        };
+        Self { vessel, cond, signals }
     }
 
     fn wave_step(&mut self) -> WaveStep {
-        match self.waves.as_mut() {
-            None => WaveStep {
-                drift: [0.0; 3],
-                motion: [0.0; 3],
-                elevation: 0.0,
-            },
-            Some(bank) => {
-                let s = if self.exact {
-                    bank.sums_exact_and_advance()
-                } else {
-                    bank.sums_and_advance()
-                };
-                let newman = |k: usize| s[k][0] * s[0][0] + s[k][1] * s[0][1];
-                WaveStep {
-                    drift: [newman(1), newman(2), newman(3)],
-                    motion: [s[4][0], s[5][0], s[6][0]],
-                    elevation: s[0][0],
-                }
-            }
+        let v = self.signals.next();
+        WaveStep {
+            drift: [v[signal::DRIFT], v[signal::DRIFT + 1], v[signal::DRIFT + 2]],
+            motion: [v[signal::MOTION], v[signal::MOTION + 1], v[signal::MOTION + 2]],
+            elevation: v[signal::ELEVATION],
+            gust: v[signal::GUST],
         }
     }
 
-    fn wind_speed(&mut self) -> f64 {
-        let Some(w) = self.cond.wind.as_ref() else {
-            return 0.0;
-        };
-        let gust = self.gust.as_mut().map_or(0.0, |g| g.sums_and_advance()[0][0]);
-        (w.speed + gust).max(0.0)
+    /// Wind speed of this step: mean plus gust, never negative.
+    fn wind_speed(&self, gust: f64) -> f64 {
+        self.cond.wind.as_ref().map_or(0.0, |w| (w.speed + gust).max(0.0))
     }
 
     /// Wind load for a wind speed, vessel heading and body velocity.
@@ -414,7 +476,7 @@ pub fn simulate(
     for step in 0..total {
         let t = step as f64 * dt;
         let w = env.wave_step();
-        let wind_speed = env.wind_speed();
+        let wind_speed = env.wind_speed(w.gust);
         let psi = eta[2];
 
         // Measurement point position (LF + WF), earth frame.

@@ -59,29 +59,98 @@ impl Jonswap {
     }
 }
 
-/// The wave frequencies of one environment, shared by every realisation of a campaign: one
-/// frequency drawn uniformly inside each of N equal bins of [w_lo, w_hi], so the record does not
-/// repeat after 2 pi / dw (docs/physics.md section 2).
-#[derive(Clone, Debug)]
-pub struct FrequencySet {
-    /// Component frequencies (rad/s), ascending.
-    pub omega: Vec<f64>,
-    /// Bin width dw (rad/s).
+/// The frequencies of a record: components on the record's own grid w_k = k dw,
+/// dw = 2 pi / (N dt), N = `n_fft` >= the steps of the record (a power of two), so the record is
+/// exactly periodic in N dt and its signals are one inverse FFT each (docs/physics.md section 2).
+/// Every grid frequency in the band is a component, unless a cap is set: then the band is split
+/// into blocks of m grid bins and one bin per block is kept, drawn from the campaign seed, with
+/// the block's width m dw (the old "one random frequency per bin" sea, on the grid).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrequencyGrid {
+    pub n_fft: usize,
+    /// Grid spacing dw = 2 pi / (N dt) (rad/s).
     pub d_omega: f64,
+    /// FFT bin k of each component (0 < k < N / 2), ascending.
+    pub bins: Vec<usize>,
+    /// Spectral width each component stands for (rad/s): dw, or m dw when capped.
+    pub bin_width: f64,
 }
 
-impl FrequencySet {
-    /// The jitter inside each bin comes from the campaign seed alone (stream `Frequencies`),
-    /// so every realisation and every backend sees the same set.
-    pub fn new(omega_lo: f64, omega_hi: f64, n: usize, campaign_seed: u64) -> Self {
-        let d_omega = (omega_hi - omega_lo) / n as f64;
-        let omega = (0..n)
-            .map(|i| {
-                let u = uniform_open(draw(campaign_seed, 0, Stream::Frequencies, i as u32)[0]);
-                omega_lo + (i as f64 + u) * d_omega
-            })
-            .collect();
-        Self { omega, d_omega }
+/// Which random offsets a capped grid uses (independent streams for waves and gusts).
+#[derive(Clone, Copy, Debug)]
+pub enum GridUse {
+    Waves = 0,
+    Gust = 1,
+}
+
+/// FFT length for a record of `steps` steps: the next power of two (at least 2).
+pub fn fft_len(steps: u64) -> usize {
+    (steps as usize).next_power_of_two().max(2)
+}
+
+impl FrequencyGrid {
+    /// Components between `omega_lo` and `omega_hi` (rad/s) for a record of `steps` steps of
+    /// `dt` (s). Frequencies at or above Nyquist (pi / dt) are dropped.
+    pub fn new(
+        omega_lo: f64,
+        omega_hi: f64,
+        dt: f64,
+        steps: u64,
+        cap: Option<usize>,
+        campaign_seed: u64,
+        using: GridUse,
+    ) -> Self {
+        let n_fft = fft_len(steps);
+        let d_omega = 2.0 * PI / (n_fft as f64 * dt);
+        let k_lo = ((omega_lo / d_omega).ceil() as usize).max(1);
+        let k_hi = ((omega_hi / d_omega).floor() as usize).min(n_fft / 2 - 1);
+        if k_hi < k_lo {
+            return Self {
+                n_fft,
+                d_omega,
+                bins: Vec::new(),
+                bin_width: d_omega,
+            };
+        }
+        let count = k_hi - k_lo + 1;
+        match cap {
+            Some(c) if c > 0 && c < count => {
+                let m = count.div_ceil(c);
+                let blocks = count / m;
+                let bins = (0..blocks)
+                    .map(|j| {
+                        let index = (using as u32) << 24 | j as u32;
+                        let u = uniform_open(draw(campaign_seed, 0, Stream::Frequencies, index)[0]);
+                        k_lo + j * m + ((u * m as f64) as usize).min(m - 1)
+                    })
+                    .collect();
+                Self {
+                    n_fft,
+                    d_omega,
+                    bins,
+                    bin_width: m as f64 * d_omega,
+                }
+            }
+            _ => Self {
+                n_fft,
+                d_omega,
+                bins: (k_lo..=k_hi).collect(),
+                bin_width: d_omega,
+            },
+        }
+    }
+
+    /// Frequency of component i (rad/s).
+    pub fn omega(&self, i: usize) -> f64 {
+        self.bins[i] as f64 * self.d_omega
+    }
+
+    pub fn len(&self) -> usize {
+        self.bins.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.bins.is_empty()
     }
 }
 
@@ -137,21 +206,22 @@ impl SeaRealisation {
     /// Rayleigh variable, E[a^2] = 2 S dw), eps_i = 2 pi u2, direction = mean + spread(u3).
     pub fn draw(
         spectrum: &Jonswap,
-        freqs: &FrequencySet,
+        freqs: &FrequencyGrid,
         mean_direction: f64,
         spreading: Option<&Spreading>,
         campaign_seed: u64,
         wave_seed: u32,
     ) -> Self {
-        let n = freqs.omega.len();
+        let n = freqs.len();
         let mut out = Self {
             amplitude: Vec::with_capacity(n),
             phase: Vec::with_capacity(n),
             direction: Vec::with_capacity(n),
         };
-        for (i, &w) in freqs.omega.iter().enumerate() {
+        for i in 0..n {
+            let w = freqs.omega(i);
             let r = draw(campaign_seed, wave_seed, Stream::WaveComponents, i as u32);
-            let mean_square = 2.0 * spectrum.density(w) * freqs.d_omega;
+            let mean_square = 2.0 * spectrum.density(w) * freqs.bin_width;
             out.amplitude.push((mean_square * -uniform_open(r[0]).ln()).sqrt());
             out.phase.push(2.0 * PI * uniform_open(r[1]));
             out.direction

@@ -18,8 +18,6 @@ type V4 = [f32; 4];
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct GpuGlobals {
-    pub n_wave: u32,
-    pub n_gust: u32,
     pub steps_per_dispatch: u32,
     pub total_steps: u32,
     pub warm_steps: u32,
@@ -27,11 +25,8 @@ pub struct GpuGlobals {
     pub dt: f32,
     /// Squared exceedance radius (m^2) for `time_outside_radius`.
     pub exceedance_radius2: f32,
-    /// 1: wave coefficients are per-condition factors times per-realisation amplitudes.
-    pub factored: u32,
     pub pad0: u32,
     pub pad1: u32,
-    pub pad2: u32,
 }
 
 /// A struct of named f32 fields, mirrored by a WGSL struct of the same name and fields (units
@@ -168,17 +163,7 @@ pub mod slot {
 
 /// The kernel's bind group 0, by slot: the WGSL variable bound at each index (a naga test checks
 /// the shader binds these names at these slots).
-pub const BINDINGS: [&str; 9] = [
-    "g",
-    "conditions",
-    "wave_inc",
-    "wave_coef",
-    "gust_inc",
-    "gust_coef",
-    "states",
-    "wave_amp",
-    "wave_base",
-];
+pub const BINDINGS: [&str; 4] = ["g", "conditions", "states", "series"];
 
 fn v4(a: [f64; 4]) -> V4 {
     a.map(|x| x as f32)
@@ -411,26 +396,15 @@ pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuSta
 }
 
 /// The kernel's globals for a batch.
-pub fn globals(
-    settings: &Settings,
-    n_wave: usize,
-    n_gust: usize,
-    steps_per_dispatch: u32,
-    n_realisations: usize,
-    factored: bool,
-) -> GpuGlobals {
+pub fn globals(settings: &Settings, steps_per_dispatch: u32, n_realisations: usize) -> GpuGlobals {
     GpuGlobals {
-        n_wave: n_wave as u32,
-        n_gust: n_gust as u32,
         steps_per_dispatch,
-        total_steps: (settings.warmup_steps() + settings.record_steps()) as u32,
+        total_steps: settings.total_steps() as u32,
         warm_steps: settings.warmup_steps() as u32,
         n_realisations: n_realisations as u32,
         dt: settings.dt as f32,
         exceedance_radius2: (settings.exceedance_radius * settings.exceedance_radius) as f32,
-        factored: factored as u32,
         pad0: 0,
         pad1: 0,
-        pad2: 0,
     }
 }

@@ -7,6 +7,7 @@
 //! the CPU path runs, and uploaded as f32 coefficients.
 
 pub mod layout;
+pub mod signals;
 
 use std::time::Instant;
 
@@ -37,6 +38,9 @@ pub fn philox_test_source() -> String {
 /// Loop iterations one invocation may spend in one dispatch (lavapipe stops at 65,535 in total,
 /// silently: docs/physics.md section 9).
 const ITERATION_BUDGET: u32 = 30_000;
+/// Loop iterations of one time step of the kernel, at most (observer, allocation sweeps,
+/// thrusters and interaction pairs, wind table).
+const STEP_ITERATIONS: u32 = 300;
 
 /// Which adapter to use.
 #[derive(Clone, Debug)]
@@ -71,6 +75,7 @@ pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
+    fft: signals::FftPipelines,
 }
 
 impl GpuContext {
@@ -120,6 +125,7 @@ impl GpuContext {
         }))
         .with_context(|| format!("cannot open a device on {}", info.name))?;
         let pipeline = compile(&device, "sim.wgsl", &sim_source())?;
+        let fft = signals::FftPipelines::new(&device)?;
         Ok(Self {
             info,
             limits,
@@ -127,6 +133,7 @@ impl GpuContext {
             device,
             queue,
             pipeline,
+            fft,
         })
     }
 
@@ -145,12 +152,13 @@ impl GpuContext {
     }
 
     /// Largest batch whose buffers fit the adapter's per-binding limit.
-    fn batch_limit(&self, sizes: &BatchSizes) -> usize {
+    fn batch_limit(&self, scenario: &Scenario) -> usize {
         let max_binding =
             (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size) as usize;
-        let per = (sizes.n_wave.max(1) * if sizes.factored { 8 } else { 64 })
-            .max(sizes.n_gust.max(1) * 8)
-            .max(std::mem::size_of::<GpuState>());
+        let steps = scenario.settings.total_steps() as usize;
+        let n_fft = crate::model::waves::fft_len(steps as u64);
+        // An upper bound of the components: every grid bin below Nyquist.
+        let per = signals::bytes_per_realisation(n_fft, steps, 0).max(std::mem::size_of::<GpuState>());
         (max_binding / per).clamp(1, 65_535 * 64)
     }
 
@@ -173,14 +181,13 @@ impl GpuContext {
                 });
             }
         }
-        let sizes = BatchSizes::of(scenario, batch);
-        let limit = self.batch_limit(&sizes);
+        let limit = self.batch_limit(scenario);
         let mut out = Vec::with_capacity(batch.len());
         let mut seconds = 0.0;
         let mut how = "wall";
         for chunk in batch.chunks(limit) {
             let (o, s, h) = self
-                .run_chunk(scenario, chunk, &sizes)
+                .run_chunk(scenario, chunk)
                 .map_err(|e| BackendError::Device(format!("{e:#}")))?;
             out.extend(o);
             seconds += s;
@@ -195,16 +202,22 @@ impl GpuContext {
         &self,
         scenario: &Scenario,
         batch: &[Realisation],
-        sizes: &BatchSizes,
     ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
         self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let result = (|| {
-            let packed = Packed::new(scenario, batch, sizes);
+            let packed = Packed::new(scenario, batch);
             let buffers = Buffers::upload(&self.device, &packed);
             let bind = buffers.bind_group(&self.device, &self.pipeline);
             let timer = Timer::new(self);
             let wall = Instant::now();
+            // The signals of every step first (fft.wgsl), then the time loop (sim.wgsl).
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("signals") });
+            signals::encode(&self.device, &self.fft, &mut enc, &packed.signals, &buffers.series);
+            self.queue.submit([enc.finish()]);
+            self.wait()?;
             self.dispatch_all(&packed.globals, &bind, &buffers, timer.as_ref())?;
             let (secs, how) = match &timer {
                 Some(t) => t
@@ -282,58 +295,19 @@ impl GpuContext {
     }
 }
 
-/// Component counts of a batch: every case is padded to the largest.
-struct BatchSizes {
-    n_wave: usize,
-    n_gust: usize,
-    factored: bool,
-}
-
-impl BatchSizes {
-    fn of(scenario: &Scenario, batch: &[Realisation]) -> Self {
-        let cases = &scenario.cases;
-        Self {
-            n_wave: cases
-                .iter()
-                .map(|c| c.condition.waves.as_ref().map_or(0, |w| w.frequencies.omega.len()))
-                .max()
-                .unwrap_or(0),
-            n_gust: cases
-                .iter()
-                .map(|c| {
-                    c.condition
-                        .wind
-                        .as_ref()
-                        .and_then(|w| w.gust.as_ref())
-                        .map_or(0, |g| g.omega.len())
-                })
-                .max()
-                .unwrap_or(0),
-            factored: factored(scenario, batch),
-        }
-    }
-}
-
-/// A batch packed into the kernel's layout: per case (vessel, loads, holding; phase increments;
-/// for long-crested seas the RAO and drift factors) and per realisation (state; wave and gust
-/// coefficients).
+/// A batch packed into the kernels' layouts: per case (vessel, loads, holding), per realisation
+/// (initial state) and the inputs of its wave and gust signals.
 struct Packed {
     starts: Vec<Start>,
     globals: GpuGlobals,
     conditions: Vec<GpuCondition>,
-    wave_inc: Vec<[u32; 2]>,
-    gust_inc: Vec<[u32; 2]>,
-    wave_base: Vec<[f32; 4]>,
-    wave_coef: Vec<[f32; 4]>,
-    wave_amp: Vec<[f32; 2]>,
-    gust_coef: Vec<[f32; 2]>,
     states: Vec<GpuState>,
+    signals: signals::SignalInputs,
 }
 
 impl Packed {
-    fn new(scenario: &Scenario, batch: &[Realisation], sizes: &BatchSizes) -> Self {
+    fn new(scenario: &Scenario, batch: &[Realisation]) -> Self {
         let settings = &scenario.settings;
-        let (n_wave, n_gust) = (sizes.n_wave, sizes.n_gust);
         let starts: Vec<Start> = batch
             .par_iter()
             .map(|r| {
@@ -345,129 +319,44 @@ impl Packed {
                 )
             })
             .collect();
-        // Cases in the batch, and their phase increments (the frequency set is shared per case).
+        // Cases in the batch: each gets a slot in `conditions`.
         let mut slot_of = vec![u32::MAX; scenario.cases.len()];
-        let mut cases_in_batch: Vec<usize> = Vec::new();
         let mut conditions: Vec<GpuCondition> = Vec::new();
-        let mut wave_inc: Vec<[u32; 2]> = Vec::new();
-        let mut gust_inc: Vec<[u32; 2]> = Vec::new();
-        let inc_words = |omega: &[f64], n: usize| -> Vec<[u32; 2]> {
-            (0..n)
-                .map(|i| {
-                    let p = omega
-                        .get(i)
-                        .map_or(0, |&w| crate::model::phasor::phase_increment(w, settings.dt));
-                    [p as u32, (p >> 32) as u32]
-                })
-                .collect()
-        };
         for (r, st) in batch.iter().zip(&starts) {
             if slot_of[r.condition] == u32::MAX {
                 slot_of[r.condition] = conditions.len() as u32;
-                cases_in_batch.push(r.condition);
                 let cond = &scenario.cases[r.condition].condition;
                 conditions.push(layout::condition(scenario.vessel_of(r.condition), cond, st));
-                wave_inc.extend(inc_words(st.waves.as_ref().map_or(&[][..], |h| &h.omega), n_wave));
-                gust_inc.extend(inc_words(st.gust.as_ref().map_or(&[][..], |h| &h.omega), n_gust));
             }
         }
-        let factored = sizes.factored;
-        let wave_base = if factored {
-            wave_factors(scenario, &cases_in_batch, n_wave)
-        } else {
-            vec![[0.0; 4]; 3]
-        };
-        let per_realisation = if factored { 0 } else { n_wave.max(1) * 4 };
-        let mut wave_coef: Vec<[f32; 4]> = vec![[0.0; 4]; (batch.len() * per_realisation).max(1)];
-        let mut wave_amp: Vec<[f32; 2]> = vec![[0.0; 2]; if factored { batch.len() * n_wave.max(1) } else { 1 }];
-        let mut gust_coef: Vec<[f32; 2]> = vec![[0.0; 2]; batch.len() * n_gust.max(1)];
-        let mut states: Vec<GpuState> = Vec::with_capacity(batch.len());
-        for (k, (r, st)) in batch.iter().zip(&starts).enumerate() {
-            if let (Some(h), true) = (&st.waves, factored) {
-                for (i, c) in h.coefs.iter().enumerate() {
-                    wave_amp[k * n_wave + i] = [c[0][0] as f32, c[0][1] as f32];
-                }
-            } else if let Some(h) = &st.waves {
-                for (i, c) in h.coefs.iter().enumerate() {
-                    let f = |a: [f64; 2]| [a[0] as f32, a[1] as f32];
-                    let base = (k * n_wave + i) * 4;
-                    let [a, b, cc, d, e, ff, gg] = c.map(f);
-                    wave_coef[base] = [a[0], a[1], b[0], b[1]];
-                    wave_coef[base + 1] = [cc[0], cc[1], d[0], d[1]];
-                    wave_coef[base + 2] = [e[0], e[1], ff[0], ff[1]];
-                    wave_coef[base + 3] = [gg[0], gg[1], 0.0, 0.0];
-                }
-            }
-            if let Some(h) = &st.gust {
-                for (i, c) in h.coefs.iter().enumerate() {
-                    gust_coef[k * n_gust + i] = [c[0][0] as f32, c[0][1] as f32];
-                }
-            }
-            let dp = matches!(
-                scenario.cases[r.condition].condition.holding,
-                crate::model::Holding::Dp(_)
-            );
-            states.push(layout::state(
-                st,
-                scenario.vessel_of(r.condition),
-                slot_of[r.condition],
-                dp,
-            ));
-        }
-        if wave_inc.is_empty() {
-            wave_inc.push([0, 0]);
-        }
-        if gust_inc.is_empty() {
-            gust_inc.push([0, 0]);
-        }
-        let per_step = n_wave as u32 + n_gust as u32 + 300;
-        let steps_per_dispatch = (ITERATION_BUDGET / per_step).max(1);
+        let states = batch
+            .iter()
+            .zip(&starts)
+            .map(|(r, st)| {
+                let dp = matches!(
+                    scenario.cases[r.condition].condition.holding,
+                    crate::model::Holding::Dp(_)
+                );
+                layout::state(st, scenario.vessel_of(r.condition), slot_of[r.condition], dp)
+            })
+            .collect();
+        let signals = signals::SignalInputs::pack(scenario, batch, &starts, &slot_of, conditions.len());
+        let steps_per_dispatch = (ITERATION_BUDGET / STEP_ITERATIONS).max(1);
         Self {
-            globals: layout::globals(settings, n_wave, n_gust, steps_per_dispatch, batch.len(), factored),
+            globals: layout::globals(settings, steps_per_dispatch, batch.len()),
             starts,
             conditions,
-            wave_inc,
-            gust_inc,
-            wave_base,
-            wave_coef,
-            wave_amp,
-            gust_coef,
             states,
+            signals,
         }
     }
-}
-
-/// Long-crested seas: every realisation of a case shares its RAOs and drift coefficients, so
-/// only the complex amplitude (8 bytes per component) is per realisation and the per-case factors
-/// sit here, 3 vec4 per case and component: [tx, ty, tn, hx.re], [hx.im, hy.re, hy.im, hn.re],
-/// [hn.im, -, -, -]. (Spread seas give each component its own direction: then the full 7
-/// complex coefficients travel per realisation.)
-fn wave_factors(scenario: &Scenario, cases_in_batch: &[usize], n_wave: usize) -> Vec<[f32; 4]> {
-    let mut base = vec![[0.0; 4]; cases_in_batch.len() * n_wave.max(1) * 3];
-    for (slot, &ci) in cases_in_batch.iter().enumerate() {
-        let Some(w) = &scenario.cases[ci].condition.waves else {
-            continue;
-        };
-        let v = scenario.vessel_of(ci);
-        for (i, &om) in w.frequencies.omega.iter().enumerate() {
-            let t = v.hydro.drift_coefficient(om, w.direction).map(|x| x as f32);
-            let h = v
-                .hydro
-                .point_rao(om, w.direction, v.measurement_point)
-                .map(|c| c.map(|x| x as f32));
-            let b = (slot * n_wave + i) * 3;
-            base[b] = [t[0], t[1], t[2], h[0][0]];
-            base[b + 1] = [h[0][1], h[1][0], h[1][1], h[2][0]];
-            base[b + 2] = [h[2][1], 0.0, 0.0, 0.0];
-        }
-    }
-    base
 }
 
 /// The batch's device buffers, one per binding of `layout::BINDINGS`, and the readback buffer.
 struct Buffers {
     bound: Vec<wgpu::Buffer>,
     states: wgpu::Buffer,
+    series: wgpu::Buffer,
     readback: wgpu::Buffer,
 }
 
@@ -483,6 +372,12 @@ impl Buffers {
         let storage = wgpu::BufferUsages::STORAGE;
         let state_bytes: &[u8] = bytemuck::cast_slice(&p.states);
         let states = make("states", state_bytes, storage | wgpu::BufferUsages::COPY_SRC);
+        let series = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("series"),
+            size: (p.states.len() * p.signals.steps * 32).max(32) as u64,
+            usage: storage,
+            mapped_at_creation: false,
+        });
         let readback = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size: state_bytes.len() as u64,
@@ -494,19 +389,15 @@ impl Buffers {
             .map(|&name| match name {
                 "g" => make(name, bytemuck::bytes_of(&p.globals), wgpu::BufferUsages::UNIFORM),
                 "conditions" => make(name, bytemuck::cast_slice(&p.conditions), storage),
-                "wave_inc" => make(name, bytemuck::cast_slice(&p.wave_inc), storage),
-                "wave_coef" => make(name, bytemuck::cast_slice(&p.wave_coef), storage),
-                "gust_inc" => make(name, bytemuck::cast_slice(&p.gust_inc), storage),
-                "gust_coef" => make(name, bytemuck::cast_slice(&p.gust_coef), storage),
                 "states" => states.clone(),
-                "wave_amp" => make(name, bytemuck::cast_slice(&p.wave_amp), storage),
-                "wave_base" => make(name, bytemuck::cast_slice(&p.wave_base), storage),
+                "series" => series.clone(),
                 other => unreachable!("layout::BINDINGS names an unknown buffer {other}"),
             })
             .collect();
         Self {
             bound,
             states,
+            series,
             readback,
         }
     }
@@ -569,20 +460,21 @@ impl Timer {
     }
 }
 
-/// Whether a batch can use the factored wave layout: no case in it has spread seas.
-fn factored(scenario: &Scenario, batch: &[Realisation]) -> bool {
-    batch.iter().all(|r| {
-        scenario.cases[r.condition]
-            .condition
-            .waves
-            .as_ref()
-            .is_none_or(|w| w.spreading.is_none())
-    })
-}
-
 /// Compile a WGSL compute shader with entry point `main`; a rejected shader is an error naming it,
 /// not a panic.
 fn compile(device: &wgpu::Device, label: &str, source: &str) -> anyhow::Result<wgpu::ComputePipeline> {
+    compile_with(device, label, source, "main", None)
+}
+
+/// Compile entry point `entry` of a WGSL module, with an explicit pipeline layout or the
+/// shader's own.
+fn compile_with(
+    device: &wgpu::Device,
+    label: &str,
+    source: &str,
+    entry: &str,
+    layout: Option<&wgpu::PipelineLayout>,
+) -> anyhow::Result<wgpu::ComputePipeline> {
     device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
@@ -590,9 +482,9 @@ fn compile(device: &wgpu::Device, label: &str, source: &str) -> anyhow::Result<w
     });
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(label),
-        layout: None,
+        layout,
         module: &module,
-        entry_point: Some("main"),
+        entry_point: Some(entry),
         compilation_options: Default::default(),
         cache: None,
     });

@@ -1,0 +1,119 @@
+//! The wave and gust signals of a whole record, by inverse FFT (docs/physics.md section 2).
+//!
+//! Components sit on the record's grid w_k = 2 pi k / (N dt), so every harmonic sum
+//! z(t_n) = sum_k c_k e^{i w_k t_n} is the unnormalised inverse DFT of the coefficients placed at
+//! bins k. Six complex transforms give the eight signals of every step: the elevation sum S_0 and
+//! the three Newman drift sums S_X, S_Y, S_N (complex: the drift is Re[S_j conj(S_0)]), and four
+//! real signals packed two to a transform by Hermitian symmetry (Re sum A e^{iwt} is the
+//! transform of A/2 at k and conj(A)/2 at N - k): WF surge + i WF sway, WF yaw + i gust speed.
+
+use std::sync::{Arc, Mutex, OnceLock};
+
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+
+/// Index of each signal in a step's `[f64; SIGNALS]`.
+pub mod signal {
+    /// Slowly varying drift X, Y, N (N, N, N m), body axes: 3 entries.
+    pub const DRIFT: usize = 0;
+    /// Wave-frequency motion of the measurement point x, y (m), psi (rad): 3 entries.
+    pub const MOTION: usize = 3;
+    /// Wave elevation at the WAMIT origin (m).
+    pub const ELEVATION: usize = 6;
+    /// Gust speed added to the mean wind (m/s).
+    pub const GUST: usize = 7;
+}
+pub const SIGNALS: usize = 8;
+
+/// Complex coefficients of one realisation's components on an FFT grid of `n_fft` bins: per
+/// component its bin and K complex coefficients.
+#[derive(Clone, Debug, Default)]
+pub struct Harmonics<const K: usize> {
+    pub n_fft: usize,
+    pub bins: Vec<usize>,
+    /// Frequencies (rad/s), bins x dw.
+    pub omega: Vec<f64>,
+    pub coefs: Vec<[[f64; 2]; K]>,
+}
+
+fn plan(n: usize) -> Arc<dyn Fft<f64>> {
+    static PLANNER: OnceLock<Mutex<FftPlanner<f64>>> = OnceLock::new();
+    PLANNER
+        .get_or_init(|| Mutex::new(FftPlanner::new()))
+        .lock()
+        .expect("FFT planner lock")
+        .plan_fft_inverse(n)
+}
+
+fn c(v: [f64; 2]) -> Complex64 {
+    Complex64::new(v[0], v[1])
+}
+
+/// The signals of `steps` steps (steps <= n_fft) from the wave coefficients (7 per component:
+/// elevation, drift X, Y, N, WF motion x, y, psi) and the gust coefficients (1 per component).
+pub fn synthesise(
+    n_fft: usize,
+    steps: usize,
+    waves: Option<&Harmonics<7>>,
+    gust: Option<&Harmonics<1>>,
+) -> Vec<[f64; SIGNALS]> {
+    assert!(
+        steps <= n_fft,
+        "a record of {steps} steps needs an FFT of at least that length"
+    );
+    let zero = Complex64::new(0.0, 0.0);
+    let i = Complex64::new(0.0, 1.0);
+    let mut s: [Vec<Complex64>; 6] = std::array::from_fn(|_| vec![zero; n_fft]);
+    if let Some(h) = waves {
+        assert_eq!(h.n_fft, n_fft);
+        for (&k, cf) in h.bins.iter().zip(&h.coefs) {
+            for j in 0..4 {
+                s[j][k] += c(cf[j]);
+            }
+            let (a, b, p) = (c(cf[4]), c(cf[5]), c(cf[6]));
+            s[4][k] += 0.5 * (a + i * b);
+            s[4][n_fft - k] += 0.5 * (a.conj() + i * b.conj());
+            s[5][k] += 0.5 * p;
+            s[5][n_fft - k] += 0.5 * p.conj();
+        }
+    }
+    if let Some(h) = gust {
+        assert_eq!(h.n_fft, n_fft);
+        for (&k, cf) in h.bins.iter().zip(&h.coefs) {
+            let g = c(cf[0]);
+            s[5][k] += 0.5 * i * g;
+            s[5][n_fft - k] += 0.5 * i * g.conj();
+        }
+    }
+    let fft = plan(n_fft);
+    let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
+    let active = [
+        waves.is_some(),
+        waves.is_some(),
+        waves.is_some(),
+        waves.is_some(),
+        waves.is_some(),
+        waves.is_some() || gust.is_some(),
+    ];
+    for (buf, on) in s.iter_mut().zip(active) {
+        if on {
+            fft.process_with_scratch(buf, &mut scratch);
+        }
+    }
+    (0..steps)
+        .map(|n| {
+            let s0 = s[0][n];
+            let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
+            [
+                newman(s[1][n]),
+                newman(s[2][n]),
+                newman(s[3][n]),
+                s[4][n].re,
+                s[4][n].im,
+                s[5][n].re,
+                s0.re,
+                s[5][n].im,
+            ]
+        })
+        .collect()
+}
