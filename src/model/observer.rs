@@ -65,6 +65,32 @@ fn expm(a: SMatrix<f64, 6, 6>) -> SMatrix<f64, 6, 6> {
 }
 
 impl AxisFilter {
+    /// The filter of a tuning and step, computed once and then taken from a process-wide cache
+    /// (the Riccati iteration costs more than many steps; every realisation of a case shares it).
+    pub fn cached(t: &AxisTuning, dt: f64) -> Self {
+        use std::collections::HashMap;
+        use std::sync::{Mutex, OnceLock};
+        static CACHE: OnceLock<Mutex<HashMap<[u64; 8], AxisFilter>>> = OnceLock::new();
+        let key = [
+            t.mass,
+            t.hf_omega,
+            t.hf_damping,
+            t.lf_noise,
+            t.hf_noise,
+            t.measurement_noise,
+            t.bias_noise,
+            dt,
+        ]
+        .map(f64::to_bits);
+        let cache = CACHE.get_or_init(Default::default);
+        if let Some(f) = cache.lock().expect("filter cache").get(&key) {
+            return *f;
+        }
+        let f = Self::new(t, dt);
+        cache.lock().expect("filter cache").insert(key, f);
+        f
+    }
+
     pub fn new(t: &AxisTuning, dt: f64) -> Self {
         let (w0, eps) = (t.hf_omega, t.hf_damping);
         // Augmented [A B; 0 0] gives Phi and the zero-order-hold input vector together.

@@ -55,13 +55,26 @@ impl Trace {
     }
 }
 
-fn rot(psi: f64, v: [f64; 2]) -> [f64; 2] {
-    let (s, c) = psi.sin_cos();
-    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+/// The rotation R(psi) from body to earth axes, with its sine and cosine taken once.
+#[derive(Clone, Copy)]
+struct Rot {
+    s: f64,
+    c: f64,
 }
 
-fn rot_t(psi: f64, v: [f64; 2]) -> [f64; 2] {
-    rot(-psi, v)
+impl Rot {
+    fn of(psi: f64) -> Self {
+        let (s, c) = psi.sin_cos();
+        Self { s, c }
+    }
+    /// R(psi) v: body to earth.
+    fn apply(&self, v: [f64; 2]) -> [f64; 2] {
+        [self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]]
+    }
+    /// R(psi)^T v: earth to body.
+    fn apply_t(&self, v: [f64; 2]) -> [f64; 2] {
+        [self.c * v[0] + self.s * v[1], -self.s * v[0] + self.c * v[1]]
+    }
 }
 
 /// Running sums of a scalar.
@@ -92,6 +105,10 @@ struct Environment<'a> {
     vessel: &'a Vessel,
     cond: &'a Condition,
     signals: Signals,
+    /// cos and sin of the wind's coming-from direction.
+    wind_dir: [f64; 2],
+    /// Water velocity of the current, earth frame (m/s).
+    water: [f64; 2],
 }
 
 /// Where each step's wave and gust signals come from.
@@ -244,14 +261,14 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             coefs,
         }
     });
-    let env = Environment {
+    let env = Environment::with_signals(
         vessel,
         cond,
-        signals: Signals::Record {
+        Signals::Record {
             steps: Vec::new(),
             next: 0,
         },
-    };
+    );
     let mut mean_env = [0.0; 3];
     if let Some(s) = sea.as_ref() {
         for i in 0..s.amplitude.len() {
@@ -263,8 +280,9 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             }
         }
     }
-    let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), 0.0, [0.0; 3]);
-    let hull = env.hull_load(env.relative_velocity(0.0, [0.0; 3]));
+    let level = Rot::of(0.0);
+    let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), &level, [0.0; 3]);
+    let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]));
     for k in 0..3 {
         mean_env[k] += wind[k] + hull[k];
     }
@@ -289,7 +307,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         }
     });
     let eta = [rest[0] + offset[0], rest[1] + offset[1], offset[2]];
-    let p = rot(eta[2], rmp);
+    let p = Rot::of(eta[2]).apply(rmp);
     let mp0 = [eta[0] + p[0], eta[1] + p[1], eta[2]];
     // The observer starts at the equilibrium: LF estimate at the offset, bias holding the mean
     // load (earth frame; heading is zero at the start).
@@ -299,7 +317,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
     let mut thrusters = ThrusterState::new(n_thr);
     let mut filters = None;
     if let Holding::Dp(d) = &cond.holding {
-        filters = Some(std::array::from_fn(|k| AxisFilter::new(&d.observer[k], settings.dt)));
+        filters = Some(std::array::from_fn(|k| AxisFilter::cached(&d.observer[k], settings.dt)));
         // Integral action starts already holding the mean load.
         for k in 0..3 {
             if d.gains.i[k] > 0.0 {
@@ -353,7 +371,19 @@ impl<'a> Environment<'a> {
                     .map(|h| PhasorBank::new(&h.omega, settings.dt, &h.coefs)),
             },
         };
-        Self { vessel, cond, signals }
+        Self::with_signals(vessel, cond, signals)
+    }
+
+    fn with_signals(vessel: &'a Vessel, cond: &'a Condition, signals: Signals) -> Self {
+        let wind_dir = cond.wind.as_ref().map_or([1.0, 0.0], |w| [w.direction.cos(), w.direction.sin()]);
+        let water = cond.current.map_or([0.0; 2], |c| [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]);
+        Self {
+            vessel,
+            cond,
+            signals,
+            wind_dir,
+            water,
+        }
     }
 
     fn wave_step(&mut self) -> WaveStep {
@@ -372,13 +402,13 @@ impl<'a> Environment<'a> {
     }
 
     /// Wind load for a wind speed, vessel heading and body velocity.
-    fn wind_load(&self, speed: f64, psi: f64, nu: [f64; 3]) -> [f64; 3] {
-        let Some(w) = self.cond.wind.as_ref() else {
+    fn wind_load(&self, speed: f64, r: &Rot, nu: [f64; 3]) -> [f64; 3] {
+        if self.cond.wind.is_none() {
             return [0.0; 3];
-        };
+        }
         // Air velocity (earth frame) for a wind coming from `direction`, then relative to the hull.
-        let air = [-speed * w.direction.cos(), -speed * w.direction.sin()];
-        let a = rot_t(psi, air);
+        let air = [-speed * self.wind_dir[0], -speed * self.wind_dir[1]];
+        let a = r.apply_t(air);
         let rel = [a[0] - nu[0], a[1] - nu[1]];
         let v = rel[0].hypot(rel[1]);
         if v == 0.0 {
@@ -388,11 +418,11 @@ impl<'a> Environment<'a> {
     }
 
     /// Body velocity relative to the water.
-    fn relative_velocity(&self, psi: f64, nu: [f64; 3]) -> [f64; 3] {
-        let Some(c) = self.cond.current else {
+    fn relative_velocity(&self, r: &Rot, nu: [f64; 3]) -> [f64; 3] {
+        if self.cond.current.is_none() {
             return nu;
-        };
-        let water = rot_t(psi, [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]);
+        }
+        let water = r.apply_t(self.water);
         [nu[0] - water[0], nu[1] - water[1], nu[2]]
     }
 
@@ -480,15 +510,16 @@ pub fn simulate(
         let psi = eta[2];
 
         // Measurement point position (LF + WF), earth frame.
-        let mp_lf = rot(psi, rmp);
-        let wf = rot(psi, [w.motion[0], w.motion[1]]);
+        let r_psi = Rot::of(psi);
+        let mp_lf = r_psi.apply(rmp);
+        let wf = r_psi.apply([w.motion[0], w.motion[1]]);
         let meas = [eta[0] + mp_lf[0] + wf[0], eta[1] + mp_lf[1] + wf[1], psi + w.motion[2]];
 
         // Holding system.
         let (hold, station_force, delivered) = match (&cond.holding, dp, filters.as_ref()) {
             (Holding::Mooring { stiffness }, _, _) => {
                 let fe = [-stiffness[0] * (eta[0] - rest[0]), -stiffness[1] * (eta[1] - rest[1])];
-                let fb = rot_t(psi, fe);
+                let fb = r_psi.apply_t(fe);
                 let f = [fb[0], fb[1], -stiffness[2] * eta[2]];
                 (f, f, [0.0; 3])
             }
@@ -501,12 +532,13 @@ pub fn simulate(
                     obs[k].update(&filt[k], innov);
                 }
                 let psi_hat = obs[2].lf_position();
-                let e = rot_t(psi_hat, [-obs[0].lf_position(), -obs[1].lf_position()]);
+                let r_hat = Rot::of(psi_hat);
+                let e = r_hat.apply_t([-obs[0].lf_position(), -obs[1].lf_position()]);
                 let e = [e[0], e[1], wrap(-psi_hat)];
-                let v = rot_t(psi_hat, [obs[0].lf_velocity(), obs[1].lf_velocity()]);
+                let v = r_hat.apply_t([obs[0].lf_velocity(), obs[1].lf_velocity()]);
                 let v = [v[0], v[1], obs[2].lf_velocity()];
                 let ff = if d.wind_feedforward {
-                    env.wind_load(wind_speed, psi, nu)
+                    env.wind_load(wind_speed, &r_psi, nu)
                 } else {
                     [0.0; 3]
                 };
@@ -534,12 +566,13 @@ pub fn simulate(
                 if recording {
                     for i in 0..n_thr {
                         out.azimuth_travel_deg += wrap(thr.azimuth[i] - before[i]).abs().to_degrees();
-                        p += thr.bollard(i).powf(1.5);
+                        let b = thr.bollard(i);
+                        p += b * b.sqrt();
                     }
                     power.add(p);
                 }
                 // The DP predicts with its own demand, rotated to the earth frame.
-                let te = rot(psi_hat, [tau[0], tau[1]]);
+                let te = r_hat.apply([tau[0], tau[1]]);
                 let te = [te[0], te[1], tau[2]];
                 for k in 0..3 {
                     obs[k].predict(&filt[k], te[k]);
@@ -550,15 +583,15 @@ pub fn simulate(
         };
 
         // Dynamics.
-        let wind = env.wind_load(wind_speed, psi, nu);
-        let nu_r = env.relative_velocity(psi, nu);
+        let wind = env.wind_load(wind_speed, &r_psi, nu);
+        let nu_r = env.relative_velocity(&r_psi, nu);
         let hull = env.hull_load(nu_r);
         let cor = coriolis(vessel, nu, nu_r);
         let f: [f64; 3] = std::array::from_fn(|k| w.drift[k] + wind[k] + hull[k] + cor[k] + hold[k]);
         for r in 0..3 {
             nu[r] += dt * (m_inv[r][0] * f[0] + m_inv[r][1] * f[1] + m_inv[r][2] * f[2]);
         }
-        let v = rot(psi, [nu[0], nu[1]]);
+        let v = r_psi.apply([nu[0], nu[1]]);
         eta[0] += dt * v[0];
         eta[1] += dt * v[1];
         eta[2] += dt * nu[2];

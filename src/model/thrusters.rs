@@ -117,6 +117,9 @@ pub struct ThrusterState {
     pub thrust: Vec<f64>,
     /// Bollard thrust k n^2 before losses (N).
     bollard: Vec<f64>,
+    /// Per-step RPM lag factor 1 - exp(-dt / T) per thruster, and the dt it is for.
+    lag: Vec<f64>,
+    lag_dt: f64,
 }
 
 impl ThrusterState {
@@ -126,6 +129,8 @@ impl ThrusterState {
             azimuth: vec![0.0; n],
             thrust: vec![0.0; n],
             bollard: vec![0.0; n],
+            lag: Vec::new(),
+            lag_dt: f64::NAN,
         }
     }
 
@@ -154,10 +159,13 @@ impl ThrusterState {
         azimuth_cmd: &[f64],
         dt: f64,
     ) -> [f64; 3] {
+        if self.lag_dt != dt || self.lag.len() != thrusters.len() {
+            self.lag = thrusters.iter().map(|t| 1.0 - (-dt / t.rpm_time_constant).exp()).collect();
+            self.lag_dt = dt;
+        }
         for (i, t) in thrusters.iter().enumerate() {
             let n_cmd = (thrust_cmd[i] / t.bollard_k).sqrt();
-            let lag = 1.0 - (-dt / t.rpm_time_constant).exp();
-            self.rps[i] += (n_cmd - self.rps[i]) * lag;
+            self.rps[i] += (n_cmd - self.rps[i]) * self.lag[i];
             let max_turn = t.azimuth_rate * dt;
             self.azimuth[i] = wrap(self.azimuth[i] + wrap(azimuth_cmd[i] - self.azimuth[i]).clamp(-max_turn, max_turn));
             self.bollard[i] = t.bollard_k * self.rps[i] * self.rps[i];
