@@ -557,7 +557,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
                 rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
                 let max_turn = conditions[cid].thrusters[i].azimuth_rate * dt;
-                prev[i] = wrap(prev[i] + clamp(wrap(al.azimuth[i] - prev[i]), -max_turn, max_turn));
+                let delta = wrap(al.azimuth[i] - prev[i]);
+                if (abs(delta) <= max_turn) {
+                    prev[i] = al.azimuth[i];
+                } else {
+                    prev[i] = wrap(prev[i] + clamp(delta, -max_turn, max_turn));
+                }
                 bollard[i] = k * rps[i] * rps[i];
                 travel = travel + abs(wrap(prev[i] - before)) * DEG;
                 power = power + pow(bollard[i], 1.5);

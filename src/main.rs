@@ -145,7 +145,7 @@ enum Command {
         adapter: Option<String>,
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// Realisations to time (default: 16 per thread on the CPU, 10,000 on a GPU).
+        /// Realisations to time (default: 48 per thread on the CPU, 10,000 on a GPU).
         #[arg(long)]
         realisations: Option<u32>,
         /// Timed repeats; the line gives the median and the best.
@@ -239,7 +239,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let (comps, base_comps) = (bench::components(&reference), bench::components(&base));
             let cpu = CpuBackend::new(threads)?;
             if backend == BackendChoice::Cpu {
-                let r = realisations.unwrap_or(16 * cpu.threads() as u32);
+                let r = realisations.unwrap_or(48 * cpu.threads() as u32);
                 if !no_baseline {
                     let t = bench::time_backend(&base, &cpu, r, repeats)?;
                     println!(

@@ -11,6 +11,9 @@
 //! - eb050366...: the sea and gusts on the record's own frequency grid (every grid frequency in
 //!   the band, synthesised by inverse FFT) instead of 60 random-frequency components and 16
 //!   log-spaced gust components; the golden campaign now uses the default sea and `gusts = true`.
+//! - d8c3d359...: round-off-level changes for speed: `wrap` returns an in-range angle unchanged
+//!   (as the GPU does), a thruster within one step of its commanded azimuth arrives exactly and
+//!   uses the allocated force's direction instead of sin/cos, wind speed by sqrt instead of hypot.
 
 mod common;
 
@@ -54,7 +57,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "eb05036683e68d5c0496e6e9d4c15b650e423c17ab7376ddca450c5dda42e2ab";
+const GOLDEN_SHA256: &str = "d8c3d359dd5039d79453e1902dc3e65a8048eb20973b4ccb1da24356d2fc03b3";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

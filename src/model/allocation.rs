@@ -55,6 +55,8 @@ pub struct Allocator {
     lever: Vec<(f64, f64)>,
     max_thrust: Vec<f64>,
     keepouts: Vec<KeepOut>,
+    /// T T^T (regularised) with every thruster free, and its determinant: the usual case.
+    all_free: ([[f64; 3]; 3], f64),
 }
 
 /// Commanded thrust (N) and azimuth (rad) per thruster.
@@ -62,14 +64,19 @@ pub struct Allocator {
 pub struct Allocation {
     pub thrust: Vec<f64>,
     pub azimuth: Vec<f64>,
+    /// (cos, sin) of `azimuth`, from the allocated force where there is one.
+    pub direction: Vec<(f64, f64)>,
     force: Vec<(f64, f64)>,
     free: Vec<bool>,
 }
 
 impl Allocator {
     pub fn new(thrusters: &[Thruster], keepouts: Vec<KeepOut>) -> Self {
+        let lever: Vec<(f64, f64)> = thrusters.iter().map(|t| (t.x, t.y)).collect();
+        let a = normal_matrix(&lever, &vec![true; lever.len()]);
         Self {
-            lever: thrusters.iter().map(|t| (t.x, t.y)).collect(),
+            all_free: (a, det3(a)),
+            lever,
             max_thrust: thrusters.iter().map(|t| t.max_thrust).collect(),
             keepouts,
         }
@@ -81,26 +88,13 @@ impl Allocator {
 
     /// Least squares over the free thrusters: f = T^T (T T^T)^-1 tau.
     fn solve(&self, tau: [f64; 3], free: &[bool], f: &mut [(f64, f64)]) {
-        let mut a = [[0.0; 3]; 3];
-        for (i, &(lx, ly)) in self.lever.iter().enumerate() {
-            if !free[i] {
-                continue;
-            }
-            // Columns (1, 0, -ly) and (0, 1, lx).
-            let cols = [[1.0, 0.0, -ly], [0.0, 1.0, lx]];
-            for c in cols {
-                for r in 0..3 {
-                    for s in 0..3 {
-                        a[r][s] += c[r] * c[s];
-                    }
-                }
-            }
-        }
-        // Tikhonov regularisation keeps a rank-deficient free set solvable (least norm).
-        for (r, row) in a.iter_mut().enumerate() {
-            row[r] += 1e-12;
-        }
-        let Some(lambda) = solve3(a, tau) else {
+        let (a, det) = if free.iter().all(|&x| x) {
+            self.all_free
+        } else {
+            let a = normal_matrix(&self.lever, free);
+            (a, det3(a))
+        };
+        let Some(lambda) = solve3_det(a, det, tau) else {
             return;
         };
         for (i, &(lx, ly)) in self.lever.iter().enumerate() {
@@ -176,28 +170,62 @@ impl Allocator {
         }
         out.thrust.resize(n, 0.0);
         out.azimuth.resize(n, 0.0);
+        out.direction.resize(n, (1.0, 0.0));
         for i in 0..n {
             let fi = self.project(i, f[i]);
-            let t = (fi.0 * fi.0 + fi.1 * fi.1).sqrt().min(self.max_thrust[i]);
+            let norm = (fi.0 * fi.0 + fi.1 * fi.1).sqrt();
+            let t = norm.min(self.max_thrust[i]);
             out.thrust[i] = t;
-            out.azimuth[i] = if t > 1e-9 * self.max_thrust[i] {
-                fi.1.atan2(fi.0)
+            if t > 1e-9 * self.max_thrust[i] {
+                out.azimuth[i] = fi.1.atan2(fi.0);
+                out.direction[i] = (fi.0 / norm, fi.1 / norm);
             } else {
-                previous_azimuth[i]
-            };
+                out.azimuth[i] = previous_azimuth[i];
+                let (s, c) = previous_azimuth[i].sin_cos();
+                out.direction[i] = (c, s);
+            }
         }
         out.force = f;
         out.free = free;
     }
 }
 
+/// T T^T over the free thrusters (columns (1, 0, -ly) and (0, 1, lx) each), with Tikhonov
+/// regularisation that keeps a rank-deficient free set solvable (least norm).
+fn normal_matrix(lever: &[(f64, f64)], free: &[bool]) -> [[f64; 3]; 3] {
+    let mut a = [[0.0; 3]; 3];
+    for (i, &(lx, ly)) in lever.iter().enumerate() {
+        if !free[i] {
+            continue;
+        }
+        let cols = [[1.0, 0.0, -ly], [0.0, 1.0, lx]];
+        for c in cols {
+            for r in 0..3 {
+                for s in 0..3 {
+                    a[r][s] += c[r] * c[s];
+                }
+            }
+        }
+    }
+    for (r, row) in a.iter_mut().enumerate() {
+        row[r] += 1e-12;
+    }
+    a
+}
+
+fn det3(m: [[f64; 3]; 3]) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
 /// Solve a 3x3 system by Cramer's rule; None when singular.
 pub fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(a);
+    solve3_det(a, det3(a), b)
+}
+
+/// Cramer's rule with the determinant of `a` already known.
+fn solve3_det(a: [[f64; 3]; 3], d: f64, b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = det3;
     if d.abs() < 1e-300 {
         return None;
     }

@@ -14,7 +14,9 @@
 //! Wave directions relative to the hull are fixed when the sea is drawn: the RAOs and drift
 //! coefficients are not re-looked-up as the heading moves (a few degrees under DP or moorings).
 
+use std::collections::HashMap;
 use std::f64::consts::PI;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use super::allocation::Allocation;
 use super::observer::{AxisFilter, AxisState};
@@ -183,10 +185,58 @@ pub struct Start {
     pub thrusters: ThrusterState,
 }
 
+/// Drift coefficient (N/m^2 per axis) and measurement-point RAOs of each wave component
+/// (docs/physics.md section 3). In a long-crested sea every realisation of a case has the same
+/// components and direction, so these are computed once and kept in a small process-wide cache
+/// (the entry holds its `Hydro`, so a key's address cannot be reused by another database).
+fn sea_factors(vessel: &Vessel, omega: &[f64], direction: &[f64], long_crested: bool) -> Arc<SeaFactors> {
+    let compute = || -> SeaFactors {
+        omega
+            .iter()
+            .zip(direction)
+            .map(|(&om, &dir)| {
+                (
+                    vessel.hydro.drift_coefficient(om, dir),
+                    vessel.hydro.point_rao(om, dir, vessel.measurement_point),
+                )
+            })
+            .collect()
+    };
+    if !long_crested || omega.is_empty() {
+        return Arc::new(compute());
+    }
+    type Key = (usize, [u64; 3], u64, u64, usize);
+    static CACHE: OnceLock<Mutex<HashMap<Key, (Arc<crate::hydro::Hydro>, Arc<SeaFactors>)>>> = OnceLock::new();
+    let mp = vessel.measurement_point.map(f64::to_bits);
+    let key: Key = (
+        Arc::as_ptr(&vessel.hydro) as usize,
+        mp,
+        direction[0].to_bits(),
+        omega.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, w| {
+            (h ^ w.to_bits()).wrapping_mul(0x0000_0100_0000_01b3)
+        }),
+        omega.len(),
+    );
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some((_, f)) = cache.lock().expect("sea factor cache").get(&key) {
+        return f.clone();
+    }
+    let f = Arc::new(compute());
+    let mut c = cache.lock().expect("sea factor cache");
+    if c.len() >= 256 {
+        c.clear();
+    }
+    c.insert(key, (vessel.hydro.clone(), f.clone()));
+    f
+}
+
+type SeaFactors = Vec<([f64; 3], [crate::hydro::Complex; 3])>;
+
 /// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
 /// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
 pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
     let mut sea = None;
+    let mut mean_drift = [0.0; 3];
     let steps = settings.total_steps();
     let n_fft = fft_len(steps);
     let waves = cond.waves.as_ref().map(|w| {
@@ -207,13 +257,13 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             settings.campaign_seed,
             seed,
         );
+        let omega: Vec<f64> = (0..grid.len()).map(|i| grid.omega(i)).collect();
+        let factors = sea_factors(vessel, &omega, &s.direction, w.spreading.is_none());
         let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
             .map(|i| {
-                let om = grid.omega(i);
                 let (sn, cs) = s.phase[i].sin_cos();
                 let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
-                let t = vessel.hydro.drift_coefficient(om, s.direction[i]);
-                let h = vessel.hydro.point_rao(om, s.direction[i], vessel.measurement_point);
+                let (t, h) = factors[i];
                 let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
                 [
                     c0,
@@ -227,9 +277,13 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             })
             .collect();
         sea = Some(s);
+        mean_drift = (0..omega.len()).fold([0.0; 3], |acc, i| {
+            let a2 = sea.as_ref().map_or(0.0, |x| x.amplitude[i] * x.amplitude[i]);
+            std::array::from_fn(|k| acc[k] + a2 * factors[i].0[k])
+        });
         Harmonics {
             n_fft,
-            omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
+            omega,
             bins: grid.bins,
             coefs,
         }
@@ -269,17 +323,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             next: 0,
         },
     );
-    let mut mean_env = [0.0; 3];
-    if let Some(s) = sea.as_ref() {
-        for i in 0..s.amplitude.len() {
-            let t = vessel
-                .hydro
-                .drift_coefficient(waves.as_ref().map_or(0.0, |h| h.omega[i]), s.direction[i]);
-            for k in 0..3 {
-                mean_env[k] += s.amplitude[i] * s.amplitude[i] * t[k];
-            }
-        }
-    }
+    let mut mean_env = mean_drift;
     let level = Rot::of(0.0);
     let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), &level, [0.0; 3]);
     let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]));
@@ -375,8 +419,13 @@ impl<'a> Environment<'a> {
     }
 
     fn with_signals(vessel: &'a Vessel, cond: &'a Condition, signals: Signals) -> Self {
-        let wind_dir = cond.wind.as_ref().map_or([1.0, 0.0], |w| [w.direction.cos(), w.direction.sin()]);
-        let water = cond.current.map_or([0.0; 2], |c| [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]);
+        let wind_dir = cond
+            .wind
+            .as_ref()
+            .map_or([1.0, 0.0], |w| [w.direction.cos(), w.direction.sin()]);
+        let water = cond.current.map_or([0.0; 2], |c| {
+            [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]
+        });
         Self {
             vessel,
             cond,
@@ -410,7 +459,7 @@ impl<'a> Environment<'a> {
         let air = [-speed * self.wind_dir[0], -speed * self.wind_dir[1]];
         let a = r.apply_t(air);
         let rel = [a[0] - nu[0], a[1] - nu[1]];
-        let v = rel[0].hypot(rel[1]);
+        let v = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
         if v == 0.0 {
             return [0.0; 3];
         }
@@ -562,7 +611,14 @@ pub fn simulate(
                 }
                 let mut before = [0.0; crate::outcome::MAX_THRUSTERS];
                 before[..n_thr].copy_from_slice(&thr.azimuth);
-                let delivered = thr.step(&vessel.thrusters, &d.losses, &alloc.thrust, &alloc.azimuth, dt);
+                let delivered = thr.step_with_directions(
+                    &vessel.thrusters,
+                    &d.losses,
+                    &alloc.thrust,
+                    &alloc.azimuth,
+                    Some(&alloc.direction),
+                    dt,
+                );
                 if recording {
                     for i in 0..n_thr {
                         out.azimuth_travel_deg += wrap(thr.azimuth[i] - before[i]).abs().to_degrees();

@@ -70,8 +70,12 @@ impl InteractionPair {
     }
 }
 
-/// Wrap an angle to (-pi, pi].
+/// Wrap an angle to (-pi, pi]; an angle already in range is returned unchanged (exactly, as on
+/// the GPU).
 pub fn wrap(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
     if w <= -PI {
         w + 2.0 * PI
@@ -159,15 +163,38 @@ impl ThrusterState {
         azimuth_cmd: &[f64],
         dt: f64,
     ) -> [f64; 3] {
+        self.step_with_directions(thrusters, losses, thrust_cmd, azimuth_cmd, None, dt)
+    }
+
+    /// As [`Self::step`], with the commanded directions (cos, sin) of `azimuth_cmd` when the
+    /// caller has them: a thruster that has reached its command then needs no trigonometry.
+    pub fn step_with_directions(
+        &mut self,
+        thrusters: &[Thruster],
+        losses: &[ThrustLoss],
+        thrust_cmd: &[f64],
+        azimuth_cmd: &[f64],
+        direction_cmd: Option<&[(f64, f64)]>,
+        dt: f64,
+    ) -> [f64; 3] {
         if self.lag_dt != dt || self.lag.len() != thrusters.len() {
-            self.lag = thrusters.iter().map(|t| 1.0 - (-dt / t.rpm_time_constant).exp()).collect();
+            self.lag = thrusters
+                .iter()
+                .map(|t| 1.0 - (-dt / t.rpm_time_constant).exp())
+                .collect();
             self.lag_dt = dt;
         }
         for (i, t) in thrusters.iter().enumerate() {
             let n_cmd = (thrust_cmd[i] / t.bollard_k).sqrt();
             self.rps[i] += (n_cmd - self.rps[i]) * self.lag[i];
             let max_turn = t.azimuth_rate * dt;
-            self.azimuth[i] = wrap(self.azimuth[i] + wrap(azimuth_cmd[i] - self.azimuth[i]).clamp(-max_turn, max_turn));
+            // Slew toward the command at the rate limit; within one step of it, arrive exactly.
+            let delta = wrap(azimuth_cmd[i] - self.azimuth[i]);
+            self.azimuth[i] = if delta.abs() <= max_turn {
+                azimuth_cmd[i]
+            } else {
+                wrap(self.azimuth[i] + delta.clamp(-max_turn, max_turn))
+            };
             self.bollard[i] = t.bollard_k * self.rps[i] * self.rps[i];
         }
         let mut force = [0.0; 3];
@@ -177,7 +204,13 @@ impl ThrusterState {
                 .map(|l| l.factor(i, &self.azimuth, &self.bollard))
                 .product();
             self.thrust[i] = self.bollard[i] * f;
-            let (s, c) = self.azimuth[i].sin_cos();
+            let (c, s) = match direction_cmd {
+                Some(d) if self.azimuth[i] == azimuth_cmd[i] => d[i],
+                _ => {
+                    let (s, c) = self.azimuth[i].sin_cos();
+                    (c, s)
+                }
+            };
             let (fx, fy) = (self.thrust[i] * c, self.thrust[i] * s);
             force[0] += fx;
             force[1] += fy;
