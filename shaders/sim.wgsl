@@ -92,7 +92,7 @@ struct HoldingCase {
     dp: u32,                // 0 mooring, 1 DP
     wind_feedforward: u32,
     thrusters: u32,         // number of thrusters
-    pad: u32,
+    slew_reduce: u32,       // 1: thrust x max(0, cos(azimuth error)) while slewing
 }
 
 struct ThrusterParams {
@@ -173,6 +173,8 @@ struct State {
     thruster_peak: array<vec4<f32>, 2>,        // per thruster: peak T_cmd / cap
     rest: vec4<f32>,                 // rest position of the CG
     counters: vec4<u32>,             // step, condition, recorded steps, recorded steps outside the radius
+    flags: vec4<u32>,                // x: bit i set = thruster i's next exact reversal turns negative
+    drift_damping: array<vec4<f32>, 2>, // wave-drift damping [X, Y, N] x [u, v], flat row-major
 }
 
 @group(0) @binding(0) var<uniform> g: Globals;
@@ -553,16 +555,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
                 let before = prev[i];
                 let k = conditions[cid].thrusters[i].bollard_k;
-                let n_cmd = sqrt(al.thrust[i] / k);
-                let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
-                rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
                 let max_turn = conditions[cid].thrusters[i].azimuth_rate * dt;
-                let delta = wrap(al.azimuth[i] - prev[i]);
+                var delta = wrap(al.azimuth[i] - prev[i]);
+                if (abs(delta) > PI - 1e-6) {
+                    // An exact reversal: turn as the thruster's reversal side says, then alternate.
+                    if (((s.flags.x >> i) & 1u) != 0u) {
+                        delta = -PI;
+                    } else {
+                        delta = PI;
+                    }
+                    s.flags.x = s.flags.x ^ (1u << i);
+                }
+                var reduce = 1.0;
                 if (abs(delta) <= max_turn) {
                     prev[i] = al.azimuth[i];
                 } else {
-                    prev[i] = wrap(prev[i] + clamp(delta, -max_turn, max_turn));
+                    let turn = clamp(delta, -max_turn, max_turn);
+                    prev[i] = wrap(prev[i] + turn);
+                    if (conditions[cid].holding.slew_reduce != 0u) {
+                        reduce = max(cos(delta - turn), 0.0);
+                    }
                 }
+                let n_cmd = sqrt(al.thrust[i] * reduce / k);
+                let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
+                rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
                 bollard[i] = k * rps[i] * rps[i];
                 travel = travel + abs(wrap(prev[i] - before)) * DEG;
                 power = power + pow(bollard[i], 1.5);
@@ -621,7 +637,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let nu_r = relative_velocity(psi, nu);
         let hull = hull_load(nu_r);
         let cor = coriolis(nu, nu_r);
-        let f = drift + wl + hull + cor + hold;
+        let wdd0 = s.drift_damping[0];
+        let wdd1 = s.drift_damping[1];
+        let wdd = vec3<f32>(wdd0.x * nu.x + wdd0.y * nu.y, wdd0.z * nu.x + wdd0.w * nu.y, wdd1.x * nu.x + wdd1.y * nu.y);
+        let f = drift + wl + hull + cor + hold + wdd;
         var nn = nu;
         for (var k = 0u; k < 3u; k = k + 1u) {
             nn[k] = nn[k] + dt * (conditions[cid].m_inv[k].x * f.x + conditions[cid].m_inv[k].y * f.y + conditions[cid].m_inv[k].z * f.z);

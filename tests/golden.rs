@@ -14,6 +14,9 @@
 //! - d8c3d359...: round-off-level changes for speed: `wrap` returns an in-range angle unchanged
 //!   (as the GPU does), a thruster within one step of its commanded azimuth arrives exactly and
 //!   uses the allocated force's direction instead of sin/cos, wind speed by sqrt instead of hypot.
+//! - 61614878...: azimuth slews reduce thrust by max(0, cos(remaining error)) (the new default
+//!   `slew_policy`), and an exact 180 deg reversal turns outboard and then alternates instead of
+//!   always the same way. (The calm-water observer fallback fix does not touch this campaign.)
 
 mod common;
 
@@ -57,7 +60,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "d8c3d359dd5039d79453e1902dc3e65a8048eb20973b4ccb1da24356d2fc03b3";
+const GOLDEN_SHA256: &str = "6161487899ef563764e1b512acd196fefd43eaf0371a75451414aa2549d50b1b";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

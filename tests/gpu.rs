@@ -149,7 +149,7 @@ fn parameter_layout_matches_wgsl() {
     check!(
         layout::HoldingCase,
         "HoldingCase",
-        [dp, wind_feedforward, thrusters, pad]
+        [dp, wind_feedforward, thrusters, slew_reduce]
     );
     check!(
         layout::ThrusterParams,
@@ -189,7 +189,9 @@ fn parameter_layout_matches_wgsl() {
             thruster_utilisation,
             thruster_peak,
             rest,
-            counters
+            counters,
+            flags,
+            drift_damping
         ]
     );
 }
@@ -326,7 +328,7 @@ fn every_feature(duration: f64, components: usize) -> String {
         "methods = [\"dp\", \"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [30.0, 90.0]\ngain_sets = [\"dp\", \"pid\"]\n{}\
          [gains.pid]\np_surge_n_per_m = 150.0\nd_surge_ns_per_m = 427.2\np_sway_n_per_m = 151.4\nd_sway_ns_per_m = 980.6\n\
          p_yaw_nm_per_deg = 13.6\nd_yaw_nms_per_deg = 100.0\ni_surge_n_per_ms = 5.0\ni_sway_n_per_ms = 5.0\ni_yaw_nm_per_degs = 0.5\n\
-         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = {components}\nspreading_s = 6.0\n\
+         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = {components}\nspreading_s = 6.0\ndrift_damping = true\n\
          [dp]\nkeepout = true\nwind_feedforward = true\n[dp.losses]\nuniform_efficiency = 0.95\nthruster_hull = 0.97\nthruster_interaction = true\n\
          [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, relative_to = \"waves\", gust_components = 24 }}\n\
          current = {{ speed_mps = 0.03, direction_deg = 100.0 }}\n",

@@ -213,3 +213,143 @@ fn mooring_s2_sway_period_matches_table_25() {
         );
     }
 }
+
+/// A set-point step in calm water (the paper's Figs 8-10 kind of run): released 0.05 m to
+/// starboard, the DP brings the vessel back like the PD closed loop on the true state,
+/// M y'' + (D + K_d) y' + K_p y = 0, whose first zero crossing is at (pi - atan(sqrt(1 - z^2) / z))
+/// / w_d. The calm-water observer filters at 0.65 rad/s full scale (4.1 rad/s at 1:40), well above
+/// the LF band; at 0.65 rad/s model scale (the old fallback) it filtered inside it and the return
+/// took 46% longer.
+#[test]
+fn calm_water_set_point_step_follows_the_pd_closed_loop() {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, 0.05, 60.0, 0.0)
+    );
+    let mut s = common::campaign(&body).scenario;
+    s.settings.initial_offset = Some([0.0, 0.05, 0.0]);
+    let Holding::Dp(d) = &s.cases[0].condition.holding else {
+        panic!()
+    };
+    assert!((d.observer[1].hf_omega - 0.65 * 40f64.sqrt()).abs() < 1e-12);
+    let v = &s.vessels[0];
+    let (m, damping, kp, kd) = (v.mass_matrix()[1][1], v.linear_damping[1], d.gains.p[1], d.gains.d[1]);
+    let (wn, z) = ((kp / m).sqrt(), (damping + kd) / (2.0 * (kp * m).sqrt()));
+    let wd = wn * (1.0 - z * z).sqrt();
+    let crossing = (std::f64::consts::PI - ((1.0 - z * z).sqrt() / z).atan()) / wd;
+    let mut tr = Trace::every(1);
+    simulate(v, &s.cases[0].condition, &s.settings, 0, Some(&mut tr));
+    let y: Vec<f64> = tr.eta.iter().map(|e| e[1]).collect();
+    let t = crossings(&tr.t, &y.iter().map(|v| -v).collect::<Vec<_>>())[0];
+    assert!(
+        (t / crossing - 1.0).abs() < 0.05,
+        "zero crossing at {t:.2} s, PD closed loop {crossing:.2} s"
+    );
+}
+
+/// The observer's bias state (on by default) lets the DP hold a steady load at the offset F / P;
+/// switched off (`dp.observer_bias = false`, as in the paper's filter) the LF estimate lags the
+/// true position and the vessel sits well off F / P.
+#[test]
+fn observer_bias_switch_changes_the_steady_offset() {
+    let (s, f) = common::steady_current_case();
+    let dp = s.cases.iter().position(|c| c.labels.method == "dp").unwrap();
+    let expected = f / common::SWAY_STIFFNESS[1];
+    let no_bias = s.map_dp("observer_bias", 0.0, |d| {
+        for a in &mut d.observer {
+            a.bias = false;
+        }
+    });
+    let on = simulate(&s.vessels[0], &s.cases[dp].condition, &s.settings, 0, None);
+    let off = simulate(
+        &no_bias.vessels[0],
+        &no_bias.cases[dp].condition,
+        &no_bias.settings,
+        0,
+        None,
+    );
+    assert!(
+        (on.mean_position[1] / expected - 1.0).abs() < 0.01,
+        "{} vs {expected}",
+        on.mean_position[1]
+    );
+    assert!(
+        (off.mean_position[1] / expected - 1.0).abs() > 0.5,
+        "{} vs {expected}",
+        off.mean_position[1]
+    );
+    // Either way the thrusters deliver the current load.
+    assert!((off.mean_delivered[1] / on.mean_delivered[1] - 1.0).abs() < 0.01);
+}
+
+/// Symmetric head seas (long-crested, no wind or current, a port-starboard symmetric thruster
+/// layout): mean sway force and heading are zero within Monte Carlo noise, and reducing thrust
+/// while an azimuth slews (the default) cuts the sway-force scatter that full-thrust reversals make.
+#[test]
+fn symmetric_head_sea_gives_no_mean_sway_or_heading() {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\n[[environment]]\nname = \"head\"\n",
+        common::header(1, 0.05, 300.0, 20.0)
+    );
+    let s = common::campaign(&body).scenario;
+    let full = s.map_dp("full_thrust_slew", 1.0, |d| {
+        d.slew_policy = dpmc::model::thrusters::SlewPolicy::FullThrust
+    });
+    let stats = |s: &dpmc::scenario::Scenario| {
+        let o: Vec<_> = (0..8)
+            .map(|k| simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, k, None))
+            .collect();
+        let mean_sd =
+            |f: &dyn Fn(&dpmc::outcome::Outcome) -> f64| dpmc::stats::mean_sd(&o.iter().map(f).collect::<Vec<_>>());
+        (
+            mean_sd(&|o| o.mean_force[1]),
+            mean_sd(&|o| o.mean_heading_deg),
+            mean_sd(&|o| o.sd_force[1]).0,
+        )
+    };
+    let ((fy, fy_sd), (hd, hd_sd), scatter) = stats(&s);
+    let se = |sd: f64| 3.0 * sd / 8f64.sqrt();
+    assert!(fy.abs() < se(fy_sd) + 1e-4, "mean sway force {fy} +- {fy_sd}");
+    assert!(hd.abs() < se(hd_sd) + 1e-5, "mean heading {hd} +- {hd_sd}");
+    let (_, _, scatter_full) = stats(&full);
+    assert!(
+        scatter < 0.6 * scatter_full,
+        "sway force sd {scatter} vs full-thrust slews {scatter_full}"
+    );
+}
+
+/// Wave-drift damping (Aranha, off by default): in head seas it resists surge motion (dX/du < 0),
+/// and on the soft mooring S2 it lowers the slow surge motion.
+#[test]
+fn wave_drift_damping_resists_slow_motion() {
+    let body = |on: bool| {
+        format!(
+            "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ndrift_damping = {on}\n\
+             [[environment]]\nname = \"head\"\n",
+            common::header(1, 0.05, 600.0, 60.0)
+        )
+    };
+    let (off, on) = (
+        common::campaign(&body(false)).scenario,
+        common::campaign(&body(true)).scenario,
+    );
+    let st = start(&on.vessels[0], &on.cases[0].condition, &on.settings, 0);
+    assert!(st.drift_damping[0][0] < 0.0, "{:?}", st.drift_damping);
+    assert!(
+        st.drift_damping[1][0].abs() < 1e-6 * st.drift_damping[0][0].abs(),
+        "no sway from surge in head seas"
+    );
+    let st_off = start(&off.vessels[0], &off.cases[0].condition, &off.settings, 0);
+    assert_eq!(st_off.drift_damping, [[0.0; 2]; 3]);
+    let sd = |s: &dpmc::scenario::Scenario| {
+        (0..4)
+            .map(|k| simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, k, None).sd_position_xy[0])
+            .sum::<f64>()
+    };
+    assert!(
+        sd(&on) < sd(&off),
+        "surge sd with damping {} vs without {}",
+        sd(&on),
+        sd(&off)
+    );
+}

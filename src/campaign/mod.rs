@@ -389,6 +389,7 @@ fn environment(
             Some(Waves {
                 band: [w.omega_min_factor * wp, w.omega_max_factor * wp],
                 components: w.components,
+                drift_damping: w.drift_damping,
                 spectrum,
                 spreading,
                 direction: heading_deg.to_radians(),

@@ -118,6 +118,9 @@ pub struct WaveSpec {
     /// many blocks of grid bins and one bin per block is kept with the block's width (the old
     /// few-hundred-component sea: cheaper set-up, but several times too much scatter).
     pub components: Option<usize>,
+    /// Wave-drift damping (Aranha's formula, docs/physics.md section 3), off by default.
+    #[serde(default)]
+    pub drift_damping: bool,
     /// Frequency range as multiples of the peak frequency.
     #[serde(default = "default_omega_min")]
     pub omega_min_factor: f64,
@@ -205,9 +208,21 @@ pub struct DpSpec {
     pub wind_feedforward: bool,
     #[serde(default)]
     pub losses: LossSpec,
-    /// Observer HF frequency (rad/s at the campaign scale); default: the environment's wave peak.
+    /// Observer HF frequency (rad/s at the campaign scale); default: the environment's wave peak,
+    /// and in calm water 0.65 rad/s full scale converted to the campaign's scale.
     pub observer_hf_omega: Option<f64>,
+    /// The observer's bias-force state (docs/physics.md section 6). Off: no bias state (as in the
+    /// paper's filter); a steady load then makes the LF estimate lag the true position.
+    /// Default: on.
+    pub observer_bias: Option<bool>,
+    /// What a thruster does while its azimuth slews toward the command: `reduce_thrust` (the
+    /// default: thrust x max(0, cos of the remaining azimuth error), as azimuth DP systems do) or
+    /// `full_thrust` (the commanded thrust throughout, as dpmc did before).
+    #[serde(default)]
+    pub slew_policy: SlewPolicy,
 }
+
+pub use crate::model::thrusters::SlewPolicy;
 
 /// Thrust-loss effects; a key present switches its effect on.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]

@@ -252,7 +252,13 @@ pub(super) fn dp_system(
         })?;
     let gains = gains(g, &f);
     let o = &v.observer;
-    let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(f.scale(0.65, -0.5, 0.0));
+    // Calm water: 0.65 rad/s full scale (a typical wave peak), at the campaign's scale.
+    let campaign_lambda = match spec.campaign.scale {
+        Scale::Model => spec.campaign.lambda,
+        Scale::Full => 1.0,
+    };
+    let calm_hf_omega = 0.65 * campaign_lambda.sqrt();
+    let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(calm_hf_omega);
     let m = vessel.mass_matrix();
     let observer = std::array::from_fn(|k| {
         // m s^-1.5 ~ L^0.25, m s^-2.5 ~ L^-0.25; yaw (rad) one power of L less.
@@ -265,6 +271,7 @@ pub(super) fn dp_system(
             hf_noise: f.scale(o.hf_noise[k], noise_pow, 0.0),
             measurement_noise: f.scale(o.measurement_noise[k], meas_pow, 0.0),
             bias_noise: f.scale(o.bias_noise[k], noise_pow - 0.5, 0.0),
+            bias: spec.dp.observer_bias.unwrap_or(true),
         }
     });
     let keepouts = if spec.dp.keepout {
@@ -301,6 +308,7 @@ pub(super) fn dp_system(
         wind_feedforward: spec.dp.wind_feedforward,
         observer,
         allocator: Allocator::new(&vessel.thrusters, keepouts),
+        slew_policy: spec.dp.slew_policy,
         losses: losses(&spec.dp.losses, vessel, campaign_path)?,
     })
 }

@@ -158,6 +158,11 @@ impl Hydro {
 
     /// Mean drift coefficient per wave amplitude squared about the CG, body axes:
     /// [Fx (N/m^2), Fy (N/m^2), Mz (N m/m^2)] (real part of the unidirectional `.9`/`.8` rows).
+    /// Gravity at the target scale (m/s^2).
+    pub fn gravity(&self) -> f64 {
+        self.g
+    }
+
     pub fn drift_coefficient(&self, omega: f64, theta: f64) -> [f64; 3] {
         let v = self.lookup(&self.db.drift, omega, theta);
         let l = self.length_unit;

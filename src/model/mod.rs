@@ -68,6 +68,8 @@ pub struct DpSystem {
     pub observer: [AxisTuning; 3],
     pub allocator: Allocator,
     pub losses: Vec<ThrustLoss>,
+    /// Thrust while an azimuth slews (docs/physics.md section 6).
+    pub slew_policy: thrusters::SlewPolicy,
 }
 
 /// How the vessel holds station.
@@ -90,6 +92,8 @@ pub struct Waves {
     pub band: [f64; 2],
     /// Optional cap on the number of components (campaign key `components`).
     pub components: Option<usize>,
+    /// Wave-drift damping (Aranha's formula), off by default.
+    pub drift_damping: bool,
     pub spreading: Option<Spreading>,
     /// Mean coming-from direction (rad, body axes, 0 = head, +pi/2 = from starboard).
     pub direction: f64,

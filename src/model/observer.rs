@@ -34,6 +34,8 @@ pub struct AxisTuning {
     pub measurement_noise: f64,
     /// Intensity of the bias-force noise w_b (N s^-0.5), relative to M: w_b / M (m s^-2.5).
     pub bias_noise: f64,
+    /// Whether the filter has the bias state at all (off: b stays zero and does not act).
+    pub bias: bool,
 }
 
 /// Discrete model and stationary gain of one axis.
@@ -78,7 +80,7 @@ impl AxisFilter {
             t.lf_noise,
             t.hf_noise,
             t.measurement_noise,
-            t.bias_noise,
+            if t.bias { t.bias_noise } else { f64::NAN },
             dt,
         ]
         .map(f64::to_bits);
@@ -99,7 +101,7 @@ impl AxisFilter {
         aug[(1, 0)] = -w0 * w0;
         aug[(1, 1)] = -2.0 * eps * w0;
         aug[(2, 3)] = 1.0;
-        aug[(3, 4)] = 1.0 / t.mass;
+        aug[(3, 4)] = if t.bias { 1.0 / t.mass } else { 0.0 };
         aug[(3, 5)] = 1.0 / t.mass;
         let e = expm(aug * dt);
         let phi: M5 = e.fixed_view::<5, 5>(0, 0).into();
@@ -108,7 +110,11 @@ impl AxisFilter {
         let mut q = M5::zeros();
         q[(1, 1)] = t.hf_noise * t.hf_noise * dt;
         q[(3, 3)] = t.lf_noise * t.lf_noise * dt;
-        q[(4, 4)] = (t.bias_noise * t.mass).powi(2) * dt;
+        q[(4, 4)] = if t.bias {
+            (t.bias_noise * t.mass).powi(2) * dt
+        } else {
+            0.0
+        };
         let r = t.measurement_noise * t.measurement_noise;
         let h = nalgebra::RowVector5::new(0.0, 1.0, 1.0, 0.0, 0.0);
         let mut p = M5::identity() * r.max(1e-12);
@@ -125,6 +131,9 @@ impl AxisFilter {
             if change < 1e-14 {
                 break;
             }
+        }
+        if !t.bias {
+            gain[4] = 0.0;
         }
         let m = |i: usize, j: usize| phi[(i, j)];
         Self {
@@ -197,6 +206,7 @@ mod tests {
             hf_noise: 0.3,
             measurement_noise: 0.005,
             bias_noise: 1e-4,
+            bias: true,
         }
     }
 

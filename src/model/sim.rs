@@ -176,6 +176,9 @@ pub struct Start {
     pub n_fft: usize,
     /// Mean environmental load at the start (N, N, N m), body axes.
     pub mean_env: [f64; 3],
+    /// Wave-drift damping (Aranha): drift force change per body velocity [X, Y, N] x [u, v]
+    /// (N s/m, N s); zero unless the sea has `drift_damping`.
+    pub drift_damping: [[f64; 2]; 3],
     /// Rest position of the CG (earth frame) and the initial CG position and heading.
     pub rest: [f64; 3],
     pub eta: [f64; 3],
@@ -232,11 +235,38 @@ fn sea_factors(vessel: &Vessel, omega: &[f64], direction: &[f64], long_crested: 
 
 type SeaFactors = Vec<([f64; 3], [crate::hydro::Complex; 3])>;
 
+/// Wave-drift damping by Aranha's formula (Aranha 1994; docs/physics.md section 3), linearised in
+/// the slow velocity: moving at `u_w` into a component's waves (u cos th + v sin th) changes its
+/// mean drift by (w u_w / g) (4 T + w dT/dw) a^2 (the heading-derivative term is left out).
+/// Returns dF/d[u, v] per axis, summed over the components of the realisation.
+fn wave_drift_damping(vessel: &Vessel, omega: &[f64], sea: &SeaRealisation) -> [[f64; 2]; 3] {
+    let g = vessel.hydro.gravity();
+    let mut out = [[0.0; 2]; 3];
+    for (i, &w) in omega.iter().enumerate() {
+        let th = sea.direction[i];
+        let a2 = sea.amplitude[i] * sea.amplitude[i];
+        let t = vessel.hydro.drift_coefficient(w, th);
+        let h = 1e-3 * w;
+        let (tp, tm) = (
+            vessel.hydro.drift_coefficient(w + h, th),
+            vessel.hydro.drift_coefficient(w - h, th),
+        );
+        for k in 0..3 {
+            let slope = (tp[k] - tm[k]) / (2.0 * h);
+            let c = a2 * w / g * (4.0 * t[k] + w * slope);
+            out[k][0] += c * th.cos();
+            out[k][1] += c * th.sin();
+        }
+    }
+    out
+}
+
 /// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
 /// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
 pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
     let mut sea = None;
     let mut mean_drift = [0.0; 3];
+    let mut drift_damping = [[0.0; 2]; 3];
     let steps = settings.total_steps();
     let n_fft = fft_len(steps);
     let waves = cond.waves.as_ref().map(|w| {
@@ -276,6 +306,9 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
                 ]
             })
             .collect();
+        if w.drift_damping {
+            drift_damping = wave_drift_damping(vessel, &omega, &s);
+        }
         sea = Some(s);
         mean_drift = (0..omega.len()).fold([0.0; 3], |acc, i| {
             let a2 = sea.as_ref().map_or(0.0, |x| x.amplitude[i] * x.amplitude[i]);
@@ -355,7 +388,14 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
     let mp0 = [eta[0] + p[0], eta[1] + p[1], eta[2]];
     // The observer starts at the equilibrium: LF estimate at the offset, bias holding the mean
     // load (earth frame; heading is zero at the start).
-    let observer = std::array::from_fn(|k| AxisState::at_equilibrium(mp0[k], mean_env[k]));
+    // (Without a bias state the observer starts with none.)
+    let observer = std::array::from_fn(|k| {
+        let bias = match &cond.holding {
+            Holding::Dp(d) if !d.observer[k].bias => 0.0,
+            _ => mean_env[k],
+        };
+        AxisState::at_equilibrium(mp0[k], bias)
+    });
     let mut integral = [0.0; 3];
     let n_thr = vessel.thrusters.len();
     let mut thrusters = ThrusterState::new(n_thr);
@@ -382,6 +422,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         gust,
         n_fft,
         mean_env,
+        drift_damping,
         rest,
         eta,
         observer,
@@ -617,6 +658,7 @@ pub fn simulate(
                     &alloc.thrust,
                     &alloc.azimuth,
                     Some(&alloc.direction),
+                    d.slew_policy,
                     dt,
                 );
                 if recording {
@@ -643,7 +685,10 @@ pub fn simulate(
         let nu_r = env.relative_velocity(&r_psi, nu);
         let hull = env.hull_load(nu_r);
         let cor = coriolis(vessel, nu, nu_r);
-        let f: [f64; 3] = std::array::from_fn(|k| w.drift[k] + wind[k] + hull[k] + cor[k] + hold[k]);
+        let wdd = &st.drift_damping;
+        let f: [f64; 3] = std::array::from_fn(|k| {
+            w.drift[k] + wind[k] + hull[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1])
+        });
         for r in 0..3 {
             nu[r] += dt * (m_inv[r][0] * f[0] + m_inv[r][1] * f[1] + m_inv[r][2] * f[2]);
         }

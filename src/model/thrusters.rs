@@ -70,6 +70,19 @@ impl InteractionPair {
     }
 }
 
+/// What a thruster delivers while its azimuth slews toward the command (docs/physics.md
+/// section 6).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlewPolicy {
+    /// Thrust x max(0, cos(remaining azimuth error)): no thrust while pointing more than 90 deg
+    /// away, as azimuth DP systems reduce pitch or RPM while turning.
+    #[default]
+    ReduceThrust,
+    /// The commanded thrust throughout the slew.
+    FullThrust,
+}
+
 /// Wrap an angle to (-pi, pi]; an angle already in range is returned unchanged (exactly, as on
 /// the GPU).
 pub fn wrap(a: f64) -> f64 {
@@ -124,6 +137,10 @@ pub struct ThrusterState {
     /// Per-step RPM lag factor 1 - exp(-dt / T) per thruster, and the dt it is for.
     lag: Vec<f64>,
     lag_dt: f64,
+    /// Per thruster: the next exact 180 deg reversal turns the negative way. Starts outboard
+    /// (port thrusters negative, starboard and centreline positive) and alternates, so a
+    /// port-starboard symmetric layout stays symmetric (docs/physics.md section 6).
+    pub reversal_negative: Vec<bool>,
 }
 
 impl ThrusterState {
@@ -135,6 +152,7 @@ impl ThrusterState {
             bollard: vec![0.0; n],
             lag: Vec::new(),
             lag_dt: f64::NAN,
+            reversal_negative: Vec::new(),
         }
     }
 
@@ -163,7 +181,15 @@ impl ThrusterState {
         azimuth_cmd: &[f64],
         dt: f64,
     ) -> [f64; 3] {
-        self.step_with_directions(thrusters, losses, thrust_cmd, azimuth_cmd, None, dt)
+        self.step_with_directions(
+            thrusters,
+            losses,
+            thrust_cmd,
+            azimuth_cmd,
+            None,
+            SlewPolicy::default(),
+            dt,
+        )
     }
 
     /// As [`Self::step`], with the commanded directions (cos, sin) of `azimuth_cmd` when the
@@ -175,8 +201,12 @@ impl ThrusterState {
         thrust_cmd: &[f64],
         azimuth_cmd: &[f64],
         direction_cmd: Option<&[(f64, f64)]>,
+        policy: SlewPolicy,
         dt: f64,
     ) -> [f64; 3] {
+        if self.reversal_negative.len() != thrusters.len() {
+            self.reversal_negative = thrusters.iter().map(|t| t.y < 0.0).collect();
+        }
         if self.lag_dt != dt || self.lag.len() != thrusters.len() {
             self.lag = thrusters
                 .iter()
@@ -185,16 +215,28 @@ impl ThrusterState {
             self.lag_dt = dt;
         }
         for (i, t) in thrusters.iter().enumerate() {
-            let n_cmd = (thrust_cmd[i] / t.bollard_k).sqrt();
-            self.rps[i] += (n_cmd - self.rps[i]) * self.lag[i];
             let max_turn = t.azimuth_rate * dt;
             // Slew toward the command at the rate limit; within one step of it, arrive exactly.
-            let delta = wrap(azimuth_cmd[i] - self.azimuth[i]);
-            self.azimuth[i] = if delta.abs() <= max_turn {
-                azimuth_cmd[i]
+            let mut delta = wrap(azimuth_cmd[i] - self.azimuth[i]);
+            if delta.abs() > PI - 1e-6 {
+                // An exact reversal has no shorter way: turn as the thruster's reversal side says.
+                delta = if self.reversal_negative[i] { -PI } else { PI };
+                self.reversal_negative[i] = !self.reversal_negative[i];
+            }
+            let (azimuth, error) = if delta.abs() <= max_turn {
+                (azimuth_cmd[i], 0.0)
             } else {
-                wrap(self.azimuth[i] + delta.clamp(-max_turn, max_turn))
+                let turn = delta.clamp(-max_turn, max_turn);
+                (wrap(self.azimuth[i] + turn), delta - turn)
             };
+            self.azimuth[i] = azimuth;
+            let reduce = if policy == SlewPolicy::ReduceThrust && error != 0.0 {
+                error.cos().max(0.0)
+            } else {
+                1.0
+            };
+            let n_cmd = (thrust_cmd[i] * reduce / t.bollard_k).sqrt();
+            self.rps[i] += (n_cmd - self.rps[i]) * self.lag[i];
             self.bollard[i] = t.bollard_k * self.rps[i] * self.rps[i];
         }
         let mut force = [0.0; 3];

@@ -61,7 +61,8 @@ pub struct HoldingCase {
     pub dp: u32,
     pub wind_feedforward: u32,
     pub thrusters: u32,
-    pub pad: u32,
+    /// 1: thrust x max(0, cos(azimuth error)) while slewing (`SlewPolicy::ReduceThrust`).
+    pub slew_reduce: u32,
 }
 
 #[repr(C)]
@@ -117,6 +118,11 @@ pub struct GpuState {
     /// Steps done, case slot in `conditions`, recorded steps, recorded steps outside the
     /// exceedance radius.
     pub counters: [u32; 4],
+    /// x: per thruster bit i, the next exact reversal turns the negative way (as
+    /// `ThrusterState::reversal_negative`); y, z, w unused.
+    pub flags: [u32; 4],
+    /// Wave-drift damping, flat row-major [X, Y, N] x [u, v] (`Start::drift_damping`).
+    pub drift_damping: [V4; 2],
 }
 
 /// Named indices into `GpuState::acc` (accumulated quantities) and `GpuState::maxima`, shared
@@ -289,6 +295,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
         Holding::Dp(dp) => {
             c.holding.dp = 1;
             c.holding.wind_feedforward = dp.wind_feedforward as u32;
+            c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
             c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
             c.gain_d = v4([dp.gains.d[0], dp.gains.d[1], dp.gains.d[2], 0.0]);
             c.gain_i = v4([dp.gains.i[0], dp.gains.i[1], dp.gains.i[2], 0.0]);
@@ -392,6 +399,20 @@ pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuSta
     }
     s.rest = v4([start.rest[0], start.rest[1], start.rest[2], 0.0]);
     s.counters = [0, condition, 0, 0];
+    let w = start.drift_damping;
+    s.drift_damping = [
+        v4([w[0][0], w[0][1], w[1][0], w[1][1]]),
+        v4([w[2][0], w[2][1], 0.0, 0.0]),
+    ];
+    let reversal = if start.thrusters.reversal_negative.len() == vessel.thrusters.len() {
+        start.thrusters.reversal_negative.clone()
+    } else {
+        vessel.thrusters.iter().map(|t| t.y < 0.0).collect()
+    };
+    s.flags[0] = reversal
+        .iter()
+        .enumerate()
+        .fold(0, |m, (i, &neg)| m | ((neg as u32) << i));
     s
 }
 
