@@ -29,7 +29,7 @@ fi
 NAME=$(./target/release/dpmc info | grep -B2 "used by --backend gpu" | head -1 | cut -d'[' -f1 | xargs)
 say "== parity tests on $NAME"
 DPMC_CI=1 DPMC_ADAPTER="$NAME" cargo test --release --test gpu 2>&1 | grep -E "^test |test result|GPU tests on|panicked" | tee -a "$LOG"
-say "== bench ($R realisations, 3 h full scale, 200 components, DP)"
+say "== bench ($R realisations, 3 h full scale, the sea on the record grid, DP)"
 ./target/release/dpmc bench --backend gpu --adapter "$NAME" --realisations "$R" 2>&1 | tee -a "$LOG"
 [ -n "${OUT:-}" ] && cp "$LOG" "$OUT/"
 exit 0

@@ -215,7 +215,14 @@ impl GpuContext {
             let mut enc = self
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("signals") });
-            signals::encode(&self.device, &self.fft, &mut enc, &packed.signals, &buffers.series);
+            signals::encode(
+                &self.device,
+                &self.fft,
+                &mut enc,
+                &packed.signals,
+                &buffers.series,
+                timer.as_ref().map(|t| &t.set),
+            );
             self.queue.submit([enc.finish()]);
             self.wait()?;
             self.dispatch_all(&packed.globals, &bind, &buffers, timer.as_ref())?;
@@ -263,15 +270,13 @@ impl GpuContext {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
             let n = per_submit.min(dispatches - d);
             for k in 0..n {
-                let first = d == 0 && k == 0;
+                // The batch timer starts at the signals pass and stops after the last step.
                 let last = d + k + 1 == dispatches;
-                let ts = timer
-                    .filter(|_| first || last)
-                    .map(|t| wgpu::ComputePassTimestampWrites {
-                        query_set: &t.set,
-                        beginning_of_pass_write_index: first.then_some(0),
-                        end_of_pass_write_index: last.then_some(1),
-                    });
+                let ts = timer.filter(|_| last).map(|t| wgpu::ComputePassTimestampWrites {
+                    query_set: &t.set,
+                    beginning_of_pass_write_index: None,
+                    end_of_pass_write_index: Some(1),
+                });
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("step"),
                     timestamp_writes: ts,

@@ -218,12 +218,14 @@ fn groups(invocations: usize) -> (u32, u32) {
 
 /// Compute the signals of every step of every realisation of the batch into `series`
 /// (`2 * realisations * steps` vec4), encoding the work on `enc`.
+/// `timestamp` (the batch timer's start) is written at the beginning of the pass.
 pub fn encode(
     device: &wgpu::Device,
     fft: &FftPipelines,
     enc: &mut wgpu::CommandEncoder,
     inputs: &SignalInputs,
     series: &wgpu::Buffer,
+    timestamp: Option<&wgpu::QuerySet>,
 ) {
     let n = inputs.n_fft;
     let log2n = n.trailing_zeros();
@@ -305,7 +307,11 @@ pub fn encode(
     enc.clear_buffer(&a, 0, None);
     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
         label: Some("signals"),
-        timestamp_writes: None,
+        timestamp_writes: timestamp.map(|set| wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(0),
+            end_of_pass_write_index: None,
+        }),
     });
     let first = bind(0, &a, &b);
     let run = |pass: &mut wgpu::ComputePass,
