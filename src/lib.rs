@@ -8,6 +8,7 @@
 
 pub mod backend;
 pub mod bench;
+pub mod calibrate;
 pub mod campaign;
 pub mod hydro;
 pub mod matrix;

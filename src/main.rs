@@ -128,6 +128,50 @@ enum Command {
         /// Print the summary table when done.
         #[arg(long)]
         print: bool,
+        /// Apply a library effect: NAME=VALUE or NAME.PARAM=VALUE (repeatable; `dpmc effects`).
+        #[arg(long = "effect")]
+        effects: Vec<String>,
+    },
+    /// List the library of named candidate effects (used by --effect, twin and diagnose).
+    Effects,
+    /// Compare a campaign with measured data item by item (S, D, E, u, z, chi2).
+    Validate {
+        campaign: PathBuf,
+        #[command(flatten)]
+        data: DataArgs,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write twin data: simulated statistics in the measured format, optionally hiding effects.
+    Twin {
+        campaign: PathBuf,
+        /// The measured file whose items (and units) the twin repeats.
+        #[arg(long, default_value = "data/drillship-1to40/stationkeeping.csv")]
+        items: PathBuf,
+        #[arg(long)]
+        uncertainty: Option<PathBuf>,
+        #[arg(long = "effect")]
+        effects: Vec<String>,
+        #[arg(long, default_value_t = 8)]
+        seeds: u32,
+        /// First wave seed (use seeds disjoint from those `diagnose` uses).
+        #[arg(long, default_value_t = 10_000)]
+        seed_offset: u32,
+        /// `paper`: add Gaussian noise at each item's stated measurement uncertainty.
+        #[arg(long, default_value = "none")]
+        noise: String,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+    /// The missing-effect workflow: find the gap, name the effect, add it, show the gap shrink.
+    Diagnose {
+        campaign: PathBuf,
+        #[command(flatten)]
+        data: DataArgs,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Validate a campaign file and print its matrix, without running it.
     Check {
@@ -155,6 +199,87 @@ enum Command {
         #[arg(long)]
         no_baseline: bool,
     },
+}
+
+/// Measured data and how to simulate it.
+#[derive(clap::Args, Clone, Debug)]
+struct DataArgs {
+    /// Measured statistics in the long format (method, wind, wave_heading, quantity, value, unit, scale).
+    #[arg(long)]
+    measured: PathBuf,
+    /// Table 23-style uncertainties (default: uncertainty.csv beside the measured file).
+    #[arg(long)]
+    uncertainty: Option<PathBuf>,
+    /// Wave seeds per case (common to every candidate).
+    #[arg(long, default_value_t = 8)]
+    seeds: u32,
+    /// Effects applied before comparing (NAME=VALUE or NAME.PARAM=VALUE).
+    #[arg(long = "effect")]
+    effects: Vec<String>,
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+/// The campaign with effects applied, its measured items and uncertainties.
+fn load_data(
+    campaign: &Path,
+    measured: &Path,
+    uncertainty: Option<&Path>,
+    effects: &[String],
+) -> anyhow::Result<(
+    Campaign,
+    Vec<dpmc::calibrate::measured::Item>,
+    dpmc::calibrate::measured::Uncertainties,
+)> {
+    use dpmc::calibrate::{effects as fx, measured};
+    let mut c = Campaign::load(campaign)?;
+    c.scenario = fx::apply_all(&c.scenario, &fx::parse(effects)?);
+    let unc_path = uncertainty
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| measured.parent().unwrap_or(Path::new(".")).join("uncertainty.csv"));
+    let unc = measured::Uncertainties::load(&unc_path)?;
+    let cs = &c.spec.campaign;
+    let lambda = if cs.scale == dpmc::campaign::Scale::Model {
+        cs.lambda
+    } else {
+        1.0
+    };
+    let scale = measured::DataScale {
+        lambda,
+        g: cs.g,
+        density_ratio: cs.rho_water_full / cs.rho_water_model,
+    };
+    let items = measured::load(measured, &unc, scale, false)?;
+    Ok((c, items, unc))
+}
+
+/// A runnable campaign file: `campaign` with its vessel path made absolute and `effects` set.
+fn calibrated_campaign(c: &Campaign, effects: &[dpmc::calibrate::effects::Applied]) -> String {
+    let list: Vec<String> = effects
+        .iter()
+        .flat_map(|a| a.parameters.iter().map(move |(k, v)| format!("\"{}.{k}={v}\"", a.name)))
+        .collect();
+    let vessel = std::fs::canonicalize(&c.vessel_path).unwrap_or(c.vessel_path.clone());
+    let mut out = format!(
+        "# Calibrated by `dpmc diagnose` from {}: the named effects are set below.\n",
+        c.path.display()
+    );
+    for line in c.text.lines() {
+        let t = line.trim_start();
+        if t.starts_with("vessel") && t.contains('=') && !t.starts_with("vessel_") {
+            out += &format!(
+                "vessel = {:?}\neffects = [{}]\n",
+                vessel.display().to_string(),
+                list.join(", ")
+            );
+        } else if t.starts_with("effects") && t.contains('=') {
+            continue;
+        } else {
+            out += line;
+            out += "\n";
+        }
+    }
+    out
 }
 
 fn repo_root() -> PathBuf {
@@ -186,9 +311,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             adapter,
             fresh,
             print,
+            effects,
         } => {
             let path = campaign.unwrap_or_else(default_campaign);
-            let campaign = Campaign::load(&path)?;
+            let mut campaign = Campaign::load(&path)?;
+            if !effects.is_empty() {
+                let fx = dpmc::calibrate::effects::parse(&effects)?;
+                campaign.scenario = dpmc::calibrate::effects::apply_all(&campaign.scenario, &fx);
+                // The effects are inputs: they go into the fingerprint and the manifest.
+                campaign
+                    .text
+                    .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
+            }
             let backend = make_backend(backend, adapter.as_deref(), threads)?;
             let report = runner::run(
                 &campaign,
@@ -226,6 +360,130 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => info(),
+        Command::Effects => {
+            for e in dpmc::calibrate::effects::LIBRARY {
+                println!("{} ({:?} stage): {}", e.name, e.stage, e.doc);
+                for p in e.params {
+                    println!(
+                        "    {}.{} = {} (neutral; {} to {} {}{})",
+                        e.name,
+                        p.name,
+                        p.neutral,
+                        p.lo,
+                        p.hi,
+                        p.unit,
+                        if p.log { ", log scale" } else { "" }
+                    );
+                }
+            }
+        }
+        Command::Validate { campaign, data, out } => {
+            use dpmc::calibrate::compare;
+            let (c, items, unc) = load_data(&campaign, &data.measured, data.uncertainty.as_deref(), &data.effects)?;
+            let cpu = CpuBackend::new(data.threads)?;
+            let seeds: Vec<u32> = (0..data.seeds).collect();
+            eprintln!(
+                "dpmc: validating {} items of {} with {} seeds per case",
+                items.len(),
+                data.measured.display(),
+                seeds.len()
+            );
+            let sim = compare::simulate(&c.scenario, &items, &seeds, &cpu, &|_| {})?;
+            let cmp = compare::compare(&items, &sim, &unc);
+            std::fs::create_dir_all(&out)?;
+            dpmc::run::store::write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
+            let md = compare::to_markdown(
+                &cmp,
+                &format!(
+                    "Validation of {} against {}",
+                    campaign.display(),
+                    data.measured.display()
+                ),
+            );
+            dpmc::run::store::write_atomic(&out.join("validation.md"), md.as_bytes())?;
+            print!("{md}");
+        }
+        Command::Twin {
+            campaign,
+            items,
+            uncertainty,
+            effects,
+            seeds,
+            seed_offset,
+            noise,
+            out,
+            threads,
+        } => {
+            use dpmc::calibrate::twin;
+            let (c, mut items, _) = load_data(&campaign, &items, uncertainty.as_deref(), &effects)?;
+            let all = items.len();
+            items.retain(|i| dpmc::calibrate::compare::case_of(&c.scenario, i).is_ok());
+            if items.is_empty() {
+                anyhow::bail!("no item of the measured file has a case in {}", campaign.display());
+            }
+            if items.len() < all {
+                eprintln!(
+                    "dpmc: {} of {all} items have a case in this campaign; the twin has those",
+                    items.len()
+                );
+            }
+            let noise = match noise.as_str() {
+                "none" => None,
+                "paper" => Some(seed_offset),
+                other => anyhow::bail!("--noise {other}: use `none` or `paper`"),
+            };
+            let seeds: Vec<u32> = (seed_offset..seed_offset + seeds).collect();
+            let values = twin::twin_values(&c.scenario, &items, &seeds, &CpuBackend::new(threads)?, noise)?;
+            dpmc::run::store::write_atomic(&out, &twin::to_csv(&items, &values)?)?;
+            eprintln!("dpmc: wrote {} twin items to {}", items.len(), out.display());
+        }
+        Command::Diagnose { campaign, data, out } => {
+            use dpmc::calibrate::{compare, diagnose};
+            let (c, items, unc) = load_data(&campaign, &data.measured, data.uncertainty.as_deref(), &data.effects)?;
+            let cpu = CpuBackend::new(data.threads)?;
+            let opts = diagnose::Options {
+                seeds: (0..data.seeds).collect(),
+                ..Default::default()
+            };
+            let started = std::time::Instant::now();
+            let d = diagnose::diagnose(&c.scenario, &items, &unc, &cpu, &opts, &|msg| {
+                eprintln!("dpmc: [{:6.1} s] {msg}", started.elapsed().as_secs_f64())
+            })?;
+            std::fs::create_dir_all(&out)?;
+            let effects: Vec<_> = d.effects.iter().map(|f| f.applied.clone()).collect();
+            let calibrated = calibrated_campaign(&c, &effects);
+            dpmc::run::store::write_atomic(&out.join("calibrated.toml"), calibrated.as_bytes())?;
+            // Rerun with fresh seeds, base and calibrated, to show the gap shrink.
+            let fresh: Vec<u32> = (50_000..50_000 + data.seeds).collect();
+            let recal = Campaign::from_str(&calibrated, &out)?;
+            let before = compare::compare(
+                &items,
+                &compare::simulate(&c.scenario, &items, &fresh, &cpu, &|_| {})?,
+                &unc,
+            );
+            let after = compare::compare(
+                &items,
+                &compare::simulate(&recal.scenario, &items, &fresh, &cpu, &|_| {})?,
+                &unc,
+            );
+            let mut json = serde_json::to_value(&d)?;
+            json["fresh_seeds"] = serde_json::json!({ "gap_before": before.chi2, "gap_after": after.chi2 });
+            dpmc::run::store::write_atomic(&out.join("diagnosis.json"), &serde_json::to_vec_pretty(&json)?)?;
+            let mut md = diagnose::to_markdown(
+                &d,
+                &format!(
+                    "Diagnosis of {} against {}",
+                    campaign.display(),
+                    data.measured.display()
+                ),
+            );
+            md += &format!(
+                "\n## Rerun of `calibrated.toml` with fresh seeds\n\nGap mean(z^2): {:.2} before, {:.2} after.\n",
+                before.chi2, after.chi2
+            );
+            dpmc::run::store::write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
+            print!("{md}");
+        }
         Command::Bench {
             backend,
             adapter,

@@ -21,6 +21,8 @@ pub enum Stream {
     WaveComponents = 2,
     /// Per-component amplitude and phase of the wind gust record.
     Gust = 3,
+    /// Measurement noise added to twin data.
+    MeasurementNoise = 4,
 }
 
 #[inline]

@@ -283,7 +283,34 @@ impl Campaign {
                 condition,
             });
         }
-        let scenario = Scenario {
+        for (oi, o) in spec.wave_overrides.iter().enumerate() {
+            let key = format!("wave_override[{oi}]");
+            positive(file, &format!("{key}.hs_m"), o.hs_m)?;
+            positive(file, &format!("{key}.tp_s"), o.tp_s)?;
+            let mut matched = 0;
+            for case in &mut cases {
+                let l = &case.labels;
+                let hit = o.method.as_ref().is_none_or(|m| *m == l.method)
+                    && o.heading_deg.is_none_or(|h| (h - l.wave_heading_deg).abs() < 1e-9)
+                    && o.environment.as_ref().is_none_or(|e| *e == l.environment);
+                if let (true, Some(w)) = (hit, case.condition.waves.as_mut()) {
+                    let (lo, hi) = (w.band[0] / w.spectrum.peak_omega(), w.band[1] / w.spectrum.peak_omega());
+                    w.spectrum = Jonswap::new(o.hs_m, o.tp_s, w.spectrum.gamma);
+                    let wp = w.spectrum.peak_omega();
+                    w.band = [lo * wp, hi * wp];
+                    matched += 1;
+                }
+            }
+            if matched == 0 {
+                return Err(invalid(
+                    file,
+                    &key,
+                    "matches no case with waves",
+                    "check its method, heading_deg and environment against the campaign's",
+                ));
+            }
+        }
+        let mut scenario = Scenario {
             name: c.name.clone(),
             vessels: vec![Arc::new(vessel)],
             cases,
@@ -292,6 +319,15 @@ impl Campaign {
             seeds: c.seeds,
             max_realisations: c.max_realisations,
         };
+        let effects = crate::calibrate::effects::parse(&spec.effects).map_err(|e| {
+            invalid(
+                file,
+                "effects",
+                e.to_string(),
+                "use `dpmc effects` names, e.g. effects = [\"thrust_efficiency=0.93\"]",
+            )
+        })?;
+        scenario = crate::calibrate::effects::apply_all(&scenario, &effects);
         Ok(Self {
             path: file.to_path_buf(),
             text: text.to_string(),
@@ -389,7 +425,7 @@ fn environment(
             Some(Waves {
                 band: [w.omega_min_factor * wp, w.omega_max_factor * wp],
                 components: w.components,
-                drift_damping: w.drift_damping,
+                drift_damping: if w.drift_damping { 1.0 } else { 0.0 },
                 spectrum,
                 spreading,
                 direction: heading_deg.to_radians(),

@@ -39,6 +39,28 @@ pub struct CampaignFile {
     pub dp: DpSpec,
     #[serde(rename = "environment")]
     pub environments: Vec<EnvironmentSpec>,
+    /// The waves actually run where they differ from the environment's: e.g. a basin run
+    /// measured at Hs 0.098 m instead of the nominal 0.092 m. Each override applies to the cases
+    /// it matches (every filter given must match).
+    #[serde(default, rename = "wave_override")]
+    pub wave_overrides: Vec<WaveOverride>,
+    /// Library effects applied to every case, as on the command line: "thrust_efficiency=0.93",
+    /// "current.speed_mps=0.04" (`dpmc effects` lists them).
+    #[serde(default)]
+    pub effects: Vec<String>,
+}
+
+/// Waves of the cases a filter matches.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveOverride {
+    pub method: Option<String>,
+    pub heading_deg: Option<f64>,
+    pub environment: Option<String>,
+    pub hs_m: f64,
+    pub tp_s: f64,
+    /// A note on where the values come from (e.g. "Table 29, run DP_HS_001").
+    pub source: Option<String>,
 }
 
 fn default_gain_sets() -> Vec<String> {

@@ -156,6 +156,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         },
         thrusters,
         hydro: Arc::new(hydro),
+        drift_scale: [1.0; 3],
     };
     Ok((vessel, text, v))
 }

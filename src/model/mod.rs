@@ -38,6 +38,9 @@ pub struct Vessel {
     pub current_drag: CurrentDrag,
     pub thrusters: Vec<Thruster>,
     pub hydro: Arc<Hydro>,
+    /// Factors on the database's mean drift coefficients [surge, sway, yaw] (1 = as computed;
+    /// the calibration effect `drift_scale`, docs/physics.md section 3).
+    pub drift_scale: [f64; 3],
 }
 
 impl Vessel {
@@ -92,8 +95,8 @@ pub struct Waves {
     pub band: [f64; 2],
     /// Optional cap on the number of components (campaign key `components`).
     pub components: Option<usize>,
-    /// Wave-drift damping (Aranha's formula), off by default.
-    pub drift_damping: bool,
+    /// Scale on the wave-drift damping of Aranha's formula (0: off, the default; 1: the formula).
+    pub drift_damping: f64,
     pub spreading: Option<Spreading>,
     /// Mean coming-from direction (rad, body axes, 0 = head, +pi/2 = from starboard).
     pub direction: f64,

@@ -199,7 +199,7 @@ fn sea_factors(vessel: &Vessel, omega: &[f64], direction: &[f64], long_crested: 
             .zip(direction)
             .map(|(&om, &dir)| {
                 (
-                    vessel.hydro.drift_coefficient(om, dir),
+                    drift_coefficient(vessel, om, dir),
                     vessel.hydro.point_rao(om, dir, vessel.measurement_point),
                 )
             })
@@ -208,12 +208,13 @@ fn sea_factors(vessel: &Vessel, omega: &[f64], direction: &[f64], long_crested: 
     if !long_crested || omega.is_empty() {
         return Arc::new(compute());
     }
-    type Key = (usize, [u64; 3], u64, u64, usize);
+    type Key = (usize, [u64; 3], [u64; 3], u64, u64, usize);
     static CACHE: OnceLock<Mutex<HashMap<Key, (Arc<crate::hydro::Hydro>, Arc<SeaFactors>)>>> = OnceLock::new();
     let mp = vessel.measurement_point.map(f64::to_bits);
     let key: Key = (
         Arc::as_ptr(&vessel.hydro) as usize,
         mp,
+        vessel.drift_scale.map(f64::to_bits),
         direction[0].to_bits(),
         omega.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, w| {
             (h ^ w.to_bits()).wrapping_mul(0x0000_0100_0000_01b3)
@@ -235,6 +236,12 @@ fn sea_factors(vessel: &Vessel, omega: &[f64], direction: &[f64], long_crested: 
 
 type SeaFactors = Vec<([f64; 3], [crate::hydro::Complex; 3])>;
 
+/// The vessel's mean drift coefficient (database value times the vessel's `drift_scale`).
+fn drift_coefficient(vessel: &Vessel, omega: f64, theta: f64) -> [f64; 3] {
+    let t = vessel.hydro.drift_coefficient(omega, theta);
+    std::array::from_fn(|k| t[k] * vessel.drift_scale[k])
+}
+
 /// Wave-drift damping by Aranha's formula (Aranha 1994; docs/physics.md section 3), linearised in
 /// the slow velocity: moving at `u_w` into a component's waves (u cos th + v sin th) changes its
 /// mean drift by (w u_w / g) (4 T + w dT/dw) a^2 (the heading-derivative term is left out).
@@ -245,11 +252,11 @@ fn wave_drift_damping(vessel: &Vessel, omega: &[f64], sea: &SeaRealisation) -> [
     for (i, &w) in omega.iter().enumerate() {
         let th = sea.direction[i];
         let a2 = sea.amplitude[i] * sea.amplitude[i];
-        let t = vessel.hydro.drift_coefficient(w, th);
+        let t = drift_coefficient(vessel, w, th);
         let h = 1e-3 * w;
         let (tp, tm) = (
-            vessel.hydro.drift_coefficient(w + h, th),
-            vessel.hydro.drift_coefficient(w - h, th),
+            drift_coefficient(vessel, w + h, th),
+            drift_coefficient(vessel, w - h, th),
         );
         for k in 0..3 {
             let slope = (tp[k] - tm[k]) / (2.0 * h);
@@ -306,8 +313,8 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
                 ]
             })
             .collect();
-        if w.drift_damping {
-            drift_damping = wave_drift_damping(vessel, &omega, &s);
+        if w.drift_damping != 0.0 {
+            drift_damping = wave_drift_damping(vessel, &omega, &s).map(|r| r.map(|x| x * w.drift_damping));
         }
         sea = Some(s);
         mean_drift = (0..omega.len()).fold([0.0; 3], |acc, i| {

@@ -48,8 +48,13 @@ pub struct InteractionPair {
 }
 
 impl InteractionPair {
-    /// All ordered pairs of a thruster set.
+    /// All ordered pairs of a thruster set, with Dang & Laheij's constant 0.8.
     pub fn all(thrusters: &[Thruster]) -> Vec<Self> {
+        Self::with_base(thrusters, 0.8)
+    }
+
+    /// All ordered pairs with t = 1 - base^(x/D) on the race axis.
+    pub fn with_base(thrusters: &[Thruster], base: f64) -> Vec<Self> {
         let mut pairs = Vec::new();
         for (j, up) in thrusters.iter().enumerate() {
             for (i, down) in thrusters.iter().enumerate() {
@@ -62,7 +67,7 @@ impl InteractionPair {
                     upstream: j,
                     downstream: i,
                     bearing: dy.atan2(dx),
-                    axial_factor: 1.0 - 0.8f64.powf(dist / up.diameter),
+                    axial_factor: 1.0 - base.powf(dist / up.diameter),
                 });
             }
         }

@@ -1,0 +1,677 @@
+//! The missing-effect workflow (docs/physics.md section 10): find where simulation and
+//! measurement disagree, name the effect from the library that explains it, add it, and show the
+//! gap shrink. Stages in order: the environment on the methods that measure the load directly
+//! (the moorings), then thrust and control effects on DP, with the environment as calibrated.
+//! Every candidate is judged on the same seeds (common random numbers).
+
+use crate::backend::Backend;
+use crate::scenario::Scenario;
+
+use super::compare::{compare, simulate, CompareError, Comparison};
+use super::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
+use super::measured::{Item, Uncertainties};
+
+/// Settings of a diagnosis.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Seeds every candidate is simulated with.
+    pub seeds: Vec<u32>,
+    /// A candidate must lower AICc by at least this much to be supported.
+    pub min_aicc_gain: f64,
+    /// Grid points of the coarse scan before the golden-section refinement.
+    pub grid: usize,
+    /// Golden-section iterations.
+    pub refine: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            seeds: (0..8).collect(),
+            min_aicc_gain: 4.0,
+            grid: 7,
+            refine: 10,
+        }
+    }
+}
+
+/// A candidate: an effect with the parameters that are fitted (the others stay neutral).
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    pub effect: &'static Effect,
+    pub free: Vec<&'static str>,
+}
+
+impl Candidate {
+    pub fn label(&self) -> String {
+        if self.free.len() == self.effect.params.len() {
+            self.effect.name.to_string()
+        } else {
+            format!("{}({})", self.effect.name, self.free.join(","))
+        }
+    }
+}
+
+/// The candidates of a stage: each effect with its natural free parameters.
+pub fn candidates(stage: Stage) -> Vec<Candidate> {
+    let mut out = Vec::new();
+    for e in LIBRARY.iter().filter(|e| e.stage == stage) {
+        match e.name {
+            "drift_scale" => {
+                out.push(Candidate {
+                    effect: e,
+                    free: vec!["value"],
+                });
+                out.push(Candidate {
+                    effect: e,
+                    free: vec!["surge", "sway"],
+                });
+            }
+            _ => out.push(Candidate {
+                effect: e,
+                free: e.params.iter().map(|p| p.name).collect(),
+            }),
+        }
+    }
+    out
+}
+
+/// A fitted candidate.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Fit {
+    pub candidate: String,
+    pub stage: Stage,
+    #[serde(flatten)]
+    pub applied: Applied,
+    /// Sum of z^2 over the stage's items before and after, and the number of items.
+    pub chi2_before: f64,
+    pub chi2_after: f64,
+    pub items: usize,
+    pub k: usize,
+    /// AICc(baseline) - AICc(fit): positive is better.
+    pub aicc_gain: f64,
+    /// 95% profile intervals per fitted parameter.
+    pub interval: std::collections::BTreeMap<String, [f64; 2]>,
+    /// Held-out headings whose gap the fit (made without them) lowered, of those tried.
+    pub loho_improved: usize,
+    pub loho_tried: usize,
+    pub supported: bool,
+}
+
+/// The outcome of a diagnosis.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Diagnosis {
+    /// `named`, `none` or `unexplained`.
+    pub verdict: String,
+    pub effects: Vec<Fit>,
+    /// Every candidate tried, per stage, best first.
+    pub ranking: Vec<Fit>,
+    /// Pairs of candidates whose signatures on the items are nearly parallel (|cos| > 0.95).
+    pub confounded: Vec<(String, String, f64)>,
+    pub gap_before: f64,
+    pub gap_after: f64,
+    pub gap_before_by_stage: std::collections::BTreeMap<String, f64>,
+    pub gap_after_by_stage: std::collections::BTreeMap<String, f64>,
+    /// Explanations that lowered the gap but leave it significant.
+    pub partial: Vec<String>,
+    pub before: Comparison,
+    pub after: Comparison,
+}
+
+/// Items a stage is judged on.
+fn stage_keep(stage: Stage) -> impl Fn(&str) -> bool {
+    move |m: &str| match stage {
+        Stage::Environment => m.starts_with("mooring_"),
+        Stage::Dp => m == "dp",
+    }
+}
+
+fn stage_name(stage: Stage) -> &'static str {
+    match stage {
+        Stage::Environment => "environment",
+        Stage::Dp => "dp",
+    }
+}
+
+/// Whether mean(z^2) over n items is significantly above 1 (chi-square 95% quantile, Wilson-Hilferty).
+pub fn significant(sum_z2: f64, n: usize) -> bool {
+    if n == 0 {
+        return false;
+    }
+    let k = n as f64;
+    let q = k * (1.0 - 2.0 / (9.0 * k) + 1.645 * (2.0 / (9.0 * k)).sqrt()).powi(3);
+    sum_z2 > q
+}
+
+fn aicc(sum_z2: f64, k: usize, n: usize) -> f64 {
+    let (k, n) = (k as f64, n as f64);
+    let corr = if n - k - 1.0 > 0.0 {
+        2.0 * k * (k + 1.0) / (n - k - 1.0)
+    } else {
+        1e9
+    };
+    sum_z2 + 2.0 * k + corr
+}
+
+/// The evaluation engine: scenario + effects -> comparison, counting evaluations.
+struct Evaluator<'a> {
+    base: &'a Scenario,
+    items: &'a [Item],
+    unc: &'a Uncertainties,
+    backend: &'a dyn Backend,
+    seeds: &'a [u32],
+    evaluations: std::cell::Cell<usize>,
+    progress: &'a dyn Fn(&str),
+    /// For the DP stage: the moorings' measured / simulated ratio per (wind, heading, quantity)
+    /// and its relative uncertainty. The moorings measure the load of the same sea, so DP force
+    /// items are judged against the environment as the moorings saw it.
+    load_reference: std::cell::RefCell<Option<LoadReference>>,
+}
+
+type LoadKey = (String, String, &'static str);
+type LoadReference = std::collections::HashMap<LoadKey, (f64, f64)>;
+
+impl Evaluator<'_> {
+    fn run(&self, effects: &[Applied], items: &[usize]) -> Result<Comparison, CompareError> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let s = apply_all(self.base, effects);
+        let mut subset: Vec<Item> = items.iter().map(|&i| self.items[i].clone()).collect();
+        let mut sim = simulate(&s, &subset, self.seeds, self.backend, &|_| {})?;
+        if let Some(reference) = self.load_reference.borrow().as_ref() {
+            for (it, v) in subset.iter_mut().zip(sim.iter_mut()) {
+                if it.method != "dp" || !it.quantity.is_force() {
+                    continue;
+                }
+                if let Some(&(r, u_rel)) =
+                    reference.get(&(it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
+                {
+                    v.0 *= r;
+                    v.1 *= r;
+                    // The sea's realisation is common to both methods: its scatter cancels, the
+                    // moorings' measurement uncertainty enters instead.
+                    it.single_record = false;
+                    it.u_measurement = (it.u_measurement.powi(2) + (u_rel * v.0).powi(2)).sqrt();
+                }
+            }
+        }
+        Ok(compare(&subset, &sim, self.unc))
+    }
+
+    /// The moorings' view of the load with the environment effects so far.
+    fn set_load_reference(&self, fixed: &[Applied], moorings: &[usize]) -> Result<(), CompareError> {
+        *self.load_reference.borrow_mut() = None;
+        if moorings.is_empty() {
+            return Ok(());
+        }
+        let cmp = self.run(fixed, moorings)?;
+        let mut acc: std::collections::HashMap<LoadKey, Vec<(f64, f64)>> = Default::default();
+        for (i, r) in moorings.iter().zip(&cmp.items) {
+            let it = &self.items[*i];
+            // Only loads well above the reporting resolution say something about the ratio.
+            if it.quantity.is_force()
+                && r.simulated.abs() > 3.0 * it.u_measurement
+                && r.measured.abs() > 3.0 * it.u_measurement
+            {
+                acc.entry((it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
+                    .or_default()
+                    .push((r.measured / r.simulated, it.u_measurement / r.measured.abs()));
+            }
+        }
+        let map = acc
+            .into_iter()
+            .map(|(k, v)| {
+                let n = v.len() as f64;
+                let r = v.iter().map(|x| x.0).sum::<f64>() / n;
+                let u = (v.iter().map(|x| x.1 * x.1).sum::<f64>()).sqrt() / n;
+                (k, (r, u))
+            })
+            .collect();
+        *self.load_reference.borrow_mut() = Some(map);
+        Ok(())
+    }
+}
+
+fn to_unit(p: &super::effects::Param, x: f64) -> f64 {
+    if p.log {
+        (x.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
+    } else {
+        (x - p.lo) / (p.hi - p.lo)
+    }
+}
+
+fn from_unit(p: &super::effects::Param, t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    let x = if p.log {
+        (p.lo.ln() + t * (p.hi.ln() - p.lo.ln())).exp()
+    } else {
+        p.lo + t * (p.hi - p.lo)
+    };
+    x.clamp(p.lo, p.hi)
+}
+
+/// Minimise `f` over t in [0, 1]: a coarse grid, then golden-section around the best point.
+fn minimise_1d(f: &mut dyn FnMut(f64) -> f64, grid: usize, refine: usize) -> (f64, f64) {
+    let pts: Vec<f64> = (0..grid).map(|i| i as f64 / (grid - 1).max(1) as f64).collect();
+    let vals: Vec<f64> = pts.iter().map(|&t| f(t)).collect();
+    let (ib, _) = vals.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap();
+    let h = 1.0 / (grid - 1).max(1) as f64;
+    let (mut a, mut b) = ((pts[ib] - h).max(0.0), (pts[ib] + h).min(1.0));
+    let g = 0.618_033_988_75;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..refine {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d);
+        }
+    }
+    let mut best = (pts[ib], vals[ib]);
+    for (t, v) in [(c, fc), (d, fd)] {
+        if v < best.1 {
+            best = (t, v);
+        }
+    }
+    best
+}
+
+fn applied(c: &Candidate, values: &[f64], fixed: &[Applied]) -> Vec<Applied> {
+    let pairs: Vec<(&str, f64)> = c.free.iter().copied().zip(values.iter().copied()).collect();
+    let mut v = fixed.to_vec();
+    v.push(Applied::new(c.effect.name, &pairs).expect("fitted values are within bounds"));
+    v
+}
+
+/// Fit a candidate's free parameters (coordinate descent of 1-D searches) on `items`; returns the
+/// values and the sum of z^2.
+fn fit_values(
+    ev: &Evaluator,
+    c: &Candidate,
+    fixed: &[Applied],
+    items: &[usize],
+    opts: &Options,
+) -> Result<(Vec<f64>, f64), CompareError> {
+    let params: Vec<&super::effects::Param> = c
+        .free
+        .iter()
+        .map(|n| c.effect.params.iter().find(|p| p.name == *n).unwrap())
+        .collect();
+    let mut x: Vec<f64> = params.iter().map(|p| p.neutral.clamp(p.lo, p.hi)).collect();
+    let mut best = f64::INFINITY;
+    let rounds = if params.len() > 1 { 2 } else { 1 };
+    let mut err = None;
+    for _ in 0..rounds {
+        for j in 0..params.len() {
+            let mut f = |t: f64| {
+                let mut xv = x.clone();
+                xv[j] = from_unit(params[j], t);
+                match ev.run(&applied(c, &xv, fixed), items) {
+                    Ok(cmp) => cmp.sum_z2(|_| true).0,
+                    Err(e) => {
+                        err = Some(e);
+                        f64::INFINITY
+                    }
+                }
+            };
+            let (t, v) = minimise_1d(&mut f, opts.grid, opts.refine);
+            if let Some(e) = err.take() {
+                return Err(e);
+            }
+            x[j] = from_unit(params[j], t);
+            best = v;
+        }
+    }
+    Ok((x, best))
+}
+
+/// 95% profile interval of parameter j: where sum z^2 stays within 3.84 of the minimum.
+fn profile_interval(
+    ev: &Evaluator,
+    c: &Candidate,
+    fixed: &[Applied],
+    items: &[usize],
+    x: &[f64],
+    best: f64,
+    j: usize,
+) -> Result<[f64; 2], CompareError> {
+    let p = c.effect.params.iter().find(|p| p.name == c.free[j]).unwrap();
+    let t0 = to_unit(p, x[j]);
+    let f = |t: f64| -> Result<f64, CompareError> {
+        let mut xv = x.to_vec();
+        xv[j] = from_unit(p, t);
+        Ok(ev.run(&applied(c, &xv, fixed), items)?.sum_z2(|_| true).0 - best - 3.84)
+    };
+    let side = |end: f64| -> Result<f64, CompareError> {
+        if f(end)? <= 0.0 {
+            return Ok(end);
+        }
+        let (mut a, mut b) = (t0, end);
+        for _ in 0..8 {
+            let m = 0.5 * (a + b);
+            if f(m)? <= 0.0 {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        Ok(0.5 * (a + b))
+    };
+    let lo = side(0.0)?;
+    let hi = side(1.0)?;
+    Ok([from_unit(p, lo), from_unit(p, hi)])
+}
+
+/// Run the workflow. `progress` is told what is being fitted.
+pub fn diagnose(
+    base: &Scenario,
+    items: &[Item],
+    unc: &Uncertainties,
+    backend: &dyn Backend,
+    opts: &Options,
+    progress: &dyn Fn(&str),
+) -> Result<Diagnosis, CompareError> {
+    let ev = Evaluator {
+        base,
+        items,
+        unc,
+        backend,
+        seeds: &opts.seeds,
+        evaluations: Default::default(),
+        progress,
+        load_reference: Default::default(),
+    };
+    let moorings: Vec<usize> = (0..items.len())
+        .filter(|&i| items[i].method.starts_with("mooring_"))
+        .collect();
+    let all: Vec<usize> = (0..items.len()).collect();
+    let before = ev.run(&[], &all)?;
+    let mut chosen: Vec<Fit> = Vec::new();
+    let mut fixed: Vec<Applied> = Vec::new();
+    let mut ranking = Vec::new();
+    let mut confounded = Vec::new();
+    let mut partial = Vec::new();
+    let mut gap_before_by_stage = std::collections::BTreeMap::new();
+    let mut gap_after_by_stage = std::collections::BTreeMap::new();
+    let mut significant_left = false;
+    for stage in [Stage::Environment, Stage::Dp] {
+        let keep = stage_keep(stage);
+        let idx: Vec<usize> = all.iter().copied().filter(|&i| keep(&items[i].method)).collect();
+        if idx.is_empty() {
+            continue;
+        }
+        let n = idx.len();
+        if stage == Stage::Dp {
+            ev.set_load_reference(&fixed, &moorings)?;
+        }
+        let start = ev.run(&fixed, &idx)?;
+        let (s0, _) = start.sum_z2(|_| true);
+        gap_before_by_stage.insert(stage_name(stage).to_string(), start.sum_z2(|_| true).0 / n as f64);
+        let mut current = s0;
+        let mut fits: Vec<Fit> = Vec::new();
+        let mut signatures: Vec<(String, Vec<f64>)> = Vec::new();
+        if significant(s0, n) {
+            for c in candidates(stage) {
+                (ev.progress)(&format!(
+                    "{} stage: fitting {} ({} evaluations so far)",
+                    stage_name(stage),
+                    c.label(),
+                    ev.evaluations.get()
+                ));
+                let (x, s) = fit_values(&ev, &c, &fixed, &idx, opts)?;
+                let k = c.free.len();
+                let gain = aicc(s0, 0, n) - aicc(s, k, n);
+                let app = applied(&c, &x, &fixed).pop().unwrap();
+                let fitted = ev.run(&applied(&c, &x, &fixed), &idx)?;
+                signatures.push((
+                    c.label(),
+                    fitted
+                        .items
+                        .iter()
+                        .zip(&start.items)
+                        .map(|(a, b)| (a.simulated - b.simulated) / a.u)
+                        .collect(),
+                ));
+                fits.push(Fit {
+                    candidate: c.label(),
+                    stage,
+                    applied: app,
+                    chi2_before: s0,
+                    chi2_after: s,
+                    items: n,
+                    k,
+                    aicc_gain: gain,
+                    interval: Default::default(),
+                    loho_improved: 0,
+                    loho_tried: 0,
+                    supported: false,
+                });
+            }
+            fits.sort_by(|a, b| b.aicc_gain.total_cmp(&a.aicc_gain));
+            // Confounding among the candidates that help.
+            for i in 0..signatures.len() {
+                for j in i + 1..signatures.len() {
+                    let (a, b) = (&signatures[i].1, &signatures[j].1);
+                    let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+                    let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let nb = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let helps = |l: &str| {
+                        fits.iter()
+                            .any(|f| f.candidate == l && f.aicc_gain > opts.min_aicc_gain)
+                    };
+                    if na > 1.0
+                        && nb > 1.0
+                        && (dot / (na * nb)).abs() > 0.95
+                        && helps(&signatures[i].0)
+                        && helps(&signatures[j].0)
+                    {
+                        confounded.push((signatures[i].0.clone(), signatures[j].0.clone(), dot / (na * nb)));
+                    }
+                }
+            }
+            // Greedy: the best supported candidate, then at most one more on top of it.
+            let cands = candidates(stage);
+            for round in 0..2 {
+                let Some(best) = fits
+                    .iter()
+                    .filter(|f| f.aicc_gain > opts.min_aicc_gain && !chosen.iter().any(|c| c.candidate == f.candidate))
+                    .max_by(|a, b| a.aicc_gain.total_cmp(&b.aicc_gain))
+                    .cloned()
+                else {
+                    break;
+                };
+                let c = cands.iter().find(|c| c.label() == best.candidate).unwrap();
+                let (x, s) = if round == 0 {
+                    (
+                        c.free.iter().map(|p| best.applied.parameters[*p]).collect::<Vec<_>>(),
+                        best.chi2_after,
+                    )
+                } else {
+                    fit_values(&ev, c, &fixed, &idx, opts)?
+                };
+                let k_total = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>() + c.free.len();
+                let gain = aicc(current, k_total - c.free.len(), n) - aicc(s, k_total, n);
+                if gain <= opts.min_aicc_gain {
+                    break;
+                }
+                let mut fit = best.clone();
+                fit.applied = applied(c, &x, &fixed).pop().unwrap();
+                fit.chi2_before = current;
+                fit.chi2_after = s;
+                fit.aicc_gain = gain;
+                for j in 0..c.free.len() {
+                    (ev.progress)(&format!(
+                        "{} stage: interval of {}.{}",
+                        stage_name(stage),
+                        c.effect.name,
+                        c.free[j]
+                    ));
+                    let iv = profile_interval(&ev, c, &fixed, &idx, &x, s, j)?;
+                    fit.interval.insert(c.free[j].to_string(), iv);
+                }
+                // Leave one heading out: fit without it, check its own gap falls.
+                let headings: Vec<String> = {
+                    let mut h: Vec<String> = idx.iter().map(|&i| items[i].wave_heading.clone()).collect();
+                    h.sort();
+                    h.dedup();
+                    h
+                };
+                if headings.len() > 1 {
+                    for h in &headings {
+                        let train: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
+                        let test: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
+                        (ev.progress)(&format!("{} stage: leave out {h} for {}", stage_name(stage), c.label()));
+                        let (xh, _) = fit_values(
+                            &ev,
+                            c,
+                            &fixed,
+                            &train,
+                            &Options {
+                                refine: opts.refine / 2,
+                                ..opts.clone()
+                            },
+                        )?;
+                        let before_h = ev.run(&fixed, &test)?.sum_z2(|_| true).0;
+                        let after_h = ev.run(&applied(c, &xh, &fixed), &test)?.sum_z2(|_| true).0;
+                        fit.loho_tried += 1;
+                        if after_h < before_h {
+                            fit.loho_improved += 1;
+                        }
+                    }
+                }
+                fit.supported = fit.loho_tried == 0 || 2 * fit.loho_improved >= fit.loho_tried;
+                if !fit.supported {
+                    partial.push(format!(
+                        "{} lowers the {} gap but fails the leave-one-heading-out check ({} of {} headings improved)",
+                        fit.candidate,
+                        stage_name(stage),
+                        fit.loho_improved,
+                        fit.loho_tried
+                    ));
+                    break;
+                }
+                current = s;
+                fixed.push(fit.applied.clone());
+                chosen.push(fit);
+            }
+        }
+        let end = ev.run(&fixed, &idx)?;
+        let (s_end, _) = end.sum_z2(|_| true);
+        gap_after_by_stage.insert(stage_name(stage).to_string(), s_end / n as f64);
+        if significant(s_end, n) {
+            significant_left = true;
+            if chosen.iter().any(|f| f.stage == stage) {
+                partial.push(format!(
+                    "the {} stage gap is still significant after {} (mean z^2 {:.2} over {n} items)",
+                    stage_name(stage),
+                    chosen
+                        .iter()
+                        .filter(|f| f.stage == stage)
+                        .map(|f| f.candidate.clone())
+                        .collect::<Vec<_>>()
+                        .join(" + "),
+                    s_end / n as f64
+                ));
+            }
+        }
+        ranking.extend(fits);
+    }
+    *ev.load_reference.borrow_mut() = None;
+    let after = ev.run(&fixed, &all)?;
+    let verdict = if significant_left {
+        "unexplained"
+    } else if chosen.is_empty() {
+        "none"
+    } else {
+        "named"
+    };
+    Ok(Diagnosis {
+        verdict: verdict.to_string(),
+        effects: chosen,
+        ranking,
+        confounded,
+        gap_before: before.chi2,
+        gap_after: after.chi2,
+        gap_before_by_stage,
+        gap_after_by_stage,
+        partial,
+        before,
+        after,
+    })
+}
+
+/// `diagnosis.md`: the verdict, the ranking table and the gap per stage.
+pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
+    let mut s = format!("# {title}\n\n**Verdict: {}**\n\n", d.verdict);
+    for f in &d.effects {
+        let iv: Vec<String> = f
+            .interval
+            .iter()
+            .map(|(k, [lo, hi])| format!("{k} = {:.4} (95% {lo:.4} to {hi:.4})", f.applied.parameters[k]))
+            .collect();
+        s += &format!(
+            "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, AICc gain {:.1}, leave-one-heading-out {}/{}\n",
+            f.candidate,
+            f.stage,
+            iv.join(", "),
+            f.chi2_before,
+            f.chi2_after,
+            f.items,
+            f.aicc_gain,
+            f.loho_improved,
+            f.loho_tried
+        );
+    }
+    for p in &d.partial {
+        s += &format!("- partial: {p}\n");
+    }
+    for (a, b, c) in &d.confounded {
+        s += &format!("- confounded: `{a}` and `{b}` change the items almost alike (cos {c:.3}); the data cannot tell them apart\n");
+    }
+    s += &format!(
+        "\nGap mean(z^2), all items: {:.2} before, {:.2} after. By stage (before -> after): {}\n\n",
+        d.gap_before,
+        d.gap_after,
+        d.gap_before_by_stage
+            .iter()
+            .map(|(k, v)| format!(
+                "{k} {v:.2} -> {:.2}",
+                d.gap_after_by_stage.get(k).copied().unwrap_or(f64::NAN)
+            ))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    s += "## Candidates, best first per stage\n\n| stage | candidate | parameters | sum z^2 before | after | AICc gain |\n|---|---|---|---|---|---|\n";
+    for f in &d.ranking {
+        let p: Vec<String> = f
+            .applied
+            .parameters
+            .iter()
+            .map(|(k, v)| format!("{k}={v:.4}"))
+            .collect();
+        s += &format!(
+            "| {:?} | {} | {} | {:.1} | {:.1} | {:.1} |\n",
+            f.stage,
+            f.candidate,
+            p.join(" "),
+            f.chi2_before,
+            f.chi2_after,
+            f.aicc_gain
+        );
+    }
+    s += "\n## Items before and after\n\n| method | wind | heading | quantity | D | S before | z before | S after | z after |\n|---|---|---|---|---|---|---|---|---|\n";
+    for (a, b) in d.before.items.iter().zip(&d.after.items) {
+        s += &format!(
+            "| {} | {} | {} | {} | {:.4} | {:.4} | {:+.2} | {:.4} | {:+.2} |\n",
+            a.method, a.wind, a.wave_heading, a.quantity, a.measured, a.simulated, a.z, b.simulated, b.z
+        );
+    }
+    s
+}

@@ -1,0 +1,357 @@
+//! The library of named candidate effects (docs/physics.md section 10): each a bounded physical
+//! parameter set, the stage it belongs to, and how it changes a [`Scenario`]. `dpmc effects`
+//! lists them; `--effect NAME=VALUE` applies them to any campaign; `dpmc diagnose` fits them.
+//! The names and parameters are part of the interface.
+
+use std::collections::BTreeMap;
+
+use crate::model::thrusters::{InteractionPair, ThrustLoss};
+use crate::model::{Current, Holding};
+use crate::scenario::Scenario;
+
+/// Which measurements judge an effect: environment effects act on every method and are
+/// calibrated on the moorings (which measure the load directly); DP effects act on DP cases only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    Environment,
+    Dp,
+}
+
+/// One parameter of an effect: its name, the neutral value (no effect), bounds, and whether it
+/// is searched on a log scale (scale factors of estimates).
+#[derive(Clone, Copy, Debug)]
+pub struct Param {
+    pub name: &'static str,
+    pub neutral: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub log: bool,
+    pub unit: &'static str,
+}
+
+/// A named effect.
+#[derive(Clone, Copy, Debug)]
+pub struct Effect {
+    pub name: &'static str,
+    pub stage: Stage,
+    pub params: &'static [Param],
+    /// One line of physics and source.
+    pub doc: &'static str,
+}
+
+const fn p(name: &'static str, neutral: f64, lo: f64, hi: f64, log: bool, unit: &'static str) -> Param {
+    Param {
+        name,
+        neutral,
+        lo,
+        hi,
+        log,
+        unit,
+    }
+}
+
+/// Every effect in the library, in a fixed order.
+pub const LIBRARY: &[Effect] = &[
+    Effect {
+        name: "drift_scale",
+        stage: Stage::Environment,
+        params: &[
+            p("value", 1.0, 0.25, 4.0, true, "-"),
+            p("surge", 1.0, 0.25, 4.0, true, "-"),
+            p("sway", 1.0, 0.25, 4.0, true, "-"),
+            p("yaw", 1.0, 0.25, 4.0, true, "-"),
+        ],
+        doc: "factors on the WAMIT mean drift coefficients: `value` on every axis times a per-axis factor (a stand-in hull's drift differs from the real one's, most in head seas)",
+    },
+    Effect {
+        name: "wind_scale",
+        stage: Stage::Environment,
+        params: &[p("value", 1.0, 0.5, 2.0, true, "-")],
+        doc: "factor on the wind loads (the projected areas are ESTIMATEs fitted to the wind increments)",
+    },
+    Effect {
+        name: "wave_direction_offset",
+        stage: Stage::Environment,
+        params: &[p("deg", 0.0, -15.0, 15.0, false, "deg")],
+        doc: "the basin's waves arrive this many degrees off the nominal heading (positive from starboard)",
+    },
+    Effect {
+        name: "current",
+        stage: Stage::Environment,
+        params: &[p("speed_mps", 0.0, 0.0, 0.1, false, "m/s"), p("direction_deg", 90.0, -180.0, 180.0, false, "deg")],
+        doc: "a uniform current (campaign scale, coming from this direction relative to the bow); the paper says current was present but gives no speed",
+    },
+    Effect {
+        name: "lf_damping",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
+        doc: "factor on the low-frequency damping time constants M/B (an ESTIMATE: the paper gives none)",
+    },
+    Effect {
+        name: "wave_drift_damping",
+        stage: Stage::Environment,
+        params: &[p("scale", 0.0, 0.0, 4.0, false, "-")],
+        doc: "Aranha's wave-drift damping, times this scale (0: off, as the default model)",
+    },
+    Effect {
+        name: "thrust_efficiency",
+        stage: Stage::Dp,
+        params: &[p("value", 1.0, 0.5, 1.0, false, "-")],
+        doc: "a uniform thrust efficiency on every thruster ([dp.losses] uniform_efficiency; the measured bollard output was 93%)",
+    },
+    Effect {
+        name: "thruster_interaction",
+        stage: Stage::Dp,
+        params: &[p("base", 0.8, 0.5, 0.95, false, "-")],
+        doc: "Dang & Laheij thruster-thruster interaction, t = 1 - base^(x/D), with Lehn's angle recovery",
+    },
+    Effect {
+        name: "thruster_hull",
+        stage: Stage::Dp,
+        params: &[p("value", 1.0, 0.7, 1.0, false, "-")],
+        doc: "a flat thruster-hull interaction factor (ABS: about 0.97)",
+    },
+    Effect {
+        name: "observer_lf_noise",
+        stage: Stage::Dp,
+        params: &[p("scale", 1.0, 0.1, 1000.0, true, "-")],
+        doc: "factor on the observer's LF noise intensity (an ESTIMATE: larger follows the LF motion more closely)",
+    },
+    Effect {
+        name: "azimuth_rate",
+        stage: Stage::Dp,
+        params: &[p("scale", 1.0, 0.1, 3.0, true, "-")],
+        doc: "factor on the thrusters' azimuth slew rate (an ESTIMATE); slower slews lose more thrust while turning",
+    },
+];
+
+/// The effect called `name`.
+pub fn effect(name: &str) -> Option<&'static Effect> {
+    LIBRARY.iter().find(|e| e.name == name)
+}
+
+/// An effect with parameter values.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Applied {
+    pub name: String,
+    pub parameters: BTreeMap<String, f64>,
+}
+
+/// A problem with an effect given by name.
+#[derive(Debug, thiserror::Error)]
+pub enum EffectError {
+    #[error("unknown effect `{0}`; `dpmc effects` lists them: {1}")]
+    Unknown(String, String),
+    #[error("effect `{effect}` has no parameter `{param}`; it has: {known}")]
+    UnknownParam {
+        effect: String,
+        param: String,
+        known: String,
+    },
+    #[error("effect `{effect}`: `{param}` = {value} is outside [{lo}, {hi}]")]
+    OutOfBounds {
+        effect: String,
+        param: String,
+        value: f64,
+        lo: f64,
+        hi: f64,
+    },
+    #[error("`{0}`: expected NAME=VALUE or NAME.PARAM=VALUE, e.g. thrust_efficiency=0.93 or current.speed_mps=0.04")]
+    Syntax(String),
+}
+
+impl Applied {
+    /// The effect at its neutral parameters, with `values` set.
+    pub fn new(name: &str, values: &[(&str, f64)]) -> Result<Self, EffectError> {
+        let e = effect(name).ok_or_else(|| EffectError::Unknown(name.into(), names()))?;
+        let mut parameters: BTreeMap<String, f64> = e.params.iter().map(|p| (p.name.to_string(), p.neutral)).collect();
+        for (k, v) in values {
+            let p = e
+                .params
+                .iter()
+                .find(|p| p.name == *k)
+                .ok_or_else(|| EffectError::UnknownParam {
+                    effect: name.into(),
+                    param: k.to_string(),
+                    known: e.params.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+                })?;
+            if !(*v >= p.lo && *v <= p.hi) {
+                return Err(EffectError::OutOfBounds {
+                    effect: name.into(),
+                    param: k.to_string(),
+                    value: *v,
+                    lo: p.lo,
+                    hi: p.hi,
+                });
+            }
+            parameters.insert(k.to_string(), *v);
+        }
+        Ok(Self {
+            name: name.into(),
+            parameters,
+        })
+    }
+
+    pub fn effect(&self) -> &'static Effect {
+        effect(&self.name).expect("an Applied effect names a library effect")
+    }
+
+    fn get(&self, p: &str) -> f64 {
+        self.parameters[p]
+    }
+}
+
+fn names() -> String {
+    LIBRARY.iter().map(|e| e.name).collect::<Vec<_>>().join(", ")
+}
+
+/// Parse repeated `--effect` arguments: `NAME=VALUE` for one-parameter effects, `NAME.PARAM=VALUE`.
+pub fn parse(args: &[String]) -> Result<Vec<Applied>, EffectError> {
+    let mut by_name: Vec<(String, Vec<(String, f64)>)> = Vec::new();
+    for a in args {
+        let (lhs, v) = a.split_once('=').ok_or_else(|| EffectError::Syntax(a.clone()))?;
+        let v: f64 = v.trim().parse().map_err(|_| EffectError::Syntax(a.clone()))?;
+        let (name, param) = match lhs.split_once('.') {
+            Some((n, p)) => (n.trim().to_string(), p.trim().to_string()),
+            None => {
+                let e = effect(lhs.trim()).ok_or_else(|| EffectError::Unknown(lhs.into(), names()))?;
+                if e.params.len() != 1 {
+                    return Err(EffectError::Syntax(a.clone()));
+                }
+                (lhs.trim().to_string(), e.params[0].name.to_string())
+            }
+        };
+        match by_name.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, ps)) => ps.push((param, v)),
+            None => by_name.push((name, vec![(param, v)])),
+        }
+    }
+    by_name
+        .iter()
+        .map(|(n, ps)| Applied::new(n, &ps.iter().map(|(k, v)| (k.as_str(), *v)).collect::<Vec<_>>()))
+        .collect()
+}
+
+/// This scenario with `effect` applied (every case; DP effects to DP cases). The case parameters
+/// record `<effect>.<param>`.
+pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    match a.name.as_str() {
+        "drift_scale" => {
+            let v = a.get("value");
+            let axes = [a.get("surge") * v, a.get("sway") * v, a.get("yaw") * v];
+            let mut s = scenario.map_vessels(&tag("value"), v, |ves| ves.drift_scale = axes);
+            for k in ["surge", "sway", "yaw"] {
+                s = tagged(s, &tag(k), a.get(k));
+            }
+            s
+        }
+        "wind_scale" => {
+            let v = a.get("value");
+            scenario.map_vessels(&tag("value"), v, |ves| {
+                ves.wind.frontal_area *= v;
+                ves.wind.lateral_area *= v;
+            })
+        }
+        "wave_direction_offset" => {
+            let d = a.get("deg");
+            let mut s = tagged(scenario.clone(), &tag("deg"), d);
+            for c in &mut s.cases {
+                if let Some(w) = c.condition.waves.as_mut() {
+                    w.direction += d.to_radians();
+                }
+            }
+            s
+        }
+        "current" => {
+            let (v, d) = (a.get("speed_mps"), a.get("direction_deg"));
+            let mut s = tagged(tagged(scenario.clone(), &tag("speed_mps"), v), &tag("direction_deg"), d);
+            for c in &mut s.cases {
+                c.condition.current = (v > 0.0).then_some(Current {
+                    speed: v,
+                    direction: d.to_radians(),
+                });
+            }
+            s
+        }
+        "lf_damping" => {
+            let k = a.get("scale");
+            scenario.map_vessels(&tag("scale"), k, |ves| {
+                for b in &mut ves.linear_damping {
+                    *b /= k;
+                }
+            })
+        }
+        "wave_drift_damping" => {
+            let k = a.get("scale");
+            let mut s = tagged(scenario.clone(), &tag("scale"), k);
+            for c in &mut s.cases {
+                if let Some(w) = c.condition.waves.as_mut() {
+                    w.drift_damping = k;
+                }
+            }
+            s
+        }
+        "thrust_efficiency" => scenario.with_thrust_efficiency(a.get("value")),
+        "thruster_hull" => {
+            let v = a.get("value");
+            scenario.map_dp(&tag("value"), v, |dp| {
+                dp.losses.retain(|l| !matches!(l, ThrustLoss::ThrusterHull { .. }));
+                dp.losses.push(ThrustLoss::ThrusterHull { efficiency: v });
+            })
+        }
+        "thruster_interaction" => {
+            let base = a.get("base");
+            let mut s = scenario.clone();
+            for c in &mut s.cases {
+                let thrusters = s.vessels[c.vessel].thrusters.clone();
+                if let Holding::Dp(dp) = &mut c.condition.holding {
+                    dp.losses
+                        .retain(|l| !matches!(l, ThrustLoss::ThrusterInteraction { .. }));
+                    dp.losses.push(ThrustLoss::ThrusterInteraction {
+                        pairs: InteractionPair::with_base(&thrusters, base),
+                    });
+                    set_param(&mut c.params, &tag("base"), base);
+                }
+            }
+            s
+        }
+        "observer_lf_noise" => {
+            let k = a.get("scale");
+            scenario.map_dp(&tag("scale"), k, |dp| {
+                for ax in &mut dp.observer {
+                    ax.lf_noise *= k;
+                }
+            })
+        }
+        "azimuth_rate" => {
+            let k = a.get("scale");
+            scenario.map_vessels(&tag("scale"), k, |ves| {
+                for t in &mut ves.thrusters {
+                    t.azimuth_rate *= k;
+                }
+            })
+        }
+        other => unreachable!("effect {other} is in the library but has no implementation"),
+    }
+}
+
+/// Apply several effects in order.
+pub fn apply_all(scenario: &Scenario, effects: &[Applied]) -> Scenario {
+    effects.iter().fold(scenario.clone(), |s, e| apply(&s, e))
+}
+
+fn tagged(mut s: Scenario, name: &str, v: f64) -> Scenario {
+    for c in &mut s.cases {
+        set_param(&mut c.params, name, v);
+    }
+    s
+}
+
+fn set_param(params: &mut Vec<(String, f64)>, name: &str, value: f64) {
+    match params.iter_mut().find(|(n, _)| n == name) {
+        Some(p) => p.1 = value,
+        None => params.push((name.to_string(), value)),
+    }
+}

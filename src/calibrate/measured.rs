@@ -1,0 +1,351 @@
+//! Measured data: the long format of `data/drillship-1to40/stationkeeping.csv`
+//! (`method, wind, wave_heading, quantity, value, unit, scale`; other columns ignored; optional
+//! `u_abs` / `u_rel`) and the bias uncertainties of `uncertainty.csv` (paper Table 23).
+//! Values are converted to the campaign's units (model scale, SI). Conversions are explicit:
+//! the paper's full-scale forces are tonnes-force F_ms lambda^3 / 1000 (no salt/fresh density
+//! ratio), unlike dpmc's `*_fs_kn` columns, which use the density ratio.
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+/// A quantity the measurements report.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Quantity {
+    /// Mean stationkeeping force, surge and sway (N, model scale).
+    MeanFx,
+    MeanFy,
+    /// Magnitude of the mean horizontal stationkeeping force.
+    MeanForce,
+    /// Standard deviation of the horizontal position of the measurement point.
+    SdPosition,
+}
+
+impl Quantity {
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "mean_fx" => Self::MeanFx,
+            "mean_fy" => Self::MeanFy,
+            "mean_force" => Self::MeanForce,
+            "sd_position" => Self::SdPosition,
+            _ => return None,
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MeanFx => "mean_fx",
+            Self::MeanFy => "mean_fy",
+            Self::MeanForce => "mean_force",
+            Self::SdPosition => "sd_position",
+        }
+    }
+
+    pub fn is_force(self) -> bool {
+        !matches!(self, Self::SdPosition)
+    }
+
+    /// The simulated value of one realisation (campaign units).
+    pub fn of(self, o: &crate::outcome::Outcome) -> f64 {
+        match self {
+            Self::MeanFx => o.mean_force[0],
+            Self::MeanFy => o.mean_force[1],
+            Self::MeanForce => crate::outcome::mean_force_magnitude(o),
+            Self::SdPosition => o.sd_position,
+        }
+    }
+}
+
+/// How the holding system of an item is named in the data.
+pub const MEASURED_METHODS: [&str; 3] = ["dp", "mooring_s1", "mooring_s2"];
+/// Methods in the data that are another code's results (the paper's MOTSIM), not measurements.
+pub const NUMERICAL_METHODS: [&str; 3] = ["numerical_dp", "numerical_mooring_s1", "numerical_mooring_s2"];
+
+/// One measured value, in campaign units.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Item {
+    pub method: String,
+    pub wind: String,
+    /// Wave heading label as in the data (head, quartering, beam) and in degrees.
+    pub wave_heading: String,
+    pub heading_deg: f64,
+    pub quantity: Quantity,
+    /// Measured value, converted to the campaign's units (model scale, N or m).
+    pub value: f64,
+    /// Stated measurement uncertainty (campaign units): from `u_abs`/`u_rel` on the line, else
+    /// Table 23 and the reporting resolution.
+    pub u_measurement: f64,
+    /// The row as written: value, unit, scale, table.
+    pub as_published: String,
+    pub line: usize,
+    /// True when the value is one record (no stated `u_abs`/`u_rel`): its seed-to-seed scatter is
+    /// then part of its uncertainty, taken from the simulation's scatter over seeds.
+    pub single_record: bool,
+    /// Unit and scale as published, and the factor that converts them to campaign units.
+    pub unit: String,
+    pub scale: String,
+    pub to_model: f64,
+}
+
+impl Item {
+    pub fn key(&self) -> (String, String, String, &'static str) {
+        (
+            self.method.clone(),
+            self.wind.clone(),
+            self.wave_heading.clone(),
+            self.quantity.name(),
+        )
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum MeasuredError {
+    #[error("cannot read {0}: {1}")]
+    Io(PathBuf, std::io::Error),
+    #[error("{file}: line {line}: {message}. Fix: {fix}")]
+    Line {
+        file: PathBuf,
+        line: usize,
+        message: String,
+        fix: String,
+    },
+    #[error("{file}: {message}")]
+    File { file: PathBuf, message: String },
+}
+
+/// Table 23's bias uncertainties (percent of reading, or absolute).
+#[derive(Clone, Debug, Default)]
+pub struct Uncertainties {
+    /// (measurement, component) -> percent of reading.
+    pub percent: Vec<(String, String, f64)>,
+    /// Position tracking, translation (m, model scale).
+    pub tracking_m: f64,
+    /// Wave height and wind speed, percent (input uncertainties).
+    pub wave_hs_percent: f64,
+    pub wind_speed_percent: f64,
+}
+
+impl Uncertainties {
+    pub fn load(path: &Path) -> Result<Self, MeasuredError> {
+        let text = std::fs::read_to_string(path).map_err(|e| MeasuredError::Io(path.into(), e))?;
+        let mut out = Self::default();
+        let mut rdr = csv::Reader::from_reader(text.as_bytes());
+        let header = rdr.headers().map_err(|e| file_err(path, e))?.clone();
+        let col = |name: &str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| MeasuredError::File {
+                    file: path.into(),
+                    message: format!("no column `{name}` (expected measurement, component, type, value, unit)"),
+                })
+        };
+        let (m, c, v, u) = (col("measurement")?, col("component")?, col("value")?, col("unit")?);
+        for (i, rec) in rdr.records().enumerate() {
+            let rec = rec.map_err(|e| file_err(path, e))?;
+            let line = i + 2;
+            let value: f64 = rec[v].parse().map_err(|_| MeasuredError::Line {
+                file: path.into(),
+                line,
+                message: format!("value `{}` is not a number", &rec[v]),
+                fix: "give a number".into(),
+            })?;
+            match (&rec[m], &rec[c], &rec[u]) {
+                ("wave", "hs", "percent") => out.wave_hs_percent = value,
+                ("wave", _, _) => {}
+                ("wind", "speed", "percent") => out.wind_speed_percent = value,
+                ("qualisys", "translation", "mm_model") => out.tracking_m = value / 1000.0,
+                ("qualisys", _, _) => {}
+                (meas, comp, "percent") => out.percent.push((meas.to_string(), comp.to_string(), value)),
+                (_, _, unit) => {
+                    return Err(MeasuredError::Line {
+                        file: path.into(),
+                        line,
+                        message: format!("unknown unit `{unit}`"),
+                        fix: "use percent (load cells, waves, wind) or mm_model / deg (tracking)".into(),
+                    })
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Load-cell percent for a method's force component (DP: the bollard load cells).
+    fn load_cell(&self, method: &str, component: &str) -> f64 {
+        let meas = if method == "dp" { "dp_bollard" } else { method };
+        self.percent
+            .iter()
+            .filter(|(m, c, _)| m == meas && (c == component || component == "both"))
+            .map(|(_, _, v)| *v)
+            .fold(0.0, f64::max)
+    }
+}
+
+fn file_err(path: &Path, e: csv::Error) -> MeasuredError {
+    MeasuredError::File {
+        file: path.into(),
+        message: e.to_string(),
+    }
+}
+
+/// Heading labels of the data, in degrees (coming from, relative to the bow).
+pub fn heading_deg(label: &str) -> Option<f64> {
+    match label {
+        "head" => Some(0.0),
+        "quartering" => Some(45.0),
+        "beam" => Some(90.0),
+        _ => label.parse().ok(),
+    }
+}
+
+/// Half the last published digit of a value written as text, as a standard uncertainty
+/// (uniform rounding error: half-width / sqrt 3).
+fn resolution(text: &str) -> f64 {
+    let decimals = text.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+    0.5 * 10f64.powi(-decimals) / 3f64.sqrt()
+}
+
+/// Scale conversion of the data: lambda and g of the campaign.
+#[derive(Clone, Copy, Debug)]
+pub struct DataScale {
+    pub lambda: f64,
+    pub g: f64,
+    /// rho_full / rho_model, for kN at full scale (dpmc's convention).
+    pub density_ratio: f64,
+}
+
+/// Read measured items. Numerical-code rows are skipped unless `numerical` is set.
+pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool) -> Result<Vec<Item>, MeasuredError> {
+    let text = std::fs::read_to_string(path).map_err(|e| MeasuredError::Io(path.into(), e))?;
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let header = rdr.headers().map_err(|e| file_err(path, e))?.clone();
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let need = |name: &str| {
+        col(name).ok_or_else(|| MeasuredError::File {
+            file: path.into(),
+            message: format!(
+                "no column `{name}`; the long format has method, wind, wave_heading, quantity, value, unit, scale"
+            ),
+        })
+    };
+    let (cm, cw, ch, cq, cv, cu, cs) = (
+        need("method")?,
+        need("wind")?,
+        need("wave_heading")?,
+        need("quantity")?,
+        need("value")?,
+        need("unit")?,
+        need("scale")?,
+    );
+    let (c_abs, c_rel, c_table) = (col("u_abs"), col("u_rel"), col("source_table"));
+    let mut items = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| file_err(path, e))?;
+        let line = i + 2;
+        let bad = |message: String, fix: &str| MeasuredError::Line {
+            file: path.into(),
+            line,
+            message,
+            fix: fix.into(),
+        };
+        let method = rec[cm].to_string();
+        if NUMERICAL_METHODS.contains(&method.as_str()) {
+            if !numerical {
+                continue;
+            }
+        } else if !MEASURED_METHODS.contains(&method.as_str()) {
+            return Err(bad(
+                format!("unknown method `{method}`"),
+                "use dp, mooring_s1, mooring_s2 (or numerical_dp, numerical_mooring_s1/s2 for another code's results)",
+            ));
+        }
+        let quantity = Quantity::parse(&rec[cq]).ok_or_else(|| {
+            bad(
+                format!("unknown quantity `{}`", &rec[cq]),
+                "use mean_fx, mean_fy, mean_force or sd_position",
+            )
+        })?;
+        let wave_heading = rec[ch].to_string();
+        let heading = heading_deg(&wave_heading).ok_or_else(|| {
+            bad(
+                format!("unknown wave heading `{wave_heading}`"),
+                "use head, quartering, beam or degrees",
+            )
+        })?;
+        let text_value = rec[cv].trim();
+        let raw: f64 = text_value
+            .parse()
+            .map_err(|_| bad(format!("value `{text_value}` is not a number"), "give a number"))?;
+        let (unit, sc) = (&rec[cu], &rec[cs]);
+        let l3 = scale.lambda.powi(3);
+        let to_model = match (quantity.is_force(), unit, sc) {
+            (true, "N", "model") => 1.0,
+            (true, "t", "full") => 1000.0 * scale.g / l3,
+            (true, "kN", "full") => 1000.0 / (l3 * scale.density_ratio),
+            (false, "m", "model") => 1.0,
+            (false, "m", "full") => 1.0 / scale.lambda,
+            _ => return Err(bad(
+                format!("unit `{unit}` at scale `{sc}` for {}", quantity.name()),
+                "forces: N model, t full (the paper's tonnes, no density ratio) or kN full; positions: m model or full",
+            )),
+        };
+        let value = raw * to_model;
+        let stated = match (
+            c_abs.and_then(|c| rec.get(c)).filter(|s| !s.is_empty()),
+            c_rel.and_then(|c| rec.get(c)).filter(|s| !s.is_empty()),
+        ) {
+            (Some(a), _) => Some(
+                a.parse::<f64>().map_err(|_| {
+                    bad(
+                        format!("u_abs `{a}` is not a number"),
+                        "give a number in the row's unit",
+                    )
+                })? * to_model,
+            ),
+            (None, Some(r)) => Some(
+                r.parse::<f64>()
+                    .map_err(|_| bad(format!("u_rel `{r}` is not a number"), "give a fraction"))?
+                    * value.abs(),
+            ),
+            _ => None,
+        };
+        let u_measurement = stated.unwrap_or_else(|| {
+            let res = resolution(text_value) * to_model;
+            let instrument = match quantity {
+                Quantity::MeanFx => unc.load_cell(&method, "fx") / 100.0 * value.abs(),
+                Quantity::MeanFy => unc.load_cell(&method, "fy") / 100.0 * value.abs(),
+                Quantity::MeanForce => unc.load_cell(&method, "both") / 100.0 * value.abs(),
+                Quantity::SdPosition => unc.tracking_m,
+            };
+            (res * res + instrument * instrument).sqrt()
+        });
+        items.push(Item {
+            method,
+            wind: rec[cw].to_string(),
+            wave_heading,
+            heading_deg: heading,
+            quantity,
+            value,
+            u_measurement,
+            as_published: format!(
+                "{text_value} {unit} ({sc} scale{})",
+                c_table
+                    .and_then(|c| rec.get(c))
+                    .map_or(String::new(), |t| format!(", {t}"))
+            ),
+            line,
+            unit: unit.to_string(),
+            scale: sc.to_string(),
+            to_model,
+            single_record: stated.is_none(),
+        });
+    }
+    if items.is_empty() {
+        return Err(MeasuredError::File {
+            file: path.into(),
+            message: "no measured items".into(),
+        });
+    }
+    Ok(items)
+}
