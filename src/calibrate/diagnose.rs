@@ -454,7 +454,15 @@ pub fn diagnose(
                     supported: false,
                 });
             }
-            fits.sort_by(|a, b| b.aicc_gain.total_cmp(&a.aicc_gain));
+            // Best first; near-ties (within 0.05) keep the library's order, so of two effects with
+            // the same signature the first listed is named (and the pair flagged confounded).
+            fits.sort_by(|a, b| {
+                if (a.aicc_gain - b.aicc_gain).abs() < 0.05 {
+                    std::cmp::Ordering::Equal
+                } else {
+                    b.aicc_gain.total_cmp(&a.aicc_gain)
+                }
+            });
             // Confounding among the candidates that help.
             for i in 0..signatures.len() {
                 for j in i + 1..signatures.len() {
@@ -481,8 +489,7 @@ pub fn diagnose(
             for round in 0..2 {
                 let Some(best) = fits
                     .iter()
-                    .filter(|f| f.aicc_gain > opts.min_aicc_gain && !chosen.iter().any(|c| c.candidate == f.candidate))
-                    .max_by(|a, b| a.aicc_gain.total_cmp(&b.aicc_gain))
+                    .find(|f| f.aicc_gain > opts.min_aicc_gain && !chosen.iter().any(|c| c.candidate == f.candidate))
                     .cloned()
                 else {
                     break;

@@ -215,11 +215,16 @@ pub fn parse(args: &[String]) -> Result<Vec<Applied>, EffectError> {
         let (name, param) = match lhs.split_once('.') {
             Some((n, p)) => (n.trim().to_string(), p.trim().to_string()),
             None => {
+                // NAME=VALUE sets the only parameter, or the one called `value`.
                 let e = effect(lhs.trim()).ok_or_else(|| EffectError::Unknown(lhs.into(), names()))?;
-                if e.params.len() != 1 {
+                let p = if e.params.len() == 1 {
+                    e.params[0].name
+                } else if e.params.iter().any(|p| p.name == "value") {
+                    "value"
+                } else {
                     return Err(EffectError::Syntax(a.clone()));
-                }
-                (lhs.trim().to_string(), e.params[0].name.to_string())
+                };
+                (lhs.trim().to_string(), p.to_string())
             }
         };
         match by_name.iter_mut().find(|(n, _)| *n == name) {

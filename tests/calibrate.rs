@@ -1,0 +1,165 @@
+//! Twin experiments of the missing-effect workflow (docs/physics.md section 10): data simulated
+//! with a known effect hidden, from seeds disjoint from the diagnosis's, diagnosed through the
+//! library. Short records and few seeds keep them fast; the uncertainties account for that.
+
+mod common;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::calibrate::diagnose::{diagnose, Diagnosis, Options};
+use dpmc::calibrate::effects::{apply_all, parse};
+use dpmc::calibrate::measured::{self, DataScale, Item, Uncertainties};
+use dpmc::calibrate::twin::twin_values;
+use dpmc::campaign::Campaign;
+
+fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
+    let c = Campaign::load(&common::repo().join("tests/data/twin-small.toml")).unwrap();
+    let data = common::repo().join("data/drillship-1to40");
+    let unc = Uncertainties::load(&data.join("uncertainty.csv")).unwrap();
+    let scale = DataScale {
+        lambda: 40.0,
+        g: 9.808,
+        density_ratio: 1.025,
+    };
+    let mut items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false).unwrap();
+    items.retain(|i| dpmc::calibrate::compare::case_of(&c.scenario, i).is_ok());
+    assert_eq!(items.len(), 48, "both methods x 3 headings x 2 winds x 4 quantities");
+    (c, items, unc)
+}
+
+/// Twin items: the campaign with `hidden` applied, seeds 10,000.., as a file would give them
+/// (values with their twin uncertainty as u_abs).
+fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item> {
+    let fx = parse(&hidden.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
+    let truth = apply_all(&c.scenario, &fx);
+    let seeds: Vec<u32> = (10_000..10_004).collect();
+    let v = twin_values(&truth, items, &seeds, &CpuBackend::new(2).unwrap(), noise.then_some(7)).unwrap();
+    items
+        .iter()
+        .zip(v)
+        .map(|(it, (value, u))| Item {
+            value: value * it.to_model,
+            u_measurement: if noise {
+                u * it.to_model
+            } else {
+                (u * it.to_model).max(it.u_measurement)
+            },
+            single_record: false,
+            ..it.clone()
+        })
+        .collect()
+}
+
+fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {
+    let opts = Options {
+        seeds: (0..4).collect(),
+        ..Default::default()
+    };
+    diagnose(&c.scenario, data, unc, &CpuBackend::new(2).unwrap(), &opts, &|_| {}).unwrap()
+}
+
+/// The effect named for a hidden one: itself, or one flagged confounded with it.
+fn names_or_confounds(d: &Diagnosis, hidden: &str) -> bool {
+    d.effects.iter().any(|f| {
+        f.applied.name == hidden
+            || d.confounded.iter().any(|(a, b, _)| {
+                let (a, b) = (a.split('(').next().unwrap(), b.split('(').next().unwrap());
+                (a == f.applied.name && b == hidden) || (b == f.applied.name && a == hidden)
+            })
+    })
+}
+
+#[test]
+fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
+    let (c, items, unc) = setup();
+    let data = twin(&c, &items, &["thrust_efficiency=0.85"], false);
+    let d = run(&c, &data, &unc);
+    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "thrust loss"));
+    assert_eq!(d.verdict, "named");
+    assert!(names_or_confounds(&d, "thrust_efficiency"));
+    let f = d
+        .effects
+        .iter()
+        .find(|f| f.applied.name == "thrust_efficiency")
+        .expect("thrust_efficiency named");
+    let [lo, hi] = f.interval["value"];
+    assert!(lo <= 0.85 && 0.85 <= hi, "interval {lo}-{hi}");
+    assert!(
+        d.gap_after < 0.5 * d.gap_before,
+        "gap {} -> {}",
+        d.gap_before,
+        d.gap_after
+    );
+    assert!(
+        d.effects.iter().all(|f| f.stage == dpmc::calibrate::effects::Stage::Dp),
+        "no environment effect invented"
+    );
+}
+
+#[test]
+fn a_hidden_drift_error_is_named_in_the_environment_stage() {
+    let (c, items, unc) = setup();
+    let data = twin(&c, &items, &["drift_scale=1.6"], false);
+    let d = run(&c, &data, &unc);
+    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "drift"));
+    assert_eq!(d.verdict, "named");
+    let f = &d.effects[0];
+    assert_eq!(f.applied.name, "drift_scale");
+    assert_eq!(f.stage, dpmc::calibrate::effects::Stage::Environment);
+    let v = f.applied.parameters["value"] * f.applied.parameters["surge"].max(f.applied.parameters["sway"]);
+    assert!((v / 1.6 - 1.0).abs() < 0.15, "{:?}", f.applied.parameters);
+    assert!(d.gap_after < 0.5 * d.gap_before);
+}
+
+#[test]
+fn nothing_hidden_gives_none() {
+    let (c, items, unc) = setup();
+    let data = twin(&c, &items, &[], false);
+    let d = run(&c, &data, &unc);
+    assert_eq!(
+        d.verdict,
+        "none",
+        "{}",
+        dpmc::calibrate::diagnose::to_markdown(&d, "none")
+    );
+    assert!(d.effects.is_empty());
+}
+
+/// An effect the library has no term for (the beam wind doubled in the twin only, not the head
+/// or calm conditions; `wind_scale` scales every wind alike): never a confident wrong name.
+#[test]
+fn an_effect_outside_the_library_is_not_confidently_misnamed() {
+    let (c, items, unc) = setup();
+    let mut truth = c.clone();
+    for case in &mut truth.scenario.cases {
+        if let Some(w) = case.condition.wind.as_mut() {
+            w.speed *= 1.6;
+        }
+        if case.labels.wave_heading_deg == 0.0 {
+            if let Some(w) = case.condition.waves.as_mut() {
+                w.direction += 12f64.to_radians();
+            }
+        }
+    }
+    let data = twin(&truth, &items, &[], false);
+    let d = run(&c, &data, &unc);
+    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "outside"));
+    assert!(
+        d.verdict == "unexplained" || !d.partial.is_empty() || !d.confounded.is_empty(),
+        "a clean `named` verdict for an effect outside the library: {:?}",
+        d.effects.iter().map(|f| &f.candidate).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn paper_level_measurement_noise_keeps_the_result() {
+    let (c, items, unc) = setup();
+    let data = twin(&c, &items, &["thrust_efficiency=0.85"], true);
+    let d = run(&c, &data, &unc);
+    assert_eq!(
+        d.verdict,
+        "named",
+        "{}",
+        dpmc::calibrate::diagnose::to_markdown(&d, "noise")
+    );
+    assert!(names_or_confounds(&d, "thrust_efficiency"));
+}
