@@ -484,89 +484,116 @@ pub fn diagnose(
                     }
                 }
             }
-            // Greedy: the best supported candidate, then at most one more on top of it.
+            // Greedy: the best supported candidate, then at most one more refitted on top of it.
+            // A candidate that fails the leave-one-heading-out check is listed as partial and
+            // the next one is tried.
             let cands = candidates(stage);
             for round in 0..2 {
-                let Some(best) = fits
-                    .iter()
-                    .find(|f| f.aicc_gain > opts.min_aicc_gain && !chosen.iter().any(|c| c.candidate == f.candidate))
-                    .cloned()
-                else {
-                    break;
-                };
-                let c = cands.iter().find(|c| c.label() == best.candidate).unwrap();
-                let (x, s) = if round == 0 {
-                    (
-                        c.free.iter().map(|p| best.applied.parameters[*p]).collect::<Vec<_>>(),
-                        best.chi2_after,
-                    )
-                } else {
-                    fit_values(&ev, c, &fixed, &idx, opts)?
-                };
-                let k_total = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>() + c.free.len();
-                let gain = aicc(current, k_total - c.free.len(), n) - aicc(s, k_total, n);
-                if gain <= opts.min_aicc_gain {
-                    break;
-                }
-                let mut fit = best.clone();
-                fit.applied = applied(c, &x, &fixed).pop().unwrap();
-                fit.chi2_before = current;
-                fit.chi2_after = s;
-                fit.aicc_gain = gain;
-                for j in 0..c.free.len() {
-                    (ev.progress)(&format!(
-                        "{} stage: interval of {}.{}",
-                        stage_name(stage),
-                        c.effect.name,
-                        c.free[j]
-                    ));
-                    let iv = profile_interval(&ev, c, &fixed, &idx, &x, s, j)?;
-                    fit.interval.insert(c.free[j].to_string(), iv);
-                }
-                // Leave one heading out: fit without it, check its own gap falls.
-                let headings: Vec<String> = {
-                    let mut h: Vec<String> = idx.iter().map(|&i| items[i].wave_heading.clone()).collect();
-                    h.sort();
-                    h.dedup();
-                    h
-                };
-                if headings.len() > 1 {
-                    for h in &headings {
-                        let train: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
-                        let test: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
-                        (ev.progress)(&format!("{} stage: leave out {h} for {}", stage_name(stage), c.label()));
-                        let (xh, _) = fit_values(
-                            &ev,
-                            c,
-                            &fixed,
-                            &train,
-                            &Options {
-                                refine: opts.refine / 2,
-                                ..opts.clone()
-                            },
-                        )?;
-                        let before_h = ev.run(&fixed, &test)?.sum_z2(|_| true).0;
-                        let after_h = ev.run(&applied(c, &xh, &fixed), &test)?.sum_z2(|_| true).0;
-                        fit.loho_tried += 1;
-                        if after_h < before_h {
-                            fit.loho_improved += 1;
+                let mut pool: Vec<(usize, Vec<f64>, f64, f64)> = Vec::new();
+                let k_before = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>();
+                for (ci, c) in cands.iter().enumerate() {
+                    if chosen.iter().any(|f| f.candidate == c.label()) {
+                        continue;
+                    }
+                    let (x, s) = if round == 0 {
+                        let f = fits.iter().find(|f| f.candidate == c.label()).unwrap();
+                        (
+                            c.free.iter().map(|p| f.applied.parameters[*p]).collect::<Vec<_>>(),
+                            f.chi2_after,
+                        )
+                    } else {
+                        if !fits
+                            .iter()
+                            .any(|f| f.candidate == c.label() && f.aicc_gain > opts.min_aicc_gain)
+                        {
+                            continue;
                         }
+                        (ev.progress)(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
+                        fit_values(&ev, c, &fixed, &idx, opts)?
+                    };
+                    let gain = aicc(current, k_before, n) - aicc(s, k_before + c.free.len(), n);
+                    if gain > opts.min_aicc_gain {
+                        pool.push((ci, x, s, gain));
                     }
                 }
-                fit.supported = fit.loho_tried == 0 || 2 * fit.loho_improved >= fit.loho_tried;
-                if !fit.supported {
-                    partial.push(format!(
-                        "{} lowers the {} gap but fails the leave-one-heading-out check ({} of {} headings improved)",
-                        fit.candidate,
-                        stage_name(stage),
-                        fit.loho_improved,
-                        fit.loho_tried
-                    ));
+                // Best first; near-ties keep the library order.
+                pool.sort_by(|a, b| {
+                    if (a.3 - b.3).abs() < 0.05 {
+                        a.0.cmp(&b.0)
+                    } else {
+                        b.3.total_cmp(&a.3)
+                    }
+                });
+                let mut picked = false;
+                for (ci, x, s, gain) in pool {
+                    let c = &cands[ci];
+                    let mut fit = fits.iter().find(|f| f.candidate == c.label()).unwrap().clone();
+                    fit.applied = applied(c, &x, &fixed).pop().unwrap();
+                    fit.chi2_before = current;
+                    fit.chi2_after = s;
+                    fit.aicc_gain = gain;
+                    // Leave one heading out: fit without it, check its own gap falls.
+                    let headings: Vec<String> = {
+                        let mut h: Vec<String> = idx.iter().map(|&i| items[i].wave_heading.clone()).collect();
+                        h.sort();
+                        h.dedup();
+                        h
+                    };
+                    if headings.len() > 1 {
+                        for h in &headings {
+                            let train: Vec<usize> =
+                                idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
+                            let test: Vec<usize> =
+                                idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
+                            (ev.progress)(&format!("{} stage: leave out {h} for {}", stage_name(stage), c.label()));
+                            let (xh, _) = fit_values(
+                                &ev,
+                                c,
+                                &fixed,
+                                &train,
+                                &Options {
+                                    refine: opts.refine / 2,
+                                    ..opts.clone()
+                                },
+                            )?;
+                            let before_h = ev.run(&fixed, &test)?.sum_z2(|_| true).0;
+                            let after_h = ev.run(&applied(c, &xh, &fixed), &test)?.sum_z2(|_| true).0;
+                            fit.loho_tried += 1;
+                            if after_h < before_h {
+                                fit.loho_improved += 1;
+                            }
+                        }
+                    }
+                    fit.supported = fit.loho_tried == 0 || 2 * fit.loho_improved >= fit.loho_tried;
+                    if !fit.supported {
+                        partial.push(format!(
+                            "{} lowers the {} gap but fails the leave-one-heading-out check ({} of {} headings improved)",
+                            fit.candidate,
+                            stage_name(stage),
+                            fit.loho_improved,
+                            fit.loho_tried
+                        ));
+                        continue;
+                    }
+                    for j in 0..c.free.len() {
+                        (ev.progress)(&format!(
+                            "{} stage: interval of {}.{}",
+                            stage_name(stage),
+                            c.effect.name,
+                            c.free[j]
+                        ));
+                        let iv = profile_interval(&ev, c, &fixed, &idx, &x, s, j)?;
+                        fit.interval.insert(c.free[j].to_string(), iv);
+                    }
+                    current = s;
+                    fixed.push(fit.applied.clone());
+                    chosen.push(fit);
+                    picked = true;
                     break;
                 }
-                current = s;
-                fixed.push(fit.applied.clone());
-                chosen.push(fit);
+                if !picked {
+                    break;
+                }
             }
         }
         let end = ev.run(&fixed, &idx)?;
