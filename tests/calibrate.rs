@@ -163,3 +163,155 @@ fn paper_level_measurement_noise_keeps_the_result() {
     );
     assert!(names_or_confounds(&d, "thrust_efficiency"));
 }
+
+/// The paper's full-scale tonnes are model-scale newtons x lambda^3 / (1000 g): every published
+/// force magnitude agrees with the hypot of its own published surge and sway forces.
+#[test]
+fn measured_units_convert_as_the_paper_defines_them() {
+    let (_, _, unc) = setup();
+    let data = common::repo().join("data/drillship-1to40");
+    let scale = DataScale {
+        lambda: 40.0,
+        g: 9.808,
+        density_ratio: 1.025,
+    };
+    let items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false).unwrap();
+    let mut checked = 0;
+    for m in items.iter().filter(|i| i.quantity == measured::Quantity::MeanForce) {
+        let get = |q| {
+            items.iter().find(|i| {
+                i.quantity == q && i.method == m.method && i.wind == m.wind && i.wave_heading == m.wave_heading
+            })
+        };
+        if let (Some(x), Some(y)) = (get(measured::Quantity::MeanFx), get(measured::Quantity::MeanFy)) {
+            let h = x.value.hypot(y.value);
+            assert!(
+                (m.value - h).abs() < 0.02 * h + 0.3,
+                "{} {} {}: {} vs {h}",
+                m.method,
+                m.wind,
+                m.wave_heading,
+                m.value
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 20, "{checked}");
+}
+
+#[test]
+fn bad_measured_rows_name_the_file_and_line() {
+    let (_, _, unc) = setup();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.csv");
+    std::fs::write(
+        &path,
+        "source_table,method,wind,wave_heading,quantity,value,unit,scale\nT20,dp,none,beam,mean_fy,-29.9,N,model\nT20,dp,none,beam,mean_fz,1.0,N,model\n",
+    )
+    .unwrap();
+    let scale = DataScale {
+        lambda: 40.0,
+        g: 9.808,
+        density_ratio: 1.025,
+    };
+    let e = measured::load(&path, &unc, scale, false).unwrap_err().to_string();
+    assert!(
+        e.contains("bad.csv") && e.contains("line 3") && e.contains("mean_fz") && e.contains("Fix"),
+        "{e}"
+    );
+    assert!(parse(&["bogus=1".to_string()])
+        .unwrap_err()
+        .to_string()
+        .contains("thrust_efficiency"));
+    assert!(parse(&["thrust_efficiency=1.5".to_string()])
+        .unwrap_err()
+        .to_string()
+        .contains("outside"));
+}
+
+/// The command line end to end: `twin` hides an effect, `diagnose` names it and writes
+/// diagnosis.json (verdict, effects with parameters, intervals and stage, gaps), diagnosis.md
+/// and a calibrated.toml that runs; `validate` writes its table.
+#[test]
+fn twin_then_diagnose_on_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = common::repo().join("tests/data/twin-small.toml");
+    let unc = common::repo().join("data/drillship-1to40/uncertainty.csv");
+    let twin = dir.path().join("twin.csv");
+    let dpmc = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    };
+    let c = campaign.to_str().unwrap();
+    dpmc(&[
+        "twin",
+        c,
+        "--effect",
+        "thrust_efficiency=0.85",
+        "--seeds",
+        "4",
+        "--out",
+        twin.to_str().unwrap(),
+    ]);
+    let out = dir.path().join("diag");
+    let (t, u, o) = (twin.to_str().unwrap(), unc.to_str().unwrap(), out.to_str().unwrap());
+    dpmc(&[
+        "diagnose",
+        c,
+        "--measured",
+        t,
+        "--uncertainty",
+        u,
+        "--seeds",
+        "4",
+        "--out",
+        o,
+    ]);
+    let d: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("diagnosis.json")).unwrap()).unwrap();
+    assert_eq!(d["verdict"], "named");
+    let e = &d["effects"][0];
+    assert_eq!(e["name"], "thrust_efficiency");
+    assert_eq!(e["stage"], "dp");
+    let iv = e["interval"]["value"].as_array().unwrap();
+    assert!(
+        iv[0].as_f64().unwrap() <= 0.85 && 0.85 <= iv[1].as_f64().unwrap(),
+        "{iv:?}"
+    );
+    assert!(d["gap_after"].as_f64().unwrap() < d["gap_before"].as_f64().unwrap());
+    assert!(d["fresh_seeds"]["gap_after"].as_f64().unwrap() < d["fresh_seeds"]["gap_before"].as_f64().unwrap());
+    assert!(std::fs::read_to_string(out.join("diagnosis.md"))
+        .unwrap()
+        .contains("Verdict: named"));
+    let cal = out.join("calibrated.toml");
+    assert!(std::fs::read_to_string(&cal)
+        .unwrap()
+        .contains("thrust_efficiency.value="));
+    let v = dir.path().join("val");
+    dpmc(&[
+        "validate",
+        cal.to_str().unwrap(),
+        "--measured",
+        t,
+        "--uncertainty",
+        u,
+        "--seeds",
+        "4",
+        "--out",
+        v.to_str().unwrap(),
+    ]);
+    assert!(
+        std::fs::read_to_string(v.join("validation.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            == 49
+    );
+}

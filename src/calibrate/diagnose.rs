@@ -166,6 +166,10 @@ struct Evaluator<'a> {
     /// and its relative uncertainty. The moorings measure the load of the same sea, so DP force
     /// items are judged against the environment as the moorings saw it.
     load_reference: std::cell::RefCell<Option<LoadReference>>,
+    /// Per item index: the seed-to-seed SD and seed count of the stage's starting model. Every
+    /// candidate is judged with these, so a candidate cannot lower its z by making the simulation
+    /// noisier.
+    frozen_scatter: std::cell::RefCell<std::collections::HashMap<usize, (f64, usize)>>,
 }
 
 type LoadKey = (String, String, &'static str);
@@ -177,6 +181,15 @@ impl Evaluator<'_> {
         let s = apply_all(self.base, effects);
         let mut subset: Vec<Item> = items.iter().map(|&i| self.items[i].clone()).collect();
         let mut sim = simulate(&s, &subset, self.seeds, self.backend, &|_| {})?;
+        {
+            let frozen = self.frozen_scatter.borrow();
+            for (k, &i) in items.iter().enumerate() {
+                if let Some(&(sd, n)) = frozen.get(&i) {
+                    sim[k].1 = sd;
+                    sim[k].2 = n;
+                }
+            }
+        }
         if let Some(reference) = self.load_reference.borrow().as_ref() {
             for (it, v) in subset.iter_mut().zip(sim.iter_mut()) {
                 if it.method != "dp" || !it.quantity.is_force() {
@@ -195,6 +208,16 @@ impl Evaluator<'_> {
             }
         }
         Ok(compare(&subset, &sim, self.unc))
+    }
+
+    /// Keep the scatter of `cmp` (the items `idx`) for the evaluations that follow.
+    fn freeze(&self, idx: &[usize], cmp: &Comparison) {
+        let n = self.seeds.len();
+        let mut f = self.frozen_scatter.borrow_mut();
+        for (&i, r) in idx.iter().zip(&cmp.items) {
+            // u_MC = sd / sqrt(n): recover the scatter the comparison used.
+            f.insert(i, (r.u_monte_carlo * (n as f64).sqrt(), n));
+        }
     }
 
     /// The moorings' view of the load with the environment effects so far.
@@ -387,6 +410,7 @@ pub fn diagnose(
         evaluations: Default::default(),
         progress,
         load_reference: Default::default(),
+        frozen_scatter: Default::default(),
     };
     let moorings: Vec<usize> = (0..items.len())
         .filter(|&i| items[i].method.starts_with("mooring_"))
@@ -411,7 +435,9 @@ pub fn diagnose(
         if stage == Stage::Dp {
             ev.set_load_reference(&fixed, &moorings)?;
         }
+        ev.frozen_scatter.borrow_mut().clear();
         let start = ev.run(&fixed, &idx)?;
+        ev.freeze(&idx, &start);
         let (s0, _) = start.sum_z2(|_| true);
         gap_before_by_stage.insert(stage_name(stage).to_string(), start.sum_z2(|_| true).0 / n as f64);
         let mut current = s0;
@@ -618,6 +644,8 @@ pub fn diagnose(
         ranking.extend(fits);
     }
     *ev.load_reference.borrow_mut() = None;
+    ev.frozen_scatter.borrow_mut().clear();
+    ev.freeze(&all, &before);
     let after = ev.run(&fixed, &all)?;
     let verdict = if significant_left {
         "unexplained"
