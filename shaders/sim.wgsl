@@ -134,6 +134,13 @@ struct Air {
     pad2: f32,
 }
 
+struct Sensor {
+    heading_offset: f32,    // bias of the DP's heading sensor (rad)
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
+}
+
 struct Condition {
     m_inv: array<vec4<f32>, 3>,      // (M_RB + A)^-1 rows
     added: array<vec4<f32>, 3>,      // added mass rows
@@ -157,6 +164,7 @@ struct Condition {
     pairs: array<Pair, 56>,          // [downstream][k]
     wind_table: array<vec4<f32>, 37>,// angle (rad), CX, CY, CN
     air: Air,
+    sensor: Sensor,
 }
 
 struct State {
@@ -510,7 +518,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             // Kalman filter update, per axis (yaw innovation wrapped).
             for (var a = 0u; a < 3u; a = a + 1u) {
                 let b = a * 5u;
-                var innov = meas[a] - (ob(&s, a, 1u) + ob(&s, a, 2u));
+                var sensed = meas[a];
+                if (a == 2u) {
+                    sensed = sensed + conditions[cid].sensor.heading_offset;
+                }
+                var innov = sensed - (ob(&s, a, 1u) + ob(&s, a, 2u));
                 if (a == 2u) {
                     innov = wrap(innov);
                 }

@@ -116,9 +116,10 @@ fn parameter_layout_matches_wgsl() {
         "Condition",
         [
             m_inv, added, body, damping, wind_geom, wind_cd, wind, current, drag, holding, stiffness, gain_d, gain_i,
-            obs_phi, obs_gamma, obs_gain, thrusters, zones, losses, pairs, wind_table, air
+            obs_phi, obs_gamma, obs_gain, thrusters, zones, losses, pairs, wind_table, air, sensor
         ]
     );
+    check!(layout::Sensor, "Sensor", [heading_offset, pad0, pad1, pad2]);
     check!(layout::Body, "Body", [mass, inertia_z, mp_x, mp_y]);
     check!(
         layout::WindGeometry,
@@ -344,6 +345,11 @@ fn gpu_matches_cpu_for_every_feature() {
     // The drillship with Blendermann wind coefficients, then with a wind table.
     for vessel in [common::vessel_path(), table] {
         let c = common::campaign_with_vessel(&every_feature(120.0, 80), &vessel).scenario;
+        // A DP heading-sensor bias as well (the calibration effect).
+        let c = dpmc::calibrate::effects::apply_all(
+            &c,
+            &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string()]).unwrap(),
+        );
         let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
         let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();

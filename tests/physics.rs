@@ -353,3 +353,24 @@ fn wave_drift_damping_resists_slow_motion() {
         sd(&off)
     );
 }
+
+/// A heading-sensor bias of +2 deg: the DP holds the heading it senses at zero, so the vessel's
+/// true mean heading settles at -2 deg (calm water, no load).
+#[test]
+fn a_heading_sensor_bias_turns_the_vessel_by_minus_the_bias() {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, 0.05, 200.0, 200.0)
+    );
+    let s = common::campaign(&body).scenario;
+    let s = dpmc::calibrate::effects::apply_all(
+        &s,
+        &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string()]).unwrap(),
+    );
+    let o = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);
+    assert!(
+        (o.mean_heading_deg + 2.0).abs() < 0.02,
+        "mean heading {}",
+        o.mean_heading_deg
+    );
+}

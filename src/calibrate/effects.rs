@@ -113,6 +113,12 @@ pub const LIBRARY: &[Effect] = &[
         doc: "a flat thruster-hull interaction factor (ABS: about 0.97)",
     },
     Effect {
+        name: "heading_offset",
+        stage: Stage::Dp,
+        params: &[p("deg", 0.0, -5.0, 5.0, false, "deg")],
+        doc: "a bias of the DP's heading sensor: the DP holds the heading it believes, the vessel turns by the offset",
+    },
+    Effect {
         name: "observer_lf_noise",
         stage: Stage::Dp,
         params: &[p("scale", 1.0, 0.1, 1000.0, true, "-")],
@@ -321,6 +327,10 @@ pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
                 }
             }
             s
+        }
+        "heading_offset" => {
+            let d = a.get("deg");
+            scenario.map_dp(&tag("deg"), d, |dp| dp.heading_offset = d.to_radians())
         }
         "observer_lf_noise" => {
             let k = a.get("scale");

@@ -310,6 +310,7 @@ pub(super) fn dp_system(
         observer,
         allocator: Allocator::new(&vessel.thrusters, keepouts),
         slew_policy: spec.dp.slew_policy,
+        heading_offset: 0.0,
         losses: losses(&spec.dp.losses, vessel, campaign_path)?,
     })
 }

@@ -73,6 +73,9 @@ pub struct DpSystem {
     pub losses: Vec<ThrustLoss>,
     /// Thrust while an azimuth slews (docs/physics.md section 6).
     pub slew_policy: thrusters::SlewPolicy,
+    /// Bias of the DP's heading sensor (rad): the DP sees psi + this (0 by default; the
+    /// calibration effect `heading_offset`).
+    pub heading_offset: f64,
 }
 
 /// How the vessel holds station.

@@ -622,7 +622,8 @@ pub fn simulate(
             }
             (Holding::Dp(_), Some(d), Some(filt)) => {
                 for k in 0..3 {
-                    let mut innov = meas[k] - obs[k].predicted_measurement();
+                    let sensed = if k == 2 { meas[2] + d.heading_offset } else { meas[k] };
+                    let mut innov = sensed - obs[k].predicted_measurement();
                     if k == 2 {
                         innov = wrap(innov);
                     }

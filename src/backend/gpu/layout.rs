@@ -52,6 +52,7 @@ named_f32s! {
     Pair { upstream, bearing, axial_factor, pad }
     Losses { uniform_efficiency, hull_efficiency, interaction, pad }
     Air { rho, pad0, pad1, pad2 }
+    Sensor { heading_offset, pad0, pad1, pad2 }
 }
 
 #[repr(C)]
@@ -92,6 +93,7 @@ pub struct GpuCondition {
     pub pairs: [Pair; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
     pub wind_table: [V4; WIND_TABLE],
     pub air: Air,
+    pub sensor: Sensor,
 }
 
 #[repr(C)]
@@ -294,6 +296,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
         }
         Holding::Dp(dp) => {
             c.holding.dp = 1;
+            c.sensor.heading_offset = dp.heading_offset as f32;
             c.holding.wind_feedforward = dp.wind_feedforward as u32;
             c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
             c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
