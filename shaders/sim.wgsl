@@ -136,7 +136,7 @@ struct Air {
 
 struct Sensor {
     heading_offset: f32,    // bias of the DP's heading sensor (rad)
-    pad0: f32,
+    delay_steps: f32,       // measurement-to-thrust delay in steps (at most MAX_DELAY_STEPS)
     pad1: f32,
     pad2: f32,
 }
@@ -183,6 +183,7 @@ struct State {
     counters: vec4<u32>,             // step, condition, recorded steps, recorded steps outside the radius
     flags: vec4<u32>,                // x: bit i set = thruster i's next exact reversal turns negative
     drift_damping: array<vec4<f32>, 2>, // wave-drift damping [X, Y, N] x [u, v], flat row-major
+    delay: array<vec4<f32>, 64>,     // ring buffer of the DP's measurements (x, y, psi, -)
 }
 
 @group(0) @binding(0) var<uniform> g: Globals;
@@ -515,13 +516,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             hold = vec3<f32>(fb.x, fb.y, -conditions[cid].stiffness.z * eta.z);
             station = hold;
         } else {
+            // The measurement the DP acts on: delay_steps ago (ring buffer filled with the first).
+            let now = vec4<f32>(meas.x, meas.y, meas.z + conditions[cid].sensor.heading_offset, 0.0);
+            let cap = u32(conditions[cid].sensor.delay_steps) + 1u;
+            if (step == 0u) {
+                for (var j = 0u; j < cap; j = j + 1u) {
+                    s.delay[j] = now;
+                }
+            }
+            s.delay[step % cap] = now;
+            let sensed_all = s.delay[(step + 1u) % cap];
             // Kalman filter update, per axis (yaw innovation wrapped).
             for (var a = 0u; a < 3u; a = a + 1u) {
                 let b = a * 5u;
-                var sensed = meas[a];
-                if (a == 2u) {
-                    sensed = sensed + conditions[cid].sensor.heading_offset;
-                }
+                let sensed = sensed_all[a];
                 var innov = sensed - (ob(&s, a, 1u) + ob(&s, a, 2u));
                 if (a == 2u) {
                     innov = wrap(innov);

@@ -119,7 +119,7 @@ fn parameter_layout_matches_wgsl() {
             obs_phi, obs_gamma, obs_gain, thrusters, zones, losses, pairs, wind_table, air, sensor
         ]
     );
-    check!(layout::Sensor, "Sensor", [heading_offset, pad0, pad1, pad2]);
+    check!(layout::Sensor, "Sensor", [heading_offset, delay_steps, pad1, pad2]);
     check!(layout::Body, "Body", [mass, inertia_z, mp_x, mp_y]);
     check!(
         layout::WindGeometry,
@@ -192,7 +192,8 @@ fn parameter_layout_matches_wgsl() {
             rest,
             counters,
             flags,
-            drift_damping
+            drift_damping,
+            delay
         ]
     );
 }
@@ -348,7 +349,8 @@ fn gpu_matches_cpu_for_every_feature() {
         // A DP heading-sensor bias as well (the calibration effect).
         let c = dpmc::calibrate::effects::apply_all(
             &c,
-            &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string()]).unwrap(),
+            &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string(), "control_delay=0.3".to_string()])
+                .unwrap(),
         );
         let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();

@@ -374,3 +374,53 @@ fn a_heading_sensor_bias_turns_the_vessel_by_minus_the_bias() {
         o.mean_heading_deg
     );
 }
+
+/// A measurement-to-thrust delay tau in the PD loop: to first order e^{-s tau} ~ 1 - s tau, so
+/// (M - K_d tau) y'' + (D + K_d - K_p tau) y' + K_p y = 0: less inertia and less damping, and
+/// the set-point response crosses zero earlier. The simulated crossing follows that closed form
+/// (within 5%, the observer's own lag included) for delays of 0, 0.25 and 0.5 s (longer ones
+/// leave the first-order range); a zero delay is
+/// the undelayed loop exactly.
+#[test]
+fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, 0.05, 60.0, 0.0)
+    );
+    let mut s = common::campaign(&body).scenario;
+    s.settings.initial_offset = Some([0.0, 0.05, 0.0]);
+    let Holding::Dp(d) = &s.cases[0].condition.holding else {
+        panic!()
+    };
+    let v = &s.vessels[0];
+    let (m, damping, kp, kd) = (v.mass_matrix()[1][1], v.linear_damping[1], d.gains.p[1], d.gains.d[1]);
+    let analytic = |tau: f64| {
+        let (m, c) = (m - kd * tau, damping + kd - kp * tau);
+        let (wn, z) = ((kp / m).sqrt(), c / (2.0 * (kp * m).sqrt()));
+        (std::f64::consts::PI - ((1.0 - z * z).sqrt() / z).atan()) / (wn * (1.0 - z * z).sqrt())
+    };
+    let crossing = |delay: f64| {
+        let d = dpmc::calibrate::effects::apply_all(
+            &s,
+            &dpmc::calibrate::effects::parse(&[format!("control_delay={delay}")]).unwrap(),
+        );
+        let mut tr = Trace::every(1);
+        let o = simulate(&d.vessels[0], &d.cases[0].condition, &d.settings, 0, Some(&mut tr));
+        let y: Vec<f64> = tr.eta.iter().map(|e| -e[1]).collect();
+        (crossings(&tr.t, &y)[0], o)
+    };
+    let (t0, base) = crossing(0.0);
+    let plain = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);
+    assert_eq!(base, plain, "zero delay is the undelayed loop");
+    let mut last = t0;
+    for tau in [0.0, 0.25, 0.5] {
+        let (t, _) = crossing(tau);
+        assert!(
+            (t / analytic(tau) - 1.0).abs() < 0.05,
+            "delay {tau}: crossing {t:.2} s, closed form {:.2} s",
+            analytic(tau)
+        );
+        assert!(t <= last + 1e-9, "crossing {t} after {last}");
+        last = t;
+    }
+}

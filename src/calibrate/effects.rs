@@ -119,6 +119,12 @@ pub const LIBRARY: &[Effect] = &[
         doc: "a bias of the DP's heading sensor: the DP holds the heading it believes, the vessel turns by the offset",
     },
     Effect {
+        name: "control_delay",
+        stage: Stage::Dp,
+        params: &[p("s", 0.0, 0.0, 1.0, false, "s")],
+        doc: "a measurement-to-thrust delay (campaign scale): the DP acts on the position this long ago",
+    },
+    Effect {
         name: "observer_lf_noise",
         stage: Stage::Dp,
         params: &[p("scale", 1.0, 0.1, 1000.0, true, "-")],
@@ -331,6 +337,10 @@ pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
         "heading_offset" => {
             let d = a.get("deg");
             scenario.map_dp(&tag("deg"), d, |dp| dp.heading_offset = d.to_radians())
+        }
+        "control_delay" => {
+            let d = a.get("s");
+            scenario.map_dp(&tag("s"), d, |dp| dp.control_delay = d)
         }
         "observer_lf_noise" => {
             let k = a.get("scale");

@@ -311,6 +311,7 @@ pub(super) fn dp_system(
         allocator: Allocator::new(&vessel.thrusters, keepouts),
         slew_policy: spec.dp.slew_policy,
         heading_offset: 0.0,
+        control_delay: 0.0,
         losses: losses(&spec.dp.losses, vessel, campaign_path)?,
     })
 }

@@ -76,6 +76,9 @@ pub struct DpSystem {
     /// Bias of the DP's heading sensor (rad): the DP sees psi + this (0 by default; the
     /// calibration effect `heading_offset`).
     pub heading_offset: f64,
+    /// Measurement-to-thrust delay (s): the DP acts on the measurement this long ago (0 by
+    /// default; the calibration effect `control_delay`).
+    pub control_delay: f64,
 }
 
 /// How the vessel holds station.

@@ -559,6 +559,11 @@ pub fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
     inv
 }
 
+/// Steps of a measurement-to-thrust delay (s) at step `dt`.
+pub fn delay_steps(delay: f64, dt: f64) -> usize {
+    (delay / dt).round().max(0.0) as usize
+}
+
 /// Simulate one realisation: wave seed `seed` of condition `cond`.
 pub fn simulate(
     vessel: &Vessel,
@@ -599,6 +604,7 @@ pub fn simulate(
     let mut outside = 0u64;
     let r_out = settings.exceedance_radius;
     let mut out = Outcome::default();
+    let mut delay_ring: Vec<[f64; 3]> = Vec::new();
 
     for step in 0..total {
         let t = step as f64 * dt;
@@ -621,8 +627,16 @@ pub fn simulate(
                 (f, f, [0.0; 3])
             }
             (Holding::Dp(_), Some(d), Some(filt)) => {
+                let now = [meas[0], meas[1], meas[2] + d.heading_offset];
+                // The measurement `delay_steps` ago (a ring buffer filled with the first one).
+                if delay_ring.is_empty() {
+                    delay_ring = vec![now; delay_steps(d.control_delay, dt) + 1];
+                }
+                let cap = delay_ring.len();
+                delay_ring[step as usize % cap] = now;
+                let sensed_all = delay_ring[(step as usize + 1) % cap];
                 for k in 0..3 {
-                    let sensed = if k == 2 { meas[2] + d.heading_offset } else { meas[k] };
+                    let sensed = sensed_all[k];
                     let mut innov = sensed - obs[k].predicted_measurement();
                     if k == 2 {
                         innov = wrap(innov);

@@ -52,7 +52,7 @@ named_f32s! {
     Pair { upstream, bearing, axial_factor, pad }
     Losses { uniform_efficiency, hull_efficiency, interaction, pad }
     Air { rho, pad0, pad1, pad2 }
-    Sensor { heading_offset, pad0, pad1, pad2 }
+    Sensor { heading_offset, delay_steps, pad1, pad2 }
 }
 
 #[repr(C)]
@@ -125,7 +125,12 @@ pub struct GpuState {
     pub flags: [u32; 4],
     /// Wave-drift damping, flat row-major [X, Y, N] x [u, v] (`Start::drift_damping`).
     pub drift_damping: [V4; 2],
+    /// Ring buffer of the DP's measurements for a control delay (x, y, psi, -).
+    pub delay: [V4; MAX_DELAY_STEPS + 1],
 }
+
+/// The longest measurement-to-thrust delay the kernel holds, in steps.
+pub const MAX_DELAY_STEPS: usize = 63;
 
 /// Named indices into `GpuState::acc` (accumulated quantities) and `GpuState::maxima`, shared
 /// with the WGSL constants `Q_*` and `M_*` (a naga test checks they agree).
@@ -182,7 +187,15 @@ fn set_flat(slots: &mut [V4], i: usize, v: f64) {
 }
 
 /// Why a condition cannot go to the GPU kernel (it can still run on the CPU).
-pub fn unsupported(vessel: &Vessel, cond: &Condition) -> Option<String> {
+pub fn unsupported(vessel: &Vessel, cond: &Condition, dt: f64) -> Option<String> {
+    if let Holding::Dp(d) = &cond.holding {
+        let n = crate::model::sim::delay_steps(d.control_delay, dt);
+        if n > MAX_DELAY_STEPS {
+            return Some(format!(
+                "a control delay of {n} steps (the kernel holds at most {MAX_DELAY_STEPS})"
+            ));
+        }
+    }
     if vessel.wind.table.as_ref().is_some_and(|t| t.angle.len() > WIND_TABLE) {
         return Some(format!("a wind table of more than {WIND_TABLE} angles"));
     }
@@ -206,7 +219,7 @@ pub fn unsupported(vessel: &Vessel, cond: &Condition) -> Option<String> {
 }
 
 /// The kernel's copy of a condition (vessel, environment loads, holding system).
-pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuCondition {
+pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start, dt: f64) -> GpuCondition {
     let mut c = GpuCondition::zeroed();
     let m_inv = crate::model::sim::inverse3(vessel.mass_matrix());
     for r in 0..3 {
@@ -297,6 +310,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start) -> GpuConditi
         Holding::Dp(dp) => {
             c.holding.dp = 1;
             c.sensor.heading_offset = dp.heading_offset as f32;
+            c.sensor.delay_steps = crate::model::sim::delay_steps(dp.control_delay, dt) as f32;
             c.holding.wind_feedforward = dp.wind_feedforward as u32;
             c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
             c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);

@@ -171,9 +171,11 @@ impl GpuContext {
     ) -> Result<(Vec<Outcome>, f64, &'static str), BackendError> {
         scenario.validate()?;
         for r in batch {
-            if let Some(reason) =
-                layout::unsupported(scenario.vessel_of(r.condition), &scenario.cases[r.condition].condition)
-            {
+            if let Some(reason) = layout::unsupported(
+                scenario.vessel_of(r.condition),
+                &scenario.cases[r.condition].condition,
+                scenario.settings.dt,
+            ) {
                 return Err(BackendError::Unsupported {
                     backend: self.describe(),
                     case: r.condition,
@@ -331,7 +333,12 @@ impl Packed {
             if slot_of[r.condition] == u32::MAX {
                 slot_of[r.condition] = conditions.len() as u32;
                 let cond = &scenario.cases[r.condition].condition;
-                conditions.push(layout::condition(scenario.vessel_of(r.condition), cond, st));
+                conditions.push(layout::condition(
+                    scenario.vessel_of(r.condition),
+                    cond,
+                    st,
+                    settings.dt,
+                ));
             }
         }
         let states = batch
