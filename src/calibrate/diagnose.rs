@@ -143,6 +143,11 @@ pub fn significant(sum_z2: f64, n: usize) -> bool {
     sum_z2 > q
 }
 
+/// Two AICc gains that the fit's own precision cannot order (0.05, or 0.1% of the larger).
+fn near_tie(a: f64, b: f64) -> bool {
+    (a - b).abs() < 0.05f64.max(1e-3 * a.abs().max(b.abs()))
+}
+
 fn aicc(sum_z2: f64, k: usize, n: usize) -> f64 {
     let (k, n) = (k as f64, n as f64);
     let corr = if n - k - 1.0 > 0.0 {
@@ -480,10 +485,10 @@ pub fn diagnose(
                     supported: false,
                 });
             }
-            // Best first; near-ties (within 0.05) keep the library's order, so of two effects with
+            // Best first; near-ties keep the library's order, so of two effects with
             // the same signature the first listed is named (and the pair flagged confounded).
             fits.sort_by(|a, b| {
-                if (a.aicc_gain - b.aicc_gain).abs() < 0.05 {
+                if near_tie(a.aicc_gain, b.aicc_gain) {
                     std::cmp::Ordering::Equal
                 } else {
                     b.aicc_gain.total_cmp(&a.aicc_gain)
@@ -544,7 +549,7 @@ pub fn diagnose(
                 }
                 // Best first; near-ties keep the library order.
                 pool.sort_by(|a, b| {
-                    if (a.3 - b.3).abs() < 0.05 {
+                    if near_tie(a.3, b.3) {
                         a.0.cmp(&b.0)
                     } else {
                         b.3.total_cmp(&a.3)
