@@ -392,7 +392,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let cmp = compare::compare(&items, &sim, &unc);
             std::fs::create_dir_all(&out)?;
             dpmc::run::store::write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
-            let md = compare::to_markdown(
+            let mut md = compare::to_markdown(
                 &cmp,
                 &format!(
                     "Validation of {} against {}",
@@ -400,6 +400,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     data.measured.display()
                 ),
             );
+            let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
+            if decay_file.exists() {
+                let rows = dpmc::calibrate::decay::decay_tests(&c.scenario, &decay_file)?;
+                md += &dpmc::calibrate::decay::to_markdown(&rows);
+            }
             dpmc::run::store::write_atomic(&out.join("validation.md"), md.as_bytes())?;
             print!("{md}");
         }

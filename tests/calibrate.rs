@@ -315,3 +315,22 @@ fn twin_then_diagnose_on_the_command_line() {
             == 49
     );
 }
+
+/// Simulated decay tests against Table 25: S2 sway within 10% of the measured 13.3 s, and S1's
+/// surge and sway periods flagged as shorter than the dry mass allows with Table 10's stiffness
+/// (the data's own inconsistency, stated rather than fitted).
+#[test]
+fn decay_periods_are_compared_and_the_inconsistency_is_stated() {
+    let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
+    let rows = dpmc::calibrate::decay::decay_tests(&c.scenario, &common::repo().join("data/drillship-1to40/decay.csv"))
+        .unwrap();
+    let get = |m: &str, mode: &str| rows.iter().find(|r| r.method == m && r.mode == mode).unwrap();
+    let s2 = get("mooring_s2", "sway");
+    assert!((s2.simulated_s / s2.measured_s - 1.0).abs() < 0.10, "{s2:?}");
+    assert!(!s2.inconsistent);
+    for mode in ["surge", "sway"] {
+        let s1 = get("mooring_s1", mode);
+        assert!(s1.inconsistent, "{s1:?}");
+    }
+    assert!(dpmc::calibrate::decay::to_markdown(&rows).contains("less inertia than the dry mass"));
+}

@@ -1,0 +1,118 @@
+//! Simulated decay tests against the measured natural periods (paper Table 25,
+//! `data/drillship-1to40/decay.csv`): each mooring and axis released from an offset in calm water,
+//! the period taken from the zero crossings, and the data's own consistency checked: a measured
+//! period shorter than 2 pi sqrt(m_dry / K) implies less inertia than the dry mass, which no
+//! added mass can give (the data are then inconsistent, and nothing is fitted to them).
+
+use std::path::Path;
+
+use crate::model::sim::{simulate, Trace};
+use crate::model::Holding;
+use crate::scenario::Scenario;
+
+/// One decay comparison.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DecayResult {
+    pub method: String,
+    pub mode: String,
+    pub measured_s: f64,
+    pub simulated_s: f64,
+    /// 2 pi sqrt(dry mass or inertia / K): the shortest period any added mass allows.
+    pub dry_mass_bound_s: f64,
+    /// The measured period is below the dry-mass bound: the data contradict themselves.
+    pub inconsistent: bool,
+}
+
+/// Read Table 25 rows (mooring surge, sway, yaw) and simulate each on the scenario's mooring case.
+pub fn decay_tests(scenario: &Scenario, file: &Path) -> anyhow::Result<Vec<DecayResult>> {
+    let text = std::fs::read_to_string(file).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", file.display()))?;
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let header = rdr.headers()?.clone();
+    let col = |n: &str| {
+        header.iter().position(|h| h == n).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no column `{n}` (expected condition, mode, period_ms_s)",
+                file.display()
+            )
+        })
+    };
+    let (cc, cm, cp) = (col("condition")?, col("mode")?, col("period_ms_s")?);
+    let mut out = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec?;
+        let (method, mode) = (rec[cc].to_string(), rec[cm].to_string());
+        let axis = match mode.as_str() {
+            "surge" => 0,
+            "sway" => 1,
+            "yaw" => 2,
+            _ => continue, // roll and pitch are outside the 3-DOF model
+        };
+        let Some(case) = scenario.cases.iter().position(|c| c.labels.method == method) else {
+            continue;
+        };
+        let measured: f64 = rec[cp].parse()?;
+        let vessel = scenario.vessel_of(case);
+        let mut cond = scenario.cases[case].condition.clone();
+        cond.waves = None;
+        cond.wind = None;
+        cond.current = None;
+        let Holding::Mooring { stiffness } = cond.holding else {
+            continue;
+        };
+        let mut settings = scenario.settings.clone();
+        settings.warmup = 0.0;
+        settings.duration = 8.0 * measured.max(1.0);
+        let mut offset = [0.0; 3];
+        offset[axis] = if axis == 2 { 2f64.to_radians() } else { 0.05 };
+        settings.initial_offset = Some(offset);
+        let mut tr = Trace::every(1);
+        simulate(vessel, &cond, &settings, 0, Some(&mut tr));
+        let x: Vec<f64> = tr
+            .eta
+            .iter()
+            .map(|e| e[axis] - if axis == 2 { 0.0 } else { rest(vessel, axis) })
+            .collect();
+        let ups: Vec<f64> = (1..x.len())
+            .filter(|&i| x[i - 1] < 0.0 && x[i] >= 0.0)
+            .map(|i| tr.t[i - 1] + (tr.t[i] - tr.t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]))
+            .collect();
+        let simulated = if ups.len() >= 2 {
+            (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64
+        } else {
+            f64::NAN
+        };
+        let dry = if axis == 2 { vessel.inertia_z } else { vessel.mass };
+        let bound = 2.0 * std::f64::consts::PI * (dry / stiffness[axis]).sqrt();
+        out.push(DecayResult {
+            method,
+            mode,
+            measured_s: measured,
+            simulated_s: simulated,
+            dry_mass_bound_s: bound,
+            inconsistent: measured < bound,
+        });
+    }
+    Ok(out)
+}
+
+/// The decay section of `validation.md`.
+pub fn to_markdown(rows: &[DecayResult]) -> String {
+    let mut s = String::from("\n## Mooring decay periods (Table 25), model scale\n\n| method | mode | measured (s) | simulated (s) | dry-mass bound (s) | note |\n|---|---|---|---|---|---|\n");
+    for r in rows {
+        let note = if r.inconsistent {
+            "measured period below the dry-mass bound: the data imply less inertia than the dry mass (inconsistent stiffness or period); not fitted"
+        } else {
+            ""
+        };
+        s += &format!(
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {note} |\n",
+            r.method, r.mode, r.measured_s, r.simulated_s, r.dry_mass_bound_s
+        );
+    }
+    s
+}
+
+/// The CG's rest position in an axis: the earth origin is the measurement point at rest.
+fn rest(vessel: &crate::model::Vessel, axis: usize) -> f64 {
+    -vessel.measurement_point[axis]
+}
