@@ -123,15 +123,15 @@ impl Scenario {
 
     /// The names of every case parameter, in first-seen order.
     pub fn param_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = Vec::new();
-        for c in &self.cases {
-            for (n, _) in &c.params {
-                if !names.contains(n) {
-                    names.push(n.clone());
-                }
-            }
+        param_names(self.cases.iter().map(|c| c.params.as_slice()))
+    }
+
+    /// This scenario with the parameter `(name, value)` recorded on every case.
+    pub fn tagged(mut self, name: &str, value: f64) -> Scenario {
+        for c in &mut self.cases {
+            set_param(&mut c.params, name, value);
         }
-        names
+        self
     }
 
     /// This scenario with every DP case's system edited by `edit`, and the parameter
@@ -199,7 +199,19 @@ impl Scenario {
     }
 }
 
-fn set_param(params: &mut Vec<(String, f64)>, name: &str, value: f64) {
+/// The names of case parameters, in first-seen order.
+pub fn param_names<'a>(params: impl Iterator<Item = &'a [(String, f64)]>) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for (n, _) in params.flatten() {
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+    }
+    names
+}
+
+/// Set (or add) a case parameter.
+pub(crate) fn set_param(params: &mut Vec<(String, f64)>, name: &str, value: f64) {
     match params.iter_mut().find(|(n, _)| n == name) {
         Some(p) => p.1 = value,
         None => params.push((name.to_string(), value)),

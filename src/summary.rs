@@ -162,14 +162,7 @@ pub trait SummaryExporter {
 /// The flat table: labels, parameters, seeds, then `<metric>` and `<metric>_ci95` per metric, the
 /// watch circle, and full-scale columns when present. Column names are stable.
 fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut params: Vec<String> = Vec::new();
-    for c in &summary.cases {
-        for (n, _) in &c.params {
-            if !params.contains(n) {
-                params.push(n.clone());
-            }
-        }
-    }
+    let params = crate::scenario::param_names(summary.cases.iter().map(|c| c.params.as_slice()));
     let full = summary.cases.iter().any(|c| c.full_scale.is_some());
     let mut header: Vec<String> = LABEL_COLUMNS.iter().map(|s| s.to_string()).collect();
     header.extend(params.iter().map(|p| format!("param_{p}")));

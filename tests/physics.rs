@@ -214,14 +214,9 @@ fn mooring_s2_sway_period_matches_table_25() {
     }
 }
 
-/// A set-point step in calm water (the paper's Figs 8-10 kind of run): released 0.05 m to
-/// starboard, the DP brings the vessel back like the PD closed loop on the true state,
-/// M y'' + (D + K_d) y' + K_p y = 0, whose first zero crossing is at (pi - atan(sqrt(1 - z^2) / z))
-/// / w_d. The calm-water observer filters at 0.65 rad/s full scale (4.1 rad/s at 1:40), well above
-/// the LF band; at 0.65 rad/s model scale (the old fallback) it filtered inside it and the return
-/// took 46% longer.
-#[test]
-fn calm_water_set_point_step_follows_the_pd_closed_loop() {
+/// A DP in calm water released 0.05 m to starboard of its set point (a set-point step), with
+/// the sway mass M, linear damping D and PD gains K_p, K_d of that loop.
+fn set_point_step() -> (dpmc::scenario::Scenario, [f64; 4]) {
     let body = format!(
         "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
         common::header(1, 0.05, 60.0, 0.0)
@@ -231,16 +226,41 @@ fn calm_water_set_point_step_follows_the_pd_closed_loop() {
     let Holding::Dp(d) = &s.cases[0].condition.holding else {
         panic!()
     };
-    assert!((d.observer[1].hf_omega - 0.65 * 40f64.sqrt()).abs() < 1e-12);
     let v = &s.vessels[0];
-    let (m, damping, kp, kd) = (v.mass_matrix()[1][1], v.linear_damping[1], d.gains.p[1], d.gains.d[1]);
-    let (wn, z) = ((kp / m).sqrt(), (damping + kd) / (2.0 * (kp * m).sqrt()));
-    let wd = wn * (1.0 - z * z).sqrt();
-    let crossing = (std::f64::consts::PI - ((1.0 - z * z).sqrt() / z).atan()) / wd;
+    let loop_ = [v.mass_matrix()[1][1], v.linear_damping[1], d.gains.p[1], d.gains.d[1]];
+    (s, loop_)
+}
+
+/// First zero crossing of a damped oscillator m y'' + c y' + k y = 0 released from rest:
+/// (pi - atan(sqrt(1 - z^2) / z)) / w_d.
+fn first_crossing(m: f64, c: f64, k: f64) -> f64 {
+    let (wn, z) = ((k / m).sqrt(), c / (2.0 * (k * m).sqrt()));
+    (std::f64::consts::PI - ((1.0 - z * z).sqrt() / z).atan()) / (wn * (1.0 - z * z).sqrt())
+}
+
+/// First zero crossing of the sway set-point response (the vessel returns from +y).
+fn simulated_crossing(s: &dpmc::scenario::Scenario) -> (f64, dpmc::outcome::Outcome) {
     let mut tr = Trace::every(1);
-    simulate(v, &s.cases[0].condition, &s.settings, 0, Some(&mut tr));
-    let y: Vec<f64> = tr.eta.iter().map(|e| e[1]).collect();
-    let t = crossings(&tr.t, &y.iter().map(|v| -v).collect::<Vec<_>>())[0];
+    let o = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, Some(&mut tr));
+    let y: Vec<f64> = tr.eta.iter().map(|e| -e[1]).collect();
+    (crossings(&tr.t, &y)[0], o)
+}
+
+/// A set-point step in calm water (the paper's Figs 8-10 kind of run): released 0.05 m to
+/// starboard, the DP brings the vessel back like the PD closed loop on the true state,
+/// M y'' + (D + K_d) y' + K_p y = 0, whose first zero crossing is at (pi - atan(sqrt(1 - z^2) / z))
+/// / w_d. The calm-water observer filters at 0.65 rad/s full scale (4.1 rad/s at 1:40), well above
+/// the LF band; at 0.65 rad/s model scale (the old fallback) it filtered inside it and the return
+/// took 46% longer.
+#[test]
+fn calm_water_set_point_step_follows_the_pd_closed_loop() {
+    let (s, [m, damping, kp, kd]) = set_point_step();
+    let Holding::Dp(d) = &s.cases[0].condition.holding else {
+        panic!()
+    };
+    assert!((d.observer[1].hf_omega - 0.65 * 40f64.sqrt()).abs() < 1e-12);
+    let crossing = first_crossing(m, damping + kd, kp);
+    let (t, _) = simulated_crossing(&s);
     assert!(
         (t / crossing - 1.0).abs() < 0.05,
         "zero crossing at {t:.2} s, PD closed loop {crossing:.2} s"
@@ -379,35 +399,14 @@ fn a_heading_sensor_bias_turns_the_vessel_by_minus_the_bias() {
 /// (M - K_d tau) y'' + (D + K_d - K_p tau) y' + K_p y = 0: less inertia and less damping, and
 /// the set-point response crosses zero earlier. The simulated crossing follows that closed form
 /// (within 5%, the observer's own lag included) for delays of 0, 0.25 and 0.5 s (longer ones
-/// leave the first-order range); a zero delay is
-/// the undelayed loop exactly.
+/// leave the first-order range); a zero delay is the undelayed loop exactly.
 #[test]
 fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
-    let body = format!(
-        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
-        common::header(1, 0.05, 60.0, 0.0)
-    );
-    let mut s = common::campaign(&body).scenario;
-    s.settings.initial_offset = Some([0.0, 0.05, 0.0]);
-    let Holding::Dp(d) = &s.cases[0].condition.holding else {
-        panic!()
-    };
-    let v = &s.vessels[0];
-    let (m, damping, kp, kd) = (v.mass_matrix()[1][1], v.linear_damping[1], d.gains.p[1], d.gains.d[1]);
-    let analytic = |tau: f64| {
-        let (m, c) = (m - kd * tau, damping + kd - kp * tau);
-        let (wn, z) = ((kp / m).sqrt(), c / (2.0 * (kp * m).sqrt()));
-        (std::f64::consts::PI - ((1.0 - z * z).sqrt() / z).atan()) / (wn * (1.0 - z * z).sqrt())
-    };
+    let (s, [m, damping, kp, kd]) = set_point_step();
+    let analytic = |tau: f64| first_crossing(m - kd * tau, damping + kd - kp * tau, kp);
     let crossing = |delay: f64| {
-        let d = dpmc::calibrate::effects::apply_all(
-            &s,
-            &dpmc::calibrate::effects::parse(&[format!("control_delay={delay}")]).unwrap(),
-        );
-        let mut tr = Trace::every(1);
-        let o = simulate(&d.vessels[0], &d.cases[0].condition, &d.settings, 0, Some(&mut tr));
-        let y: Vec<f64> = tr.eta.iter().map(|e| -e[1]).collect();
-        (crossings(&tr.t, &y)[0], o)
+        let fx = dpmc::calibrate::effects::parse(&[format!("control_delay={delay}")]).unwrap();
+        simulated_crossing(&dpmc::calibrate::effects::apply_all(&s, &fx))
     };
     let (t0, base) = crossing(0.0);
     let plain = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);

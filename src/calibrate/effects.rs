@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use crate::model::thrusters::{InteractionPair, ThrustLoss};
 use crate::model::{Current, Holding};
-use crate::scenario::Scenario;
+use crate::scenario::{set_param, Scenario};
 
 /// Which measurements judge an effect: environment effects act on every method and are
 /// calibrated on the moorings (which measure the load directly); DP effects act on DP cases only.
@@ -367,16 +367,6 @@ pub fn apply_all(scenario: &Scenario, effects: &[Applied]) -> Scenario {
     effects.iter().fold(scenario.clone(), |s, e| apply(&s, e))
 }
 
-fn tagged(mut s: Scenario, name: &str, v: f64) -> Scenario {
-    for c in &mut s.cases {
-        set_param(&mut c.params, name, v);
-    }
-    s
-}
-
-fn set_param(params: &mut Vec<(String, f64)>, name: &str, value: f64) {
-    match params.iter_mut().find(|(n, _)| n == name) {
-        Some(p) => p.1 = value,
-        None => params.push((name.to_string(), value)),
-    }
+fn tagged(s: Scenario, name: &str, v: f64) -> Scenario {
+    s.tagged(name, v)
 }

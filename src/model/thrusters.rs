@@ -88,6 +88,12 @@ pub enum SlewPolicy {
     FullThrust,
 }
 
+/// Which way each thruster's first exact reversal turns: outboard, i.e. negative for port
+/// thrusters (y < 0), positive for starboard and centreline ones.
+pub fn initial_reversal(thrusters: &[Thruster]) -> Vec<bool> {
+    thrusters.iter().map(|t| t.y < 0.0).collect()
+}
+
 /// Wrap an angle to (-pi, pi]; an angle already in range is returned unchanged (exactly, as on
 /// the GPU).
 pub fn wrap(a: f64) -> f64 {
@@ -210,7 +216,7 @@ impl ThrusterState {
         dt: f64,
     ) -> [f64; 3] {
         if self.reversal_negative.len() != thrusters.len() {
-            self.reversal_negative = thrusters.iter().map(|t| t.y < 0.0).collect();
+            self.reversal_negative = initial_reversal(thrusters);
         }
         if self.lag_dt != dt || self.lag.len() != thrusters.len() {
             self.lag = thrusters

@@ -424,7 +424,7 @@ pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuSta
     let reversal = if start.thrusters.reversal_negative.len() == vessel.thrusters.len() {
         start.thrusters.reversal_negative.clone()
     } else {
-        vessel.thrusters.iter().map(|t| t.y < 0.0).collect()
+        crate::model::thrusters::initial_reversal(&vessel.thrusters)
     };
     s.flags[0] = reversal
         .iter()
