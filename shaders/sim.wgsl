@@ -104,6 +104,10 @@ struct ThrusterParams {
     azimuth_rate: f32,      // (rad/s)
     zones: f32,             // keep-out zones of this thruster
     pairs: f32,             // interaction pairs with this thruster downstream
+    diameter: f32,          // propeller diameter D (m)
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 struct Zone {
@@ -124,7 +128,7 @@ struct Losses {
     uniform_efficiency: f32,
     hull_efficiency: f32,
     interaction: f32,       // 1: thruster-thruster interaction on
-    pad: f32,
+    inflow_kt_slope: f32,   // K_T ~ K_T0 (1 - kt_slope J); 0: no inflow loss
 }
 
 struct Air {
@@ -607,8 +611,31 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 accumulate(&s, Q_AZIMUTH_TRAVEL, travel);
                 accumulate(&s, Q_POWER, power);
             }
+            // Inflow loss: each thruster's velocity through the water (LF relative to the water at
+            // the CG carried by the yaw rate, plus the WF velocity of the measurement point by
+            // backward difference), as model::sim::thruster_velocities.
+            let kt_slope = conditions[cid].losses.inflow_kt_slope;
+            var wf_vel = vec3<f32>(0.0);
+            var nu_w = nu;
+            if (kt_slope != 0.0) {
+                if (step > 0u) {
+                    wf_vel = (wf - series[(r * g.total_steps + step - 1u) * 2u + 1u].xyz) / dt;
+                }
+                nu_w = relative_velocity(psi, nu);
+            }
             for (var i = 0u; i < n_thr; i = i + 1u) {
                 var factor = conditions[cid].losses.uniform_efficiency * conditions[cid].losses.hull_efficiency;
+                if (kt_slope != 0.0) {
+                    let tx = conditions[cid].thrusters[i].x;
+                    let ty = conditions[cid].thrusters[i].y;
+                    let vx = nu_w.x - nu_w.z * ty + wf_vel.x - wf_vel.z * (ty - rmp.y);
+                    let vy = nu_w.y + nu_w.z * tx + wf_vel.y + wf_vel.z * (tx - rmp.x);
+                    let n_d = rps[i] * conditions[cid].thrusters[i].diameter;
+                    if (n_d > 0.0) {
+                        let j = clamp((vx * cos(prev[i]) + vy * sin(prev[i])) / n_d, -1.0, 1.0);
+                        factor = factor * max(1.0 - kt_slope * j, 0.0);
+                    }
+                }
                 if (conditions[cid].losses.interaction != 0.0) {
                     let np = u32(conditions[cid].thrusters[i].pairs);
                     for (var p = 0u; p < np; p = p + 1u) {

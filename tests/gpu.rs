@@ -163,7 +163,11 @@ fn parameter_layout_matches_wgsl() {
             rpm_time_constant,
             azimuth_rate,
             zones,
-            pairs
+            pairs,
+            diameter,
+            pad0,
+            pad1,
+            pad2
         ]
     );
     check!(layout::Zone, "Zone", [centre, half_width, pad0, pad1]);
@@ -171,7 +175,7 @@ fn parameter_layout_matches_wgsl() {
     check!(
         layout::Losses,
         "Losses",
-        [uniform_efficiency, hull_efficiency, interaction, pad]
+        [uniform_efficiency, hull_efficiency, interaction, inflow_kt_slope]
     );
     check!(layout::Air, "Air", [rho, pad0, pad1, pad2]);
     check!(
@@ -346,11 +350,15 @@ fn gpu_matches_cpu_for_every_feature() {
     // The drillship with Blendermann wind coefficients, then with a wind table.
     for vessel in [common::vessel_path(), table] {
         let c = common::campaign_with_vessel(&every_feature(120.0, 80), &vessel).scenario;
-        // A DP heading-sensor bias as well (the calibration effect).
+        // The calibration effects' kernel terms as well: heading-sensor bias, delay, inflow loss.
         let c = dpmc::calibrate::effects::apply_all(
             &c,
-            &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string(), "control_delay=0.3".to_string()])
-                .unwrap(),
+            &dpmc::calibrate::effects::parse(&[
+                "heading_offset=2".to_string(),
+                "control_delay=0.3".to_string(),
+                "inflow_loss=1.2".to_string(),
+            ])
+            .unwrap(),
         );
         let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();

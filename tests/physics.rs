@@ -423,3 +423,50 @@ fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
         last = t;
     }
 }
+
+/// Inflow loss in a steady beam current: the vessel holds station, so each thruster moves through
+/// the water at the current speed U. A thruster whose thrust points up-current sees V_a = U and
+/// delivers k n^2 (1 - s U / (n D)). The DP still holds, with the delivered force equal to the
+/// current load, and its command rises by the predicted loss: sum of T_i (1 - s U / (n_i D))
+/// over the thrusters (T_i from their mean utilisation, n_i = sqrt(T_i / k)) equals the delivered
+/// force.
+#[test]
+fn inflow_loss_in_a_steady_current_matches_the_advance_ratio_law() {
+    let (s, load) = common::steady_current_case();
+    let dp = s.cases.iter().position(|c| c.labels.method == "dp").unwrap();
+    let slope = 1.2;
+    let with = dpmc::calibrate::effects::apply_all(
+        &s,
+        &dpmc::calibrate::effects::parse(&[format!("inflow_loss.kt_slope={slope}")]).unwrap(),
+    );
+    let off = simulate(&s.vessels[0], &s.cases[dp].condition, &s.settings, 0, None);
+    let on = simulate(&with.vessels[0], &with.cases[dp].condition, &with.settings, 0, None);
+    // Both deliver the current load.
+    for o in [&off, &on] {
+        assert!(
+            (o.mean_delivered[1] / load - 1.0).abs() < 0.02,
+            "delivered {} vs load {load}",
+            o.mean_delivered[1]
+        );
+    }
+    // The command rises by the predicted loss.
+    let u = 0.05;
+    let mut commanded = 0.0;
+    let mut predicted = 0.0;
+    for (i, t) in with.vessels[0].thrusters.iter().enumerate() {
+        let thrust = on.thruster_mean_utilisation[i] * t.max_thrust;
+        let n = (thrust / t.bollard_k).sqrt();
+        commanded += thrust;
+        predicted += thrust * dpmc::model::thrusters::inflow_factor(slope, u, n * t.diameter);
+    }
+    assert!(
+        commanded > 1.02 * on.mean_delivered[1].abs(),
+        "the loss shows: {commanded} vs {}",
+        on.mean_delivered[1]
+    );
+    assert!(
+        (predicted / on.mean_delivered[1].abs() - 1.0).abs() < 0.03,
+        "predicted delivered {predicted} vs simulated {} (commanded {commanded})",
+        on.mean_delivered[1]
+    );
+}

@@ -136,6 +136,12 @@ pub const LIBRARY: &[Effect] = &[
         params: &[p("scale", 1.0, 0.1, 3.0, true, "-")],
         doc: "factor on the thrusters' azimuth slew rate (an ESTIMATE); slower slews lose more thrust while turning",
     },
+    Effect {
+        name: "inflow_loss",
+        stage: Stage::Dp,
+        params: &[p("kt_slope", 0.0, 0.0, 3.0, false, "-")],
+        doc: "thrust falls with the axial inflow the vessel's LF + WF motion gives each thruster: K_T ~ K_T0 (1 - kt_slope J), J = V_a / (n D) (open-water curves: 1-1.5)",
+    },
 ];
 
 /// The effect called `name`.
@@ -355,6 +361,15 @@ pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
             scenario.map_vessels(&tag("scale"), k, |ves| {
                 for t in &mut ves.thrusters {
                     t.azimuth_rate *= k;
+                }
+            })
+        }
+        "inflow_loss" => {
+            let k = a.get("kt_slope");
+            scenario.map_dp(&tag("kt_slope"), k, |dp| {
+                dp.losses.retain(|l| !matches!(l, ThrustLoss::Inflow { .. }));
+                if k > 0.0 {
+                    dp.losses.push(ThrustLoss::Inflow { kt_slope: k });
                 }
             })
         }

@@ -519,5 +519,18 @@ pub(crate) fn losses(spec: &schema::LossSpec, vessel: &Vessel, file: &Path) -> R
             pairs: crate::model::thrusters::InteractionPair::all(&vessel.thrusters),
         });
     }
+    if let Some(k) = spec.inflow_kt_slope {
+        if !(0.0..=3.0).contains(&k) {
+            return Err(invalid(
+                file,
+                "dp.losses.inflow_kt_slope",
+                format!("{k} is outside [0, 3]"),
+                "give the slope of K_T / K_T0 against J, e.g. 1.2 (0 switches it off)",
+            ));
+        }
+        if k > 0.0 {
+            out.push(ThrustLoss::Inflow { kt_slope: k });
+        }
+    }
     Ok(out)
 }

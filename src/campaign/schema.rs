@@ -257,6 +257,9 @@ pub struct LossSpec {
     /// Dang & Laheij thruster-thruster interaction.
     #[serde(default)]
     pub thruster_interaction: bool,
+    /// Inflow loss: slope of K_T / K_T0 against the advance ratio J (-); typical open-water
+    /// curves of ducted DP thrusters give 1-1.5.
+    pub inflow_kt_slope: Option<f64>,
 }
 
 /// A gain set, with the paper's units (yaw per degree), at the vessel file's scale.

@@ -22,7 +22,7 @@ use super::allocation::Allocation;
 use super::observer::{AxisFilter, AxisState};
 use super::phasor::PhasorBank;
 use super::synthesis::{signal, synthesise, Harmonics, SIGNALS};
-use super::thrusters::{wrap, ThrusterState};
+use super::thrusters::{wrap, ThrustLoss, Thruster, ThrusterState};
 use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
 use super::{Condition, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::Outcome;
@@ -559,6 +559,31 @@ pub fn inverse3(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
     inv
 }
 
+/// Wave-frequency velocity of the measurement point (m/s, m/s, rad/s, body axes): the backward
+/// difference of its WF motion over one step (zero at the first step). At the campaigns' dt
+/// (about T_p / 30) it is within 0.2% of the exact derivative in amplitude.
+pub fn wave_frequency_velocity(motion: [f64; 3], prev: [f64; 3], step: u64, dt: f64) -> [f64; 3] {
+    if step == 0 {
+        return [0.0; 3];
+    }
+    std::array::from_fn(|k| (motion[k] - prev[k]) / dt)
+}
+
+/// Each thruster's velocity through the water, body axes (m/s): the LF velocity relative to the
+/// water `nu_r` at the CG carried to the thruster by the yaw rate, plus the WF velocity of the
+/// measurement point `rmp` carried by the WF yaw rate (docs/physics.md section 7, inflow loss).
+pub fn thruster_velocities(thrusters: &[Thruster], nu_r: [f64; 3], wf: [f64; 3], rmp: [f64; 2]) -> Vec<[f64; 2]> {
+    thrusters
+        .iter()
+        .map(|t| {
+            [
+                nu_r[0] - nu_r[2] * t.y + wf[0] - wf[2] * (t.y - rmp[1]),
+                nu_r[1] + nu_r[2] * t.x + wf[1] + wf[2] * (t.x - rmp[0]),
+            ]
+        })
+        .collect()
+}
+
 /// Steps of a measurement-to-thrust delay (s) at step `dt`.
 pub fn delay_steps(delay: f64, dt: f64) -> usize {
     (delay / dt).round().max(0.0) as usize
@@ -605,6 +630,8 @@ pub fn simulate(
     let r_out = settings.exceedance_radius;
     let mut out = Outcome::default();
     let mut delay_ring: Vec<[f64; 3]> = Vec::new();
+    let inflow_on = dp.is_some_and(|d| d.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })));
+    let mut prev_motion = [0.0f64; 3];
 
     for step in 0..total {
         let t = step as f64 * dt;
@@ -672,6 +699,11 @@ pub fn simulate(
                         out.thruster_peak_utilisation[i] = out.thruster_peak_utilisation[i].max(u);
                     }
                 }
+                if inflow_on {
+                    let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);
+                    let nu_r = env.relative_velocity(&r_psi, nu);
+                    thr.inflow = thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp);
+                }
                 let mut before = [0.0; crate::outcome::MAX_THRUSTERS];
                 before[..n_thr].copy_from_slice(&thr.azimuth);
                 let delivered = thr.step_with_directions(
@@ -701,6 +733,8 @@ pub fn simulate(
             }
             _ => unreachable!("DP holding always has filters"),
         };
+
+        prev_motion = w.motion;
 
         // Dynamics.
         let wind = env.wind_load(wind_speed, &r_psi, nu);

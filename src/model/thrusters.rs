@@ -34,6 +34,12 @@ pub enum ThrustLoss {
     /// distance x keeps t = 1 - 0.8^(x/D); off the race axis by phi (deg) it recovers to
     /// t_phi = t + (1 - t) phi^3 / (130 / t^3 + phi^3) (Lehn, as in ABS and DNV-ST-0111).
     ThrusterInteraction { pairs: Vec<InteractionPair> },
+    /// Inflow from the vessel's motion (LF through the water, plus WF): the open-water thrust
+    /// coefficient falls with the advance ratio, K_T ~ K_T0 (1 - kt_slope J), J = V_a / (n D), with
+    /// V_a the thruster's velocity through the water along its thrust direction (m/s), n its
+    /// shaft speed (rps) and D its diameter (m); J is held to [-1, 1], the linear range
+    /// (docs/physics.md section 7).
+    Inflow { kt_slope: f64 },
 }
 
 /// An (upstream, downstream) pair for the thruster-thruster interaction.
@@ -108,6 +114,15 @@ pub fn wrap(a: f64) -> f64 {
     }
 }
 
+/// The inflow factor 1 - kt_slope J at advance speed `va` (m/s) and `n_d` = n D (m/s), never
+/// below zero; J is held to [-1, 1] (an idle shaft, n D = 0, delivers nothing to lose).
+pub fn inflow_factor(kt_slope: f64, va: f64, n_d: f64) -> f64 {
+    if n_d <= 0.0 {
+        return 1.0;
+    }
+    (1.0 - kt_slope * (va / n_d).clamp(-1.0, 1.0)).max(0.0)
+}
+
 /// Lehn's angle recovery of the Dang & Laheij factor t at race-axis offset `phi_deg`.
 pub fn interaction_factor(t: f64, phi_deg: f64) -> f64 {
     let p3 = phi_deg.abs().powi(3);
@@ -115,8 +130,10 @@ pub fn interaction_factor(t: f64, phi_deg: f64) -> f64 {
 }
 
 impl ThrustLoss {
-    /// Factor on thruster `i` given every thruster's actual azimuth (rad) and thrust (N).
-    pub fn factor(&self, i: usize, azimuth: &[f64], thrust: &[f64]) -> f64 {
+    /// Factor on thruster `i` given the thrusters' actual state (azimuth, bollard thrust, shaft
+    /// speed and inflow velocity).
+    pub fn factor(&self, i: usize, thrusters: &[Thruster], state: &ThrusterState) -> f64 {
+        let (azimuth, thrust) = (&state.azimuth, &state.bollard);
         match self {
             ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => *efficiency,
             ThrustLoss::ThrusterInteraction { pairs } => {
@@ -131,6 +148,13 @@ impl ThrustLoss {
                     f *= interaction_factor(p.axial_factor, phi);
                 }
                 f
+            }
+            ThrustLoss::Inflow { kt_slope } => {
+                let Some(v) = state.inflow.get(i) else {
+                    return 1.0;
+                };
+                let (s, c) = azimuth[i].sin_cos();
+                inflow_factor(*kt_slope, v[0] * c + v[1] * s, state.rps[i] * thrusters[i].diameter)
             }
         }
     }
@@ -152,6 +176,9 @@ pub struct ThrusterState {
     /// (port thrusters negative, starboard and centreline positive) and alternates, so a
     /// port-starboard symmetric layout stays symmetric (docs/physics.md section 6).
     pub reversal_negative: Vec<bool>,
+    /// Velocity of each thruster through the water, body axes (m/s), set by the caller before a
+    /// step when an inflow loss is on; empty means bollard conditions.
+    pub inflow: Vec<[f64; 2]>,
 }
 
 impl ThrusterState {
@@ -164,6 +191,7 @@ impl ThrusterState {
             lag: Vec::new(),
             lag_dt: f64::NAN,
             reversal_negative: Vec::new(),
+            inflow: Vec::new(),
         }
     }
 
@@ -252,10 +280,7 @@ impl ThrusterState {
         }
         let mut force = [0.0; 3];
         for (i, t) in thrusters.iter().enumerate() {
-            let f: f64 = losses
-                .iter()
-                .map(|l| l.factor(i, &self.azimuth, &self.bollard))
-                .product();
+            let f: f64 = losses.iter().map(|l| l.factor(i, thrusters, self)).product();
             self.thrust[i] = self.bollard[i] * f;
             let (c, s) = match direction_cmd {
                 Some(d) if self.azimuth[i] == azimuth_cmd[i] => d[i],
@@ -311,5 +336,34 @@ mod tests {
             s.step(&th, &[], &[10.0], &[2.0], dt);
         }
         assert!((s.azimuth[0] - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn inflow_loss_follows_the_advance_ratio() {
+        let th = [Thruster {
+            x: 0.0,
+            y: 0.0,
+            bollard_k: 0.04,
+            max_thrust: 20.0,
+            diameter: 0.125,
+            rpm_time_constant: 0.01,
+            azimuth_rate: 1.0,
+        }];
+        let losses = [ThrustLoss::Inflow { kt_slope: 1.5 }];
+        // Thrust along +y (azimuth 90 deg); the thruster moves at 0.1 m/s along +y and 0.3 m/s
+        // along x (the cross-flow does not enter the axial inflow).
+        let mut s = ThrusterState::new(1);
+        s.inflow = vec![[0.3, 0.1]];
+        let az = std::f64::consts::FRAC_PI_2;
+        s.settle(&th, &[10.0], &[az]);
+        s.step(&th, &losses, &[10.0], &[az], 0.001);
+        let n = (10.0f64 / 0.04).sqrt();
+        let j = 0.1 / (n * 0.125);
+        assert!((s.thrust[0] / (10.0 * (1.0 - 1.5 * j)) - 1.0).abs() < 1e-9);
+        // Moving against the thrust raises it; never below zero, J held to [-1, 1].
+        assert!(inflow_factor(1.5, -0.1, 1.0) > 1.0);
+        assert_eq!(inflow_factor(1.5, 5.0, 1.0), 0.0);
+        assert_eq!(inflow_factor(0.5, 5.0, 1.0), 0.5);
+        assert_eq!(inflow_factor(1.5, 0.3, 0.0), 1.0);
     }
 }

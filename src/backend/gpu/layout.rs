@@ -47,10 +47,10 @@ named_f32s! {
     WindCase { speed, direction, present, table_entries }
     CurrentCase { speed, direction, present, pad }
     HullDrag { rho, viscosity, length, draft, wetted_surface, form_factor, cross_flow_cd, pad }
-    ThrusterParams { x, y, bollard_k, max_thrust, rpm_time_constant, azimuth_rate, zones, pairs }
+    ThrusterParams { x, y, bollard_k, max_thrust, rpm_time_constant, azimuth_rate, zones, pairs, diameter, pad0, pad1, pad2 }
     Zone { centre, half_width, pad0, pad1 }
     Pair { upstream, bearing, axial_factor, pad }
-    Losses { uniform_efficiency, hull_efficiency, interaction, pad }
+    Losses { uniform_efficiency, hull_efficiency, interaction, inflow_kt_slope }
     Air { rho, pad0, pad1, pad2 }
     Sensor { heading_offset, delay_steps, pad1, pad2 }
 }
@@ -343,6 +343,7 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start, dt: f64) -> G
                             c.losses.uniform_efficiency = *efficiency as f32
                         }
                         ThrustLoss::ThrusterHull { efficiency } => c.losses.hull_efficiency = *efficiency as f32,
+                        ThrustLoss::Inflow { kt_slope } => c.losses.inflow_kt_slope = *kt_slope as f32,
                         ThrustLoss::ThrusterInteraction { pairs: ps } => {
                             c.losses.interaction = 1.0;
                             for p in ps.iter().filter(|p| p.downstream == i) {
@@ -366,6 +367,8 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start, dt: f64) -> G
                     azimuth_rate: t.azimuth_rate as f32,
                     zones: zones.len() as f32,
                     pairs: pairs as f32,
+                    diameter: t.diameter as f32,
+                    ..Default::default()
                 };
             }
         }
