@@ -439,7 +439,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let seeds: Vec<u32> = (seed_offset..seed_offset + seeds).collect();
             let values = twin::twin_values(&c.scenario, &items, &seeds, &CpuBackend::new(threads)?, noise)?;
-            dpmc::run::store::write_atomic(&out, &twin::to_csv(&items, &values)?)?;
+            let sea = format!(
+                "campaign seed {} wave seeds {seed_offset}-{}",
+                c.scenario.settings.campaign_seed,
+                seed_offset + seeds.len() as u32 - 1
+            );
+            dpmc::run::store::write_atomic(&out, &twin::to_csv(&items, &values, &sea)?)?;
             eprintln!("dpmc: wrote {} twin items to {}", items.len(), out.display());
         }
         Command::Diagnose { campaign, data, out } => {

@@ -44,6 +44,7 @@ fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item>
                 (u * it.to_model).max(it.u_measurement)
             },
             single_record: false,
+            sea: "twin seeds 10000-10003".into(),
             ..it.clone()
         })
         .collect()
@@ -107,6 +108,11 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
     assert_eq!(f.stage, dpmc::calibrate::effects::Stage::Environment);
     let v = f.applied.parameters["value"] * f.applied.parameters["surge"].max(f.applied.parameters["sway"]);
     assert!((v / 1.6 - 1.0).abs() < 0.15, "{:?}", f.applied.parameters);
+    // The interval accounts for the seas every item shares: it covers the truth (every fitted
+    // factor is 1.6 in truth).
+    for (p, [lo, hi]) in &f.interval {
+        assert!(*lo <= 1.6 && 1.6 <= *hi, "{p}: interval {lo}-{hi}");
+    }
     assert!(d.gap_after < 0.5 * d.gap_before);
 }
 
@@ -162,6 +168,36 @@ fn paper_level_measurement_noise_keeps_the_result() {
         dpmc::calibrate::diagnose::to_markdown(&d, "noise")
     );
     assert!(names_or_confounds(&d, "thrust_efficiency"));
+}
+
+/// An inflow loss hidden in a current the model knows (0.06 m/s from 30 deg off the bow): the
+/// thrusters work into the inflow, so the thrust loss shows in the DP force. Named, or flagged
+/// as confounded with the flat losses it resembles; the interval of `kt_slope` covers the truth
+/// when it is the one named.
+#[test]
+fn a_hidden_inflow_loss_in_a_current_is_named() {
+    let (mut c, items, unc) = setup();
+    let current = parse(&[
+        "current.speed_mps=0.06".to_string(),
+        "current.direction_deg=30".to_string(),
+    ])
+    .unwrap();
+    c.scenario = apply_all(&c.scenario, &current);
+    let data = twin(&c, &items, &["inflow_loss=1.5"], false);
+    let d = run(&c, &data, &unc);
+    let md = dpmc::calibrate::diagnose::to_markdown(&d, "inflow");
+    eprintln!("{md}");
+    assert_eq!(d.verdict, "named", "{md}");
+    assert!(names_or_confounds(&d, "inflow_loss"), "{md}");
+    assert!(
+        d.effects.iter().all(|f| f.stage == dpmc::calibrate::effects::Stage::Dp),
+        "{md}"
+    );
+    if let Some(f) = d.effects.iter().find(|f| f.applied.name == "inflow_loss") {
+        let [lo, hi] = f.interval["kt_slope"];
+        assert!(lo <= 1.5 && 1.5 <= hi, "interval {lo}-{hi}");
+    }
+    assert!(d.gap_after < 0.5 * d.gap_before, "{md}");
 }
 
 /// The paper's full-scale tonnes are model-scale newtons x lambda^3 / (1000 g): every published

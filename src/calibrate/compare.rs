@@ -104,6 +104,26 @@ pub fn simulate(
     backend: &dyn Backend,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<(f64, f64, usize)>, CompareError> {
+    Ok(simulate_seeds(scenario, items, seeds, backend, progress)?
+        .iter()
+        .map(|v| mean_sd_n(v))
+        .collect())
+}
+
+/// Mean, standard deviation (0 for one value) and count of per-seed values.
+pub fn mean_sd_n(v: &[f64]) -> (f64, f64, usize) {
+    let (m, sd) = crate::stats::mean_sd(v);
+    (m, if v.len() > 1 { sd } else { 0.0 }, v.len())
+}
+
+/// Per item, its value in each of `seeds` (in that order).
+pub fn simulate_seeds(
+    scenario: &Scenario,
+    items: &[Item],
+    seeds: &[u32],
+    backend: &dyn Backend,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Vec<f64>>, CompareError> {
     let cases: Vec<usize> = items.iter().map(|i| case_of(scenario, i)).collect::<Result<_, _>>()?;
     let mut needed: Vec<usize> = cases.clone();
     needed.sort();
@@ -123,14 +143,12 @@ pub fn simulate(
         .iter()
         .zip(&cases)
         .map(|(item, &c)| {
-            let v: Vec<f64> = batch
+            batch
                 .iter()
                 .zip(&outcomes)
                 .filter(|(r, _)| r.condition == c)
                 .map(|(_, o)| item.quantity.of(o))
-                .collect();
-            let (m, sd) = crate::stats::mean_sd(&v);
-            (m, if v.len() > 1 { sd } else { 0.0 }, v.len())
+                .collect()
         })
         .collect())
 }

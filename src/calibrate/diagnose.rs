@@ -7,7 +7,7 @@
 use crate::backend::Backend;
 use crate::scenario::Scenario;
 
-use super::compare::{compare, simulate, CompareError, Comparison};
+use super::compare::{compare, mean_sd_n, simulate_seeds, CompareError, Comparison};
 use super::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
 use super::measured::{Item, Uncertainties};
 
@@ -90,7 +90,7 @@ pub struct Fit {
     pub k: usize,
     /// AICc(baseline) - AICc(fit): positive is better.
     pub aicc_gain: f64,
-    /// 95% profile intervals per fitted parameter.
+    /// 95% intervals per fitted parameter (sandwich covariance with the items' shared seas).
     pub interval: std::collections::BTreeMap<String, [f64; 2]>,
     /// Held-out headings whose gap the fit (made without them) lowered, of those tried.
     pub loho_improved: usize,
@@ -182,10 +182,17 @@ type LoadReference = std::collections::HashMap<LoadKey, (f64, f64)>;
 
 impl Evaluator<'_> {
     fn run(&self, effects: &[Applied], items: &[usize]) -> Result<Comparison, CompareError> {
+        Ok(self.run_seeds(effects, items)?.0)
+    }
+
+    /// The comparison on `items`, and each item's per-seed simulated values as the comparison
+    /// used them (scaled by the moorings' load reference where it applies).
+    fn run_seeds(&self, effects: &[Applied], items: &[usize]) -> Result<(Comparison, Vec<Vec<f64>>), CompareError> {
         self.evaluations.set(self.evaluations.get() + 1);
         let s = apply_all(self.base, effects);
         let mut subset: Vec<Item> = items.iter().map(|&i| self.items[i].clone()).collect();
-        let mut sim = simulate(&s, &subset, self.seeds, self.backend, &|_| {})?;
+        let mut per_seed = simulate_seeds(&s, &subset, self.seeds, self.backend, &|_| {})?;
+        let mut sim: Vec<(f64, f64, usize)> = per_seed.iter().map(|v| mean_sd_n(v)).collect();
         {
             let frozen = self.frozen_scatter.borrow();
             for (k, &i) in items.iter().enumerate() {
@@ -196,7 +203,7 @@ impl Evaluator<'_> {
             }
         }
         if let Some(reference) = self.load_reference.borrow().as_ref() {
-            for (it, v) in subset.iter_mut().zip(sim.iter_mut()) {
+            for ((it, v), seeds) in subset.iter_mut().zip(sim.iter_mut()).zip(per_seed.iter_mut()) {
                 if it.method != "dp" || !it.quantity.is_force() {
                     continue;
                 }
@@ -205,6 +212,7 @@ impl Evaluator<'_> {
                 {
                     v.0 *= r;
                     v.1 *= r;
+                    seeds.iter_mut().for_each(|x| *x *= r);
                     // The sea's realisation is common to both methods: its scatter cancels, the
                     // moorings' measurement uncertainty enters instead.
                     it.single_record = false;
@@ -212,7 +220,7 @@ impl Evaluator<'_> {
                 }
             }
         }
-        Ok(compare(&subset, &sim, self.unc))
+        Ok((compare(&subset, &sim, self.unc), per_seed))
     }
 
     /// Keep the scatter of `cmp` (the items `idx`) for the evaluations that follow.
@@ -360,41 +368,117 @@ fn fit_values(
     Ok((x, best))
 }
 
-/// 95% profile interval of parameter j: where sum z^2 stays within 3.84 of the minimum.
-fn profile_interval(
+/// Covariance of the standardised residuals z_i = (S_i - D_i) / u_i of `cmp` (items `idx`),
+/// with the correlations the items share: the Monte Carlo errors of all items (every item is
+/// simulated with the same seeds, so the same seas), the one-record scatter of items measured in
+/// the same record (same method, wind and heading), and the measurement errors of items that
+/// name the same `sea` (means over the same realisations, e.g. twin data). Correlations are the
+/// seed-to-seed correlations of the simulated per-seed values.
+fn residual_covariance(
+    ev: &Evaluator,
+    idx: &[usize],
+    cmp: &Comparison,
+    per_seed: &[Vec<f64>],
+) -> nalgebra::DMatrix<f64> {
+    let n = idx.len();
+    let stats: Vec<(f64, f64)> = per_seed
+        .iter()
+        .map(|v| {
+            let (m, sd, _) = mean_sd_n(v);
+            (m, sd)
+        })
+        .collect();
+    let corr = |i: usize, j: usize| -> f64 {
+        if i == j {
+            return 1.0;
+        }
+        let (a, b) = (&per_seed[i], &per_seed[j]);
+        let (sa, sb) = (stats[i].1, stats[j].1);
+        if a.len() < 2 || sa <= 0.0 || sb <= 0.0 {
+            return 0.0;
+        }
+        let c: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - stats[i].0) * (y - stats[j].0))
+            .sum::<f64>()
+            / (a.len() - 1) as f64;
+        (c / (sa * sb)).clamp(-1.0, 1.0)
+    };
+    let mut c = nalgebra::DMatrix::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b) = (&cmp.items[i], &cmp.items[j]);
+            let (ia, ib) = (&ev.items[idx[i]], &ev.items[idx[j]]);
+            let rho = corr(i, j);
+            let same_record = ia.method == ib.method && ia.wind == ib.wind && ia.wave_heading == ib.wave_heading;
+            let mut v =
+                rho * a.u_monte_carlo * b.u_monte_carlo + rho * a.u_record * b.u_record * f64::from(same_record);
+            if i == j {
+                v += a.u_measurement.powi(2) + a.u_input.powi(2);
+            } else if !ia.sea.is_empty() && ia.sea == ib.sea {
+                v += rho * a.u_measurement * b.u_measurement;
+            }
+            c[(i, j)] = v / (a.u * b.u);
+        }
+    }
+    c
+}
+
+/// 95% intervals of the fitted parameters: the sandwich covariance of the weighted least-squares
+/// fit, (J'J)^-1 J' C J (J'J)^-1, with J the residuals' Jacobian in the parameters' search scale
+/// (central differences) and C their covariance with the correlations of shared seas
+/// ([`residual_covariance`]); times mean(z^2) per degree of freedom when the fit leaves more misfit
+/// than the uncertainties allow. A parameter the items do not constrain gets its whole range.
+fn sandwich_intervals(
     ev: &Evaluator,
     c: &Candidate,
     fixed: &[Applied],
-    items: &[usize],
+    idx: &[usize],
     x: &[f64],
     best: f64,
-    j: usize,
-) -> Result<[f64; 2], CompareError> {
-    let p = c.effect.params.iter().find(|p| p.name == c.free[j]).unwrap();
-    let t0 = to_unit(p, x[j]);
-    let f = |t: f64| -> Result<f64, CompareError> {
-        let mut xv = x.to_vec();
-        xv[j] = from_unit(p, t);
-        Ok(ev.run(&applied(c, &xv, fixed), items)?.sum_z2(|_| true).0 - best - 3.84)
-    };
-    let side = |end: f64| -> Result<f64, CompareError> {
-        if f(end)? <= 0.0 {
-            return Ok(end);
+) -> Result<Vec<[f64; 2]>, CompareError> {
+    let params: Vec<&super::effects::Param> = c
+        .free
+        .iter()
+        .map(|n| c.effect.params.iter().find(|p| p.name == *n).unwrap())
+        .collect();
+    let (n, k) = (idx.len(), params.len());
+    let (cmp, per_seed) = ev.run_seeds(&applied(c, x, fixed), idx)?;
+    let t0: Vec<f64> = params.iter().zip(x).map(|(p, &v)| to_unit(p, v)).collect();
+    let u: Vec<f64> = cmp.items.iter().map(|r| r.u).collect();
+    let h = 0.03;
+    let mut jac = nalgebra::DMatrix::zeros(n, k);
+    for j in 0..k {
+        let (a, b) = ((t0[j] - h).max(0.0), (t0[j] + h).min(1.0));
+        let at = |t: f64| -> Result<Vec<f64>, CompareError> {
+            let mut xv = x.to_vec();
+            xv[j] = from_unit(params[j], t);
+            Ok(ev
+                .run(&applied(c, &xv, fixed), idx)?
+                .items
+                .iter()
+                .map(|r| r.simulated)
+                .collect())
+        };
+        let (sa, sb) = (at(a)?, at(b)?);
+        for i in 0..n {
+            jac[(i, j)] = (sb[i] - sa[i]) / ((b - a) * u[i]);
         }
-        let (mut a, mut b) = (t0, end);
-        for _ in 0..8 {
-            let m = 0.5 * (a + b);
-            if f(m)? <= 0.0 {
-                a = m;
-            } else {
-                b = m;
-            }
-        }
-        Ok(0.5 * (a + b))
+    }
+    let cov = residual_covariance(ev, idx, &cmp, &per_seed);
+    let jtj = jac.transpose() * &jac;
+    let Some(inv) = jtj.clone().try_inverse().filter(|_| jtj.determinant().abs() > 1e-12) else {
+        return Ok(params.iter().map(|p| [p.lo, p.hi]).collect());
     };
-    let lo = side(0.0)?;
-    let hi = side(1.0)?;
-    Ok([from_unit(p, lo), from_unit(p, hi)])
+    let birge = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
+    let v = &inv * jac.transpose() * cov * &jac * &inv * birge;
+    Ok((0..k)
+        .map(|j| {
+            let half = 1.96 * v[(j, j)].max(0.0).sqrt();
+            [from_unit(params[j], t0[j] - half), from_unit(params[j], t0[j] + half)]
+        })
+        .collect())
 }
 
 /// Run the workflow. `progress` is told what is being fitted.
@@ -606,15 +690,9 @@ pub fn diagnose(
                         ));
                         continue;
                     }
-                    for j in 0..c.free.len() {
-                        (ev.progress)(&format!(
-                            "{} stage: interval of {}.{}",
-                            stage_name(stage),
-                            c.effect.name,
-                            c.free[j]
-                        ));
-                        let iv = profile_interval(&ev, c, &fixed, &idx, &x, s, j)?;
-                        fit.interval.insert(c.free[j].to_string(), iv);
+                    (ev.progress)(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
+                    for (p, iv) in c.free.iter().zip(sandwich_intervals(&ev, c, &fixed, &idx, &x, s)?) {
+                        fit.interval.insert(p.to_string(), iv);
                     }
                     current = s;
                     fixed.push(fit.applied.clone());

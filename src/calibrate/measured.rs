@@ -86,6 +86,10 @@ pub struct Item {
     pub unit: String,
     pub scale: String,
     pub to_model: f64,
+    /// Items with the same `sea` label are means over the same sea realisations (e.g. a twin
+    /// file's seeds): their errors are correlated as the simulation's are. Empty: the item's own
+    /// record, independent of other records (optional column `sea`).
+    pub sea: String,
 }
 
 impl Item {
@@ -238,7 +242,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
         need("unit")?,
         need("scale")?,
     );
-    let (c_abs, c_rel, c_table) = (col("u_abs"), col("u_rel"), col("source_table"));
+    let (c_abs, c_rel, c_table, c_sea) = (col("u_abs"), col("u_rel"), col("source_table"), col("sea"));
     let mut items = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| file_err(path, e))?;
@@ -339,6 +343,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             scale: sc.to_string(),
             to_model,
             single_record: stated.is_none(),
+            sea: c_sea.and_then(|c| rec.get(c)).unwrap_or("").trim().to_string(),
         });
     }
     if items.is_empty() {

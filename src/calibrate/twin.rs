@@ -40,7 +40,9 @@ pub fn twin_values(
 
 /// The twin file: the long format with the items' own units and scales, and `u_abs` (the twin's
 /// Monte Carlo error and noise level) so a reader knows it is a mean of several records.
-pub fn to_csv(items: &[Item], values: &[(f64, f64)]) -> anyhow::Result<Vec<u8>> {
+/// `sea` names the seeds the values are means over: every item shares them, so `diagnose`
+/// treats their errors as correlated (column `sea`).
+pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> anyhow::Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "source_table",
@@ -52,6 +54,7 @@ pub fn to_csv(items: &[Item], values: &[(f64, f64)]) -> anyhow::Result<Vec<u8>> 
         "unit",
         "scale",
         "u_abs",
+        "sea",
     ])?;
     for (it, (v, u)) in items.iter().zip(values) {
         w.write_record([
@@ -64,6 +67,7 @@ pub fn to_csv(items: &[Item], values: &[(f64, f64)]) -> anyhow::Result<Vec<u8>> 
             &it.unit,
             &it.scale,
             &format!("{u:.6}"),
+            sea,
         ])?;
     }
     Ok(w.into_inner()?)
