@@ -14,6 +14,7 @@ pub mod hydro;
 pub mod matrix;
 pub mod model;
 pub mod outcome;
+pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod run;

@@ -405,6 +405,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 let rows = dpmc::calibrate::decay::decay_tests(&c.scenario, &decay_file)?;
                 md += &dpmc::calibrate::decay::to_markdown(&rows);
             }
+            let scale = if c.scenario.to_full_scale.length > 1.0 {
+                "model"
+            } else {
+                "full"
+            };
+            let plots = compare::plots(&cmp, &out, "validation", scale)?;
+            md += &plot_links(&plots, &out);
             dpmc::run::store::write_atomic(&out.join("validation.md"), md.as_bytes())?;
             print!("{md}");
         }
@@ -491,6 +498,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "\n## Rerun of `calibrated.toml` with fresh seeds\n\nGap mean(z^2): {:.2} before, {:.2} after.\n",
                 before.chi2, after.chi2
             );
+            let scale = if c.scenario.to_full_scale.length > 1.0 {
+                "model"
+            } else {
+                "full"
+            };
+            let mut plots = compare::plot_z(&before, &after, &out.join("gap-before-after"))?;
+            plots.extend(compare::plots(&before, &out, "before", scale)?);
+            plots.extend(compare::plots(&after, &out, "after", scale)?);
+            md += &plot_links(&plots, &out);
             dpmc::run::store::write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
             print!("{md}");
         }
@@ -577,6 +593,16 @@ fn info() {
     if !adapters.iter().any(|a| dpmc::backend::gpu::is_hardware(&a.get_info())) {
         println!("no hardware GPU: `--backend auto` runs on the CPU.");
     }
+}
+
+/// Markdown image links to the PNGs among `files` (relative to `dir`).
+fn plot_links(files: &[PathBuf], dir: &Path) -> String {
+    let mut s = String::from("\n## Plots\n\n");
+    for f in files.iter().filter(|f| f.extension().is_some_and(|e| e == "png")) {
+        let rel = f.strip_prefix(dir).unwrap_or(f);
+        s += &format!("![{}]({})\n\n", rel.display(), rel.display());
+    }
+    s
 }
 
 fn main() -> ExitCode {

@@ -267,3 +267,79 @@ pub fn to_markdown(c: &Comparison, title: &str) -> String {
     s += "\n";
     s
 }
+
+/// Plots of S against D per heading, with the combined uncertainty u as error bars: one for the
+/// mean forces (N) and one for the position standard deviations (m), campaign units. Written as
+/// `DIR/STEM-forces.{png,svg}` and `DIR/STEM-sd-position.{png,svg}`.
+pub fn plots(
+    c: &Comparison,
+    dir: &std::path::Path,
+    stem: &str,
+    scale: &str,
+) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
+    use crate::plot::{Chart, Mark, Series};
+    let mut files = Vec::new();
+    for (suffix, what, unit, forces) in [
+        ("forces", "mean forces", "N", true),
+        ("sd-position", "position SD", "m", false),
+    ] {
+        let mut headings: Vec<&str> = c.items.iter().map(|i| i.wave_heading.as_str()).collect();
+        headings.sort();
+        headings.dedup();
+        let series: Vec<Series> = headings
+            .iter()
+            .filter_map(|h| {
+                let pick: Vec<&ItemResult> = c
+                    .items
+                    .iter()
+                    .filter(|i| i.wave_heading == *h && (i.quantity != "sd_position") == forces)
+                    .collect();
+                (!pick.is_empty()).then(|| {
+                    Series::new(
+                        format!("{h} seas"),
+                        pick.iter().map(|i| (i.measured, i.simulated)).collect(),
+                        Mark::Points,
+                    )
+                    .with_errors(pick.iter().map(|i| i.u).collect())
+                })
+            })
+            .collect();
+        if series.is_empty() {
+            continue;
+        }
+        let chart = Chart {
+            title: format!("Simulated against measured {what} (error bars: combined u)"),
+            x_label: format!("measured D ({unit}, {scale} scale)"),
+            y_label: format!("simulated S ({unit}, {scale} scale)"),
+            series,
+            diagonal: true,
+        };
+        files.extend(chart.save(&dir.join(format!("{stem}-{suffix}")))?);
+    }
+    Ok(files)
+}
+
+/// The gap item by item before and after a change: z of each item, before and after.
+pub fn plot_z(
+    before: &Comparison,
+    after: &Comparison,
+    path_stem: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
+    use crate::plot::{Chart, Mark, Series};
+    let pts =
+        |c: &Comparison| -> Vec<(f64, f64)> { c.items.iter().enumerate().map(|(k, i)| (k as f64, i.z)).collect() };
+    Chart {
+        title: format!(
+            "Gap per item: mean(z^2) {:.2} before, {:.2} after",
+            before.chi2, after.chi2
+        ),
+        x_label: "item (method x wind x heading x quantity, in file order)".into(),
+        y_label: "z = (S - D) / u (-)".into(),
+        series: vec![
+            Series::new("before", pts(before), Mark::Hollow),
+            Series::new("after", pts(after), Mark::Points),
+        ],
+        diagonal: false,
+    }
+    .save(path_stem)
+}

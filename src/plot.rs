@@ -1,0 +1,409 @@
+//! Plots of dpmc's results, each written as PNG and SVG: titled, axes labelled with units, a
+//! legend. Two shapes cover the reports: an x-y [`Chart`] (points with error bars, lines, bars,
+//! an optional y = x line) and a heading [`Polar`] (0 deg up, clockwise, as capability plots are
+//! drawn). The text is DejaVu Sans, embedded (`assets/`), so plots look the same on every machine.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mark {
+    /// Filled circles, with vertical error bars where `y_err` is given.
+    Points,
+    /// A polyline through the points in order.
+    Line,
+    /// Vertical bars centred on each x, `width` wide (a histogram).
+    Bars { width: f64 },
+    /// Hollow circles (e.g. dominated points beside a front).
+    Hollow,
+}
+
+/// One series of a plot.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// Half-widths of vertical error bars, one per point, or empty.
+    pub y_err: Vec<f64>,
+    pub mark: Mark,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, mark: Mark) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            y_err: Vec::new(),
+            mark,
+        }
+    }
+
+    pub fn with_errors(mut self, y_err: Vec<f64>) -> Self {
+        self.y_err = y_err;
+        self
+    }
+}
+
+/// An x-y chart.
+#[derive(Clone, Debug)]
+pub struct Chart {
+    pub title: String,
+    /// Axis labels with units, e.g. "measured D (N, model scale)".
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Draw the line y = x (simulation against measurement).
+    pub diagonal: bool,
+}
+
+/// A polar plot over heading: 0 deg up, clockwise; radius in `radial_label`'s unit.
+#[derive(Clone, Debug)]
+pub struct Polar {
+    pub title: String,
+    pub radial_label: String,
+    /// Points are (heading deg, radius); a `Line` series is closed round the circle.
+    pub series: Vec<Series>,
+    /// Outer radius; `None` takes the largest value.
+    pub max_radius: Option<f64>,
+}
+
+/// A plot that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+const WIDTH: u32 = 960;
+const HEIGHT: u32 = 640;
+const FONT: &str = "sans-serif";
+
+fn colour(i: usize) -> RGBColor {
+    const C: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, include_bytes!("../assets/DejaVuSans.ttf"))
+            .map_err(|_| ())
+            .expect("the embedded DejaVu Sans is a valid font");
+    });
+}
+
+/// Something drawn on any plotters backend.
+trait Draw {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// `stem`.png and `stem`.svg, drawn by `plot` on each backend.
+fn both(stem: &Path, size: (u32, u32), plot: &impl Draw) -> Result<Vec<PathBuf>, PlotError> {
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let fail = |p: &Path, message: String| PlotError {
+        path: p.to_path_buf(),
+        message,
+    };
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        plot.draw(&root).map_err(|m| fail(&png, m))?;
+        root.present().map_err(|e| fail(&png, e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        plot.draw(&root).map_err(|m| fail(&svg, m))?;
+        root.present().map_err(|e| fail(&svg, e.to_string()))?;
+    }
+    Ok(vec![png, svg])
+}
+
+fn range(values: impl Iterator<Item = f64>, include_zero: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if include_zero {
+        lo = lo.min(0.0);
+        hi = hi.max(0.0);
+    }
+    let pad = ((hi - lo) * 0.06).max(1e-9 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+impl Chart {
+    /// Write `stem`.png and `stem`.svg; returns their paths.
+    pub fn save(&self, stem: &Path) -> Result<Vec<PathBuf>, PlotError> {
+        both(stem, (WIDTH, HEIGHT), self)
+    }
+}
+
+impl Draw for Chart {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let bars = self.series.iter().any(|s| matches!(s.mark, Mark::Bars { .. }));
+        let xs = self.series.iter().flat_map(|s| {
+            let w = match s.mark {
+                Mark::Bars { width } => width / 2.0,
+                _ => 0.0,
+            };
+            s.points.iter().flat_map(move |p| [p.0 - w, p.0 + w])
+        });
+        let ys = self.series.iter().flat_map(|s| {
+            s.points.iter().enumerate().flat_map(move |(i, p)| {
+                let u = s.y_err.get(i).copied().unwrap_or(0.0);
+                [p.1 - u, p.1 + u]
+            })
+        });
+        let (mut x0, mut x1) = range(xs, false);
+        let (mut y0, mut y1) = range(ys, bars);
+        if self.diagonal {
+            let (lo, hi) = (x0.min(y0), x1.max(y1));
+            (x0, x1, y0, y1) = (lo, hi, lo, hi);
+        }
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FONT, 26))
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(|x| e(&x))?;
+        if self.diagonal {
+            chart
+                .draw_series(LineSeries::new([(x0, x0), (x1, x1)], BLACK.mix(0.5).stroke_width(1)))
+                .map_err(|x| e(&x))?
+                .label("S = D")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        }
+        for (i, s) in self.series.iter().enumerate() {
+            let c = colour(i);
+            let anno = match s.mark {
+                Mark::Points | Mark::Hollow => {
+                    let filled = s.mark == Mark::Points;
+                    for (k, p) in s.points.iter().enumerate() {
+                        if let Some(&u) = s.y_err.get(k) {
+                            chart
+                                .draw_series(std::iter::once(PathElement::new(
+                                    vec![(p.0, p.1 - u), (p.0, p.1 + u)],
+                                    c.stroke_width(1),
+                                )))
+                                .map_err(|x| e(&x))?;
+                        }
+                    }
+                    let style = if filled { c.filled() } else { c.stroke_width(2) };
+                    chart
+                        .draw_series(s.points.iter().map(|p| Circle::new(*p, 4, style)))
+                        .map_err(|x| e(&x))?
+                }
+                Mark::Line => chart
+                    .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
+                    .map_err(|x| e(&x))?,
+                Mark::Bars { width } => chart
+                    .draw_series(s.points.iter().map(|p| {
+                        Rectangle::new(
+                            [(p.0 - width / 2.0, 0.0), (p.0 + width / 2.0, p.1)],
+                            c.mix(0.6).filled(),
+                        )
+                    }))
+                    .map_err(|x| e(&x))?,
+            };
+            anno.label(&s.label)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
+
+/// A round number of about `x / 4`, for the rings of a polar plot.
+fn ring_step(x: f64) -> f64 {
+    let raw = x / 4.0;
+    let p = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p)
+}
+
+impl Polar {
+    /// Write `stem`.png and `stem`.svg; returns their paths.
+    pub fn save(&self, stem: &Path) -> Result<Vec<PathBuf>, PlotError> {
+        both(stem, (820, 860), self)
+    }
+}
+
+impl Draw for Polar {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let rmax = self
+            .max_radius
+            .unwrap_or_else(|| {
+                self.series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.1))
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max)
+            })
+            .max(1e-9);
+        let step = ring_step(rmax);
+        let outer = (rmax / step).ceil() * step;
+        let lim = outer * 1.18;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FONT, 24))
+            .margin(16)
+            .build_cartesian_2d(-lim..lim, -lim..lim)
+            .map_err(|x| e(&x))?;
+        let xy = |deg: f64, r: f64| {
+            let a = deg.to_radians();
+            (r * a.sin(), r * a.cos())
+        };
+        let grey = BLACK.mix(0.25);
+        let mut r = step;
+        while r <= outer + 1e-9 * outer {
+            let ring: Vec<(f64, f64)> = (0..=360).map(|d| xy(d as f64, r)).collect();
+            chart
+                .draw_series(std::iter::once(PathElement::new(ring, grey)))
+                .map_err(|x| e(&x))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{}", (r * 1e6).round() / 1e6),
+                    xy(8.0, r),
+                    (FONT, 13),
+                )))
+                .map_err(|x| e(&x))?;
+            r += step;
+        }
+        for d in (0..360).step_by(30) {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(0.0, 0.0), xy(d as f64, outer)],
+                    grey,
+                )))
+                .map_err(|x| e(&x))?;
+            let (x, y) = xy(d as f64, outer * 1.09);
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{d}°"),
+                    (x - outer * 0.03, y + outer * 0.02),
+                    (FONT, 15),
+                )))
+                .map_err(|x| e(&x))?;
+        }
+        chart
+            .draw_series(std::iter::once(Text::new(
+                self.radial_label.clone(),
+                (-lim * 0.98, -lim * 0.92),
+                (FONT, 15),
+            )))
+            .map_err(|x| e(&x))?;
+        for (i, s) in self.series.iter().enumerate() {
+            let c = colour(i);
+            let pts: Vec<(f64, f64)> = s.points.iter().map(|p| xy(p.0, p.1.min(outer))).collect();
+            let anno = match s.mark {
+                Mark::Line => {
+                    let mut closed = pts.clone();
+                    if let Some(f) = pts.first() {
+                        closed.push(*f);
+                    }
+                    chart
+                        .draw_series(LineSeries::new(closed, c.stroke_width(2)))
+                        .map_err(|x| e(&x))?
+                }
+                _ => chart
+                    .draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))
+                    .map_err(|x| e(&x))?,
+            };
+            anno.label(&s.label)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rings_are_round_numbers() {
+        assert_eq!(ring_step(10.0), 2.5);
+        assert_eq!(ring_step(7.3), 2.0);
+        assert_eq!(ring_step(0.9), 0.25);
+    }
+
+    #[test]
+    fn a_chart_and_a_polar_are_written_as_png_and_svg() {
+        let dir = tempfile::tempdir().unwrap();
+        let chart = Chart {
+            title: "S against D".into(),
+            x_label: "measured D (N)".into(),
+            y_label: "simulated S (N)".into(),
+            series: vec![Series::new("head", vec![(1.0, 1.1), (2.0, 1.8)], Mark::Points).with_errors(vec![0.1, 0.2])],
+            diagonal: true,
+        };
+        let files = chart.save(&dir.path().join("sd")).unwrap();
+        let polar = Polar {
+            title: "radius".into(),
+            radial_label: "P90 radius (m)".into(),
+            series: vec![Series::new(
+                "P90",
+                (0..36).map(|i| (i as f64 * 10.0, 3.0)).collect(),
+                Mark::Line,
+            )],
+            max_radius: None,
+        };
+        let more = polar.save(&dir.path().join("polar")).unwrap();
+        for f in files.iter().chain(&more) {
+            let bytes = std::fs::read(f).unwrap();
+            assert!(bytes.len() > 1000, "{} is {} bytes", f.display(), bytes.len());
+            if f.extension().unwrap() == "png" {
+                assert_eq!(&bytes[1..4], b"PNG");
+            } else {
+                let text = String::from_utf8(bytes).unwrap();
+                assert!(text.contains("<svg") && text.contains("radius") || text.contains("S against D"));
+            }
+        }
+    }
+}
