@@ -64,7 +64,8 @@ pub struct Chart {
 pub struct Polar {
     pub title: String,
     pub radial_label: String,
-    /// Points are (heading deg, radius); a `Line` series is closed round the circle.
+    /// Points are (heading deg, radius); a `Line` series is closed round the circle when its
+    /// headings go all the way round (no gap over 90 deg).
     pub series: Vec<Series>,
     /// Outer radius; `None` takes the largest value.
     pub max_radius: Option<f64>,
@@ -336,7 +337,14 @@ impl Draw for Polar {
             let anno = match s.mark {
                 Mark::Line => {
                     let mut closed = pts.clone();
-                    if let Some(f) = pts.first() {
+                    let mut h: Vec<f64> = s.points.iter().map(|p| p.0.rem_euclid(360.0)).collect();
+                    h.sort_by(f64::total_cmp);
+                    let widest = h
+                        .windows(2)
+                        .map(|w| w[1] - w[0])
+                        .chain(h.first().zip(h.last()).map(|(a, b)| a + 360.0 - b))
+                        .fold(0.0, f64::max);
+                    if let (Some(f), true) = (pts.first(), widest <= 90.0) {
                         closed.push(*f);
                     }
                     chart

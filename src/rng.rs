@@ -23,6 +23,8 @@ pub enum Stream {
     Gust = 3,
     /// Measurement noise added to twin data.
     MeasurementNoise = 4,
+    /// Resampling indices of bootstrap intervals.
+    Bootstrap = 5,
 }
 
 #[inline]

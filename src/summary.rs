@@ -6,10 +6,24 @@
 use serde::Serialize;
 
 use crate::matrix::Realisation;
+use crate::model::Holding;
 use crate::outcome::{column, Outcome};
 use crate::report::{label_fields, LABEL_COLUMNS};
 use crate::scenario::{CaseLabels, Scenario};
-use crate::stats::{gumbel_mpm_p90, mean_ci95};
+use crate::stats::{bootstrap_ci95, distribution, mean_ci95, narrow_band_mpm, Distribution, Gumbel};
+
+/// Outcome columns whose distribution over seeds is summarised (quantiles and histogram).
+pub const DISTRIBUTION_COLUMNS: [&str; 6] = [
+    "mean_fx_n",
+    "mean_fy_n",
+    "mean_mz_nm",
+    "mean_force_n",
+    "sd_position_m",
+    "radius_max_m",
+];
+
+/// Bootstrap resamples of the extreme-value intervals.
+pub const BOOTSTRAP_RESAMPLES: u32 = 1000;
 
 /// The summarised statistics: (summary name, outcome column it averages over seeds).
 pub const SUMMARY_METRICS: [(&str, &str); 18] = [
@@ -53,6 +67,42 @@ pub struct WatchCircle {
     pub max_m: f64,
 }
 
+/// The distribution over seeds of one outcome column.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ColumnDistribution {
+    pub name: String,
+    pub unit: String,
+    #[serde(flatten)]
+    pub distribution: Distribution,
+}
+
+/// Extremes of the 3-hour (record) maximum radius: a Gumbel fit to the per-seed maxima, its MPM
+/// and P90 with 95% bootstrap intervals over seeds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Extremes {
+    pub gumbel: Gumbel,
+    pub mpm_m: f64,
+    pub mpm_ci95_m: [f64; 2],
+    pub p90_m: f64,
+    pub p90_ci95_m: [f64; 2],
+    /// The check per axis against the narrow-band Gaussian estimate.
+    pub narrow_band: Vec<NarrowBand>,
+}
+
+/// The per-axis maximum |x| or |y| of the measurement point: the Gumbel MPM of the per-seed
+/// maxima beside the narrow-band Gaussian estimate |mean| + sigma sqrt(2 ln N), N = record /
+/// T_n with T_n = 2 pi sqrt((M + A) / K) the natural period of the holding system (mooring
+/// stiffness or DP P gain): the LF response is narrow-band about it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct NarrowBand {
+    pub axis: String,
+    pub sigma_m: f64,
+    pub natural_period_s: f64,
+    pub cycles: f64,
+    pub narrow_band_mpm_m: f64,
+    pub gumbel_mpm_m: f64,
+}
+
 /// Full-scale copies of the headline numbers (model-scale scenarios only).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct FullScale {
@@ -72,6 +122,8 @@ pub struct CaseSummary {
     pub seeds: usize,
     pub metrics: Vec<Estimate>,
     pub watch_circle: WatchCircle,
+    pub distributions: Vec<ColumnDistribution>,
+    pub extremes: Extremes,
     pub full_scale: Option<FullScale>,
 }
 
@@ -117,7 +169,16 @@ pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summar
             .collect::<Vec<_>>();
         let radius = values("radius_max_m");
         let (rm, rh) = mean_ci95(&radius);
-        let (mpm, p90) = gumbel_mpm_p90(&radius);
+        let extremes = extremes(scenario, ci, &radius, &values);
+        let (mpm, p90) = (extremes.mpm_m, extremes.p90_m);
+        let distributions = DISTRIBUTION_COLUMNS
+            .iter()
+            .map(|col| ColumnDistribution {
+                name: col.to_string(),
+                unit: column(col).map_or("", |c| c.unit).to_string(),
+                distribution: distribution(&values(col)),
+            })
+            .collect();
         let watch_circle = WatchCircle {
             mean_m: rm,
             mean_ci95_m: rh,
@@ -143,12 +204,65 @@ pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summar
             seeds: outcomes.len(),
             metrics,
             watch_circle,
+            distributions,
+            extremes,
             full_scale,
         });
     }
     Summary {
         scenario: scenario.name.clone(),
         cases,
+    }
+}
+
+/// The extremes of case `ci` from its per-seed maximum radii and its outcome columns.
+fn extremes(scenario: &Scenario, ci: usize, radius: &[f64], values: &dyn Fn(&str) -> Vec<f64>) -> Extremes {
+    let case = &scenario.cases[ci];
+    let stat_mpm = |v: &[f64]| Gumbel::fit(v).mpm();
+    let stat_p90 = |v: &[f64]| Gumbel::fit(v).quantile(0.9);
+    let key = scenario.settings.campaign_seed ^ ((ci as u64) << 40);
+    let gumbel = Gumbel::fit(radius);
+    let enough = radius.len() >= 2;
+    let vessel = &scenario.vessels[case.vessel];
+    let m = vessel.mass_matrix();
+    let stiffness = match &case.condition.holding {
+        Holding::Mooring { stiffness } => [stiffness[0], stiffness[1]],
+        Holding::Dp(dp) => [dp.gains.p[0], dp.gains.p[1]],
+    };
+    let record = scenario.settings.record_steps() as f64 * scenario.settings.dt;
+    let narrow_band = [("x", 0usize), ("y", 1)]
+        .iter()
+        .map(|&(axis, k)| {
+            let sigma = mean_ci95(&values(&format!("sd_{axis}_m"))).0;
+            let mean = mean_ci95(&values(&format!("mean_{axis}_m"))).0;
+            let tn = if stiffness[k] > 0.0 {
+                2.0 * std::f64::consts::PI * (m[k][k] / stiffness[k]).sqrt()
+            } else {
+                f64::NAN
+            };
+            let cycles = record / tn;
+            let maxima = values(&format!("max_abs_{axis}_m"));
+            NarrowBand {
+                axis: axis.to_string(),
+                sigma_m: sigma,
+                natural_period_s: tn,
+                cycles,
+                narrow_band_mpm_m: mean.abs() + narrow_band_mpm(sigma, cycles),
+                gumbel_mpm_m: if maxima.len() >= 2 {
+                    Gumbel::fit(&maxima).mpm()
+                } else {
+                    f64::NAN
+                },
+            }
+        })
+        .collect();
+    Extremes {
+        gumbel,
+        mpm_m: if enough { gumbel.mpm() } else { f64::NAN },
+        mpm_ci95_m: bootstrap_ci95(radius, stat_mpm, BOOTSTRAP_RESAMPLES, key),
+        p90_m: if enough { gumbel.quantile(0.9) } else { f64::NAN },
+        p90_ci95_m: bootstrap_ci95(radius, stat_p90, BOOTSTRAP_RESAMPLES, key),
+        narrow_band,
     }
 }
 
@@ -177,8 +291,21 @@ fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
         "radius_max_mpm_m",
         "radius_max_p90_m",
         "radius_max_max_m",
+        "radius_max_mpm_ci95_lo_m",
+        "radius_max_mpm_ci95_hi_m",
+        "radius_max_p90_ci95_lo_m",
+        "radius_max_p90_ci95_hi_m",
+        "max_abs_x_mpm_m",
+        "max_abs_x_narrow_band_m",
+        "max_abs_y_mpm_m",
+        "max_abs_y_narrow_band_m",
     ] {
         header.push(name.into());
+    }
+    for col in DISTRIBUTION_COLUMNS {
+        for q in ["sd", "p50", "p90", "p99"] {
+            header.push(format!("{col}_{q}"));
+        }
     }
     if full {
         for name in [
@@ -206,11 +333,21 @@ fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
                 rec.push(m.ci95.to_string());
             }
             let w = &c.watch_circle;
+            let x = &c.extremes;
+            let nb = |i: usize| [x.narrow_band[i].gumbel_mpm_m, x.narrow_band[i].narrow_band_mpm_m];
             rec.extend(
                 [w.mean_m, w.mean_ci95_m, w.mpm_m, w.p90_m, w.max_m]
-                    .iter()
+                    .into_iter()
+                    .chain(x.mpm_ci95_m)
+                    .chain(x.p90_ci95_m)
+                    .chain(nb(0))
+                    .chain(nb(1))
                     .map(|v| v.to_string()),
             );
+            for d in &c.distributions {
+                let d = &d.distribution;
+                rec.extend([d.sd, d.p50, d.p90, d.p99].iter().map(|v| v.to_string()));
+            }
             if let Some(f) = &c.full_scale {
                 rec.extend(
                     [
