@@ -16,7 +16,7 @@ use super::measured::{Item, Uncertainties};
 pub struct Options {
     /// Seeds every candidate is simulated with.
     pub seeds: Vec<u32>,
-    /// A candidate must lower AICc by at least this much to be supported.
+    /// A candidate must lower QAICc by at least this much to be supported.
     pub min_aicc_gain: f64,
     /// Grid points of the coarse scan before the golden-section refinement.
     pub grid: usize,
@@ -88,7 +88,8 @@ pub struct Fit {
     pub chi2_after: f64,
     pub items: usize,
     pub k: usize,
-    /// AICc(baseline) - AICc(fit): positive is better.
+    /// QAICc(baseline) - QAICc(fit), misfits divided by the fit's overdispersion: positive is
+    /// better.
     pub aicc_gain: f64,
     /// 95% intervals per fitted parameter (sandwich covariance with the items' shared seas).
     pub interval: std::collections::BTreeMap<String, [f64; 2]>,
@@ -146,6 +147,15 @@ pub fn significant(sum_z2: f64, n: usize) -> bool {
 /// Two AICc gains that the fit's own precision cannot order (0.05, or 0.1% of the larger).
 fn near_tie(a: f64, b: f64) -> bool {
     (a - b).abs() < 0.05f64.max(1e-3 * a.abs().max(b.abs()))
+}
+
+/// Gain in (quasi-)AICc of a model with `k1` parameters and misfit `s1` over one with `k0` and
+/// `s0`, on `n` items. The misfit is divided by the overdispersion c = max(1, s1 / (n - k1)) of
+/// the larger model (QAICc, Burnham & Anderson 2002, section 6.2): where the model leaves a gap
+/// many times the stated uncertainties, a small improvement is not evidence.
+fn qaicc_gain(s0: f64, k0: usize, s1: f64, k1: usize, n: usize) -> f64 {
+    let c = (s1 / (n as f64 - k1 as f64).max(1.0)).max(1.0);
+    aicc(s0 / c, k0, n) - aicc(s1 / c, k1, n)
 }
 
 fn aicc(sum_z2: f64, k: usize, n: usize) -> f64 {
@@ -542,7 +552,7 @@ pub fn diagnose(
                 ));
                 let (x, s) = fit_values(&ev, &c, &fixed, &idx, opts)?;
                 let k = c.free.len();
-                let gain = aicc(s0, 0, n) - aicc(s, k, n);
+                let gain = qaicc_gain(s0, 0, s, k, n);
                 let app = applied(&c, &x, &fixed).pop().unwrap();
                 let fitted = ev.run(&applied(&c, &x, &fixed), &idx)?;
                 signatures.push((
@@ -626,7 +636,7 @@ pub fn diagnose(
                         (ev.progress)(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
                         fit_values(&ev, c, &fixed, &idx, opts)?
                     };
-                    let gain = aicc(current, k_before, n) - aicc(s, k_before + c.free.len(), n);
+                    let gain = qaicc_gain(current, k_before, s, k_before + c.free.len(), n);
                     if gain > opts.min_aicc_gain {
                         pool.push((ci, x, s, gain));
                     }
@@ -762,7 +772,7 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             .map(|(k, [lo, hi])| format!("{k} = {:.4} (95% {lo:.4} to {hi:.4})", f.applied.parameters[k]))
             .collect();
         s += &format!(
-            "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, AICc gain {:.1}, leave-one-heading-out {}/{}\n",
+            "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, QAICc gain {:.1}, leave-one-heading-out {}/{}\n",
             f.candidate,
             f.stage,
             iv.join(", "),
@@ -793,7 +803,7 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    s += "## Candidates, best first per stage\n\n| stage | candidate | parameters | sum z^2 before | after | AICc gain |\n|---|---|---|---|---|---|\n";
+    s += "## Candidates, best first per stage\n\n| stage | candidate | parameters | sum z^2 before | after | QAICc gain |\n|---|---|---|---|---|---|\n";
     for f in &d.ranking {
         let p: Vec<String> = f
             .applied
