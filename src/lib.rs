@@ -16,6 +16,7 @@ pub mod matrix;
 pub mod model;
 pub mod outcome;
 pub mod plot;
+pub mod regression;
 pub mod report;
 pub mod rng;
 pub mod run;

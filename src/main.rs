@@ -131,6 +131,30 @@ enum Command {
         /// Apply a library effect: NAME=VALUE or NAME.PARAM=VALUE (repeatable; `dpmc effects`).
         #[arg(long = "effect")]
         effects: Vec<String>,
+        /// After the run, compare it with the run in this folder as `dpmc compare` does (default
+        /// statistics and tolerance); exit 1 when a statistic moved.
+        #[arg(long)]
+        baseline: Option<PathBuf>,
+    },
+    /// Regression check: did any statistic of NEW move from BASELINE by more than its tolerance,
+    /// judged against both runs' Monte Carlo intervals? Exit 0: no; 1: yes; 2: error.
+    Compare {
+        baseline: PathBuf,
+        new: PathBuf,
+        /// A statistic (a summary.csv column) to check, NAME or NAME=REL_TOL (repeatable); default:
+        /// mean_fx_n, mean_fy_n, mean_mz_nm, sd_position_m, radius_max_mean_m, radius_max_p90_m.
+        #[arg(long = "stat")]
+        stats: Vec<String>,
+        /// Relative tolerance of the statistics named without one.
+        #[arg(long, default_value_t = dpmc::regression::DEFAULT_REL_TOL)]
+        rel_tol: f64,
+        /// An absolute limit on the new run, NAME=MAX (repeatable): fails when the statistic plus its
+        /// 95% half-width exceeds MAX, e.g. `--max radius_max_p90_m=0.8` (campaign units).
+        #[arg(long = "max")]
+        limits: Vec<String>,
+        /// Also write the table (Markdown) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
@@ -218,6 +242,31 @@ struct DataArgs {
     effects: Vec<String>,
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Use only these quantities (repeatable: mean_fx, mean_fy, mean_force, sd_position); default all.
+    #[arg(long = "quantity")]
+    quantities: Vec<String>,
+}
+
+impl DataArgs {
+    /// The campaign with the effects, the selected items, the uncertainties and a CPU backend.
+    fn load(
+        &self,
+        campaign: &Path,
+    ) -> anyhow::Result<(
+        Campaign,
+        Vec<dpmc::calibrate::measured::Item>,
+        dpmc::calibrate::measured::Uncertainties,
+        CpuBackend,
+    )> {
+        let (c, items, unc) = load_data(
+            campaign,
+            &self.measured,
+            self.uncertainty.as_deref(),
+            &self.effects,
+            &self.quantities,
+        )?;
+        Ok((c, items, unc, CpuBackend::new(self.threads)?))
+    }
 }
 
 /// The campaign with effects applied, its measured items and uncertainties.
@@ -226,6 +275,7 @@ fn load_data(
     measured: &Path,
     uncertainty: Option<&Path>,
     effects: &[String],
+    quantities: &[String],
 ) -> anyhow::Result<(
     Campaign,
     Vec<dpmc::calibrate::measured::Item>,
@@ -249,7 +299,15 @@ fn load_data(
         g: cs.g,
         density_ratio: cs.rho_water_full / cs.rho_water_model,
     };
-    let items = measured::load(measured, &unc, scale, false)?;
+    let mut items = measured::load(measured, &unc, scale, false)?;
+    if !quantities.is_empty() {
+        for q in quantities {
+            if measured::Quantity::parse(q).is_none() {
+                anyhow::bail!("--quantity {q}: use mean_fx, mean_fy, mean_force or sd_position");
+            }
+        }
+        items.retain(|i| quantities.iter().any(|q| q == i.quantity.name()));
+    }
     Ok((c, items, unc))
 }
 
@@ -312,6 +370,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             fresh,
             print,
             effects,
+            baseline,
         } => {
             let path = campaign.unwrap_or_else(default_campaign);
             let mut campaign = Campaign::load(&path)?;
@@ -341,7 +400,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     String::from_utf8(dpmc::summary::MarkdownSummary.export(&report.summary)?)?
                 );
             }
+            if let Some(base) = baseline {
+                regression_check(&base, &out, &[], dpmc::regression::DEFAULT_REL_TOL, &[], None)?;
+            }
         }
+        Command::Compare {
+            baseline,
+            new,
+            stats,
+            rel_tol,
+            limits,
+            out,
+        } => regression_check(&baseline, &new, &stats, rel_tol, &limits, out.as_deref())?,
         Command::Check { campaign, seeds } => {
             let c = Campaign::load(&campaign)?;
             let seeds = seeds.unwrap_or(c.scenario.seeds);
@@ -379,8 +449,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Validate { campaign, data, out } => {
             use dpmc::calibrate::compare;
-            let (c, items, unc) = load_data(&campaign, &data.measured, data.uncertainty.as_deref(), &data.effects)?;
-            let cpu = CpuBackend::new(data.threads)?;
+            let (c, items, unc, cpu) = data.load(&campaign)?;
             let seeds: Vec<u32> = (0..data.seeds).collect();
             eprintln!(
                 "dpmc: validating {} items of {} with {} seeds per case",
@@ -427,7 +496,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             threads,
         } => {
             use dpmc::calibrate::twin;
-            let (c, mut items, _) = load_data(&campaign, &items, uncertainty.as_deref(), &effects)?;
+            let (c, mut items, _) = load_data(&campaign, &items, uncertainty.as_deref(), &effects, &[])?;
             let all = items.len();
             items.retain(|i| dpmc::calibrate::compare::case_of(&c.scenario, i).is_ok());
             if items.is_empty() {
@@ -456,8 +525,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Diagnose { campaign, data, out } => {
             use dpmc::calibrate::{compare, diagnose};
-            let (c, items, unc) = load_data(&campaign, &data.measured, data.uncertainty.as_deref(), &data.effects)?;
-            let cpu = CpuBackend::new(data.threads)?;
+            let (c, items, unc, cpu) = data.load(&campaign)?;
             let opts = diagnose::Options {
                 seeds: (0..data.seeds).collect(),
                 ..Default::default()
@@ -595,6 +663,52 @@ fn info() {
     }
 }
 
+/// A regression check failed: statistics moved (exit code 1, unlike other errors).
+#[derive(Debug, thiserror::Error)]
+#[error("{0} check(s) failed: statistics moved beyond their tolerance or limits exceeded")]
+struct Regressed(usize);
+
+/// `dpmc compare`: print the table, write it to `out`, fail with [`Regressed`] when moved.
+fn regression_check(
+    base: &Path,
+    new: &Path,
+    stats: &[String],
+    rel_tol: f64,
+    limits: &[String],
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
+    use dpmc::regression;
+    let checks = stats
+        .iter()
+        .map(|s| regression::parse_check(s, rel_tol))
+        .collect::<Result<Vec<_>, _>>()?;
+    let limits = limits
+        .iter()
+        .map(|s| regression::parse_limit(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut c = regression::compare(base, new, &checks)?;
+    c.limits = regression::check_limits(new, &limits)?;
+    let md = format!(
+        "# dpmc compare
+
+Baseline {}, new {}. A statistic moved when |new - baseline| > tol |baseline| + sqrt(h_b^2 + h_n^2), h the 95% half-widths.
+
+{}",
+        base.display(),
+        new.display(),
+        c.to_markdown()
+    );
+    print!("{md}");
+    if let Some(path) = out {
+        dpmc::run::store::write_atomic(path, md.as_bytes())?;
+    }
+    let moved = c.failures();
+    if moved > 0 {
+        return Err(Regressed(moved).into());
+    }
+    Ok(())
+}
+
 /// Markdown image links to the PNGs among `files` (relative to `dir`).
 fn plot_links(files: &[PathBuf], dir: &Path) -> String {
     let mut s = String::from("\n## Plots\n\n");
@@ -613,9 +727,13 @@ fn main() -> ExitCode {
     }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Regressed>().is_some() => {
+            eprintln!("dpmc: {e}");
+            ExitCode::from(1)
+        }
         Err(e) => {
             eprintln!("Error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(2)
         }
     }
 }
