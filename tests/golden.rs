@@ -17,6 +17,10 @@
 //! - 61614878...: azimuth slews reduce thrust by max(0, cos(remaining error)) (the new default
 //!   `slew_policy`), and an exact 180 deg reversal turns outboard and then alternates instead of
 //!   always the same way. (The calm-water observer fallback fix does not touch this campaign.)
+//! - 3f1fbcea...: the shipped drillship vessel file is calibrated against the paper's mooring
+//!   data (docs/diagnosis-paper.md): drift loads x [0.51, 0.91, 1.0] (new `hydro.drift_scale`)
+//!   and LF damping time constants 13.0 s instead of the 23.7 s ESTIMATE. (The inflow loss, the
+//!   sandwich intervals and QAICc added since do not touch this campaign.)
 
 mod common;
 
@@ -60,7 +64,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "6161487899ef563764e1b512acd196fefd43eaf0371a75451414aa2549d50b1b";
+const GOLDEN_SHA256: &str = "3f1fbcea196abd680b516377539803371bfec3a95f9b6d779afb891073272e91";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

@@ -215,13 +215,20 @@ fn mooring_s2_sway_period_matches_table_25() {
 }
 
 /// A DP in calm water released 0.05 m to starboard of its set point (a set-point step), with
-/// the sway mass M, linear damping D and PD gains K_p, K_d of that loop.
+/// the sway mass M, linear damping D and PD gains K_p, K_d of that loop. The hull's damping is
+/// set to M / 23.7 s (the uncalibrated estimate), so the loop is clearly underdamped and its first crossing is
+/// well conditioned (near critical damping it moves by seconds per percent of damping).
 fn set_point_step() -> (dpmc::scenario::Scenario, [f64; 4]) {
     let body = format!(
         "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
         common::header(1, 0.05, 60.0, 0.0)
     );
     let mut s = common::campaign(&body).scenario;
+    let v = std::sync::Arc::make_mut(&mut s.vessels[0]);
+    let m = v.mass_matrix();
+    for k in 0..3 {
+        v.linear_damping[k] = m[k][k] / 23.7;
+    }
     s.settings.initial_offset = Some([0.0, 0.05, 0.0]);
     let Holding::Dp(d) = &s.cases[0].condition.holding else {
         panic!()

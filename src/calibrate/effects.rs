@@ -264,7 +264,12 @@ pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
         "drift_scale" => {
             let v = a.get("value");
             let axes = [a.get("surge") * v, a.get("sway") * v, a.get("yaw") * v];
-            let mut s = scenario.map_vessels(&tag("value"), v, |ves| ves.drift_scale = axes);
+            // On top of the vessel file's own `hydro.drift_scale` (a calibration already made).
+            let mut s = scenario.map_vessels(&tag("value"), v, |ves| {
+                for (d, a) in ves.drift_scale.iter_mut().zip(axes) {
+                    *d *= a;
+                }
+            });
             for k in ["surge", "sway", "yaw"] {
                 s = tagged(s, &tag(k), a.get(k));
             }

@@ -343,6 +343,9 @@ pub struct HydroSpec {
     pub added_mass: AddedMassLimit,
     /// Low-frequency linear damping as time constants M_ii / D_ii (s) [surge, sway, yaw].
     pub damping_time_constants_s: [f64; 3],
+    /// Factors on the database's mean and slow drift loads [surge, sway, yaw] (-), for a
+    /// stand-in hull calibrated against measurements (default 1).
+    pub drift_scale: Option<[f64; 3]>,
 }
 
 fn default_ulen() -> f64 {

@@ -88,6 +88,10 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         )?;
         linear_damping[k] = diag[k] / f.time(tc);
     }
+    let mut drift_scale = [1.0; 3];
+    for (k, d) in v.hydro.drift_scale.unwrap_or([1.0; 3]).iter().enumerate() {
+        drift_scale[k] = positive(path, &format!("hydro.drift_scale[{k}]"), *d)?;
+    }
     let ts = &v.thrusters;
     for (key, val) in [
         ("thrusters.diameter_m", ts.diameter_m),
@@ -156,7 +160,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         },
         thrusters,
         hydro: Arc::new(hydro),
-        drift_scale: [1.0; 3],
+        drift_scale,
     };
     Ok((vessel, text, v))
 }
