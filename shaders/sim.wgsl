@@ -282,8 +282,9 @@ fn relative_velocity(psi: f32, nu: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(nu.x - water.x, nu.y - water.y, nu.z);
 }
 
-// ITTC-57 friction in surge, cross-flow drag (8-point Gauss) in sway and yaw, linear damping.
-fn hull_load(nu_r: vec3<f32>) -> vec3<f32> {
+// ITTC-57 friction in surge, cross-flow drag (8-point Gauss) in sway and yaw on the relative
+// velocity; linear LF damping on the velocity over ground (as model::sim's hull_load).
+fn hull_load(nu_r: vec3<f32>, nu: vec3<f32>) -> vec3<f32> {
     var drag = vec3<f32>(0.0);
     if (conditions[cid].current.present != 0.0 || nu_r.x != 0.0 || nu_r.y != 0.0 || nu_r.z != 0.0) {
         let re = max(abs(nu_r.x) * conditions[cid].drag.length / conditions[cid].drag.viscosity, 1e5);
@@ -312,7 +313,7 @@ fn hull_load(nu_r: vec3<f32>) -> vec3<f32> {
         }
         drag = vec3<f32>(x, k * y * half, k * n * half);
     }
-    return drag - conditions[cid].damping.xyz * nu_r;
+    return drag - conditions[cid].damping.xyz * nu;
 }
 
 fn coriolis(nu: vec3<f32>, nu_r: vec3<f32>) -> vec3<f32> {
@@ -682,7 +683,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Dynamics: semi-implicit Euler.
         let wl = wind_load(wind_speed, psi, nu);
         let nu_r = relative_velocity(psi, nu);
-        let hull = hull_load(nu_r);
+        let hull = hull_load(nu_r, nu);
         let cor = coriolis(nu, nu_r);
         let wdd0 = s.drift_damping[0];
         let wdd1 = s.drift_damping[1];

@@ -10,6 +10,7 @@ pub mod backend;
 pub mod bench;
 pub mod calibrate;
 pub mod campaign;
+pub mod capability;
 pub mod design_report;
 pub mod hydro;
 pub mod matrix;

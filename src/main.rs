@@ -156,6 +156,19 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// DP capability polar: per heading, the highest DNV-ST-0111 number held with the campaign's
+    /// required probability, intact and with each single thruster failed, and a static reference.
+    Capability {
+        campaign: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        #[arg(long)]
+        adapter: Option<String>,
+    },
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
     /// Compare a campaign with measured data item by item (S, D, E, u, z, chi2).
@@ -403,6 +416,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if let Some(base) = baseline {
                 regression_check(&base, &out, &[], dpmc::regression::DEFAULT_REL_TOL, &[], None)?;
             }
+        }
+        Command::Capability {
+            campaign,
+            out,
+            threads,
+            backend,
+            adapter,
+        } => {
+            use dpmc::capability;
+            let c = Campaign::load(&campaign)?;
+            let spec = c.spec.capability.clone().unwrap_or_default();
+            let backend = make_backend(backend, adapter.as_deref(), threads)?;
+            struct Say(std::time::Instant);
+            impl capability::Progress for Say {
+                fn message(&self, msg: &str) {
+                    eprintln!("dpmc: [{:6.1} s] {msg}", self.0.elapsed().as_secs_f64());
+                }
+            }
+            let result = capability::run(&c, &spec, backend.as_ref(), &Say(std::time::Instant::now()))?;
+            std::fs::create_dir_all(&out)?;
+            dpmc::run::store::write_atomic(&out.join("capability.csv"), &capability::to_csv(&result)?)?;
+            dpmc::run::store::write_atomic(&out.join("capability.json"), &serde_json::to_vec_pretty(&result)?)?;
+            let mut md = capability::to_markdown(&result, &format!("DP capability of {}", campaign.display()));
+            let plots = capability::plot(&result, &out.join("capability-polar"))?;
+            md += &plot_links(&plots, &out);
+            dpmc::run::store::write_atomic(&out.join("capability.md"), md.as_bytes())?;
+            print!("{md}");
         }
         Command::Compare {
             baseline,

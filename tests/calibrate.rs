@@ -170,7 +170,7 @@ fn paper_level_measurement_noise_keeps_the_result() {
     assert!(names_or_confounds(&d, "thrust_efficiency"));
 }
 
-/// An inflow loss hidden in a current the model knows (0.06 m/s from 30 deg off the bow): the
+/// An inflow loss hidden in a current the model knows (0.1 m/s from 30 deg off the bow): the
 /// thrusters work into the inflow, so the thrust loss shows in the DP force. Named, or flagged
 /// as confounded with the flat losses it resembles; the interval of `kt_slope` covers the truth
 /// when it is the one named.
@@ -178,7 +178,7 @@ fn paper_level_measurement_noise_keeps_the_result() {
 fn a_hidden_inflow_loss_in_a_current_is_named() {
     let (mut c, items, unc) = setup();
     let current = parse(&[
-        "current.speed_mps=0.06".to_string(),
+        "current.speed_mps=0.1".to_string(),
         "current.direction_deg=30".to_string(),
     ])
     .unwrap();

@@ -21,6 +21,9 @@
 //!   data (docs/diagnosis-paper.md): drift loads x [0.51, 0.91, 1.0] (new `hydro.drift_scale`)
 //!   and LF damping time constants 13.0 s instead of the 23.7 s ESTIMATE. (The inflow loss, the
 //!   sandwich intervals and QAICc added since do not touch this campaign.)
+//! - cae95c45...: the linear LF damping acts on the velocity over ground, not on the velocity
+//!   relative to the water: on the relative velocity it added D U_c to the mean current load
+//!   (about ten times the drag's at 0.75 m/s full scale); this campaign has a 0.02 m/s current.
 
 mod common;
 
@@ -64,7 +67,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "3f1fbcea196abd680b516377539803371bfec3a95f9b6d779afb891073272e91";
+const GOLDEN_SHA256: &str = "cae95c45f440b9e7073b4074836fe7900788fdf5cb1448265087a6b094b45352";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

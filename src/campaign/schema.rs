@@ -48,6 +48,8 @@ pub struct CampaignFile {
     /// "current.speed_mps=0.04" (`dpmc effects` lists them).
     #[serde(default)]
     pub effects: Vec<String>,
+    /// The DP capability study of `dpmc capability` (ignored by `run`).
+    pub capability: Option<crate::capability::CapabilitySpec>,
 }
 
 /// Waves of the cases a filter matches.

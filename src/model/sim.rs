@@ -366,7 +366,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
     let mut mean_env = mean_drift;
     let level = Rot::of(0.0);
     let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), &level, [0.0; 3]);
-    let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]));
+    let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]), [0.0; 3]);
     for k in 0..3 {
         mean_env[k] += wind[k] + hull[k];
     }
@@ -523,14 +523,16 @@ impl<'a> Environment<'a> {
         [nu[0] - water[0], nu[1] - water[1], nu[2]]
     }
 
-    /// Hydrodynamic reaction on the relative velocity: cross-flow/friction drag, linear damping.
-    fn hull_load(&self, nu_r: [f64; 3]) -> [f64; 3] {
+    /// Hydrodynamic reaction: cross-flow/friction drag on the velocity relative to the water
+    /// `nu_r`, and the linear LF damping on the velocity over ground `nu` (it damps the slow
+    /// motion about the station; the mean current load is the drag's, docs/physics.md section 4).
+    fn hull_load(&self, nu_r: [f64; 3], nu: [f64; 3]) -> [f64; 3] {
         let drag = if self.cond.current.is_some() || nu_r.iter().any(|v| *v != 0.0) {
             self.vessel.current_drag.load(nu_r[0], nu_r[1], nu_r[2])
         } else {
             [0.0; 3]
         };
-        std::array::from_fn(|k| drag[k] - self.vessel.linear_damping[k] * nu_r[k])
+        std::array::from_fn(|k| drag[k] - self.vessel.linear_damping[k] * nu[k])
     }
 }
 
@@ -739,7 +741,7 @@ pub fn simulate(
         // Dynamics.
         let wind = env.wind_load(wind_speed, &r_psi, nu);
         let nu_r = env.relative_velocity(&r_psi, nu);
-        let hull = env.hull_load(nu_r);
+        let hull = env.hull_load(nu_r, nu);
         let cor = coriolis(vessel, nu, nu_r);
         let wdd = &st.drift_damping;
         let f: [f64; 3] = std::array::from_fn(|k| {

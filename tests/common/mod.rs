@@ -36,7 +36,7 @@ pub fn header(seeds: u32, dt: f64, duration: f64, warmup: f64) -> String {
 
 /// The steady-offset case: a 0.05 m/s beam current on mooring S2 and on DP, started at the set
 /// point; returns the campaign and the expected steady sway force (N): cross-flow drag
-/// 0.5 rho T C_D L V^2 plus linear damping D V, from the vessel file's numbers (T 0.3 m, L 5.053 m,
+/// 0.5 rho T C_D L V^2 (the linear LF damping acts on motion over ground, not on the current), from the vessel file's numbers (T 0.3 m, L 5.053 m,
 /// C_D 0.65, fresh water).
 pub fn steady_current_case() -> (Scenario, f64) {
     let body = format!(
@@ -48,7 +48,8 @@ pub fn steady_current_case() -> (Scenario, f64) {
     // Start away from the equilibrium so the test checks where the system settles.
     c.scenario.settings.initial_offset = Some([0.0; 3]);
     let (rho, t, cd, l, v) = (1000.0, 0.3, 0.65, 5.053, 0.05);
-    let f = -(0.5 * rho * t * cd * l * v * v + c.scenario.vessels[0].linear_damping[1] * v); // pushes to port
+    // Cross-flow drag only: the linear LF damping acts on the motion over ground, not the current.
+    let f = -(0.5 * rho * t * cd * l * v * v); // pushes to port
     (c.scenario, f)
 }
 

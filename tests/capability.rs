@@ -1,0 +1,101 @@
+//! `dpmc capability` on a case with a hand-computable answer: current only, from the beam, on the
+//! model-scale drillship with generous position criteria. The DP holds exactly while its thrust
+//! can balance the cross-flow drag 0.5 rho T C_D L V^2: with the least-squares allocation of a
+//! pure sway force every thruster points abeam, so the intact capacity is 6 x 20 N = 120 N, i.e.
+//! V <= 0.4935 m/s model scale. Head-on, the friction drag is far below capacity.
+
+mod common;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::campaign::Campaign;
+use dpmc::capability::{self, CapabilitySpec, Config, EnvironmentRow};
+
+/// Current-only rows (model-scale speeds, given full scale as the table is).
+const CURRENTS: [f64; 6] = [0.2, 0.3, 0.38, 0.42, 0.47, 0.55];
+
+fn study(single_failures: bool) -> capability::Capability {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n",
+        common::header(1, 0.05, 120.0, 60.0)
+    );
+    let c: Campaign = common::campaign(&body);
+    let spec = CapabilitySpec {
+        heading_step_deg: 90.0,
+        max_offset_fs_m: 40.0, // 1 m model scale: far beyond the steady offsets, reached by drifting off
+        max_heading_deg: 10.0,
+        probability: 0.9,
+        seeds: 2,
+        seeds_step: 1,
+        max_seeds: 2,
+        static_seeds: 1,
+        single_failures,
+        gusts: false,
+        table: CURRENTS
+            .iter()
+            .enumerate()
+            .map(|(i, v)| EnvironmentRow {
+                number: i as u32 + 1,
+                wind_mps: 0.0,
+                hs_m: 0.0,
+                tp_s: 0.0,
+                current_mps: v * 40f64.sqrt(),
+            })
+            .collect(),
+    };
+    struct Quiet;
+    impl capability::Progress for Quiet {
+        fn message(&self, _: &str) {}
+    }
+    capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap()
+}
+
+/// The hand value: the highest row whose beam drag the capacity covers.
+fn hand_number(capacity_n: f64) -> u32 {
+    let (rho, t, cd, l) = (1000.0, 0.3, 0.65, 5.053);
+    CURRENTS
+        .iter()
+        .take_while(|v| 0.5 * rho * t * cd * l * *v * *v <= capacity_n)
+        .count() as u32
+}
+
+#[test]
+fn capability_of_a_steady_current_matches_the_hand_value() {
+    let c = study(true);
+    assert_eq!(hand_number(120.0), 5);
+    for r in c.results.iter().filter(|r| r.config == Config::Intact) {
+        let beam = (r.heading_deg - 90.0).abs() < 1e-9 || (r.heading_deg - 270.0).abs() < 1e-9;
+        let expected = if beam {
+            hand_number(120.0)
+        } else {
+            CURRENTS.len() as u32
+        };
+        assert_eq!(r.number, expected, "time domain at {} deg: {r:?}", r.heading_deg);
+        assert_eq!(r.static_number, expected, "static at {} deg", r.heading_deg);
+        if beam {
+            assert_eq!(r.at_next.as_ref().unwrap().limiting(), "radius");
+        }
+    }
+    // A failed thruster never raises capability, and abeam five thrusters can give at most
+    // 100 N: the worst single failure is at or below the hand value for that capacity.
+    for r in c.results.iter().filter(|r| r.config != Config::Intact) {
+        let intact = c
+            .results
+            .iter()
+            .find(|i| i.config == Config::Intact && i.heading_deg == r.heading_deg)
+            .unwrap();
+        assert!(r.number <= intact.number, "{r:?} above intact {}", intact.number);
+        assert!(r.static_number <= intact.static_number);
+    }
+    for (h, n, _) in c.worst_failure() {
+        if (h - 90.0).abs() < 1e-9 {
+            assert!(n <= hand_number(100.0), "worst failure abeam {n}");
+        }
+    }
+    eprintln!("{}", capability::to_markdown(&c, "steady current"));
+    let csv = String::from_utf8(capability::to_csv(&c).unwrap()).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        1 + 4 * 7,
+        "header + 4 headings x (intact + 6 failures)"
+    );
+}
