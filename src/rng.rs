@@ -25,6 +25,8 @@ pub enum Stream {
     MeasurementNoise = 4,
     /// Resampling indices of bootstrap intervals.
     Bootstrap = 5,
+    /// Latin-hypercube points of a gain sweep.
+    Sweep = 6,
 }
 
 #[inline]

@@ -109,8 +109,8 @@ impl Campaign {
     }
 
     fn resolve(text: &str, file: &Path, base_dir: &Path) -> Result<Self, CampaignError> {
-        let spec: CampaignFile = parse_toml(file, text)?;
-        let c = &spec.campaign;
+        let mut spec: CampaignFile = parse_toml(file, text)?;
+        let c = &spec.campaign.clone();
         positive(file, "campaign.lambda", c.lambda)?;
         positive(file, "campaign.g", c.g)?;
         positive(file, "campaign.rho_air", c.rho_air)?;
@@ -134,7 +134,7 @@ impl Campaign {
             },
             Scale::Full => Froude::IDENTITY,
         };
-        let t = &spec.time;
+        let t = &spec.time.clone();
         positive(file, "time.dt_s", t.dt_s)?;
         positive(file, "time.duration_s", t.duration_s)?;
         if !(t.warmup_s >= 0.0) {
@@ -167,6 +167,26 @@ impl Campaign {
                 "model at most 8 thrusters (combine identical neighbours into one)",
             ));
         }
+        let sweep_points = match spec.sweep.as_ref().map(|s| s.base_gain_set.clone()) {
+            Some(base) => {
+                let g = spec
+                    .gains
+                    .get(&base)
+                    .or_else(|| vessel_file.gains.get(&base))
+                    .cloned()
+                    .ok_or_else(|| {
+                        invalid(
+                            file,
+                            "sweep.base_gain_set",
+                            format!("no gain set `{base}` in the campaign or {}", vessel_path.display()),
+                            "name a [gains.<name>] of either file",
+                        )
+                    })?;
+                crate::sweep::expand(&mut spec, &g).map_err(|(k, m, f)| invalid(file, &k, m, f))?
+            }
+            None => Vec::new(),
+        };
+        let spec = spec;
         if spec.headings_deg.is_empty() {
             return Err(invalid(
                 file,
@@ -279,7 +299,10 @@ impl Campaign {
                     wind: wind_label,
                     gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
                 },
-                params: Vec::new(),
+                params: sweep_points
+                    .iter()
+                    .find(|(name, _)| gain_set.is_some_and(|g| g == name))
+                    .map_or(Vec::new(), |(_, p)| p.clone()),
                 condition,
             });
         }

@@ -50,6 +50,8 @@ pub struct CampaignFile {
     pub effects: Vec<String>,
     /// The DP capability study of `dpmc capability` (ignored by `run`).
     pub capability: Option<crate::capability::CapabilitySpec>,
+    /// A gain-tuning sweep: its points replace `gain_sets` (`crate::sweep`).
+    pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
 /// Waves of the cases a filter matches.

@@ -170,6 +170,10 @@ pub fn run_scenario(
         write_atomic(&opts.out.join(e.file_name()), &e.export(&summary)?)?;
     }
     crate::design_report::write(scenario, &summary, &opts.out)?;
+    let sweep = crate::sweep::points_of(scenario);
+    if !sweep.is_empty() {
+        crate::sweep::write(&summary, &sweep, &opts.out)?;
+    }
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let computed = done.len() - resumed;
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
