@@ -617,7 +617,8 @@ pub fn diagnose(
                 let mut pool: Vec<(usize, Vec<f64>, f64, f64)> = Vec::new();
                 let k_before = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>();
                 for (ci, c) in cands.iter().enumerate() {
-                    if chosen.iter().any(|f| f.candidate == c.label()) {
+                    // One variant per effect (e.g. not drift_scale(value) on top of drift_scale(surge,sway)).
+                    if chosen.iter().any(|f| f.applied.name == c.effect.name) {
                         continue;
                     }
                     let (x, s) = if round == 0 {
@@ -703,6 +704,27 @@ pub fn diagnose(
                     (ev.progress)(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
                     for (p, iv) in c.free.iter().zip(sandwich_intervals(&ev, c, &fixed, &idx, &x, s)?) {
                         fit.interval.insert(p.to_string(), iv);
+                    }
+                    // An effect whose every interval holds its no-effect value is not told
+                    // apart from its absence: never a name without support.
+                    let distinct = c.free.iter().any(|p| {
+                        let neutral = c.effect.params.iter().find(|q| q.name == *p).map_or(f64::NAN, |q| q.neutral);
+                        let [lo, hi] = fit.interval[*p];
+                        !(lo <= neutral && neutral <= hi)
+                    });
+                    if !distinct {
+                        fit.supported = false;
+                        partial.push(format!(
+                            "{} lowers the {} gap but its 95% interval holds the no-effect value ({})",
+                            fit.candidate,
+                            stage_name(stage),
+                            fit.interval
+                                .iter()
+                                .map(|(k, [a, b])| format!("{k} {a:.3} to {b:.3}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ));
+                        continue;
                     }
                     current = s;
                     fixed.push(fit.applied.clone());
