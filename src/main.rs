@@ -114,14 +114,8 @@ enum Command {
         /// Wave seeds per condition (overrides the campaign's `seeds`).
         #[arg(long)]
         seeds: Option<u32>,
-        /// Worker threads (0 = all cores).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-        backend: BackendChoice,
-        /// Use the wgpu adapter whose name contains this text (e.g. "llvmpipe", "H100").
-        #[arg(long)]
-        adapter: Option<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Discard partial results of an interrupted run in --out instead of resuming them.
         #[arg(long)]
         fresh: bool,
@@ -162,12 +156,8 @@ enum Command {
         campaign: PathBuf,
         #[arg(long)]
         out: PathBuf,
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-        backend: BackendChoice,
-        #[arg(long)]
-        adapter: Option<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
     },
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
@@ -236,6 +226,25 @@ enum Command {
         #[arg(long)]
         no_baseline: bool,
     },
+}
+
+/// Where realisations run: threads, backend and adapter.
+#[derive(clap::Args, Debug)]
+struct EngineArgs {
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// Use the wgpu adapter whose name contains this text (e.g. "llvmpipe", "H100").
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+impl EngineArgs {
+    fn backend(&self) -> anyhow::Result<Box<dyn Backend>> {
+        make_backend(self.backend, self.adapter.as_deref(), self.threads)
+    }
 }
 
 /// Measured data and how to simulate it.
@@ -377,9 +386,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             campaign,
             out,
             seeds,
-            threads,
-            backend,
-            adapter,
+            engine,
             fresh,
             print,
             effects,
@@ -395,7 +402,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     .text
                     .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
             }
-            let backend = make_backend(backend, adapter.as_deref(), threads)?;
+            let backend = engine.backend()?;
             let report = runner::run(
                 &campaign,
                 backend.as_ref(),
@@ -417,17 +424,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 regression_check(&base, &out, &[], dpmc::regression::DEFAULT_REL_TOL, &[], None)?;
             }
         }
-        Command::Capability {
-            campaign,
-            out,
-            threads,
-            backend,
-            adapter,
-        } => {
+        Command::Capability { campaign, out, engine } => {
             use dpmc::capability;
             let c = Campaign::load(&campaign)?;
             let spec = c.spec.capability.clone().unwrap_or_default();
-            let backend = make_backend(backend, adapter.as_deref(), threads)?;
+            let backend = engine.backend()?;
             struct Say(std::time::Instant);
             impl capability::Progress for Say {
                 fn message(&self, msg: &str) {

@@ -708,7 +708,12 @@ pub fn diagnose(
                     // An effect whose every interval holds its no-effect value is not told
                     // apart from its absence: never a name without support.
                     let distinct = c.free.iter().any(|p| {
-                        let neutral = c.effect.params.iter().find(|q| q.name == *p).map_or(f64::NAN, |q| q.neutral);
+                        let neutral = c
+                            .effect
+                            .params
+                            .iter()
+                            .find(|q| q.name == *p)
+                            .map_or(f64::NAN, |q| q.neutral);
                         let [lo, hi] = fit.interval[*p];
                         !(lo <= neutral && neutral <= hi)
                     });
