@@ -125,6 +125,18 @@ enum Command {
         /// Apply a library effect: NAME=VALUE or NAME.PARAM=VALUE (repeatable; `dpmc effects`).
         #[arg(long = "effect")]
         effects: Vec<String>,
+        /// Add seeds per condition (in their fixed order) until the 95% half-widths of the
+        /// --ci-stat statistics are at most this fraction of their means; the campaign's `seeds`
+        /// (or --seeds) is the first look and --max-seeds the cap.
+        #[arg(long)]
+        target_ci: Option<f64>,
+        /// Statistics the target judges (repeatable; default mean_force_n, sd_position_m,
+        /// radius_max_mean_m).
+        #[arg(long = "ci-stat")]
+        ci_stats: Vec<String>,
+        /// Most seeds per condition with --target-ci.
+        #[arg(long, default_value_t = 200)]
+        max_seeds: u32,
         /// After the run, compare it with the run in this folder as `dpmc compare` does (default
         /// statistics and tolerance); exit 1 when a statistic moved.
         #[arg(long)]
@@ -391,6 +403,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print,
             effects,
             baseline,
+            target_ci,
+            ci_stats,
+            max_seeds,
         } => {
             let path = campaign.unwrap_or_else(default_campaign);
             let mut campaign = Campaign::load(&path)?;
@@ -403,16 +418,38 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
             }
             let backend = engine.backend()?;
-            let report = runner::run(
-                &campaign,
-                backend.as_ref(),
-                &runner::RunOptions {
-                    out: out.clone(),
-                    seeds,
-                    fresh,
-                },
-                &CliMonitor::new(),
-            )?;
+            let opts = runner::RunOptions {
+                out: out.clone(),
+                seeds,
+                fresh,
+            };
+            let report = match target_ci {
+                None => runner::run(&campaign, backend.as_ref(), &opts, &CliMonitor::new())?,
+                Some(rel) => {
+                    if !(rel > 0.0 && rel.is_finite()) {
+                        anyhow::bail!("--target-ci {rel}: give a positive fraction, e.g. 0.05");
+                    }
+                    let start = seeds.unwrap_or(campaign.scenario.seeds);
+                    let target = runner::Target {
+                        rel,
+                        stats: if ci_stats.is_empty() {
+                            runner::Target::DEFAULT_STATS.iter().map(|s| s.to_string()).collect()
+                        } else {
+                            ci_stats
+                        },
+                        start,
+                        step: start,
+                    };
+                    runner::run_to_target(
+                        &campaign,
+                        backend.as_ref(),
+                        &opts,
+                        &target,
+                        max_seeds.max(start),
+                        &CliMonitor::new(),
+                    )?
+                }
+            };
             if print {
                 use dpmc::summary::SummaryExporter;
                 print!(

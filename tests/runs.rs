@@ -203,3 +203,70 @@ fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--fresh"));
 }
+
+/// `--target-ci`: seeds are added per condition until the named half-widths are within the
+/// target, in the fixed seed order (the rows are those of a plain run with the same seeds), and
+/// the manifest records the seeds each condition used.
+#[test]
+fn target_ci_adds_seeds_where_needed_and_stays_reproducible() {
+    use dpmc::run::{run_to_target, Target};
+    let body = format!(
+        "methods = [\"dp\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\n[[environment]]\nname = \"none\"\n",
+        common::header(4, 0.05, 200.0, 40.0)
+    );
+    let c = common::campaign(&body);
+    let target = Target {
+        rel: 0.02,
+        stats: vec!["mean_force_n".into()],
+        start: 4,
+        step: 4,
+    };
+    let out = tempfile::tempdir().unwrap();
+    let opts = |p: &std::path::Path| RunOptions {
+        out: p.to_path_buf(),
+        seeds: None,
+        fresh: false,
+    };
+    let cpu = CpuBackend::new(2).unwrap();
+    let report = run_to_target(&c, &cpu, &opts(out.path()), &target, 24, &Silent).unwrap();
+    for case in &report.summary.cases {
+        let e = case.metric("mean_force_n").unwrap();
+        assert!(
+            e.ci95 <= 0.02 * e.mean.abs() || case.seeds == 24,
+            "{:?}: {} seeds, half-width {} of {}",
+            case.labels.method,
+            case.seeds,
+            e.ci95,
+            e.mean
+        );
+        assert_eq!(case.seeds % 4, 0);
+    }
+    let used: Vec<usize> = report.summary.cases.iter().map(|c| c.seeds).collect();
+    assert!(used.iter().any(|&n| n > 4), "seeds were added: {used:?}");
+    let manifest = std::fs::read_to_string(out.path().join("manifest.toml")).unwrap();
+    assert!(manifest.contains("seeds_by_condition"), "{manifest}");
+    // The same rows as a plain run of that many seeds, condition by condition.
+    let plain = tempfile::tempdir().unwrap();
+    let most = report.summary.cases.iter().map(|c| c.seeds).max().unwrap() as u32;
+    let full = run(
+        &c,
+        &cpu,
+        &RunOptions {
+            seeds: Some(most),
+            ..opts(plain.path())
+        },
+        &Silent,
+    )
+    .unwrap();
+    for (a, b) in report.summary.cases.iter().zip(&full.summary.cases) {
+        if a.seeds as u32 == most {
+            assert_eq!(a.metric("mean_force_n"), b.metric("mean_force_n"));
+        }
+    }
+    let bad = Target {
+        stats: vec!["nope".into()],
+        ..target
+    };
+    let e = run_to_target(&c, &cpu, &opts(out.path()), &bad, 24, &Silent).unwrap_err();
+    assert!(e.to_string().contains("--ci-stat nope"), "{e}");
+}

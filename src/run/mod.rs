@@ -88,6 +88,9 @@ struct Manifest<'a> {
     campaign_hash: &'a str,
     backend: String,
     seeds_per_condition: u32,
+    /// With `--target-ci`: the seeds each condition used (in matrix order), and the target.
+    seeds_by_condition: Option<Vec<u32>>,
+    target_ci: Option<(f64, Vec<String>)>,
     conditions: usize,
     realisations: usize,
     resumed_realisations: usize,
@@ -126,6 +129,83 @@ pub fn run(
     )
 }
 
+/// Convergence by seeds (`run --target-ci`): per condition, seeds are added in their fixed order,
+/// `step` at a time, until every named statistic's 95% half-width is at most `rel` of its
+/// |mean|, or the campaign's `seeds` (the cap) are used.
+#[derive(Clone, Debug)]
+pub struct Target {
+    pub rel: f64,
+    /// Summary statistics judged: `SUMMARY_METRICS` names or `radius_max_mean_m`.
+    pub stats: Vec<String>,
+    /// Seeds per condition at the first look, and the step.
+    pub start: u32,
+    pub step: u32,
+}
+
+impl Target {
+    /// The statistics judged by default: magnitudes, whose means are not zero by symmetry.
+    pub const DEFAULT_STATS: [&'static str; 3] = ["mean_force_n", "sd_position_m", "radius_max_mean_m"];
+
+    fn met(&self, c: &crate::summary::CaseSummary) -> bool {
+        self.stats.iter().all(|name| {
+            let (mean, half) = if name == "radius_max_mean_m" {
+                (c.watch_circle.mean_m, c.watch_circle.mean_ci95_m)
+            } else {
+                c.metric(name).map_or((f64::NAN, f64::NAN), |e| (e.mean, e.ci95))
+            };
+            half.is_finite() && half <= self.rel * mean.abs()
+        })
+    }
+
+    /// A statistic name it cannot judge, if any.
+    pub fn unknown_stat(&self) -> Option<&str> {
+        self.stats
+            .iter()
+            .find(|n| n.as_str() != "radius_max_mean_m" && !crate::summary::SUMMARY_METRICS.iter().any(|(m, _)| m == n))
+            .map(String::as_str)
+    }
+}
+
+/// Run a campaign to a target precision: at most `cap` seeds per condition (see [`Target`]).
+pub fn run_to_target(
+    campaign: &Campaign,
+    backend: &dyn Backend,
+    opts: &RunOptions,
+    target: &Target,
+    cap: u32,
+    monitor: &dyn Monitor,
+) -> anyhow::Result<RunReport> {
+    if let Some(n) = target.unknown_stat() {
+        anyhow::bail!(
+            "--ci-stat {n}: not a summary statistic; use one of {} or radius_max_mean_m",
+            crate::summary::SUMMARY_METRICS
+                .iter()
+                .map(|(m, _)| *m)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let matrix = campaign.realisations(cap)?;
+    let mut sources = campaign.sources();
+    sources.texts.push((
+        "target".into(),
+        format!(
+            "rel {} stats {:?} start {} step {}",
+            target.rel, target.stats, target.start, target.step
+        ),
+    ));
+    run_rounds(
+        &campaign.scenario,
+        &sources,
+        &matrix,
+        cap,
+        backend,
+        opts,
+        monitor,
+        Some(target),
+    )
+}
+
 /// Run `matrix` (realisations of `scenario` with `seeds` per case) and write the outputs.
 pub fn run_scenario(
     scenario: &Scenario,
@@ -136,6 +216,22 @@ pub fn run_scenario(
     opts: &RunOptions,
     monitor: &dyn Monitor,
 ) -> anyhow::Result<RunReport> {
+    run_rounds(scenario, sources, matrix, seeds, backend, opts, monitor, None)
+}
+
+/// Compute the unfinished realisations of `matrix` (all of them, or round by round to a
+/// target), appending each batch to the run store, then write every output.
+#[allow(clippy::too_many_arguments)]
+fn run_rounds(
+    scenario: &Scenario,
+    sources: &Sources,
+    matrix: &[Realisation],
+    seeds: u32,
+    backend: &dyn Backend,
+    opts: &RunOptions,
+    monitor: &dyn Monitor,
+    target: Option<&Target>,
+) -> anyhow::Result<RunReport> {
     let hash = run_fingerprint(sources, seeds);
     let (mut partial, mut done) = PartialFile::open(&opts.out, &hash, scenario, matrix, opts.fresh)?;
     let resumed = done.len();
@@ -143,7 +239,16 @@ pub fn run_scenario(
     for (r, _) in &done {
         finished[r.index as usize] = true;
     }
-    let todo: Vec<Realisation> = matrix.iter().filter(|r| !finished[r.index as usize]).copied().collect();
+    // Seeds in use per case: all of them, or a target's first look (grown round by round).
+    let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
+    let todo_of = |active: &[u32], finished: &[bool]| -> Vec<Realisation> {
+        matrix
+            .iter()
+            .filter(|r| !finished[r.index as usize] && r.seed < active[r.condition])
+            .copied()
+            .collect()
+    };
+    let mut todo = todo_of(&active, &finished);
     monitor.planned(&RunPlan {
         name: scenario.name.clone(),
         cases: scenario.cases.len(),
@@ -153,12 +258,40 @@ pub fn run_scenario(
         backend: backend.describe(),
     });
     let start = Instant::now();
-    for batch in todo.chunks(backend.preferred_batch().max(1)) {
-        let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n))?;
-        let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
-        partial.append(scenario, &rows)?;
-        done.extend(rows);
+    let mut computed = 0usize;
+    loop {
+        for batch in todo.chunks(backend.preferred_batch().max(1)) {
+            let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n))?;
+            let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
+            for (r, _) in &rows {
+                finished[r.index as usize] = true;
+            }
+            partial.append(scenario, &rows)?;
+            computed += rows.len();
+            done.extend(rows);
+        }
+        let Some(t) = target else { break };
+        // Judged on the seeds in use only, so a resumed run decides as a clean one.
+        let in_use: Vec<(Realisation, Outcome)> = done
+            .iter()
+            .filter(|(r, _)| r.seed < active[r.condition])
+            .cloned()
+            .collect();
+        let summary = summarise(scenario, &in_use);
+        let mut grew = false;
+        for c in &summary.cases {
+            if !t.met(c) && active[c.case] < seeds {
+                active[c.case] = (active[c.case] + t.step.max(1)).min(seeds);
+                grew = true;
+            }
+        }
+        if !grew {
+            break;
+        }
+        todo = todo_of(&active, &finished);
     }
+    // Only the seeds in use count (a resumed target run may hold more of some case).
+    done.retain(|(r, _)| r.seed < active[r.condition]);
     let wall = start.elapsed().as_secs_f64();
     done.sort_by_key(|(r, _)| r.index);
     write_atomic(
@@ -175,7 +308,6 @@ pub fn run_scenario(
         crate::sweep::write(&summary, &sweep, &opts.out)?;
     }
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
-    let computed = done.len() - resumed;
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
     let manifest = Manifest {
         dpmc_version: env!("CARGO_PKG_VERSION"),
@@ -184,6 +316,8 @@ pub fn run_scenario(
         campaign_hash: &hash,
         backend: backend.describe(),
         seeds_per_condition: seeds,
+        seeds_by_condition: target.map(|_| active.clone()),
+        target_ci: target.map(|t| (t.rel, t.stats.clone())),
         conditions: scenario.cases.len(),
         realisations: done.len(),
         resumed_realisations: resumed,
