@@ -19,11 +19,14 @@
 //!   always the same way. (The calm-water observer fallback fix does not touch this campaign.)
 //! - 3f1fbcea...: the shipped drillship vessel file is calibrated against the paper's mooring
 //!   data (docs/diagnosis-paper.md): drift loads x [0.51, 0.91, 1.0] (new `hydro.drift_scale`)
-//!   and LF damping time constants 13.0 s instead of the 23.7 s ESTIMATE. (The inflow loss, the
+//!   and LF damping time constants 13.0 s instead of the 23.7 s ESTIMATE (reverted below). (The inflow loss, the
 //!   sandwich intervals and QAICc added since do not touch this campaign.)
 //! - cae95c45...: the linear LF damping acts on the velocity over ground, not on the velocity
 //!   relative to the water: on the relative velocity it added D U_c to the mean current load
 //!   (about ten times the drag's at 0.75 m/s full scale); this campaign has a 0.02 m/s current.
+//! - d2bbd2b9...: the LF damping back to the 23.7 s ESTIMATE: with the stricter support rule
+//!   (an effect whose interval holds its no-effect value is not named) the paper diagnosis no
+//!   longer supports lf_damping; the drift factors stay.
 
 mod common;
 
@@ -67,7 +70,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "cae95c45f440b9e7073b4074836fe7900788fdf5cb1448265087a6b094b45352";
+const GOLDEN_SHA256: &str = "d2bbd2b963e961307d22b2ab994c3b6ee238836d8820e8b8652c00c0f824db44";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

@@ -103,8 +103,8 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "thruster_interaction",
         stage: Stage::Dp,
-        params: &[p("base", 0.8, 0.5, 0.95, false, "-")],
-        doc: "Dang & Laheij thruster-thruster interaction, t = 1 - base^(x/D), with Lehn's angle recovery",
+        params: &[p("base", 0.0, 0.0, 0.95, false, "-")],
+        doc: "Dang & Laheij thruster-thruster interaction, t = 1 - base^(x/D), with Lehn's angle recovery (their constant: 0.8; 0: no interaction, the default model)",
     },
     Effect {
         name: "thruster_hull",
@@ -337,9 +337,11 @@ pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
                 if let Holding::Dp(dp) = &mut c.condition.holding {
                     dp.losses
                         .retain(|l| !matches!(l, ThrustLoss::ThrusterInteraction { .. }));
-                    dp.losses.push(ThrustLoss::ThrusterInteraction {
-                        pairs: InteractionPair::with_base(&thrusters, base),
-                    });
+                    if base > 0.0 {
+                        dp.losses.push(ThrustLoss::ThrusterInteraction {
+                            pairs: InteractionPair::with_base(&thrusters, base),
+                        });
+                    }
                     set_param(&mut c.params, &tag("base"), base);
                 }
             }
