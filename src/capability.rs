@@ -299,6 +299,9 @@ pub struct Tally {
     /// Seeds that exceeded the radius or the heading criterion.
     pub radius_exceeded: u32,
     pub heading_exceeded: u32,
+    /// Per seed: the record's largest radius (full scale, m) and largest thrust utilisation.
+    pub radius_fs_m: Vec<f64>,
+    pub utilisation: Vec<f64>,
 }
 
 impl Tally {
@@ -529,6 +532,8 @@ pub fn run(
                 for (&(h, k, _), o) in batch.iter().zip(&outcomes) {
                     let t = tallies[h].get_mut(&k).expect("tally made above");
                     t.seeds += 1;
+                    t.radius_fs_m.push(base.to_full_scale.length(o.radius_max));
+                    t.utilisation.push(o.max_thrust_utilisation);
                     if criteria.holds(o) {
                         t.held += 1;
                     } else {
@@ -730,6 +735,48 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         worst.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string())
     );
     s
+}
+
+/// Polars at each heading's intact capability number: the watch circle (P50 and P90 of the
+/// per-record largest radius, full scale) and the peak thrust utilisation (mean over seeds).
+pub fn plot_at_capability(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
+    use crate::plot::{Mark, Polar, Series};
+    let intact: Vec<&HeadingResult> = c.results.iter().filter(|r| r.config == Config::Intact).collect();
+    let q = |t: &Tally, p: f64| {
+        let mut v = t.radius_fs_m.clone();
+        v.sort_by(f64::total_cmp);
+        crate::stats::quantile(&v, p)
+    };
+    let series = |f: &dyn Fn(&Tally) -> f64| -> Vec<(f64, f64)> {
+        intact
+            .iter()
+            .filter_map(|r| r.at_number.as_ref().map(|t| (r.heading_deg, f(t))))
+            .collect()
+    };
+    let mut files = Polar {
+        title: "Watch circle at each heading's capability number (intact)".into(),
+        radial_label: "largest radius per record (m, full scale)".into(),
+        series: vec![
+            Series::new("P50", series(&|t| q(t, 0.5)), Mark::Line),
+            Series::new("P90", series(&|t| q(t, 0.9)), Mark::Line),
+        ],
+        max_radius: None,
+    }
+    .save(&dir.join("watch-circle-at-capability"))?;
+    files.extend(
+        Polar {
+            title: "Peak thrust utilisation at each heading's capability number (intact)".into(),
+            radial_label: "max T_cmd / T_max (-), mean over seeds".into(),
+            series: vec![Series::new(
+                "peak utilisation",
+                series(&|t| t.utilisation.iter().sum::<f64>() / t.utilisation.len().max(1) as f64),
+                Mark::Line,
+            )],
+            max_radius: Some(1.0),
+        }
+        .save(&dir.join("utilisation-at-capability"))?,
+    );
+    Ok(files)
 }
 
 /// The capability polar (PNG and SVG): intact, worst single failure and the static reference.

@@ -477,7 +477,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             dpmc::run::store::write_atomic(&out.join("capability.csv"), &capability::to_csv(&result)?)?;
             dpmc::run::store::write_atomic(&out.join("capability.json"), &serde_json::to_vec_pretty(&result)?)?;
             let mut md = capability::to_markdown(&result, &format!("DP capability of {}", campaign.display()));
-            let plots = capability::plot(&result, &out.join("capability-polar"))?;
+            let mut plots = capability::plot(&result, &out.join("capability-polar"))?;
+            plots.extend(capability::plot_at_capability(&result, &out)?);
             md += &plot_links(&plots, &out);
             dpmc::run::store::write_atomic(&out.join("capability.md"), md.as_bytes())?;
             print!("{md}");
