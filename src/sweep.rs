@@ -1,4 +1,5 @@
-//! Gain-tuning sweeps (`[sweep]` in a campaign): ranges of DP gains, as a grid or a Latin
+//! Gain-tuning sweeps (`[sweep]` in a campaign): ranges of DP gains (and the observer's LF
+//! noise), as a grid or a Latin
 //! hypercube of n points, each point a gain set run on every heading and environment with the
 //! same seeds (common random numbers). The run writes `sweep.csv` (per point: worst-condition
 //! P90 watch-circle radius and position SD, mean effort: power proxy and azimuth travel) with the
@@ -64,6 +65,13 @@ pub type Points = Vec<(String, Vec<(String, f64)>)>;
 
 /// Parameter `p` at fraction t in [0, 1] of its range.
 fn at(p: &SweepParam, t: f64) -> f64 {
+    // The range's ends exactly (a grid's first and last values are the ones written).
+    if t <= 0.0 {
+        return p.min;
+    }
+    if t >= 1.0 {
+        return p.max;
+    }
     if p.log {
         (p.min.ln() + t * (p.max.ln() - p.min.ln())).exp()
     } else {
@@ -117,6 +125,21 @@ fn design(spec: &SweepSpec, seed: u64) -> Vec<Vec<f64>> {
     }
 }
 
+/// Swept observer settings (not gain-set keys): a factor on the observer's LF noise intensity
+/// (the ESTIMATE the `observer_lf_noise` effect scales), applied to each point's DP.
+pub const OBSERVER_PARAMS: [&str; 1] = ["observer_lf_noise_scale"];
+
+/// Apply a point's observer parameters to a DP system.
+pub fn apply_observer(dp: &mut crate::model::DpSystem, params: &[(String, f64)]) {
+    for (name, v) in params {
+        if name == "observer_lf_noise_scale" {
+            for ax in &mut dp.observer {
+                ax.lf_noise *= v;
+            }
+        }
+    }
+}
+
 /// A problem with a `[sweep]`: (key, message, fix).
 pub type SweepError = (String, String, String);
 
@@ -136,11 +159,11 @@ pub fn expand(spec: &mut CampaignFile, base: &GainSpec) -> Result<Points, SweepE
     }
     let base_value = toml::Value::try_from(base).expect("a gain set serialises");
     for (i, p) in sw.params.iter().enumerate() {
-        if base_value.get(&p.name).is_none() {
+        if base_value.get(&p.name).is_none() && !OBSERVER_PARAMS.contains(&p.name.as_str()) {
             return Err(err(
                 &format!("param[{i}].name"),
-                format!("`{}` is not a gain-set key", p.name),
-                "use a key of [gains.<name>], e.g. p_sway_n_per_m or d_yaw_nms_per_deg",
+                format!("`{}` is not a gain-set key or observer setting", p.name),
+                "use a key of [gains.<name>] (e.g. p_sway_n_per_m, d_yaw_nms_per_deg) or observer_lf_noise_scale",
             ));
         }
         let ok = p.min.is_finite() && p.max.is_finite() && p.min <= p.max && (!p.log || p.min > 0.0);
@@ -175,9 +198,11 @@ pub fn expand(spec: &mut CampaignFile, base: &GainSpec) -> Result<Points, SweepE
         let mut values = Vec::new();
         for (p, &tj) in sw.params.iter().zip(t) {
             let x = at(p, tj);
-            v.as_table_mut()
-                .expect("a table")
-                .insert(p.name.clone(), toml::Value::Float(x));
+            if !OBSERVER_PARAMS.contains(&p.name.as_str()) {
+                v.as_table_mut()
+                    .expect("a table")
+                    .insert(p.name.clone(), toml::Value::Float(x));
+            }
             values.push((p.name.clone(), x));
         }
         let g: GainSpec = v.try_into().expect("the same keys as the base gain set");

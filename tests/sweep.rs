@@ -59,3 +59,41 @@ fn a_grid_sweep_runs_every_point_and_marks_the_front() {
         .unwrap()
         .contains("Pareto front"));
 }
+
+/// Observer tuning sweeps too: the LF noise factor changes the DP's response (the position SD
+/// of the two points differs), and an unknown name is an error naming the key.
+#[test]
+fn the_observer_lf_noise_can_be_swept_and_bad_names_are_refused() {
+    let sweep = |name: &str| {
+        format!(
+            "methods = [\"dp\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\n[[environment]]\nname = \"none\"\n\
+             [sweep]\nbase_gain_set = \"dp\"\n[[sweep.param]]\nname = \"{name}\"\nmin = 1.0\nmax = 100.0\nsteps = 2\nlog = true\n",
+            common::header(2, 0.05, 200.0, 40.0)
+        )
+    };
+    let c = common::campaign(&sweep("observer_lf_noise_scale"));
+    let batch = c.scenario.realisations(2).unwrap();
+    use dpmc::backend::Backend;
+    let out = CpuBackend::new(2).unwrap().run(&c.scenario, &batch, &|_| {}).unwrap();
+    let sd = |case: usize| {
+        batch
+            .iter()
+            .zip(&out)
+            .filter(|(r, _)| r.condition == case)
+            .map(|(_, o)| o.sd_position)
+            .sum::<f64>()
+            / 2.0
+    };
+    assert_eq!(
+        c.scenario.cases[1].params,
+        vec![("observer_lf_noise_scale".to_string(), 100.0)]
+    );
+    assert!((sd(0) / sd(1) - 1.0).abs() > 0.01, "{} vs {}", sd(0), sd(1));
+    let text = format!(
+        "vessel = {:?}\n{}",
+        common::vessel_path().display().to_string(),
+        sweep("p_sideways")
+    );
+    let e = dpmc::campaign::Campaign::from_str(&text, &common::repo()).unwrap_err();
+    assert!(e.to_string().contains("sweep.param[0].name"), "{e}");
+}

@@ -305,6 +305,11 @@ impl Campaign {
                     .map_or(Vec::new(), |(_, p)| p.clone()),
                 condition,
             });
+            if let (Some(case), false) = (cases.last_mut(), sweep_points.is_empty()) {
+                if let Holding::Dp(dp) = &mut case.condition.holding {
+                    crate::sweep::apply_observer(dp, &case.params);
+                }
+            }
         }
         for (oi, o) in spec.wave_overrides.iter().enumerate() {
             let key = format!("wave_override[{oi}]");
