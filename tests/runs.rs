@@ -270,3 +270,12 @@ fn target_ci_adds_seeds_where_needed_and_stays_reproducible() {
     let e = run_to_target(&c, &cpu, &opts(out.path()), &bad, 24, &Silent).unwrap_err();
     assert!(e.to_string().contains("--ci-stat nope"), "{e}");
 }
+
+/// A thread count far beyond the machine is refused with the fix, not spawned.
+#[test]
+fn absurd_thread_counts_are_refused() {
+    let e = CpuBackend::new(100_000).err().expect("refused");
+    assert!(e.to_string().contains("--threads 100000"), "{e}");
+    assert!(e.to_string().contains("use 0"), "{e}");
+    assert!(CpuBackend::new(2).is_ok());
+}

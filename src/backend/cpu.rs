@@ -15,7 +15,16 @@ pub struct CpuBackend {
 
 impl CpuBackend {
     /// `threads = 0` uses every core.
+    /// A pool of `threads` workers (0: one per core). More than 4 per core (at least 8) is
+    /// refused: it only adds contention, and a typo such as 100000 would stall the machine.
     pub fn new(threads: usize) -> Result<Self, BackendError> {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = (4 * cores).max(8);
+        if threads > most {
+            return Err(BackendError::Pool(format!(
+                "--threads {threads} is more than {most} (4 per core on this machine's {cores}); use 0 for one per core"
+            )));
+        }
         Ok(Self {
             pool: rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
