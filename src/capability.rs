@@ -17,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use crate::backend::{Backend, BackendError};
 use crate::campaign::schema::{CampaignFile, CurrentSpec, EnvironmentSpec, RelativeTo, Scale, WaveSpec, WindSpec};
 use crate::campaign::{Campaign, CampaignError};
-use crate::matrix::Realisation;
 use crate::model::allocation::{Allocation, Allocator, KeepOut};
 use crate::model::thrusters::ThrustLoss;
 use crate::model::Holding;
@@ -427,14 +426,21 @@ pub fn run(
     if spec.single_failures {
         configs.extend((0..n_thr).map(Config::Failed));
     }
-    let case_of = |s: &Scenario, h: f64, k: usize| -> usize {
-        s.cases
-            .iter()
-            .position(|cs| {
-                (cs.labels.wave_heading_deg - h).abs() < 1e-9 && cs.labels.environment == format!("dnv-{}", numbers[k])
-            })
-            .expect("every heading and number is a case")
-    };
+    // Case index of (heading, number): the same in the failure scenarios (they keep the order).
+    let case_of: Vec<Vec<usize>> = headings
+        .iter()
+        .map(|&h| {
+            (0..numbers.len())
+                .map(|k| {
+                    let env = format!("dnv-{}", numbers[k]);
+                    base.cases
+                        .iter()
+                        .position(|cs| (cs.labels.wave_heading_deg - h).abs() < 1e-9 && cs.labels.environment == env)
+                        .expect("every heading and number is a case")
+                })
+                .collect()
+        })
+        .collect();
     let mut realisations = 0u64;
     // Static reference: mean loads of the intact vessel per heading and number.
     progress.message(&format!(
@@ -443,15 +449,8 @@ pub fn run(
         numbers.len(),
         spec.static_seeds
     ));
-    let batch: Vec<Realisation> = (0..base.cases.len())
-        .flat_map(|ci| (0..spec.static_seeds).map(move |s| (ci, s)))
-        .enumerate()
-        .map(|(i, (condition, seed))| Realisation {
-            index: i as u64,
-            condition,
-            seed,
-        })
-        .collect();
+    let batch =
+        crate::matrix::numbered((0..base.cases.len()).flat_map(|ci| (0..spec.static_seeds).map(move |s| (ci, s))));
     let outcomes = backend.run(&base, &batch, &|_| {})?;
     realisations += batch.len() as u64;
     let mut mean_load = vec![[0.0f64; 3]; base.cases.len()];
@@ -468,12 +467,11 @@ pub fn run(
             Config::Failed(i) => fail_thruster(&base, *i),
         };
         // Static number per heading for this configuration.
-        let static_numbers: Vec<u32> = headings
-            .iter()
-            .map(|&h| {
+        let static_numbers: Vec<u32> = (0..headings.len())
+            .map(|h| {
                 let mut best = 0;
                 for k in 0..numbers.len() {
-                    if static_holds(&s, case_of(&s, h, k), mean_load[case_of(&base, h, k)]) {
+                    if static_holds(&s, case_of[h][k], mean_load[case_of[h][k]]) {
                         best = numbers[k];
                     } else {
                         break;
@@ -518,15 +516,7 @@ pub fn run(
                         batch.push((h, k, seed));
                     }
                 }
-                let real: Vec<Realisation> = batch
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &(h, k, seed))| Realisation {
-                        index: i as u64,
-                        condition: case_of(&s, headings[h], k),
-                        seed,
-                    })
-                    .collect();
+                let real = crate::matrix::numbered(batch.iter().map(|&(h, k, seed)| (case_of[h][k], seed)));
                 let outcomes = backend.run(&s, &real, &|_| {})?;
                 realisations += real.len() as u64;
                 for (&(h, k, _), o) in batch.iter().zip(&outcomes) {

@@ -14,14 +14,7 @@ pub const MAX_HISTOGRAMS: usize = 24;
 
 /// Three significant figures, "-" for NaN.
 fn f(v: f64) -> String {
-    if !v.is_finite() {
-        return "-".into();
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
-    format!("{v:.digits$}")
+    crate::summary::sig_figs(v, 3)
 }
 
 fn group_label(c: &CaseSummary) -> String {

@@ -75,15 +75,22 @@ pub fn expand(scenario: &Scenario, seeds: u32) -> Result<Vec<Realisation>, Scena
             max: scenario.max_realisations,
         });
     }
-    Ok((0..scenario.cases.len())
-        .flat_map(|c| (0..seeds).map(move |s| (c, s)))
+    Ok(numbered(
+        (0..scenario.cases.len()).flat_map(|c| (0..seeds).map(move |s| (c, s))),
+    ))
+}
+
+/// Realisations of (case, seed) pairs, indexed in the order given (a batch built in code).
+pub fn numbered(pairs: impl IntoIterator<Item = (usize, u32)>) -> Vec<Realisation> {
+    pairs
+        .into_iter()
         .enumerate()
         .map(|(i, (condition, seed))| Realisation {
             index: i as u64,
             condition,
             seed,
         })
-        .collect())
+        .collect()
 }
 
 #[cfg(test)]

@@ -444,13 +444,18 @@ impl SummaryExporter for MarkdownSummary {
 
 /// Four significant figures.
 fn sig(v: f64) -> String {
+    sig_figs(v, 4)
+}
+
+/// `v` to `n` significant figures (no exponent; "-" for NaN or infinity).
+pub fn sig_figs(v: f64, n: i32) -> String {
     if !v.is_finite() {
         return "-".into();
     }
     if v == 0.0 {
         return "0".into();
     }
-    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    let digits = (n - 1 - v.abs().log10().floor() as i32).max(0) as usize;
     format!("{v:.digits$}")
 }
 

@@ -128,16 +128,8 @@ pub fn simulate_seeds(
     let mut needed: Vec<usize> = cases.clone();
     needed.sort();
     needed.dedup();
-    let batch: Vec<Realisation> = needed
-        .iter()
-        .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
-        .enumerate()
-        .map(|(i, (condition, seed))| Realisation {
-            index: i as u64,
-            condition,
-            seed,
-        })
-        .collect();
+    let batch: Vec<Realisation> =
+        crate::matrix::numbered(needed.iter().flat_map(|&c| seeds.iter().map(move |&s| (c, s))));
     let outcomes = backend.run(scenario, &batch, progress)?;
     Ok(items
         .iter()

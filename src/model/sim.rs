@@ -574,16 +574,21 @@ pub fn wave_frequency_velocity(motion: [f64; 3], prev: [f64; 3], step: u64, dt: 
 /// Each thruster's velocity through the water, body axes (m/s): the LF velocity relative to the
 /// water `nu_r` at the CG carried to the thruster by the yaw rate, plus the WF velocity of the
 /// measurement point `rmp` carried by the WF yaw rate (docs/physics.md section 7, inflow loss).
-pub fn thruster_velocities(thrusters: &[Thruster], nu_r: [f64; 3], wf: [f64; 3], rmp: [f64; 2]) -> Vec<[f64; 2]> {
-    thrusters
-        .iter()
-        .map(|t| {
-            [
-                nu_r[0] - nu_r[2] * t.y + wf[0] - wf[2] * (t.y - rmp[1]),
-                nu_r[1] + nu_r[2] * t.x + wf[1] + wf[2] * (t.x - rmp[0]),
-            ]
-        })
-        .collect()
+/// Written into `out` (resized; no allocation once it has the thruster count).
+pub fn thruster_velocities(
+    thrusters: &[Thruster],
+    nu_r: [f64; 3],
+    wf: [f64; 3],
+    rmp: [f64; 2],
+    out: &mut Vec<[f64; 2]>,
+) {
+    out.clear();
+    out.extend(thrusters.iter().map(|t| {
+        [
+            nu_r[0] - nu_r[2] * t.y + wf[0] - wf[2] * (t.y - rmp[1]),
+            nu_r[1] + nu_r[2] * t.x + wf[1] + wf[2] * (t.x - rmp[0]),
+        ]
+    }));
 }
 
 /// Steps of a measurement-to-thrust delay (s) at step `dt`.
@@ -704,7 +709,7 @@ pub fn simulate(
                 if inflow_on {
                     let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);
                     let nu_r = env.relative_velocity(&r_psi, nu);
-                    thr.inflow = thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp);
+                    thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp, &mut thr.inflow);
                 }
                 let mut before = [0.0; crate::outcome::MAX_THRUSTERS];
                 before[..n_thr].copy_from_slice(&thr.azimuth);

@@ -312,17 +312,22 @@ mod tests {
         assert!(interaction_factor(t, 10.0) < interaction_factor(t, 20.0));
     }
 
-    #[test]
-    fn rpm_lag_reaches_63_percent_after_one_time_constant() {
-        let th = [Thruster {
+    /// A thruster at the CG: k 0.04, 20 N cap, D 0.125 m, 1 rad/s slew, RPM lag `tau` (s).
+    fn one_thruster(tau: f64) -> Thruster {
+        Thruster {
             x: 0.0,
             y: 0.0,
             bollard_k: 0.04,
             max_thrust: 20.0,
             diameter: 0.125,
-            rpm_time_constant: 0.5,
+            rpm_time_constant: tau,
             azimuth_rate: 1.0,
-        }];
+        }
+    }
+
+    #[test]
+    fn rpm_lag_reaches_63_percent_after_one_time_constant() {
+        let th = [one_thruster(0.5)];
         let mut s = ThrusterState::new(1);
         let dt = 0.001;
         for _ in 0..500 {
@@ -340,15 +345,7 @@ mod tests {
 
     #[test]
     fn inflow_loss_follows_the_advance_ratio() {
-        let th = [Thruster {
-            x: 0.0,
-            y: 0.0,
-            bollard_k: 0.04,
-            max_thrust: 20.0,
-            diameter: 0.125,
-            rpm_time_constant: 0.01,
-            azimuth_rate: 1.0,
-        }];
+        let th = [one_thruster(0.01)];
         let losses = [ThrustLoss::Inflow { kt_slope: 1.5 }];
         // Thrust along +y (azimuth 90 deg); the thruster moves at 0.1 m/s along +y and 0.3 m/s
         // along x (the cross-flow does not enter the axial inflow).

@@ -1,0 +1,114 @@
+//! The shipped study campaigns, each run in a short form: the uncalibrated paper campaign
+//! (what the shipped diagnosis ran on), the full-scale capability study and the gain sweep.
+
+mod common;
+
+use dpmc::backend::{cpu::CpuBackend, Backend};
+use dpmc::campaign::Campaign;
+
+fn load(name: &str) -> Campaign {
+    Campaign::load(&common::repo().join("campaigns").join(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// `drillship-1to40-estimates.toml` is the paper campaign on the vessel before calibration: the
+/// same cases, and the drift loads of the stand-in hull unscaled (the shipped vessel has
+/// drift x 0.51 in surge), so its head-sea mean surge force is about 1 / 0.51 of the shipped one.
+#[test]
+fn the_estimates_campaign_is_the_paper_campaign_before_calibration() {
+    let (mut est, mut cal) = (
+        load("drillship-1to40-estimates.toml").scenario,
+        load("drillship-1to40.toml").scenario,
+    );
+    assert_eq!(est.cases.len(), cal.cases.len());
+    assert_eq!(est.vessels[0].drift_scale, [1.0; 3]);
+    assert_eq!(cal.vessels[0].drift_scale, [0.51, 0.91, 1.0]);
+    for s in [&mut est, &mut cal] {
+        s.settings.duration = 300.0;
+        s.settings.warmup = 60.0;
+    }
+    let head = est
+        .cases
+        .iter()
+        .position(|c| {
+            c.labels.method == "mooring_s2" && c.labels.wave_heading_deg == 0.0 && c.labels.environment == "none"
+        })
+        .unwrap();
+    let cpu = CpuBackend::new(2).unwrap();
+    let fx = |s: &dpmc::scenario::Scenario| {
+        let batch = dpmc::matrix::numbered((0..2).map(|seed| (head, seed)));
+        cpu.run(s, &batch, &|_| {})
+            .unwrap()
+            .iter()
+            .map(|o| o.mean_force[0])
+            .sum::<f64>()
+            / 2.0
+    };
+    let ratio = fx(&cal) / fx(&est);
+    assert!(
+        (ratio - 0.51).abs() < 0.05,
+        "calibrated / estimate surge drift force {ratio}"
+    );
+}
+
+/// `drillship-capability.toml`: the study as shipped, cut to four headings, short records and
+/// few seeds; every heading gets a number in 0-11 and the static reference is at or above the
+/// time-domain number (the watch circle, not thrust, limits this DP).
+#[test]
+fn the_capability_campaign_runs() {
+    let mut c = load("drillship-capability.toml");
+    c.spec.time.duration_s = 600.0;
+    c.spec.time.warmup_s = 120.0;
+    let mut spec = c.spec.capability.clone().expect("the campaign has [capability]");
+    assert_eq!(
+        (spec.heading_step_deg, spec.probability, spec.max_offset_fs_m),
+        (10.0, 0.9, 5.0)
+    );
+    spec.heading_step_deg = 90.0;
+    spec.seeds = 2;
+    spec.seeds_step = 2;
+    spec.max_seeds = 4;
+    spec.static_seeds = 1;
+    spec.single_failures = false;
+    struct Quiet;
+    impl dpmc::capability::Progress for Quiet {
+        fn message(&self, _: &str) {}
+    }
+    let r = dpmc::capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
+    assert_eq!(r.results.len(), 4);
+    for h in &r.results {
+        assert!(h.number <= 11 && h.static_number <= 11);
+        assert!(h.static_number >= h.number, "{h:?}");
+    }
+}
+
+/// `drillship-gain-sweep.toml`: 40 Latin-hypercube points x 3 headings, each point a gain set
+/// whose swept values lie in their ranges and are written as parameters; run briefly.
+#[test]
+fn the_gain_sweep_campaign_expands_and_runs() {
+    let mut c = load("drillship-gain-sweep.toml");
+    assert_eq!(c.scenario.cases.len(), 40 * 3);
+    let points = dpmc::sweep::points_of(&c.scenario);
+    assert_eq!(points.len(), 40);
+    for (_, params) in &points {
+        let get = |n: &str| params.iter().find(|(k, _)| k == n).unwrap().1;
+        assert!((30.0..=250.0).contains(&get("p_sway_n_per_m")));
+        assert!((400.0..=1500.0).contains(&get("d_sway_ns_per_m")));
+    }
+    c.scenario.settings.duration = 20.0;
+    c.scenario.settings.warmup = 0.0;
+    let out = tempfile::tempdir().unwrap();
+    dpmc::run::run(
+        &c,
+        &CpuBackend::new(2).unwrap(),
+        &dpmc::run::RunOptions {
+            out: out.path().to_path_buf(),
+            seeds: Some(2),
+            fresh: false,
+        },
+        &dpmc::run::Silent,
+    )
+    .unwrap();
+    let sweep = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();
+    assert_eq!(sweep.lines().count(), 41);
+    assert!(sweep.lines().skip(1).any(|l| l.ends_with("true")), "a Pareto front");
+}
