@@ -12,13 +12,68 @@ use dpmc::campaign::Campaign;
 use dpmc::run::{Monitor, RunPlan, RunReport};
 use dpmc::{bench, run as runner};
 
-/// The command line's view of a run: a progress bar on stderr and a line at each end.
+/// The command line's view of a run: a progress bar on a terminal, else (CI, nohup, Slurm logs)
+/// a line with count, rate and ETA every `DPMC_PROGRESS_SECONDS` (default 30) seconds.
 struct CliMonitor {
     bar: indicatif::ProgressBar,
+    lines: Option<ProgressLines>,
+}
+
+/// Progress as plain lines.
+struct ProgressLines {
+    every: std::time::Duration,
+    start: std::time::Instant,
+    state: std::sync::Mutex<(u64, u64, u64, std::time::Instant)>, // done, total, at start, last line
+}
+
+impl ProgressLines {
+    fn line(&self, done: u64, total: u64, at_start: u64) -> String {
+        let secs = self.start.elapsed().as_secs_f64();
+        let rate = (done - at_start) as f64 / secs.max(1e-9);
+        let left = total.saturating_sub(done);
+        let eta = if rate > 0.0 {
+            format_duration(left as f64 / rate)
+        } else {
+            "unknown".into()
+        };
+        format!(
+            "dpmc: {done}/{total} realisations ({:.0}%), {rate:.2}/s, elapsed {}, ETA {eta}",
+            100.0 * done as f64 / total.max(1) as f64,
+            format_duration(secs)
+        )
+    }
+}
+
+fn format_duration(s: f64) -> String {
+    let s = s.round() as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
+    } else if s >= 60 {
+        format!("{}m{:02}s", s / 60, s % 60)
+    } else {
+        format!("{s}s")
+    }
 }
 
 impl CliMonitor {
     fn new() -> Self {
+        use std::io::IsTerminal;
+        if !std::io::stderr().is_terminal() {
+            let every = std::env::var("DPMC_PROGRESS_SECONDS")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| *v > 0.0)
+                .unwrap_or(30.0);
+            let now = std::time::Instant::now();
+            return Self {
+                bar: indicatif::ProgressBar::hidden(),
+                lines: Some(ProgressLines {
+                    every: std::time::Duration::from_secs_f64(every),
+                    start: now,
+                    state: std::sync::Mutex::new((0, 0, 0, now)),
+                }),
+            };
+        }
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
@@ -26,21 +81,39 @@ impl CliMonitor {
             )
             .unwrap(),
         );
-        Self { bar }
+        Self { bar, lines: None }
     }
 }
 
 impl Monitor for CliMonitor {
     fn planned(&self, p: &RunPlan) {
+        let shard = p.shard.map_or(String::new(), |s| format!(" (shard {s})"));
         eprintln!(
-            "dpmc: campaign `{}`: {} conditions x {} seeds = {} realisations ({} already done) on {}",
+            "dpmc: campaign `{}`{shard}: {} conditions x {} seeds; {} realisations here ({} already done) on {}",
             p.name, p.cases, p.seeds, p.realisations, p.resumed, p.backend
         );
         self.bar.set_length(p.realisations as u64);
         self.bar.set_position(p.resumed as u64);
+        if let Some(l) = &self.lines {
+            let mut st = l.state.lock().unwrap();
+            *st = (
+                p.resumed as u64,
+                p.realisations as u64,
+                p.resumed as u64,
+                std::time::Instant::now(),
+            );
+        }
     }
     fn advanced(&self, n: u64) {
         self.bar.inc(n);
+        if let Some(l) = &self.lines {
+            let mut st = l.state.lock().unwrap();
+            st.0 += n;
+            if st.3.elapsed() >= l.every || st.0 == st.1 {
+                st.3 = std::time::Instant::now();
+                eprintln!("{}", l.line(st.0, st.1, st.2));
+            }
+        }
     }
     fn finished(&self, r: &RunReport) {
         self.bar.finish_and_clear();
@@ -51,8 +124,29 @@ impl Monitor for CliMonitor {
             r.realisation_steps_per_second,
             r.out.display()
         );
+        if !r.summary.diverged.is_empty() {
+            eprintln!(
+                "dpmc: warning: {} realisation(s) diverged and are kept out of the statistics; see {}",
+                r.summary.diverged.len(),
+                r.out.join("diverged.csv").display()
+            );
+        }
     }
 }
+
+/// SIGINT/SIGTERM set a flag the run checks between batches (a second SIGINT exits at once).
+fn stop_flag() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, flag.clone())?;
+        signal_hook::flag::register(sig, flag.clone())?;
+    }
+    Ok(flag)
+}
+
+/// Exit status of a run stopped by a signal (128 + SIGINT).
+const STOPPED: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -108,17 +202,24 @@ enum Command {
     /// Run a campaign (default: campaigns/drillship-1to40.toml, the paper's programme).
     Run {
         campaign: Option<PathBuf>,
-        /// Output folder for realisations.csv, summary.csv and manifest.toml.
-        #[arg(long, default_value = "results/drillship")]
-        out: PathBuf,
+        /// Output folder for realisations.csv, the summaries, report and manifest.toml (default
+        /// results/<campaign name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Wave seeds per condition (overrides the campaign's `seeds`).
         #[arg(long)]
         seeds: Option<u32>,
         #[command(flatten)]
         engine: EngineArgs,
-        /// Discard partial results of an interrupted run in --out instead of resuming them.
+        /// Discard partial results of an interrupted run in --out (or finished results of
+        /// another campaign) instead of resuming them or refusing.
         #[arg(long)]
         fresh: bool,
+        /// Run one shard of the matrix, I/N (1 <= I <= N), into --out/shard-I-of-N; `auto` reads
+        /// a Slurm job array (SLURM_ARRAY_TASK_ID) or a Kubernetes Indexed Job
+        /// (JOB_COMPLETION_INDEX, with DPMC_SHARDS). Combine the shards with `dpmc merge`.
+        #[arg(long)]
+        shard: Option<String>,
         /// Print the summary table when done.
         #[arg(long)]
         print: bool,
@@ -161,6 +262,21 @@ enum Command {
         /// Also write the table (Markdown) here.
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Combine the shards of a run (`run --shard`) into the outputs of a single run; refuses
+    /// shards of different campaigns, versions, seeds or inputs, and names missing ones.
+    Merge {
+        /// Shard folders, or the --out of the sharded run (holding shard-I-of-N folders).
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// The campaign the shards ran (default: the path recorded in their manifest).
+        #[arg(long)]
+        campaign: Option<PathBuf>,
+        /// The --effect flags the shards ran with.
+        #[arg(long = "effect")]
+        effects: Vec<String>,
     },
     /// DP capability polar: per heading, the highest DNV-ST-0111 number held with the campaign's
     /// required probability, intact and with each single thruster failed, and a static reference.
@@ -374,6 +490,40 @@ fn calibrated_campaign(c: &Campaign, effects: &[dpmc::calibrate::effects::Applie
     out
 }
 
+/// A campaign with `--effect` flags applied; the effects are inputs, so they go into the
+/// fingerprint and the manifest (as a comment in the campaign text).
+fn load_with_effects(path: &Path, effects: &[String]) -> anyhow::Result<Campaign> {
+    let mut campaign = Campaign::load(path)?;
+    if !effects.is_empty() {
+        let fx = dpmc::calibrate::effects::parse(effects)?;
+        campaign.scenario = dpmc::calibrate::effects::apply_all(&campaign.scenario, &fx);
+        campaign
+            .text
+            .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
+    }
+    Ok(campaign)
+}
+
+/// The campaign path recorded in the first shard's manifest.
+fn recorded_campaign(shards: &[PathBuf]) -> anyhow::Result<PathBuf> {
+    for a in shards {
+        let dirs: Vec<PathBuf> = std::iter::once(a.clone())
+            .chain(
+                std::fs::read_dir(a)
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|e| e.ok().map(|e| e.path())),
+            )
+            .collect();
+        for d in dirs {
+            if let Some(m) = runner::Manifest::read(&d)? {
+                return Ok(PathBuf::from(m.campaign_path));
+            }
+        }
+    }
+    anyhow::bail!("no finished shard found to read the campaign from; pass --campaign FILE")
+}
+
 fn repo_root() -> PathBuf {
     let compiled = Path::new(env!("CARGO_MANIFEST_DIR"));
     if compiled.join("campaigns").exists() {
@@ -406,22 +556,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             target_ci,
             ci_stats,
             max_seeds,
+            shard,
         } => {
             let path = campaign.unwrap_or_else(default_campaign);
-            let mut campaign = Campaign::load(&path)?;
-            if !effects.is_empty() {
-                let fx = dpmc::calibrate::effects::parse(&effects)?;
-                campaign.scenario = dpmc::calibrate::effects::apply_all(&campaign.scenario, &fx);
-                // The effects are inputs: they go into the fingerprint and the manifest.
-                campaign
-                    .text
-                    .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
-            }
+            let campaign = load_with_effects(&path, &effects)?;
+            let out = out.unwrap_or_else(|| runner::default_out(&campaign.scenario.name));
+            let shard = shard
+                .map(|s| runner::Shard::parse(&s, &|k| std::env::var(k).ok()))
+                .transpose()?;
             let backend = engine.backend()?;
             let opts = runner::RunOptions {
-                out: out.clone(),
                 seeds,
                 fresh,
+                shard,
+                stop: Some(stop_flag()?),
+                ..runner::RunOptions::new(out.clone())
             };
             let report = match target_ci {
                 None => runner::run(&campaign, backend.as_ref(), &opts, &CliMonitor::new())?,
@@ -460,6 +609,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if let Some(base) = baseline {
                 regression_check(&base, &out, &[], dpmc::regression::DEFAULT_REL_TOL, &[], None)?;
             }
+        }
+        Command::Merge {
+            shards,
+            out,
+            campaign,
+            effects,
+        } => {
+            let path = match campaign {
+                Some(p) => p,
+                None => recorded_campaign(&shards)?,
+            };
+            let c = load_with_effects(&path, &effects)?;
+            let m = runner::merge::merge(&shards, &c, &out)?;
+            eprintln!(
+                "dpmc: merged {} shards ({} realisations) of `{}` into {}",
+                m.shards,
+                m.realisations,
+                c.scenario.name,
+                m.out.display()
+            );
         }
         Command::Capability { campaign, out, engine } => {
             use dpmc::capability;
@@ -798,6 +967,22 @@ fn plot_links(files: &[PathBuf], dir: &Path) -> String {
     s
 }
 
+/// An error and its causes, each said once: a cause whose text the message already contains
+/// (an I/O error quoted by the error that wraps it) is not repeated.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            if !text.is_empty() {
+                text += ": ";
+            }
+            text += &c;
+        }
+    }
+    text
+}
+
 fn main() -> ExitCode {
     // Mesa's Vulkan loader complains on every adapter query when XDG_RUNTIME_DIR is unset (as on
     // headless servers); it only needs a writable folder. Set before any thread starts.
@@ -810,8 +995,13 @@ fn main() -> ExitCode {
             eprintln!("dpmc: {e}");
             ExitCode::from(1)
         }
+        Err(e) if e.downcast_ref::<runner::Interrupted>().is_some() => {
+            let cmd: Vec<String> = std::env::args().collect();
+            eprintln!("dpmc: {e}\ndpmc: resume with: {}", cmd.join(" "));
+            ExitCode::from(STOPPED)
+        }
         Err(e) => {
-            eprintln!("Error: {e:#}");
+            eprintln!("Error: {}", error_text(&e));
             ExitCode::from(2)
         }
     }

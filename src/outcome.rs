@@ -56,6 +56,34 @@ pub struct Outcome {
     /// WAMIT origin, 4 sd(eta) (m).
     pub hs_components: f64,
     pub hs_record: f64,
+    /// Time (s from the start of warm-up) at which the state stopped being finite or left
+    /// [`DIVERGED_POSITION_M`] / [`DIVERGED_HEADING_RAD`]; the realisation then stops and every
+    /// statistic is NaN. `None` for a realisation that ran through, and where the time is not
+    /// tracked (GPU path, rows read back from disk): [`Outcome::is_finite`] is the test.
+    pub diverged_at_s: Option<f64>,
+}
+
+/// A low-frequency position beyond this from the origin means the simulation has diverged (m;
+/// any campaign scale: a watch circle of 10 km is no stationkeeping result).
+pub const DIVERGED_POSITION_M: f64 = 1.0e4;
+/// A heading beyond this means divergence (rad, about 160 turns).
+pub const DIVERGED_HEADING_RAD: f64 = 1.0e3;
+
+impl Outcome {
+    /// The outcome of a realisation that diverged at `t` seconds: every statistic NaN.
+    pub fn diverged(t: f64) -> Self {
+        let mut o = Outcome::default();
+        for c in columns().iter().filter(|c| c.is_stored()) {
+            c.set(&mut o, f64::NAN);
+        }
+        o.diverged_at_s = Some(t);
+        o
+    }
+
+    /// Every stored statistic is finite: false for a diverged realisation on either backend.
+    pub fn is_finite(&self) -> bool {
+        self.diverged_at_s.is_none() && columns().iter().all(|c| c.get(self).is_finite())
+    }
 }
 
 /// What a column measures, for tolerances and formatting.

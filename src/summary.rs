@@ -119,7 +119,10 @@ pub struct CaseSummary {
     pub case: usize,
     pub labels: CaseLabels,
     pub params: Vec<(String, f64)>,
+    /// Seeds whose realisation ran through (the statistics are over these).
     pub seeds: usize,
+    /// Seeds whose realisation diverged: kept out of every statistic (listed in `Summary::diverged`).
+    pub diverged: usize,
     pub metrics: Vec<Estimate>,
     pub watch_circle: WatchCircle,
     pub distributions: Vec<ColumnDistribution>,
@@ -139,6 +142,18 @@ impl CaseSummary {
 pub struct Summary {
     pub scenario: String,
     pub cases: Vec<CaseSummary>,
+    /// Realisations that diverged (non-finite or exploding state), in matrix order.
+    pub diverged: Vec<Diverged>,
+}
+
+/// A realisation kept out of the statistics because it diverged.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Diverged {
+    pub index: u64,
+    pub seed: u32,
+    pub case: usize,
+    /// When the state left the bounds (s from the start of warm-up), where known (CPU path).
+    pub time_s: Option<f64>,
 }
 
 /// Summarise finished rows per case.
@@ -146,8 +161,22 @@ pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summar
     let model_scale = scenario.to_full_scale != crate::units::Froude::IDENTITY;
     let fs = scenario.to_full_scale;
     let mut cases = Vec::new();
+    let diverged: Vec<Diverged> = rows
+        .iter()
+        .filter(|(_, o)| !o.is_finite())
+        .map(|(r, o)| Diverged {
+            index: r.index,
+            seed: r.seed,
+            case: r.condition,
+            time_s: o.diverged_at_s,
+        })
+        .collect();
     for (ci, case) in scenario.cases.iter().enumerate() {
-        let outcomes: Vec<&Outcome> = rows.iter().filter(|(r, _)| r.condition == ci).map(|(_, o)| o).collect();
+        let outcomes: Vec<&Outcome> = rows
+            .iter()
+            .filter(|(r, o)| r.condition == ci && o.is_finite())
+            .map(|(_, o)| o)
+            .collect();
         if outcomes.is_empty() {
             continue;
         }
@@ -202,6 +231,7 @@ pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summar
             labels: case.labels.clone(),
             params: case.params.clone(),
             seeds: outcomes.len(),
+            diverged: diverged.iter().filter(|d| d.case == ci).count(),
             metrics,
             watch_circle,
             distributions,
@@ -212,6 +242,7 @@ pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summar
     Summary {
         scenario: scenario.name.clone(),
         cases,
+        diverged,
     }
 }
 
@@ -281,6 +312,7 @@ fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
     let mut header: Vec<String> = LABEL_COLUMNS.iter().map(|s| s.to_string()).collect();
     header.extend(params.iter().map(|p| format!("param_{p}")));
     header.push("seeds".into());
+    header.push("diverged".into());
     for (name, _) in SUMMARY_METRICS {
         header.push(name.into());
         header.push(format!("{name}_ci95"));
@@ -328,6 +360,7 @@ fn table(summary: &Summary) -> (Vec<String>, Vec<Vec<String>>) {
                 rec.push(v.map_or(String::new(), |v| v.to_string()));
             }
             rec.push(c.seeds.to_string());
+            rec.push(c.diverged.to_string());
             for m in &c.metrics {
                 rec.push(m.mean.to_string());
                 rec.push(m.ci95.to_string());
@@ -438,8 +471,48 @@ impl SummaryExporter for MarkdownSummary {
             let w = &c.watch_circle;
             s += &format!(" {} | {} | {} |\n", sig(w.mean_m), sig(w.mpm_m), sig(w.p90_m));
         }
+        s += &diverged_note(summary);
         Ok(s.into_bytes())
     }
+}
+
+/// A paragraph naming the realisations that diverged (empty when none did).
+pub fn diverged_note(summary: &Summary) -> String {
+    if summary.diverged.is_empty() {
+        return String::new();
+    }
+    let mut s = format!(
+        "\n**{} realisation(s) diverged and are kept out of every statistic** (see `diverged.csv`):\n\n",
+        summary.diverged.len()
+    );
+    for d in summary.diverged.iter().take(20) {
+        s += &format!(
+            "- index {}, seed {}, case {} at {}\n",
+            d.index,
+            d.seed,
+            d.case,
+            d.time_s
+                .map_or("an unknown time (GPU path or resumed)".into(), |t| format!(
+                    "t = {t:.2} s"
+                ))
+        );
+    }
+    s
+}
+
+/// `diverged.csv`: index, seed, case and time of every diverged realisation.
+pub fn diverged_csv(summary: &Summary) -> anyhow::Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["index", "seed", "case", "time_s"])?;
+    for d in &summary.diverged {
+        w.write_record([
+            d.index.to_string(),
+            d.seed.to_string(),
+            d.case.to_string(),
+            d.time_s.map_or(String::new(), |t| t.to_string()),
+        ])?;
+    }
+    Ok(w.into_inner()?)
 }
 
 /// Four significant figures.

@@ -53,9 +53,8 @@ fn every_shipped_campaign_runs() {
             &c,
             &CpuBackend::new(2).unwrap(),
             &RunOptions {
-                out: out.path().to_path_buf(),
                 seeds: Some(1),
-                fresh: false,
+                ..RunOptions::new(out.path().to_path_buf())
             },
             &Silent,
         )
@@ -223,9 +222,8 @@ fn target_ci_adds_seeds_where_needed_and_stays_reproducible() {
     };
     let out = tempfile::tempdir().unwrap();
     let opts = |p: &std::path::Path| RunOptions {
-        out: p.to_path_buf(),
         seeds: None,
-        fresh: false,
+        ..RunOptions::new(p.to_path_buf())
     };
     let cpu = CpuBackend::new(2).unwrap();
     let report = run_to_target(&c, &cpu, &opts(out.path()), &target, 24, &Silent).unwrap();

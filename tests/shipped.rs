@@ -101,9 +101,8 @@ fn the_gain_sweep_campaign_expands_and_runs() {
         &c,
         &CpuBackend::new(2).unwrap(),
         &dpmc::run::RunOptions {
-            out: out.path().to_path_buf(),
             seeds: Some(2),
-            fresh: false,
+            ..dpmc::run::RunOptions::new(out.path())
         },
         &dpmc::run::Silent,
     )

@@ -23,9 +23,8 @@ fn a_grid_sweep_runs_every_point_and_marks_the_front() {
         &c,
         &CpuBackend::new(2).unwrap(),
         &RunOptions {
-            out: out.path().to_path_buf(),
             seeds: None,
-            fresh: false,
+            ..RunOptions::new(out.path().to_path_buf())
         },
         &Silent,
     )

@@ -38,6 +38,10 @@ pub trait Backend: Send + Sync {
     /// How many realisations the runner should hand over at a time (results are written to disk
     /// after each batch).
     fn preferred_batch(&self) -> usize;
+    /// Faults met so far and what was done about them, for the manifest (none by default).
+    fn events(&self) -> Vec<String> {
+        Vec::new()
+    }
     /// Outcomes of `batch`, in the same order; `progress(n)` is called as realisations finish.
     fn run(
         &self,

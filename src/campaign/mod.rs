@@ -72,12 +72,164 @@ pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(file: &Path) -> Result<(
     Ok((parse_toml(file, &text)?, text))
 }
 
+/// Parse a TOML file into `T`: syntax and type errors name the key and add the fix, and every
+/// number must be finite (TOML allows `nan` and `inf`; no dpmc input means either).
 fn parse_toml<T: serde::de::DeserializeOwned>(file: &Path, text: &str) -> Result<T, CampaignError> {
-    toml::from_str(text).map_err(|e| CampaignError::Syntax {
+    let syntax = |e: toml::de::Error| CampaignError::Syntax {
         file: file.to_path_buf(),
-        message: e.to_string(),
-    })
+        message: with_fix(&e),
+    };
+    let value: toml::Value = toml::from_str(text).map_err(syntax)?;
+    if let Some((key, v)) = non_finite(&value, String::new()) {
+        return Err(invalid(
+            file,
+            &key,
+            format!("is {v}"),
+            "give a finite number (TOML's nan and inf mean nothing here)",
+        ));
+    }
+    toml::from_str(text).map_err(syntax)
 }
+
+/// The first non-finite number in a TOML tree, with its key path.
+fn non_finite(v: &toml::Value, path: String) -> Option<(String, f64)> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Some((path, *f)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            non_finite(v, p)
+        }),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| non_finite(v, format!("{path}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// A TOML error's text, with the fix for the usual type mistakes.
+fn with_fix(e: &toml::de::Error) -> String {
+    let msg = e.message();
+    let fix = if msg.contains("expected f64") || msg.contains("expected a number") {
+        Some("write a number without quotes, e.g. 1.5")
+    } else if msg.contains("expected u32") || msg.contains("expected u64") || msg.contains("expected usize") {
+        Some("write a whole number without quotes, e.g. 20")
+    } else if msg.contains("expected a boolean") {
+        Some("write true or false, without quotes")
+    } else if msg.contains("expected a string") || msg.contains("expected a borrowed string") {
+        Some("write text in double quotes, e.g. \"dp\"")
+    } else if msg.contains("expected a sequence") || msg.contains("expected an array") {
+        Some("write a list in brackets, e.g. [0.0, 45.0, 90.0]")
+    } else if msg.contains("unknown field") {
+        Some("remove the key or correct its spelling (the expected keys are listed above)")
+    } else if msg.contains("missing field") {
+        Some("add the key (see campaigns/drillship-1to40.toml for a complete example)")
+    } else if msg.contains("unknown variant") {
+        Some("use one of the values listed above")
+    } else {
+        None
+    };
+    match fix {
+        Some(f) => format!("{}\nFix: {f}", e.to_string().trim_end()),
+        None => e.to_string().trim_end().to_string(),
+    }
+}
+
+/// Time-step and record checks on a resolved scenario (the step must resolve the shortest wave
+/// period, the thruster lags and the observer's wave model; docs/physics.md section 13).
+fn check_time_step(file: &Path, scenario: &Scenario) -> Result<(), CampaignError> {
+    let dt = scenario.settings.dt;
+    for case in &scenario.cases {
+        let env = &case.labels.environment;
+        if let Some(w) = &case.condition.waves {
+            let tp = 2.0 * std::f64::consts::PI / w.spectrum.peak_omega();
+            let t_min = 2.0 * std::f64::consts::PI / w.band[1];
+            let (why, most) = if dt > tp / STEPS_PER_PEAK_PERIOD {
+                (
+                    format!("more than 1/{STEPS_PER_PEAK_PERIOD} of the peak period Tp {tp:.3} s"),
+                    tp / STEPS_PER_PEAK_PERIOD,
+                )
+            } else if dt > t_min / STEPS_PER_SHORTEST_PERIOD {
+                (
+                    format!("more than 1/{STEPS_PER_SHORTEST_PERIOD} of the shortest wave period synthesised, {t_min:.3} s (Tp {tp:.3} s / omega_max_factor)"),
+                    t_min / STEPS_PER_SHORTEST_PERIOD,
+                )
+            } else {
+                (String::new(), dt)
+            };
+            if !why.is_empty() {
+                return Err(invalid(
+                    file,
+                    "time.dt_s",
+                    format!("dt_s = {dt} s is {why} in environment `{env}`: the waves are not resolved"),
+                    format!("use dt_s <= {most:.4} (the paper's model tests ran at 20 Hz, 0.05 s)"),
+                ));
+            }
+        }
+        let vessel = scenario.vessel_of(case_index(scenario, case));
+        if let Holding::Dp(dp) = &case.condition.holding {
+            for (i, t) in vessel.thrusters.iter().enumerate() {
+                if dt > t.rpm_time_constant / 2.0 {
+                    return Err(invalid(
+                        file,
+                        "time.dt_s",
+                        format!(
+                            "dt_s = {dt} s is more than half of thruster {}'s rpm time constant, {} s",
+                            i + 1,
+                            t.rpm_time_constant
+                        ),
+                        format!(
+                            "use dt_s <= {} (or check the vessel file's rpm_time_constant_s)",
+                            t.rpm_time_constant / 2.0
+                        ),
+                    ));
+                }
+            }
+            for (axis, o) in ["surge", "sway", "yaw"].iter().zip(&dp.observer) {
+                let period = 2.0 * std::f64::consts::PI / o.hf_omega;
+                if dt > period / STEPS_PER_PEAK_PERIOD {
+                    return Err(invalid(
+                        file,
+                        "time.dt_s",
+                        format!("dt_s = {dt} s is more than 1/{STEPS_PER_PEAK_PERIOD} of the {axis} observer's wave-model period, {period:.3} s"),
+                        format!("use dt_s <= {:.4}, or set dp.observer_hf_omega", period / STEPS_PER_PEAK_PERIOD),
+                    ));
+                }
+            }
+        }
+    }
+    let record = scenario.settings.record_steps();
+    if record < MIN_RECORD_STEPS {
+        return Err(invalid(
+            file,
+            "time.duration_s",
+            format!(
+                "records {record} steps ({} s at dt_s = {dt})",
+                scenario.settings.duration
+            ),
+            format!(
+                "record at least {MIN_RECORD_STEPS} steps: duration_s >= {}",
+                MIN_RECORD_STEPS as f64 * dt
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn case_index(scenario: &Scenario, case: &Case) -> usize {
+    scenario.cases.iter().position(|c| std::ptr::eq(c, case)).unwrap_or(0)
+}
+
+/// The fewest recorded steps a realisation may have.
+pub const MIN_RECORD_STEPS: u64 = 10;
+/// The fewest steps per peak wave period (and per period of the observer's wave model).
+pub const STEPS_PER_PEAK_PERIOD: f64 = 10.0;
+/// The fewest steps per shortest period synthesised (above the Nyquist limit of 2, with margin).
+pub const STEPS_PER_SHORTEST_PERIOD: f64 = 2.5;
 
 /// A validated campaign file: its text (for the manifest and the resume fingerprint) and the
 /// [`Scenario`] it resolves to.
@@ -87,6 +239,9 @@ pub struct Campaign {
     pub text: String,
     pub vessel_path: PathBuf,
     pub vessel_text: String,
+    /// Data files the campaign read (the WAMIT run), each with a hash of its contents as read
+    /// at load time (size and FNV-1a): they go into the fingerprint and the manifest.
+    pub data_files: Vec<(PathBuf, String)>,
     pub spec: CampaignFile,
     pub scenario: Scenario,
 }
@@ -155,7 +310,7 @@ impl Campaign {
             ));
         }
         let vessel_path = base_dir.join(&spec.vessel);
-        let (vessel, vessel_text, vessel_file) = vessel::load(&vessel_path, &spec, rho)?;
+        let (vessel, vessel_text, vessel_file, data_files) = vessel::load(&vessel_path, &spec, rho)?;
         if vessel.thrusters.len() > MAX_THRUSTERS {
             return Err(invalid(
                 &vessel_path,
@@ -187,6 +342,26 @@ impl Campaign {
             None => Vec::new(),
         };
         let spec = spec;
+        for (i, e) in spec.environments.iter().enumerate() {
+            if let Some(j) = spec.environments[..i].iter().position(|o| o.name == e.name) {
+                return Err(invalid(
+                    file,
+                    &format!("environment[{i}].name"),
+                    format!("`{}` is also the name of environment[{j}]", e.name),
+                    "give every [[environment]] its own name (results are labelled by it)",
+                ));
+            }
+        }
+        for (i, h) in spec.headings_deg.iter().enumerate() {
+            if spec.headings_deg[..i].contains(h) {
+                return Err(invalid(
+                    file,
+                    &format!("headings_deg[{i}]"),
+                    format!("heading {h} is listed twice"),
+                    "list each heading once (more seeds give more realisations of a heading)",
+                ));
+            }
+        }
         if spec.headings_deg.is_empty() {
             return Err(invalid(
                 file,
@@ -356,11 +531,19 @@ impl Campaign {
             )
         })?;
         scenario = crate::calibrate::effects::apply_all(&scenario, &effects);
+        check_time_step(file, &scenario)?;
         Ok(Self {
             path: file.to_path_buf(),
             text: text.to_string(),
             vessel_path,
             vessel_text,
+            data_files: data_files
+                .into_iter()
+                .map(|f| {
+                    let hash = content_hash(&f);
+                    (f, hash)
+                })
+                .collect(),
             spec,
             scenario,
         })
@@ -515,6 +698,18 @@ fn environment(
         },
         label,
     ))
+}
+
+/// A data file's size and content hash (FNV-1a 64), the way the fingerprint records it.
+fn content_hash(path: &Path) -> String {
+    match std::fs::read(path) {
+        Ok(bytes) => format!(
+            "{} bytes, fnv1a64 {:016x}",
+            bytes.len(),
+            crate::run::store::fingerprint(&[&bytes])
+        ),
+        Err(e) => format!("unreadable ({e})"),
+    }
 }
 
 /// The loss effects a campaign switches on, in a fixed order.

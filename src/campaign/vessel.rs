@@ -32,7 +32,10 @@ fn conversion(v: &VesselFile, spec: &CampaignFile, rho_campaign: f64) -> Froude 
     }
 }
 
-pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel, String, VesselFile), CampaignError> {
+/// The vessel, its file's text, the parsed file, and the data files it read (the WAMIT run).
+pub(super) type Loaded = (Vessel, String, VesselFile, Vec<std::path::PathBuf>);
+
+pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded, CampaignError> {
     let (v, text): (VesselFile, String) = read_toml(path)?;
     positive(path, "rho_water", v.rho_water)?;
     let f = conversion(&v, spec, rho);
@@ -57,6 +60,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         key: "hydro.wamit_dir".into(),
         source,
     })?;
+    let data_files = db.files.clone();
     let hydro = Hydro::new(
         db,
         v.hydro.wamit_length_m,
@@ -162,7 +166,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<(Vessel
         hydro: Arc::new(hydro),
         drift_scale,
     };
-    Ok((vessel, text, v))
+    Ok((vessel, text, v, data_files))
 }
 
 /// Validate a wind coefficient table: equal lengths, 2 to 37 ascending angles in [0, 180] deg.

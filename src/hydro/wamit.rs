@@ -24,6 +24,8 @@ pub enum WamitError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}: {msg}")]
     Parse { path: PathBuf, line: usize, msg: String },
+    #[error("{path}: {msg}")]
+    Incomplete { path: PathBuf, msg: String },
     #[error("no WAMIT output in {dir}: expected a `<stem>.1` file (added mass and damping); set `hydro.wamit_stem` if the folder holds several")]
     NoStem { dir: PathBuf },
 }
@@ -68,6 +70,78 @@ pub struct WamitDatabase {
     /// Mean drift, from `.9` (pressure) if present, else `.8` (momentum); unidirectional only.
     pub drift: HeadingTable,
     pub hydrostatics: Option<[[f64; 6]; 6]>,
+    /// Every file read (for the run fingerprint: a changed database is a different campaign).
+    pub files: Vec<PathBuf>,
+}
+
+/// Which modes (bit m-1 for mode m) a table holds at each (period, heading).
+type Presence = Vec<Vec<u8>>;
+
+fn mode_list(mask: u8) -> String {
+    if mask == 0 {
+        return "none".into();
+    }
+    (0..6)
+        .filter(|m| mask & (1 << m) != 0)
+        .map(|m| (m + 1).to_string())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Every (period, heading) of a table holds the same modes (a file cut short or with lines
+/// removed does not), and the table is not empty.
+fn check_complete(path: &Path, t: &HeadingTable, present: &Presence) -> Result<(), WamitError> {
+    let incomplete = |msg: String| WamitError::Incomplete {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let Some(&want) = present.first().and_then(|h| h.first()) else {
+        return Err(incomplete(
+            "holds no rows (empty or cut short); rerun WAMIT or copy the file again".into(),
+        ));
+    };
+    for (pi, row) in present.iter().enumerate() {
+        for (hi, &mask) in row.iter().enumerate() {
+            if mask != want {
+                return Err(incomplete(format!(
+                    "period {} s, heading {} deg holds modes [{}] where the first holds [{}]: the file is incomplete (cut short or lines removed); rerun WAMIT or copy the file again",
+                    t.periods[pi],
+                    t.headings[hi],
+                    mode_list(mask),
+                    mode_list(want)
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Two files of one run share a grid (periods or headings).
+fn same_grid(path: &Path, what: &str, grid: &[f64], other: &Path, reference: &[f64]) -> Result<(), WamitError> {
+    let same = grid.len() == reference.len() && grid.iter().zip(reference).all(|(a, b)| (a - b).abs() < 1e-6);
+    if same {
+        return Ok(());
+    }
+    let missing: Vec<String> = reference
+        .iter()
+        .filter(|r| !grid.iter().any(|g| (*g - **r).abs() < 1e-6))
+        .take(5)
+        .map(|r| r.to_string())
+        .collect();
+    Err(WamitError::Incomplete {
+        path: path.to_path_buf(),
+        msg: format!(
+            "has {} {what} where {} has {}{}: the files are not of one complete WAMIT run; rerun WAMIT or copy the files again",
+            grid.len(),
+            other.display(),
+            reference.len(),
+            if missing.is_empty() {
+                String::new()
+            } else {
+                format!(" (missing e.g. {})", missing.join(", "))
+            }
+        ),
+    })
 }
 
 fn read_rows(path: &Path) -> Result<Vec<(usize, Vec<f64>)>, WamitError> {
@@ -89,6 +163,13 @@ fn read_rows(path: &Path) -> Result<Vec<(usize, Vec<f64>)>, WamitError> {
             line: n + 1,
             msg: format!("not a number ({e}); is this a WAMIT numeric output file?"),
         })?;
+        if let Some(v) = vals.iter().find(|v| !v.is_finite()) {
+            return Err(WamitError::Parse {
+                path: path.to_path_buf(),
+                line: n + 1,
+                msg: format!("{v} is not a finite number; rerun WAMIT or copy the file again"),
+            });
+        }
         rows.push((n + 1, vals));
     }
     Ok(rows)
@@ -128,6 +209,7 @@ pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitErr
         added_mass_zero: None,
         added_mass_infinite: None,
     };
+    let mut pairs = vec![0usize; out.periods.len()];
     for (line, r) in &rows {
         if r.len() < 4 {
             return Err(WamitError::Parse {
@@ -146,9 +228,19 @@ pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitErr
             out.added_mass_infinite.get_or_insert([[0.0; 6]; 6])[i][j] = r[3];
         } else {
             let k = position(&out.periods, per);
+            pairs[k] += 1;
             out.added_mass[k][i][j] = r[3];
             out.damping[k][i][j] = r.get(4).copied().unwrap_or(0.0);
         }
+    }
+    if let Some(k) = pairs.iter().position(|&n| n != pairs[0]) {
+        return Err(WamitError::Incomplete {
+            path: path.to_path_buf(),
+            msg: format!(
+                "period {} s holds {} (i, j) entries where period {} s holds {}: the file is incomplete (cut short or lines removed); rerun WAMIT or copy the file again",
+                out.periods[k], pairs[k], out.periods[0], pairs[0]
+            ),
+        });
     }
     Ok(out)
 }
@@ -157,6 +249,12 @@ pub fn read_added_mass_damping(path: &Path) -> Result<AddedMassDamping, WamitErr
 /// rows with BETA1 = BETA2 are kept, and only modes 1..6: negative modes are WAMIT's alternative
 /// moment definitions and are skipped).
 pub fn read_heading_table(path: &Path, beta_columns: usize) -> Result<HeadingTable, WamitError> {
+    let (table, present) = read_heading_rows(path, beta_columns)?;
+    check_complete(path, &table, &present)?;
+    Ok(table)
+}
+
+fn read_heading_rows(path: &Path, beta_columns: usize) -> Result<(HeadingTable, Presence), WamitError> {
     let rows = read_rows(path)?;
     let need = 2 + beta_columns + 4;
     let mut kept = Vec::new();
@@ -185,17 +283,23 @@ pub fn read_heading_table(path: &Path, beta_columns: usize) -> Result<HeadingTab
     let periods = sorted_unique(kept.iter().map(|k| k.0).filter(|&p| p > 0.0).collect());
     let headings = sorted_unique(kept.iter().map(|k| k.1).collect());
     let mut values = vec![vec![[[0.0; 2]; 6]; headings.len()]; periods.len()];
+    let mut present = vec![vec![0u8; headings.len()]; periods.len()];
     for (per, beta, m, c) in kept {
         if per <= 0.0 {
             continue;
         }
-        values[position(&periods, per)][position(&headings, beta)][m] = c;
+        let (pi, hi) = (position(&periods, per), position(&headings, beta));
+        values[pi][hi][m] = c;
+        present[pi][hi] |= 1 << m;
     }
-    Ok(HeadingTable {
-        periods,
-        headings,
-        values,
-    })
+    Ok((
+        HeadingTable {
+            periods,
+            headings,
+            values,
+        },
+        present,
+    ))
 }
 
 /// Read a `.hst` file.
@@ -241,20 +345,39 @@ impl WamitDatabase {
         };
         let file = |ext: &str| dir.join(format!("{stem}.{ext}"));
         let drift_path = if file("9").exists() { file("9") } else { file("8") };
+        let radiation = read_added_mass_damping(&file("1"))?;
+        if radiation.periods.is_empty() {
+            return Err(WamitError::Incomplete {
+                path: file("1"),
+                msg: "holds no finite-period rows (empty or cut short); rerun WAMIT or copy the file again".into(),
+            });
+        }
+        let raos = read_heading_table(&file("4"), 1)?;
+        same_grid(&file("4"), "periods", &raos.periods, &file("1"), &radiation.periods)?;
+        let excitation = if file("3").exists() {
+            let t = read_heading_table(&file("3"), 1)?;
+            same_grid(&file("3"), "periods", &t.periods, &file("4"), &raos.periods)?;
+            same_grid(&file("3"), "headings", &t.headings, &file("4"), &raos.headings)?;
+            Some(t)
+        } else {
+            None
+        };
+        let drift = read_heading_table(&drift_path, 2)?;
+        same_grid(&drift_path, "periods", &drift.periods, &file("4"), &raos.periods)?;
+        same_grid(&drift_path, "headings", &drift.headings, &file("4"), &raos.headings)?;
+        let mut files = vec![file("1"), file("4"), drift_path];
+        files.extend(["3", "hst"].iter().map(|e| file(e)).filter(|p| p.exists()));
         Ok(Self {
-            radiation: read_added_mass_damping(&file("1"))?,
-            excitation: if file("3").exists() {
-                Some(read_heading_table(&file("3"), 1)?)
-            } else {
-                None
-            },
-            raos: read_heading_table(&file("4"), 1)?,
-            drift: read_heading_table(&drift_path, 2)?,
+            radiation,
+            excitation,
+            raos,
+            drift,
             hydrostatics: if file("hst").exists() {
                 Some(read_hydrostatics(&file("hst"))?)
             } else {
                 None
             },
+            files,
             dir: dir.to_path_buf(),
             stem,
         })

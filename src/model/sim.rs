@@ -25,7 +25,7 @@ use super::synthesis::{signal, synthesise, Harmonics, SIGNALS};
 use super::thrusters::{wrap, ThrustLoss, Thruster, ThrusterState};
 use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
 use super::{Condition, Holding, Settings, Synthesis, Vessel};
-use crate::outcome::Outcome;
+use crate::outcome::{Outcome, DIVERGED_HEADING_RAD, DIVERGED_POSITION_M};
 use crate::rng::{draw, uniform_open, Stream};
 
 /// A time series of one run, for plots and for fitting decay tests, recorded every
@@ -759,6 +759,14 @@ pub fn simulate(
         eta[0] += dt * v[0];
         eta[1] += dt * v[1];
         eta[2] += dt * nu[2];
+        // Divergence (docs/physics.md section 13): stop, and report every statistic as NaN.
+        if !(eta[0].abs() < DIVERGED_POSITION_M
+            && eta[1].abs() < DIVERGED_POSITION_M
+            && eta[2].abs() < DIVERGED_HEADING_RAD
+            && nu.iter().all(|v| v.is_finite()))
+        {
+            return Outcome::diverged(t + dt);
+        }
 
         if let Some(tr) = trace
             .as_deref_mut()

@@ -3,12 +3,17 @@
 //! stopped), then write `realisations.csv`, the summaries and `manifest.toml` atomically. Library
 //! code here never prints: what happens is reported to a [`Monitor`].
 
+pub mod merge;
+pub mod shard;
 pub mod store;
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::backend::Backend;
 use crate::campaign::Campaign;
@@ -17,13 +22,50 @@ use crate::outcome::Outcome;
 use crate::report;
 use crate::scenario::Scenario;
 use crate::summary::{exporters, summarise, Summary};
+pub use shard::Shard;
 use store::{fingerprint, write_atomic, PartialFile};
 
 pub struct RunOptions {
     pub out: PathBuf,
     pub seeds: Option<u32>,
-    /// Discard partial results of an earlier, interrupted run instead of resuming.
+    /// Discard partial results of an earlier, interrupted run (and finished results of another
+    /// campaign) in `out` instead of resuming or refusing.
     pub fresh: bool,
+    /// Run only this shard of the matrix, into `out/shard-I-of-N` (merge with [`merge::merge`]).
+    pub shard: Option<Shard>,
+    /// Set (by a signal handler) to stop after the batch in flight is on disk.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Batches are sized to take about this long (s), so a kill loses at most about this much
+    /// work; the backend's preferred batch is the most.
+    pub commit_seconds: f64,
+}
+
+impl RunOptions {
+    /// Defaults: the campaign's seeds, resume, the whole matrix, batches of about 10 s.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        Self {
+            out: out.into(),
+            seeds: None,
+            fresh: false,
+            shard: None,
+            stop: None,
+            commit_seconds: 10.0,
+        }
+    }
+
+    /// The folder this run writes: `out`, or the shard's folder inside it.
+    pub fn folder(&self) -> PathBuf {
+        self.shard.map_or(self.out.clone(), |s| s.folder(&self.out))
+    }
+}
+
+/// The run stopped on request (SIGINT/SIGTERM) with its finished work on disk.
+#[derive(Debug, thiserror::Error)]
+#[error("stopped: {kept} of {total} realisations are finished and kept in {}; rerun the same command to resume", .partial.display())]
+pub struct Interrupted {
+    pub kept: usize,
+    pub total: usize,
+    pub partial: PathBuf,
 }
 
 /// What a run is about to do.
@@ -32,9 +74,11 @@ pub struct RunPlan {
     pub name: String,
     pub cases: usize,
     pub seeds: u32,
+    /// Realisations this run (or shard) holds, and how many of them are already finished.
     pub realisations: usize,
     pub resumed: usize,
     pub backend: String,
+    pub shard: Option<Shard>,
 }
 
 /// What a run did.
@@ -60,7 +104,8 @@ pub struct Silent;
 impl Monitor for Silent {}
 
 /// The inputs a run's results depend on, beyond the scenario: named source texts (campaign
-/// file, vessel file...) that go into the fingerprint and the manifest.
+/// file, vessel file, one line per data file with its content hash) that go into the
+/// fingerprint and the manifest.
 #[derive(Clone, Debug)]
 pub struct Sources {
     pub origin: String,
@@ -68,45 +113,126 @@ pub struct Sources {
 }
 
 impl Campaign {
-    /// The campaign's source texts.
+    /// The campaign's source texts, and the content hash of every data file it read.
     pub fn sources(&self) -> Sources {
+        let mut texts = vec![
+            ("campaign_file".into(), self.text.clone()),
+            ("vessel_file".into(), self.vessel_text.clone()),
+        ];
+        for (f, hash) in &self.data_files {
+            let name = f
+                .file_name()
+                .map_or(f.display().to_string(), |n| n.to_string_lossy().into());
+            texts.push((format!("data:{name}"), hash.clone()));
+        }
         Sources {
-            origin: self.path.display().to_string(),
-            texts: vec![
-                ("campaign_file".into(), self.text.clone()),
-                ("vessel_file".into(), self.vessel_text.clone()),
-            ],
+            origin: std::fs::canonicalize(&self.path)
+                .unwrap_or(self.path.clone())
+                .display()
+                .to_string(),
+            texts,
         }
     }
 }
 
-#[derive(Serialize)]
-struct Manifest<'a> {
-    dpmc_version: &'a str,
-    campaign_name: &'a str,
-    campaign_path: &'a str,
-    campaign_hash: &'a str,
-    backend: String,
-    seeds_per_condition: u32,
+/// `manifest.toml`: what a finished run (or shard) was, read back by `merge` and by the output
+/// folder check.
+#[derive(Serialize, Deserialize, Clone, Debug)]
+pub struct Manifest {
+    pub dpmc_version: String,
+    pub campaign_name: String,
+    /// The campaign file (absolute where it could be resolved).
+    pub campaign_path: String,
+    pub campaign_hash: String,
+    pub backend: String,
+    pub seeds_per_condition: u32,
     /// With `--target-ci`: the seeds each condition used (in matrix order), and the target.
-    seeds_by_condition: Option<Vec<u32>>,
-    target_ci: Option<(f64, Vec<String>)>,
-    conditions: usize,
-    realisations: usize,
-    resumed_realisations: usize,
-    wall_seconds: f64,
-    steps_per_realisation: u64,
-    realisation_steps_per_second: f64,
-    finished_unix_s: u64,
-    sources: std::collections::BTreeMap<&'a str, &'a str>,
+    pub seeds_by_condition: Option<Vec<u32>>,
+    pub target_ci: Option<(f64, Vec<String>)>,
+    /// `I/N` for a shard; absent for a whole run.
+    #[serde(default)]
+    pub shard: Option<String>,
+    pub conditions: usize,
+    /// Realisations in this output, and in the whole matrix.
+    pub realisations: usize,
+    #[serde(default)]
+    pub matrix_realisations: usize,
+    /// Realisations that diverged (kept in realisations.csv with NaN, out of the statistics).
+    #[serde(default)]
+    pub diverged_realisations: usize,
+    pub resumed_realisations: usize,
+    pub wall_seconds: f64,
+    pub steps_per_realisation: u64,
+    pub realisation_steps_per_second: f64,
+    /// Backend faults met and what was done about them (retries, CPU fallback).
+    #[serde(default)]
+    pub backend_events: Vec<String>,
+    pub finished_unix_s: u64,
+    pub sources: BTreeMap<String, String>,
 }
 
-fn run_fingerprint(sources: &Sources, seeds: u32) -> String {
+impl Manifest {
+    pub const NAME: &'static str = "manifest.toml";
+
+    /// The manifest in `dir`, if there is one.
+    pub fn read(dir: &Path) -> anyhow::Result<Option<Self>> {
+        let path = dir.join(Self::NAME);
+        match std::fs::read_to_string(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", path.display())),
+            Ok(text) => toml::from_str(&text).map(Some).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: not a dpmc manifest ({e}); remove the folder or choose another --out",
+                    path.display()
+                )
+            }),
+        }
+    }
+}
+
+fn run_fingerprint(sources: &Sources, seeds: u32, shard: Option<Shard>) -> String {
     let mut parts: Vec<&[u8]> = sources.texts.iter().map(|(_, t)| t.as_bytes()).collect();
     let seed_bytes = seeds.to_le_bytes();
     parts.push(&seed_bytes);
     parts.push(env!("CARGO_PKG_VERSION").as_bytes());
+    let shard_text = shard.map(|s| s.to_string()).unwrap_or_default();
+    if shard.is_some() {
+        parts.push(shard_text.as_bytes());
+    }
     format!("{:016x}", fingerprint(&parts))
+}
+
+/// Refuse to write into a folder holding the finished results of another campaign (unless
+/// `fresh`): a second campaign run without `--out` must not overwrite the first one's results.
+fn check_out_folder(dir: &Path, name: &str, origin: &str, fresh: bool) -> anyhow::Result<()> {
+    if fresh {
+        return Ok(());
+    }
+    let Some(m) = Manifest::read(dir)? else { return Ok(()) };
+    if m.campaign_name != name || m.campaign_path != origin {
+        anyhow::bail!(
+            "{} holds the finished results of campaign `{}` ({}); this is campaign `{name}` ({origin}). Choose another --out (the default is results/<campaign name>), or rerun with --fresh to replace them",
+            dir.display(),
+            m.campaign_name,
+            m.campaign_path
+        );
+    }
+    Ok(())
+}
+
+/// The default output folder of a campaign: `results/<campaign name>`.
+pub fn default_out(campaign_name: &str) -> PathBuf {
+    let safe: String = campaign_name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    Path::new("results").join(if safe.is_empty() { "campaign".into() } else { safe })
 }
 
 /// Run a campaign file's scenario and write the outputs.
@@ -185,6 +311,11 @@ pub fn run_to_target(
                 .join(", ")
         );
     }
+    if opts.shard.is_some() {
+        anyhow::bail!(
+            "--target-ci cannot run as shards: the seeds a condition needs are decided over all of its seeds. Run the target once without --shard, then shard a run with that many --seeds"
+        );
+    }
     let matrix = campaign.realisations(cap)?;
     let mut sources = campaign.sources();
     sources.texts.push((
@@ -232,8 +363,14 @@ fn run_rounds(
     monitor: &dyn Monitor,
     target: Option<&Target>,
 ) -> anyhow::Result<RunReport> {
-    let hash = run_fingerprint(sources, seeds);
-    let (mut partial, mut done) = PartialFile::open(&opts.out, &hash, scenario, matrix, opts.fresh)?;
+    let dir = opts.folder();
+    check_out_folder(&dir, &scenario.name, &sources.origin, opts.fresh)?;
+    let hash = run_fingerprint(sources, seeds, opts.shard);
+    let mine: Vec<Realisation> = match opts.shard {
+        Some(s) => matrix.iter().filter(|r| s.holds(r)).copied().collect(),
+        None => matrix.to_vec(),
+    };
+    let (mut partial, mut done) = PartialFile::open(&dir, &hash, &sources.texts, scenario, matrix, opts.fresh)?;
     let resumed = done.len();
     let mut finished = vec![false; matrix.len()];
     for (r, _) in &done {
@@ -242,8 +379,7 @@ fn run_rounds(
     // Seeds in use per case: all of them, or a target's first look (grown round by round).
     let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
     let todo_of = |active: &[u32], finished: &[bool]| -> Vec<Realisation> {
-        matrix
-            .iter()
+        mine.iter()
             .filter(|r| !finished[r.index as usize] && r.seed < active[r.condition])
             .copied()
             .collect()
@@ -253,14 +389,29 @@ fn run_rounds(
         name: scenario.name.clone(),
         cases: scenario.cases.len(),
         seeds,
-        realisations: matrix.len(),
+        realisations: mine.len(),
         resumed,
         backend: backend.describe(),
+        shard: opts.shard,
     });
     let start = Instant::now();
     let mut computed = 0usize;
+    let most = backend.preferred_batch().max(1);
+    // The first batch is small, so that its timing sizes the rest.
+    let mut size = most.min(most.div_ceil(16).max(16));
     loop {
-        for batch in todo.chunks(backend.preferred_batch().max(1)) {
+        let mut pos = 0;
+        while pos < todo.len() {
+            if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
+                return Err(Interrupted {
+                    kept: done.len(),
+                    total: mine.len(),
+                    partial: partial.path.clone(),
+                }
+                .into());
+            }
+            let batch = &todo[pos..(pos + size).min(todo.len())];
+            let t0 = Instant::now();
             let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n))?;
             let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
             for (r, _) in &rows {
@@ -269,6 +420,9 @@ fn run_rounds(
             partial.append(scenario, &rows)?;
             computed += rows.len();
             done.extend(rows);
+            pos += batch.len();
+            let per_second = batch.len() as f64 / t0.elapsed().as_secs_f64().max(1e-6);
+            size = ((per_second * opts.commit_seconds) as usize).clamp(1, most);
         }
         let Some(t) = target else { break };
         // Judged on the seeds in use only, so a resumed run decides as a clean one.
@@ -293,47 +447,34 @@ fn run_rounds(
     // Only the seeds in use count (a resumed target run may hold more of some case).
     done.retain(|(r, _)| r.seed < active[r.condition]);
     let wall = start.elapsed().as_secs_f64();
-    done.sort_by_key(|(r, _)| r.index);
-    write_atomic(
-        &opts.out.join("realisations.csv"),
-        &report::realisations_csv(scenario, &done)?,
-    )?;
-    let summary = summarise(scenario, &done);
-    for e in exporters() {
-        write_atomic(&opts.out.join(e.file_name()), &e.export(&summary)?)?;
-    }
-    crate::design_report::write(scenario, &summary, &opts.out)?;
-    let sweep = crate::sweep::points_of(scenario);
-    if !sweep.is_empty() {
-        crate::sweep::write(&summary, &sweep, &opts.out)?;
-    }
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
     let manifest = Manifest {
-        dpmc_version: env!("CARGO_PKG_VERSION"),
-        campaign_name: &scenario.name,
-        campaign_path: &sources.origin,
-        campaign_hash: &hash,
+        dpmc_version: env!("CARGO_PKG_VERSION").into(),
+        campaign_name: scenario.name.clone(),
+        campaign_path: sources.origin.clone(),
+        campaign_hash: hash,
         backend: backend.describe(),
         seeds_per_condition: seeds,
         seeds_by_condition: target.map(|_| active.clone()),
         target_ci: target.map(|t| (t.rel, t.stats.clone())),
+        shard: opts.shard.map(|s| s.to_string()),
         conditions: scenario.cases.len(),
         realisations: done.len(),
+        matrix_realisations: matrix.len(),
+        diverged_realisations: 0,
         resumed_realisations: resumed,
         wall_seconds: wall,
         steps_per_realisation: steps,
         realisation_steps_per_second: rate,
-        finished_unix_s: std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_secs())
-            .unwrap_or(0),
-        sources: sources.texts.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+        backend_events: backend.events(),
+        finished_unix_s: 0,
+        sources: sources.texts.iter().cloned().collect(),
     };
-    write_atomic(&opts.out.join("manifest.toml"), toml::to_string(&manifest)?.as_bytes())?;
+    let summary = write_outputs(scenario, &mut done, &dir, manifest)?;
     partial.remove()?;
     let report = RunReport {
-        out: opts.out.clone(),
+        out: dir,
         computed,
         resumed,
         wall_seconds: wall,
@@ -342,4 +483,44 @@ fn run_rounds(
     };
     monitor.finished(&report);
     Ok(report)
+}
+
+/// Write a finished run's outputs into `dir`: `realisations.csv` (every row, in matrix order),
+/// and, for a whole run (not a shard), the summaries, `diverged.csv`, the report and plots, and
+/// the sweep tables; `manifest.toml` last, so its presence means the rest is complete.
+pub(crate) fn write_outputs(
+    scenario: &Scenario,
+    rows: &mut [(Realisation, Outcome)],
+    dir: &Path,
+    mut manifest: Manifest,
+) -> anyhow::Result<Summary> {
+    rows.sort_by_key(|(r, _)| r.index);
+    write_atomic(
+        &dir.join("realisations.csv"),
+        &report::realisations_csv(scenario, rows)?,
+    )?;
+    let summary = summarise(scenario, rows);
+    if manifest.shard.is_none() {
+        for e in exporters() {
+            write_atomic(&dir.join(e.file_name()), &e.export(&summary)?)?;
+        }
+        let diverged = dir.join("diverged.csv");
+        if !summary.diverged.is_empty() {
+            write_atomic(&diverged, &crate::summary::diverged_csv(&summary)?)?;
+        } else if diverged.exists() {
+            std::fs::remove_file(&diverged)?;
+        }
+        crate::design_report::write(scenario, &summary, dir)?;
+        let sweep = crate::sweep::points_of(scenario);
+        if !sweep.is_empty() {
+            crate::sweep::write(&summary, &sweep, dir)?;
+        }
+    }
+    manifest.diverged_realisations = summary.diverged.len();
+    manifest.finished_unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    write_atomic(&dir.join(Manifest::NAME), toml::to_string(&manifest)?.as_bytes())?;
+    Ok(summary)
 }

@@ -1,8 +1,9 @@
 //! The run store: what a run keeps on disk, and how it survives interruption.
-//! - `realisations.partial.csv`: a `# dpmc partial <fingerprint>` line, the header, then one row
-//!   per finished realisation, appended and fsync'd after each batch. A rerun with the same
+//! - `realisations.partial.csv`: a `# dpmc partial <fingerprint>` line, one `# source <name>
+//!   <hash>` line per input (campaign, vessel, each data file), the header, then one row per
+//!   finished realisation, appended and fsync'd after each batch. A rerun with the same
 //!   fingerprint resumes from it (a row cut short by a kill is dropped and recomputed); a
-//!   different fingerprint is refused.
+//!   different fingerprint is refused, naming the inputs that changed.
 //! - Final files are written atomically (temporary file, fsync, rename).
 
 use std::io::Write;
@@ -52,6 +53,7 @@ impl PartialFile {
     pub fn open(
         dir: &Path,
         fingerprint: &str,
+        inputs: &[(String, String)],
         scenario: &Scenario,
         matrix: &[Realisation],
         fresh: bool,
@@ -59,11 +61,14 @@ impl PartialFile {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
         let path = dir.join(Self::NAME);
         let done = if path.exists() && !fresh {
-            read_partial(&path, fingerprint, matrix)?
+            read_partial(&path, fingerprint, inputs, matrix)?
         } else {
             Vec::new()
         };
         let mut bytes = format!("# dpmc partial {fingerprint}\n").into_bytes();
+        for (name, text) in inputs {
+            bytes.extend(format!("# source {} {:016x}\n", name.replace(' ', "_"), fingerprint_of(text)).bytes());
+        }
         bytes.extend(report::realisations_csv(scenario, &done)?);
         write_atomic(&path, &bytes)?;
         let file = std::fs::OpenOptions::new().append(true).open(&path)?;
@@ -87,21 +92,58 @@ impl PartialFile {
     }
 }
 
+/// The fingerprint of one input's text.
+pub fn fingerprint_of(text: &str) -> u64 {
+    fingerprint(&[text.as_bytes()])
+}
+
 /// Rows already finished by an interrupted run with the same fingerprint, parsed back by column
 /// name through `outcome::columns`.
-fn read_partial(path: &Path, fingerprint: &str, matrix: &[Realisation]) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
-    let mut text = std::fs::read_to_string(path)?;
+fn read_partial(
+    path: &Path,
+    fingerprint: &str,
+    inputs: &[(String, String)],
+    matrix: &[Realisation],
+) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
+    let mut text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     // A row cut short by an interruption is dropped and recomputed.
     if !text.ends_with('\n') {
         text.truncate(text.rfind('\n').map_or(0, |i| i + 1));
     }
     let first = text.lines().next().unwrap_or("");
     if first.trim() != format!("# dpmc partial {fingerprint}") {
+        // Name the inputs whose hash changed, where the file records them.
+        let stored: Vec<(&str, &str)> = text
+            .lines()
+            .take_while(|l| l.starts_with('#'))
+            .filter_map(|l| l.strip_prefix("# source ")?.split_once(' '))
+            .collect();
+        let changed: Vec<String> = inputs
+            .iter()
+            .filter(|(name, t)| {
+                stored
+                    .iter()
+                    .find(|(n, _)| *n == name.replace(' ', "_"))
+                    .is_none_or(|(_, h)| *h != format!("{:016x}", fingerprint_of(t)))
+            })
+            .map(|(name, _)| name.clone())
+            .collect();
+        let what = if stored.is_empty() || changed.is_empty() {
+            "a different campaign, seed count, shard or dpmc version".to_string()
+        } else {
+            format!("inputs that have changed since ({})", changed.join(", "))
+        };
         bail!(
-            "{} holds partial results of a different campaign, seed count or dpmc version; rerun with --fresh to discard them, or choose another --out",
+            "{} holds partial results of {what}; resuming would mix old and new results. Rerun with --fresh to discard them, or choose another --out",
             path.display()
         );
     }
+    rows_of_csv(&text, matrix)
+}
+
+/// Rows of a realisations table (`realisations.csv` or a partial file; `#` lines skipped) whose
+/// index is in `matrix`, parsed back by column name. Rows cut short are skipped.
+pub fn rows_of_csv(text: &str, matrix: &[Realisation]) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .flexible(true)

@@ -1,0 +1,252 @@
+//! `dpmc merge`: combine the shards of one campaign (`run --shard I/N`) into the outputs of a
+//! single run. Shards are checked before anything is written: same dpmc version, campaign,
+//! seeds, shard count and inputs (campaign, vessel and data-file hashes), every shard 1..N
+//! present exactly once and finished, and each holding exactly its own realisations. The merged
+//! `realisations.csv` is identical to a single run's, and so are the summaries.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+
+use super::{write_outputs, Manifest, Shard, Sources};
+use crate::campaign::Campaign;
+use crate::summary::Summary;
+
+/// What a merge did.
+#[derive(Debug)]
+pub struct Merged {
+    pub out: PathBuf,
+    pub shards: usize,
+    pub realisations: usize,
+    pub summary: Summary,
+}
+
+/// A finished shard on disk.
+struct ShardDir {
+    dir: PathBuf,
+    shard: Shard,
+    manifest: Manifest,
+}
+
+/// The shard folders named by `args`: each is a shard's folder, or a run's `--out` holding
+/// `shard-I-of-N` folders.
+fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut dirs = Vec::new();
+    for a in args {
+        if !a.is_dir() {
+            bail!(
+                "{}: no such folder; give shard folders or the --out of a sharded run",
+                a.display()
+            );
+        }
+        if a.join(Manifest::NAME).exists() || a.join(super::store::PartialFile::NAME).exists() {
+            dirs.push(a.clone());
+            continue;
+        }
+        let mut inside: Vec<PathBuf> = std::fs::read_dir(a)
+            .with_context(|| format!("cannot list {}", a.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir() && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("shard-")))
+            .collect();
+        if inside.is_empty() {
+            bail!(
+                "{} holds no shard: neither a manifest.toml nor shard-I-of-N folders; give the --out of `dpmc run --shard`",
+                a.display()
+            );
+        }
+        inside.sort();
+        dirs.extend(inside);
+    }
+    Ok(dirs)
+}
+
+fn read_shard(dir: &Path) -> anyhow::Result<ShardDir> {
+    let Some(manifest) = Manifest::read(dir)? else {
+        let partial = dir.join(super::store::PartialFile::NAME);
+        let rows = std::fs::read_to_string(&partial)
+            .map(|t| t.lines().filter(|l| !l.starts_with('#')).count().saturating_sub(1))
+            .unwrap_or(0);
+        bail!(
+            "{} has not finished (no manifest.toml; {rows} realisations in {}): rerun its `dpmc run ... --shard` command to resume it, then merge",
+            dir.display(),
+            super::store::PartialFile::NAME
+        );
+    };
+    let Some(text) = manifest.shard.clone() else {
+        bail!(
+            "{} holds a whole run of `{}`, not a shard; merge the folders written by `dpmc run --shard`",
+            dir.display(),
+            manifest.campaign_name
+        );
+    };
+    let shard =
+        Shard::parse(&text, &|_| None).with_context(|| format!("{}: manifest shard `{text}`", dir.display()))?;
+    Ok(ShardDir {
+        dir: dir.to_path_buf(),
+        shard,
+        manifest,
+    })
+}
+
+/// The first difference between two shards' manifests that forbids merging them.
+fn mismatch(a: &ShardDir, b: &ShardDir) -> Option<String> {
+    let (ma, mb) = (&a.manifest, &b.manifest);
+    let differ = |what: &str, x: &str, y: &str| {
+        Some(format!(
+            "{what} differ: {} has {x}, {} has {y}",
+            a.dir.display(),
+            b.dir.display()
+        ))
+    };
+    if ma.dpmc_version != mb.dpmc_version {
+        return differ("dpmc versions", &ma.dpmc_version, &mb.dpmc_version);
+    }
+    if ma.campaign_name != mb.campaign_name {
+        return differ("campaigns", &ma.campaign_name, &mb.campaign_name);
+    }
+    if ma.seeds_per_condition != mb.seeds_per_condition {
+        return differ(
+            "seeds per condition",
+            &ma.seeds_per_condition.to_string(),
+            &mb.seeds_per_condition.to_string(),
+        );
+    }
+    if a.shard.count != b.shard.count {
+        return differ("shard counts", &a.shard.count.to_string(), &b.shard.count.to_string());
+    }
+    sources_mismatch(&ma.sources, &mb.sources).map(|key| {
+        format!(
+            "inputs differ: `{key}` of {} is not that of {} (a campaign, vessel or data file changed between shards)",
+            a.dir.display(),
+            b.dir.display()
+        )
+    })
+}
+
+/// The first source (input) that differs between two manifests.
+fn sources_mismatch(a: &BTreeMap<String, String>, b: &BTreeMap<String, String>) -> Option<String> {
+    a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
+}
+
+/// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`.
+/// `campaign` must be the campaign the shards ran (with the same effects); it is checked against
+/// the inputs the shards recorded.
+pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Result<Merged> {
+    let shards = shard_dirs(args)?
+        .iter()
+        .map(|d| read_shard(d))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let first = &shards[0];
+    for s in &shards[1..] {
+        if let Some(why) = mismatch(first, s) {
+            bail!("cannot merge: {why}");
+        }
+    }
+    let n = first.shard.count;
+    let mut by_index: BTreeMap<u32, &ShardDir> = BTreeMap::new();
+    for s in &shards {
+        if let Some(other) = by_index.insert(s.shard.index, s) {
+            bail!(
+                "cannot merge: shard {} is given twice ({} and {}); give each shard once",
+                s.shard,
+                other.dir.display(),
+                s.dir.display()
+            );
+        }
+    }
+    let missing: Vec<String> = (1..=n)
+        .filter(|i| !by_index.contains_key(i))
+        .map(|i| format!("{i}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        let parent = first.dir.parent().unwrap_or(Path::new("."));
+        bail!(
+            "cannot merge: shard(s) {} missing (expected e.g. {}); run them (or resubmit the failed array tasks), then merge",
+            missing.join(", "),
+            Shard::new(missing[0].split('/').next().unwrap().parse()?, n)?
+                .folder(parent)
+                .display()
+        );
+    }
+    // The campaign given is the one the shards ran.
+    let sources: Sources = campaign.sources();
+    let given: BTreeMap<String, String> = sources.texts.iter().cloned().collect();
+    if let Some(key) = sources_mismatch(&given, &first.manifest.sources) {
+        bail!(
+            "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and --effect flags the shards ran with",
+            campaign.path.display(),
+            first.dir.join(Manifest::NAME).display()
+        );
+    }
+    let seeds = first.manifest.seeds_per_condition;
+    let matrix = campaign.realisations(seeds)?;
+    let mut rows = Vec::with_capacity(matrix.len());
+    let mut wall = 0.0;
+    let mut backends: Vec<String> = Vec::new();
+    let mut events = Vec::new();
+    for s in by_index.values() {
+        let path = s.dir.join("realisations.csv");
+        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let got = super::store::rows_of_csv(&text, &matrix).with_context(|| format!("{}", path.display()))?;
+        let want = matrix.iter().filter(|r| s.shard.holds(r)).count();
+        if let Some((r, _)) = got.iter().find(|(r, _)| !s.shard.holds(r)) {
+            bail!(
+                "cannot merge: {} holds realisation {} which belongs to another shard; rerun shard {} with --fresh",
+                path.display(),
+                r.index,
+                s.shard
+            );
+        }
+        if got.len() != want {
+            bail!(
+                "cannot merge: {} holds {} of the {want} realisations of shard {}; rerun it with --fresh",
+                path.display(),
+                got.len(),
+                s.shard
+            );
+        }
+        rows.extend(got);
+        wall += s.manifest.wall_seconds;
+        if !backends.contains(&s.manifest.backend) {
+            backends.push(s.manifest.backend.clone());
+        }
+        events.extend(
+            s.manifest
+                .backend_events
+                .iter()
+                .map(|e| format!("shard {}: {e}", s.shard)),
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let m = &first.manifest;
+    let manifest = Manifest {
+        dpmc_version: m.dpmc_version.clone(),
+        campaign_name: m.campaign_name.clone(),
+        campaign_path: sources.origin.clone(),
+        campaign_hash: super::run_fingerprint(&sources, seeds, None),
+        backend: format!("merged from {n} shards ({})", backends.join("; ")),
+        seeds_per_condition: seeds,
+        seeds_by_condition: None,
+        target_ci: None,
+        shard: None,
+        conditions: m.conditions,
+        realisations: rows.len(),
+        matrix_realisations: matrix.len(),
+        diverged_realisations: 0,
+        resumed_realisations: 0,
+        wall_seconds: wall,
+        steps_per_realisation: m.steps_per_realisation,
+        realisation_steps_per_second: rows.len() as f64 * m.steps_per_realisation as f64 / wall.max(1e-9),
+        backend_events: events,
+        finished_unix_s: 0,
+        sources: given,
+    };
+    let summary = write_outputs(&campaign.scenario, &mut rows, out, manifest)?;
+    Ok(Merged {
+        out: out.to_path_buf(),
+        shards: shards.len(),
+        realisations: rows.len(),
+        summary,
+    })
+}

@@ -1,0 +1,389 @@
+//! The bad-input gate (issue 7): every bad file below is refused by `dpmc check` AND by `dpmc run`
+//! before anything is written, with an error that names the file, the key (or line) and the fix,
+//! saying each thing once. Property-based fuzzing of the campaign parser and the WAMIT reader
+//! checks that no input panics. A realisation that diverges anyway is kept out of the statistics.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use proptest::prelude::*;
+
+fn dpmc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dpmc"))
+}
+
+fn good(vessel: &Path) -> String {
+    format!(
+        "vessel = {:?}\nmethods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n\
+         [campaign]\nname = \"bad\"\nseed = 7\nseeds = 2\nscale = \"model\"\nlambda = 40.0\ng = 9.808\n\
+         [time]\ndt_s = 0.05\nduration_s = 20.0\nwarmup_s = 5.0\n\
+         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n\
+         [[environment]]\nname = \"beam\"\nwind = {{ label = \"beam\", speed_mps = 1.79, direction_deg = 90.0 }}\n",
+        vessel.display().to_string()
+    )
+}
+
+/// A copy of the vessel file and its WAMIT folder, for cases that break a data file.
+fn vessel_copy(dir: &Path) -> PathBuf {
+    let wamit = dir.join("wamit/mss-fpso");
+    std::fs::create_dir_all(&wamit).unwrap();
+    for e in std::fs::read_dir(common::repo().join("data/wamit/mss-fpso")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, wamit.join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("vessels")).unwrap();
+    let v = dir.join("vessels/drillship.toml");
+    std::fs::copy(common::vessel_path(), &v).unwrap();
+    v
+}
+
+/// `good` with `from` replaced by `to` (which must occur).
+fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "`{from}` not in the campaign");
+    text.replacen(from, to, 1)
+}
+
+/// Both `check` and `run` refuse `campaign` with exit status 2; every `needles` is in the error,
+/// no sentence of it is said twice, and `run` wrote no results.
+fn refused(campaign: &Path, needles: &[&str]) {
+    let out = campaign.with_extension("out");
+    for args in [
+        vec!["check", campaign.to_str().unwrap()],
+        vec![
+            "run",
+            campaign.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ] {
+        let o = dpmc().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+        }
+        // Said twice: the same clause (between ": " or ". ", paths aside) appears again.
+        let sentences: Vec<&str> = err
+            .split(": ")
+            .flat_map(|s| s.split(". "))
+            .map(str::trim)
+            .filter(|s| s.len() > 12 && !s.contains('/'))
+            .collect();
+        for (i, s) in sentences.iter().enumerate() {
+            assert!(!sentences[..i].contains(s), "said twice: `{s}` in: {err}");
+        }
+        assert!(!out.join("realisations.csv").exists() && !out.join("realisations.partial.csv").exists());
+    }
+}
+
+#[test]
+fn bad_campaign_files_are_refused_with_the_key_and_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = good(&common::vessel_path());
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "nan-heading",
+            edit(&g, "[45.0, 90.0]", "[nan, 90.0]"),
+            vec!["headings_deg[0]", "NaN", "Fix"],
+        ),
+        (
+            "inf-wind",
+            edit(&g, "speed_mps = 1.79", "speed_mps = inf"),
+            vec!["environment[0].wind.speed_mps", "inf", "Fix"],
+        ),
+        (
+            "nan-wind-direction",
+            edit(&g, "direction_deg = 90.0", "direction_deg = nan"),
+            vec!["wind.direction_deg", "NaN"],
+        ),
+        (
+            "dt-10",
+            edit(&g, "dt_s = 0.05", "dt_s = 10"),
+            vec!["time.dt_s", "peak period", "Fix: use dt_s <="],
+        ),
+        (
+            "dt-0.5",
+            edit(&g, "dt_s = 0.05", "dt_s = 0.5"),
+            vec!["time.dt_s", "peak period"],
+        ),
+        (
+            "band-edge",
+            edit(
+                &edit(&g, "dt_s = 0.05", "dt_s = 0.1"),
+                "components = 60",
+                "components = 60\nomega_max_factor = 8.0",
+            ),
+            vec!["time.dt_s", "shortest wave period", "omega_max_factor"],
+        ),
+        ("dt-1.0", edit(&g, "dt_s = 0.05", "dt_s = 1.0"), vec!["time.dt_s"]),
+        (
+            "short-record",
+            edit(&g, "duration_s = 20.0", "duration_s = 0.01"),
+            vec!["time.duration_s", "records 0 steps", "Fix"],
+        ),
+        (
+            "duplicate-environment",
+            format!("{g}[[environment]]\nname = \"beam\"\n"),
+            vec!["environment[1].name", "`beam`", "Fix"],
+        ),
+        (
+            "duplicate-heading",
+            edit(&g, "[45.0, 90.0]", "[45.0, 45.0]"),
+            vec!["headings_deg[1]", "twice"],
+        ),
+        (
+            "string-number",
+            edit(&g, "hs_m = 0.092", "hs_m = \"0.092\""),
+            vec!["hs_m", "expected f64", "Fix: write a number"],
+        ),
+        (
+            "float-count",
+            edit(&g, "seeds = 2", "seeds = 2.5"),
+            vec!["seeds", "Fix: write a whole number"],
+        ),
+        (
+            "bool-typo",
+            format!("{g}[dp]\nkeepout = \"yes\"\n"),
+            vec!["keepout", "Fix: write true or false"],
+        ),
+        (
+            "unknown-key",
+            edit(&g, "components = 60", "componets = 60"),
+            vec!["componets", "unknown field", "Fix"],
+        ),
+        (
+            "negative-tp",
+            edit(&g, "tp_s = 1.534", "tp_s = -1.0"),
+            vec!["waves.tp_s", "greater than zero"],
+        ),
+        (
+            "zero-seeds",
+            edit(&g, "seeds = 2", "seeds = 0"),
+            vec!["campaign.seeds", "Fix"],
+        ),
+        (
+            "missing-vessel",
+            edit(&g, "drillship-1to40.toml", "nope.toml"),
+            vec!["nope.toml", "cannot read"],
+        ),
+    ];
+    for (name, text, needles) in &cases {
+        let path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let mut n = needles.clone();
+        let file = format!("{name}.toml");
+        if !name.starts_with("missing") {
+            n.push(&file);
+        }
+        refused(&path, &n);
+    }
+}
+
+#[test]
+fn bad_vessel_and_wamit_files_are_refused_with_the_file_and_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let vessel = vessel_copy(d);
+    let wamit = d.join("wamit/mss-fpso");
+    let campaign = d.join("c.toml");
+    std::fs::write(&campaign, good(&vessel)).unwrap();
+    let original =
+        |ext: &str| std::fs::read_to_string(common::repo().join(format!("data/wamit/mss-fpso/fpso.{ext}"))).unwrap();
+    let restore = |ext: &str| std::fs::write(wamit.join(format!("fpso.{ext}")), original(ext)).unwrap();
+    let head = |ext: &str, frac: f64| {
+        let t = original(ext);
+        let n = t.lines().count();
+        t.lines()
+            .take((n as f64 * frac) as usize)
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    };
+    let ok = dpmc().args(["check", campaign.to_str().unwrap()]).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        ("4", String::new(), vec!["fpso.4", "holds no rows", "rerun WAMIT"]),
+        ("4", head("4", 0.5), vec!["fpso.4", "periods", "fpso.1"]),
+        ("4", head("4", 0.499), vec!["fpso.4", "incomplete"]),
+        ("9", head("9", 0.5), vec!["fpso.9", "periods"]),
+        ("1", head("1", 0.7), vec!["fpso.1"]),
+        ("3", head("3", 0.3), vec!["fpso.3"]),
+        (
+            "1",
+            original("1").replacen("1", "x", 1),
+            vec!["fpso.1:1", "not a number"],
+        ),
+        ("4", overflow_first_row(&original("4")), vec!["fpso.4:1", "finite"]),
+    ];
+    for (ext, text, needles) in &cases {
+        std::fs::write(wamit.join(format!("fpso.{ext}")), text).unwrap();
+        let mut n = needles.clone();
+        n.push("hydro.wamit_dir");
+        refused(&campaign, &n);
+        restore(ext);
+    }
+    std::fs::remove_file(wamit.join("fpso.1")).unwrap();
+    refused(&campaign, &["no WAMIT output", "fpso"]);
+    restore("1");
+
+    // The vessel file itself: a non-finite number, a thruster lag the step cannot resolve.
+    let v = std::fs::read_to_string(&vessel).unwrap();
+    std::fs::write(
+        &vessel,
+        v.replacen("rpm_time_constant_s = 0.16", "rpm_time_constant_s = nan", 1),
+    )
+    .unwrap();
+    refused(&campaign, &["drillship.toml", "rpm_time_constant_s", "NaN"]);
+    std::fs::write(
+        &vessel,
+        v.replacen("rpm_time_constant_s = 0.16", "rpm_time_constant_s = 0.06", 1),
+    )
+    .unwrap();
+    refused(&campaign, &["time.dt_s", "rpm time constant", "Fix"]);
+    std::fs::write(&vessel, &v).unwrap();
+}
+
+/// The text with the last number of its first row replaced by one that overflows to infinity.
+fn overflow_first_row(text: &str) -> String {
+    let first = text.lines().next().unwrap();
+    let mut tokens: Vec<&str> = first.split_whitespace().collect();
+    *tokens.last_mut().unwrap() = "1.0E+999";
+    text.replacen(first, &tokens.join(" "), 1)
+}
+
+#[test]
+fn bad_command_lines_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = dir.path().join("c.toml");
+    std::fs::write(&campaign, good(&common::vessel_path())).unwrap();
+    let c = campaign.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["check", c, "--seeds", "0"], "campaign.seeds"),
+        (
+            vec!["run", c, "--backend", "cpu", "--threads", "100000"],
+            "--threads 100000",
+        ),
+        (vec!["run", c, "--shard", "4/3"], "--shard 4/3"),
+        (vec!["run", c, "--shard", "two"], "--shard two"),
+        (
+            vec!["check", "/no/such/campaign.toml"],
+            "cannot read /no/such/campaign.toml",
+        ),
+    ] {
+        let o = dpmc().current_dir(dir.path()).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        // The OS error is said once, not "X: X".
+        assert!(err.matches("No such file or directory").count() <= 1, "{err}");
+    }
+}
+
+/// A realisation that diverges (here: a mooring far too stiff for the step) is reported with its
+/// index, seed and time, and kept out of the statistics; the other cases are untouched.
+#[test]
+fn a_diverging_realisation_is_reported_and_kept_out_of_the_statistics() {
+    use dpmc::model::Holding;
+    let mut c = common::campaign(&format!(
+        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        common::header(3, 0.05, 20.0, 0.0)
+    ));
+    let clean = c.clone();
+    let Holding::Mooring { stiffness } = &mut c.scenario.cases[1].condition.holding else {
+        panic!("case 1 is a mooring")
+    };
+    *stiffness = [1e9, 1e9, 1e9];
+    let out = tempfile::tempdir().unwrap();
+    let cpu = dpmc::backend::cpu::CpuBackend::new(2).unwrap();
+    let r = dpmc::run::run(&c, &cpu, &dpmc::run::RunOptions::new(out.path()), &dpmc::run::Silent).unwrap();
+    let s = &r.summary;
+    assert_eq!(s.diverged.len(), 3, "{:?}", s.diverged);
+    for d in &s.diverged {
+        assert_eq!(d.case, 1);
+        let t = d.time_s.expect("the CPU path records when");
+        assert!(t > 0.0 && t < 20.0, "{t}");
+    }
+    // The diverged case has no statistics; the other is as in a clean run.
+    assert_eq!(s.cases.len(), 1);
+    let reference = dpmc::run::run(
+        &clean,
+        &cpu,
+        &dpmc::run::RunOptions::new(out.path().join("clean")),
+        &dpmc::run::Silent,
+    )
+    .unwrap();
+    assert_eq!(s.cases[0].metrics, reference.summary.cases[0].metrics);
+    let csv = std::fs::read_to_string(out.path().join("diverged.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    let md = std::fs::read_to_string(out.path().join("summary.md")).unwrap();
+    assert!(md.contains("3 realisation(s) diverged"), "{md}");
+    let manifest = std::fs::read_to_string(out.path().join("manifest.toml")).unwrap();
+    assert!(manifest.contains("diverged_realisations = 3"), "{manifest}");
+}
+
+/// TOML-ish fragments the fuzzer splices into a good campaign.
+fn fragment() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just("nan".to_string()),
+        Just("inf".to_string()),
+        Just("-inf".to_string()),
+        Just("1e308".to_string()),
+        Just("-1".to_string()),
+        Just("0".to_string()),
+        Just("\"x\"".to_string()),
+        Just("[]".to_string()),
+        Just("[[environment]]\n".to_string()),
+        Just("\n".to_string()),
+        Just("=".to_string()),
+        Just("{".to_string()),
+        any::<f64>().prop_map(|v| format!("{v:?}")),
+        any::<u32>().prop_map(|v| v.to_string()),
+        "[a-z_\\[\\]=\\.\" 0-9\n]{0,12}",
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Any edit of a good campaign is loaded or refused, never a panic.
+    #[test]
+    fn the_campaign_parser_never_panics(at in 0.0f64..1.0, cut in 0usize..12, frag in fragment()) {
+        let g = good(&common::vessel_path());
+        let mut pos = ((g.len() as f64) * at) as usize;
+        while !g.is_char_boundary(pos) { pos -= 1; }
+        let mut end = (pos + cut).min(g.len());
+        while !g.is_char_boundary(end) { end -= 1; }
+        let text = format!("{}{}{}", &g[..pos], frag, &g[end..]);
+        let _ = dpmc::campaign::Campaign::from_str(&text, &common::repo());
+    }
+
+    /// Any WAMIT-like text is read or refused, never a panic.
+    #[test]
+    fn the_wamit_reader_never_panics(
+        rows in proptest::collection::vec(proptest::collection::vec(prop_oneof![
+            (-2.0f64..400.0).prop_map(|v| format!("{v:.3}")),
+            (0u8..8).prop_map(|v| v.to_string()),
+            Just("NaN".to_string()),
+            Just("1.0D+02".to_string()),
+            Just("x".to_string()),
+        ], 0..10), 0..40)
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let text: String = rows.iter().map(|r| r.join(" ") + "\n").collect();
+        for ext in ["1", "3", "4", "9", "hst"] {
+            std::fs::write(dir.path().join(format!("f.{ext}")), &text).unwrap();
+        }
+        let p = |e: &str| dir.path().join(format!("f.{e}"));
+        let _ = dpmc::hydro::wamit::read_added_mass_damping(&p("1"));
+        let _ = dpmc::hydro::wamit::read_heading_table(&p("4"), 1);
+        let _ = dpmc::hydro::wamit::read_heading_table(&p("9"), 2);
+        let _ = dpmc::hydro::wamit::read_hydrostatics(&p("hst"));
+        let _ = dpmc::hydro::WamitDatabase::load(dir.path(), None);
+    }
+}
