@@ -176,9 +176,7 @@ fn make_backend(choice: BackendChoice, adapter: Option<&str>, threads: usize) ->
             Some(name) => AdapterChoice::Named(name.to_string()),
             None => AdapterChoice::Hardware,
         };
-        Ok(Box::new(GpuBackend {
-            context: GpuContext::new(&pick)?,
-        }))
+        Ok(Box::new(GpuBackend::new(GpuContext::new(&pick)?)))
     };
     match choice {
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new(threads)?)),

@@ -464,3 +464,148 @@ fn gpu_batch_with_cases_of_two_vessels_matches_cpu() {
         compare(a, b, both.max_thrusters(), 30.0, 0.5);
     }
 }
+
+/// GPU faults (issue 7), injected at chosen dispatch attempts: a transient failure is retried on
+/// the GPU; a repeated one falls back to the CPU under `--backend auto` and stops the run with its
+/// finished batches kept under `--backend gpu`; the manifest records what happened.
+#[test]
+fn gpu_faults_are_retried_fall_back_or_stop_with_the_work_kept() {
+    use dpmc::backend::gpu::GpuBackend;
+    use dpmc::backend::WithFallback;
+    use dpmc::run::{run, RunOptions, Silent};
+    if context().is_none() {
+        return;
+    }
+    let body = format!(
+        "methods = [\"dp\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 40\n\
+         [[environment]]\nname = \"beam\"\nwind = {{ speed_mps = 1.79, direction_deg = 90.0 }}\n",
+        common::header(8, 0.05, 30.0, 5.0)
+    );
+    let c = common::campaign(&body);
+    let batch = c.scenario.realisations(8).unwrap();
+    let cpu_rows = CpuBackend::new(2).unwrap().run(&c.scenario, &batch, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let opts = |name: &str| RunOptions {
+        max_batch: Some(4),
+        ..RunOptions::new(dir.path().join(name))
+    };
+    let rows = |name: &str| -> Vec<Outcome> {
+        let text = std::fs::read_to_string(dir.path().join(name).join("realisations.csv")).unwrap();
+        dpmc::run::store::rows_of_csv(&text, &batch)
+            .unwrap()
+            .into_iter()
+            .map(|(_, o)| o)
+            .collect()
+    };
+    let manifest = |name: &str| std::fs::read_to_string(dir.path().join(name).join("manifest.toml")).unwrap();
+
+    // Transient: attempt 2 fails, its retry (attempt 3) succeeds; every row is a GPU row.
+    let gpu = GpuBackend::with_failures(context().unwrap(), vec![2]);
+    run(&c, &gpu, &opts("transient"), &Silent).unwrap();
+    for (a, b) in cpu_rows.iter().zip(rows("transient")) {
+        compare(a, &b, c.scenario.max_thrusters(), 30.0, 0.5);
+    }
+    let m = manifest("transient");
+    assert!(
+        m.contains("injected failure of dispatch 2") && m.contains("retried on the GPU: ok"),
+        "{m}"
+    );
+
+    // Repeated, --backend auto: the batch and the rest run on the CPU, bit-identical to it there.
+    let auto = WithFallback::new(
+        Box::new(GpuBackend::with_failures(context().unwrap(), vec![2, 3])),
+        Box::new(CpuBackend::new(2).unwrap()),
+        Box::new(|_| {}),
+    );
+    run(&c, &auto, &opts("fallback"), &Silent).unwrap();
+    let got = rows("fallback");
+    assert_eq!(got.len(), 16);
+    for (i, (a, b)) in cpu_rows.iter().zip(&got).enumerate() {
+        if i < 4 {
+            compare(a, b, c.scenario.max_thrusters(), 30.0, 0.5);
+        } else {
+            assert_eq!(a, b, "row {i} ran on the CPU");
+        }
+    }
+    let m = manifest("fallback");
+    assert!(
+        m.contains("failed again") && m.contains("the rest of the run on cpu"),
+        "{m}"
+    );
+
+    // Repeated, --backend gpu: the run stops, keeps the first batch, and resumes to the end.
+    let only = GpuBackend::with_failures(context().unwrap(), vec![2, 3]);
+    let e = run(&c, &only, &opts("stopped"), &Silent).unwrap_err().to_string();
+    assert!(
+        e.contains("4 of 16 realisations are finished and kept") && e.contains("rerun"),
+        "{e}"
+    );
+    let healthy = GpuBackend::with_failures(context().unwrap(), vec![]);
+    let report = run(&c, &healthy, &opts("stopped"), &Silent).unwrap();
+    assert_eq!((report.resumed, report.computed), (4, 12));
+    for (a, b) in cpu_rows.iter().zip(rows("stopped")) {
+        compare(a, &b, c.scenario.max_thrusters(), 30.0, 0.5);
+    }
+}
+
+/// A realisation that diverges on the GPU (a mooring far too stiff for the step) comes back
+/// non-finite and is kept out of the statistics, as on the CPU.
+#[test]
+fn a_diverging_realisation_is_detected_on_the_gpu() {
+    use dpmc::model::Holding;
+    let Some(ctx) = context() else { return };
+    let mut c = common::campaign(&format!(
+        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        common::header(2, 0.05, 20.0, 0.0)
+    ))
+    .scenario;
+    let Holding::Mooring { stiffness } = &mut c.cases[1].condition.holding else {
+        panic!()
+    };
+    *stiffness = [1e9, 1e9, 1e9];
+    let batch = c.realisations(2).unwrap();
+    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let rows: Vec<_> = batch.iter().copied().zip(gpu).collect();
+    let s = dpmc::summary::summarise(&c, &rows);
+    assert_eq!(
+        s.diverged.iter().map(|d| d.case).collect::<Vec<_>>(),
+        vec![1, 1],
+        "{:?}",
+        s.diverged
+    );
+    assert_eq!(s.cases.len(), 1);
+}
+
+/// The GPU path commits in bounded batches (issue 7: a run of 4,096-realisation batches killed
+/// before its first batch ended kept nothing): the first batch is at most 256 realisations and
+/// later ones are sized to `commit_seconds` of work.
+#[test]
+fn gpu_runs_commit_in_bounded_batches() {
+    use dpmc::backend::gpu::GpuBackend;
+    use dpmc::run::{run, Monitor, RunOptions};
+    use std::sync::Mutex;
+    let Some(ctx) = context() else { return };
+    struct Batches(Mutex<Vec<u64>>);
+    impl Monitor for Batches {
+        fn advanced(&self, n: u64) {
+            self.0.lock().unwrap().push(n);
+        }
+    }
+    let body = format!(
+        "methods = [\"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 20\n\
+         [[environment]]\nname = \"beam\"\n",
+        common::header(300, 0.05, 5.0, 0.0)
+    );
+    let c = common::campaign(&body);
+    let dir = tempfile::tempdir().unwrap();
+    let seen = Batches(Mutex::new(Vec::new()));
+    let opts = RunOptions {
+        commit_seconds: 1e-4,
+        ..RunOptions::new(dir.path())
+    };
+    run(&c, &GpuBackend::with_failures(ctx, vec![]), &opts, &seen).unwrap();
+    let b = seen.0.into_inner().unwrap();
+    assert_eq!(b.iter().sum::<u64>(), 300);
+    assert!(b[0] <= 256 && b.len() >= 2, "batches {b:?}");
+}

@@ -69,7 +69,7 @@ fn touch_drift(vessel: &Path) {
     std::fs::write(&f, text.replacen(line, &changed, 1)).unwrap();
 }
 
-fn run_shard(c: &Campaign, out: &Path, shard: Option<Shard>) {
+fn run_shard(c: &Campaign, out: &Path, shard: Option<Shard>) -> dpmc::run::RunReport {
     run(
         c,
         &CpuBackend::new(2).unwrap(),
@@ -79,7 +79,7 @@ fn run_shard(c: &Campaign, out: &Path, shard: Option<Shard>) {
         },
         &Silent,
     )
-    .unwrap();
+    .unwrap()
 }
 
 #[test]
@@ -107,6 +107,14 @@ fn shards_merge_into_exactly_the_single_run() {
         let manifest = read(merged.join("manifest.toml"));
         assert!(manifest.contains(&format!("merged from {n} shards")), "{manifest}");
     }
+    // A finished shard submitted again reuses its result instead of recomputing it.
+    let again = run_shard(&c, &dir.path().join("n3"), Some(Shard::new(2, 3).unwrap()));
+    assert_eq!((again.computed, again.resumed), (0, 7));
+    let merged = dir.path().join("merged3");
+    assert_eq!(
+        read(merged.join("realisations.csv")),
+        read(single.join("realisations.csv"))
+    );
 }
 
 #[test]

@@ -59,6 +59,7 @@ pub struct WithFallback {
     pub fallback: Box<dyn Backend>,
     on_fallback: Box<dyn Fn(&BackendError) + Send + Sync>,
     failed: std::sync::atomic::AtomicBool,
+    fallback_event: std::sync::Mutex<Option<String>>,
 }
 
 impl WithFallback {
@@ -72,6 +73,7 @@ impl WithFallback {
             fallback,
             on_fallback,
             failed: Default::default(),
+            fallback_event: Default::default(),
         }
     }
 }
@@ -89,6 +91,13 @@ impl Backend for WithFallback {
         self.primary.preferred_batch()
     }
 
+    fn events(&self) -> Vec<String> {
+        let mut e = self.primary.events();
+        e.extend(self.fallback_event.lock().unwrap_or_else(|p| p.into_inner()).clone());
+        e.extend(self.fallback.events());
+        e
+    }
+
     fn run(
         &self,
         scenario: &Scenario,
@@ -101,6 +110,12 @@ impl Backend for WithFallback {
                 Ok(o) => return Ok(o),
                 Err(e) => {
                     (self.on_fallback)(&e);
+                    let first = batch.first().map_or(0, |r| r.index);
+                    *self.fallback_event.lock().unwrap_or_else(|p| p.into_inner()) = Some(format!(
+                        "from the batch at index {first} on: {} ({e}); the rest of the run on {}",
+                        self.primary.describe(),
+                        self.fallback.describe()
+                    ));
                     self.failed.store(true, Ordering::Relaxed);
                 }
             }

@@ -38,6 +38,9 @@ pub struct RunOptions {
     /// Batches are sized to take about this long (s), so a kill loses at most about this much
     /// work; the backend's preferred batch is the most.
     pub commit_seconds: f64,
+    /// The most realisations handed to the backend at once (default: the backend's preferred
+    /// batch); lower it for a GPU with little memory, or to commit more often.
+    pub max_batch: Option<usize>,
 }
 
 impl RunOptions {
@@ -50,6 +53,7 @@ impl RunOptions {
             shard: None,
             stop: None,
             commit_seconds: 10.0,
+            max_batch: None,
         }
     }
 
@@ -371,6 +375,18 @@ fn run_rounds(
         None => matrix.to_vec(),
     };
     let (mut partial, mut done) = PartialFile::open(&dir, &hash, &sources.texts, scenario, matrix, opts.fresh)?;
+    // A finished run of the same inputs (a resubmitted shard, a repeated command) is reused, not
+    // recomputed: its rows are taken as done.
+    if done.is_empty() && !opts.fresh {
+        if let Some(m) = Manifest::read(&dir)?.filter(|m| m.campaign_hash == hash) {
+            let text = std::fs::read_to_string(dir.join("realisations.csv")).unwrap_or_default();
+            let rows = store::rows_of_csv(&text, matrix)?;
+            if rows.len() == m.realisations {
+                partial.append(scenario, &rows)?;
+                done = rows;
+            }
+        }
+    }
     let resumed = done.len();
     let mut finished = vec![false; matrix.len()];
     for (r, _) in &done {
@@ -396,7 +412,11 @@ fn run_rounds(
     });
     let start = Instant::now();
     let mut computed = 0usize;
-    let most = backend.preferred_batch().max(1);
+    let most = opts
+        .max_batch
+        .unwrap_or(usize::MAX)
+        .min(backend.preferred_batch())
+        .max(1);
     // The first batch is small, so that its timing sizes the rest.
     let mut size = most.min(most.div_ceil(16).max(16));
     loop {
@@ -412,7 +432,14 @@ fn run_rounds(
             }
             let batch = &todo[pos..(pos + size).min(todo.len())];
             let t0 = Instant::now();
-            let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n))?;
+            let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n)).map_err(|e| {
+                anyhow::anyhow!(
+                    "{e}; {} of {} realisations are finished and kept in {}: rerun the same command to resume (or with --backend cpu)",
+                    done.len(),
+                    mine.len(),
+                    partial.path.display()
+                )
+            })?;
             let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
             for (r, _) in &rows {
                 finished[r.index as usize] = true;

@@ -585,9 +585,54 @@ fn from_others(name: &str, o: &Outcome) -> f64 {
     }
 }
 
-/// The GPU as a campaign backend.
+/// The GPU as a campaign backend. A batch whose device work fails (lost device, failed
+/// dispatch, incomplete result) is retried once; a second failure is returned, so that `run`
+/// keeps the finished batches and [`super::WithFallback`] (`--backend auto`) can go on on the
+/// CPU. What happened is kept for the manifest ([`Backend::events`]).
 pub struct GpuBackend {
     pub context: GpuContext,
+    /// Fault injection for tests: dispatch attempts (counted from 1 over the backend's life)
+    /// that fail as a lost device would. From `DPMC_GPU_FAIL_DISPATCH` ("2" or "2,3").
+    fail_dispatches: Vec<usize>,
+    dispatches: std::sync::atomic::AtomicUsize,
+    events: std::sync::Mutex<Vec<String>>,
+}
+
+/// The environment variable that injects GPU dispatch failures (comma-separated attempt numbers).
+pub const FAIL_DISPATCH_VAR: &str = "DPMC_GPU_FAIL_DISPATCH";
+
+impl GpuBackend {
+    /// The backend on `context`, with any failures `DPMC_GPU_FAIL_DISPATCH` asks for.
+    pub fn new(context: GpuContext) -> Self {
+        let fail = std::env::var(FAIL_DISPATCH_VAR)
+            .map(|v| v.split(',').filter_map(|n| n.trim().parse().ok()).collect())
+            .unwrap_or_default();
+        Self::with_failures(context, fail)
+    }
+
+    /// The backend with injected failures of the given dispatch attempts (tests).
+    pub fn with_failures(context: GpuContext, fail_dispatches: Vec<usize>) -> Self {
+        Self {
+            context,
+            fail_dispatches,
+            dispatches: Default::default(),
+            events: Default::default(),
+        }
+    }
+
+    fn attempt(&self, scenario: &Scenario, batch: &[Realisation]) -> Result<Vec<Outcome>, BackendError> {
+        let k = self.dispatches.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        if self.fail_dispatches.contains(&k) {
+            return Err(BackendError::Device(format!(
+                "injected failure of dispatch {k} ({FAIL_DISPATCH_VAR})"
+            )));
+        }
+        Ok(self.context.run_timed(scenario, batch)?.0)
+    }
+
+    fn note(&self, event: String) {
+        self.events.lock().unwrap_or_else(|e| e.into_inner()).push(event);
+    }
 }
 
 impl Backend for GpuBackend {
@@ -599,15 +644,35 @@ impl Backend for GpuBackend {
         4096
     }
 
+    fn events(&self) -> Vec<String> {
+        self.events.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
     fn run(
         &self,
         scenario: &Scenario,
         batch: &[Realisation],
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Vec<Outcome>, BackendError> {
-        let (o, _, _) = self.context.run_timed(scenario, batch)?;
-        progress(batch.len() as u64);
-        Ok(o)
+        let first = batch.first().map_or(0, |r| r.index);
+        let what = format!("batch of {} realisations from index {first}", batch.len());
+        match self.attempt(scenario, batch) {
+            Ok(o) => {
+                progress(batch.len() as u64);
+                Ok(o)
+            }
+            Err(BackendError::Device(e)) => {
+                let again = self.attempt(scenario, batch);
+                match &again {
+                    Ok(_) => self.note(format!("{what}: GPU failed ({e}); retried on the GPU: ok")),
+                    Err(e2) => self.note(format!("{what}: GPU failed ({e}); retried: failed again ({e2})")),
+                }
+                let o = again?;
+                progress(batch.len() as u64);
+                Ok(o)
+            }
+            Err(e) => Err(e),
+        }
     }
 }
 
