@@ -502,21 +502,11 @@ fn load_with_effects(path: &Path, effects: &[String]) -> anyhow::Result<Campaign
     Ok(campaign)
 }
 
-/// The campaign path recorded in the first shard's manifest.
+/// The campaign path recorded in the first finished shard's manifest.
 fn recorded_campaign(shards: &[PathBuf]) -> anyhow::Result<PathBuf> {
-    for a in shards {
-        let dirs: Vec<PathBuf> = std::iter::once(a.clone())
-            .chain(
-                std::fs::read_dir(a)
-                    .into_iter()
-                    .flatten()
-                    .filter_map(|e| e.ok().map(|e| e.path())),
-            )
-            .collect();
-        for d in dirs {
-            if let Some(m) = runner::Manifest::read(&d)? {
-                return Ok(PathBuf::from(m.campaign_path));
-            }
+    for d in runner::merge::shard_dirs(shards)? {
+        if let Some(m) = runner::Manifest::read(&d)? {
+            return Ok(PathBuf::from(m.campaign_path));
         }
     }
     anyhow::bail!("no finished shard found to read the campaign from; pass --campaign FILE")

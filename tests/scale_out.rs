@@ -384,7 +384,7 @@ fn wait_for_rows(out: &Path, child: &mut std::process::Child, at_least: usize) -
 fn signals_and_kills_then_resume_give_the_clean_result() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let campaign = write_campaign(d, "c.toml", &campaign_text("kill", &common::vessel_path(), 40, 120.0));
+    let campaign = write_campaign(d, "c.toml", &campaign_text("kill", &common::vessel_path(), 100, 600.0));
     let c = campaign.to_str().unwrap();
     let clean = d.join("clean");
     let o = dpmc()
@@ -448,6 +448,24 @@ fn signals_and_kills_then_resume_give_the_clean_result() {
         child.wait().unwrap();
     }
     assert!(kills >= 2, "killed {kills} times");
+    // SIGKILL at random times as well (mid-batch, mid-write): the delays are printed so a failure
+    // can be replayed.
+    let mut state = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos() as u64
+        | 1;
+    for _ in 0..4 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let delay = 50 + state % 1400;
+        eprintln!("SIGKILL after {delay} ms");
+        let mut child = spawn();
+        std::thread::sleep(std::time::Duration::from_millis(delay));
+        let _ = child.kill();
+        child.wait().unwrap();
+    }
     let o = dpmc()
         .args(["run", c, "--backend", "cpu", "--out", out.to_str().unwrap()])
         .output()

@@ -31,7 +31,7 @@ struct ShardDir {
 
 /// The shard folders named by `args`: each is a shard's folder, or a run's `--out` holding
 /// `shard-I-of-N` folders.
-fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+pub fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     let mut dirs = Vec::new();
     for a in args {
         if !a.is_dir() {
