@@ -159,7 +159,7 @@ pub fn wilson95(k: u32, n: u32) -> [f64; 2] {
 }
 
 /// A thruster configuration: intact, or one thruster (0-based) failed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Config {
     Intact,
     Failed(usize),
@@ -291,7 +291,7 @@ impl Criteria {
 }
 
 /// The tally of one (configuration, heading, number).
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Tally {
     pub seeds: u32,
     pub held: u32,
@@ -323,7 +323,7 @@ impl Tally {
 }
 
 /// One heading's answer for one configuration.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HeadingResult {
     pub config: Config,
     pub heading_deg: f64,
@@ -339,14 +339,17 @@ pub struct HeadingResult {
     pub static_number: u32,
 }
 
-/// The whole study.
-#[derive(Clone, Debug, Serialize)]
+/// The whole study (or one shard of it: the units `units(..)` assigns to the shard).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Capability {
     pub results: Vec<HeadingResult>,
     pub probability: f64,
     pub criteria_radius_fs_m: f64,
     pub criteria_heading_deg: f64,
+    /// Realisations run, and of them the static reference's (run by every shard alike).
     pub realisations: u64,
+    #[serde(default)]
+    pub static_realisations: u64,
 }
 
 impl Capability {
@@ -375,6 +378,43 @@ pub fn run(
     spec: &CapabilitySpec,
     backend: &dyn Backend,
     progress: &dyn Progress,
+) -> Result<Capability, CapabilityError> {
+    run_shard(c, spec, backend, progress, None)
+}
+
+/// The study's units of work in order: (configuration, heading) pairs, configuration-major.
+/// Each unit's bisection is independent of the others (its own seeds and tallies), so any
+/// partition of the units gives the same per-unit results; shard I of N runs the units whose
+/// position is I - 1 modulo N.
+pub fn units(c: &Campaign, spec: &CapabilitySpec) -> Vec<(Config, f64)> {
+    let headings = headings_of(spec);
+    configs_of(spec, c.scenario.vessels[0].thrusters.len())
+        .iter()
+        .flat_map(|&cfg| headings.iter().map(move |&h| (cfg, h)))
+        .collect()
+}
+
+/// Intact, then (with `single_failures`) each thruster failed.
+fn configs_of(spec: &CapabilitySpec, thrusters: usize) -> Vec<Config> {
+    let mut configs = vec![Config::Intact];
+    if spec.single_failures {
+        configs.extend((0..thrusters).map(Config::Failed));
+    }
+    configs
+}
+
+fn headings_of(spec: &CapabilitySpec) -> Vec<f64> {
+    let n_head = (360.0 / spec.heading_step_deg).round().max(1.0) as usize;
+    (0..n_head).map(|i| i as f64 * spec.heading_step_deg).collect()
+}
+
+/// Run the study, or only `shard`'s units of it (see [`units`]; merge shards with [`merge`]).
+pub fn run_shard(
+    c: &Campaign,
+    spec: &CapabilitySpec,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+    shard: Option<crate::run::Shard>,
 ) -> Result<Capability, CapabilityError> {
     let file = c.path.display().to_string();
     let bad = |key: &'static str, message: String, fix: &'static str| CapabilityError::Invalid {
@@ -407,8 +447,7 @@ pub fn run(
             "give seeds >= 1, seeds_step >= 1 and max_seeds >= seeds",
         ));
     }
-    let n_head = (360.0 / spec.heading_step_deg).round().max(1.0) as usize;
-    let headings: Vec<f64> = (0..n_head).map(|i| i as f64 * spec.heading_step_deg).collect();
+    let headings = headings_of(spec);
     let base = scenario(c, spec, &headings)?;
     let rows = if spec.table.is_empty() {
         dnv_table()
@@ -421,11 +460,7 @@ pub fn run(
         max_radius,
         max_heading_deg: spec.max_heading_deg,
     };
-    let n_thr = base.vessels[0].thrusters.len();
-    let mut configs = vec![Config::Intact];
-    if spec.single_failures {
-        configs.extend((0..n_thr).map(Config::Failed));
-    }
+    let configs = configs_of(spec, base.vessels[0].thrusters.len());
     // Case index of (heading, number): the same in the failure scenarios (they keep the order).
     let case_of: Vec<Vec<usize>> = headings
         .iter()
@@ -453,6 +488,7 @@ pub fn run(
         crate::matrix::numbered((0..base.cases.len()).flat_map(|ci| (0..spec.static_seeds).map(move |s| (ci, s))));
     let outcomes = backend.run(&base, &batch, &|_| {})?;
     realisations += batch.len() as u64;
+    let static_realisations = realisations;
     let mut mean_load = vec![[0.0f64; 3]; base.cases.len()];
     for (r, o) in batch.iter().zip(&outcomes) {
         for k in 0..3 {
@@ -461,7 +497,14 @@ pub fn run(
     }
 
     let mut results = Vec::new();
-    for cfg in &configs {
+    for (ci, cfg) in configs.iter().enumerate() {
+        // The headings of this configuration in the shard (all of them without one).
+        let mine: Vec<bool> = (0..headings.len())
+            .map(|h| shard.is_none_or(|s| (ci * headings.len() + h) as u64 % s.count as u64 == (s.index - 1) as u64))
+            .collect();
+        if !mine.iter().any(|&m| m) {
+            continue;
+        }
         let s = match cfg {
             Config::Intact => base.clone(),
             Config::Failed(i) => fail_thruster(&base, *i),
@@ -486,7 +529,7 @@ pub fn run(
         let mut tallies: Vec<BTreeMap<usize, Tally>> = vec![BTreeMap::new(); headings.len()];
         let mut uncertain = vec![false; headings.len()];
         loop {
-            let open: Vec<usize> = (0..headings.len()).filter(|&h| hi[h] - lo[h] > 1).collect();
+            let open: Vec<usize> = (0..headings.len()).filter(|&h| mine[h] && hi[h] - lo[h] > 1).collect();
             if open.is_empty() {
                 break;
             }
@@ -557,7 +600,7 @@ pub fn run(
                 undecided = next;
             }
         }
-        for (h, &heading) in headings.iter().enumerate() {
+        for (h, &heading) in headings.iter().enumerate().filter(|(h, _)| mine[*h]) {
             let number = if lo[h] >= 0 { numbers[lo[h] as usize] } else { 0 };
             results.push(HeadingResult {
                 config: *cfg,
@@ -576,7 +619,68 @@ pub fn run(
         criteria_radius_fs_m: spec.max_offset_fs_m,
         criteria_heading_deg: spec.max_heading_deg,
         realisations,
+        static_realisations,
     })
+}
+
+/// Combine the shards of a study (`parts`, shard I at position I - 1 of `count`) into the study
+/// a single run gives: every unit exactly once, from the shard it belongs to, in unit order.
+pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability, String> {
+    let count = parts.len();
+    let key = |cfg: Config, h: f64| (cfg, (h * 1e6).round() as i64);
+    let mut by_unit = BTreeMap::new();
+    for (i, p) in parts.iter().enumerate() {
+        let want = units.iter().enumerate().filter(|(u, _)| u % count == i).count();
+        if p.results.len() != want {
+            return Err(format!(
+                "shard {}/{count} holds {} results where it should hold {want}",
+                i + 1,
+                p.results.len()
+            ));
+        }
+        for r in &p.results {
+            let u = units
+                .iter()
+                .position(|&(cfg, h)| key(cfg, h) == key(r.config, r.heading_deg))
+                .filter(|u| u % count == i)
+                .ok_or_else(|| {
+                    format!(
+                        "shard {}/{count} holds {} at heading {} which is not its unit",
+                        i + 1,
+                        r.config.label(),
+                        r.heading_deg
+                    )
+                })?;
+            by_unit.insert(u, r.clone());
+        }
+    }
+    let first = parts.first().ok_or("no shards")?;
+    Ok(Capability {
+        results: by_unit.into_values().collect(),
+        probability: first.probability,
+        criteria_radius_fs_m: first.criteria_radius_fs_m,
+        criteria_heading_deg: first.criteria_heading_deg,
+        realisations: first.static_realisations
+            + parts
+                .iter()
+                .map(|p| p.realisations - p.static_realisations)
+                .sum::<u64>(),
+        static_realisations: first.static_realisations,
+    })
+}
+
+/// Write a study's outputs into `dir`: `capability.csv`, `.json`, `.md` (returned) and the polars.
+pub fn write(c: &Capability, dir: &Path, title: &str) -> anyhow::Result<String> {
+    use crate::run::store::write_atomic;
+    std::fs::create_dir_all(dir)?;
+    write_atomic(&dir.join("capability.csv"), &to_csv(c)?)?;
+    write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(c)?)?;
+    let mut md = to_markdown(c, title);
+    let mut plots = plot(c, &dir.join("capability-polar"))?;
+    plots.extend(plot_at_capability(c, dir)?);
+    md += &crate::plot::markdown_links(&plots, dir);
+    write_atomic(&dir.join("capability.md"), md.as_bytes())?;
+    Ok(md)
 }
 
 /// Whether the thrusters of case `ci` can meet the mean load `load` (N, N, N m; the

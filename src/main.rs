@@ -284,6 +284,10 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         engine: EngineArgs,
+        /// Run one shard of the study's (configuration, heading) units, I/N or `auto` (as for
+        /// `run`), into --out/shard-I-of-N; combine with `dpmc merge`.
+        #[arg(long)]
+        shard: Option<String>,
     },
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
@@ -618,10 +622,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 m.out.display()
             );
         }
-        Command::Capability { campaign, out, engine } => {
+        Command::Capability {
+            campaign,
+            out,
+            engine,
+            shard,
+        } => {
             use dpmc::capability;
             let c = Campaign::load(&campaign)?;
             let spec = c.spec.capability.clone().unwrap_or_default();
+            let shard = shard
+                .map(|s| runner::Shard::parse(&s, &|k| std::env::var(k).ok()))
+                .transpose()?;
             let backend = engine.backend()?;
             struct Say(std::time::Instant);
             impl capability::Progress for Say {
@@ -629,16 +641,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     eprintln!("dpmc: [{:6.1} s] {msg}", self.0.elapsed().as_secs_f64());
                 }
             }
-            let result = capability::run(&c, &spec, backend.as_ref(), &Say(std::time::Instant::now()))?;
-            std::fs::create_dir_all(&out)?;
-            dpmc::run::store::write_atomic(&out.join("capability.csv"), &capability::to_csv(&result)?)?;
-            dpmc::run::store::write_atomic(&out.join("capability.json"), &serde_json::to_vec_pretty(&result)?)?;
-            let mut md = capability::to_markdown(&result, &format!("DP capability of {}", campaign.display()));
-            let mut plots = capability::plot(&result, &out.join("capability-polar"))?;
-            plots.extend(capability::plot_at_capability(&result, &out)?);
-            md += &plot_links(&plots, &out);
-            dpmc::run::store::write_atomic(&out.join("capability.md"), md.as_bytes())?;
-            print!("{md}");
+            let start = std::time::Instant::now();
+            let result = capability::run_shard(&c, &spec, backend.as_ref(), &Say(start), shard)?;
+            let dir = shard.map_or(out.clone(), |s| s.folder(&out));
+            let mut manifest = runner::Manifest::new(
+                &c.scenario,
+                &c.sources(),
+                spec.seeds,
+                shard,
+                backend.describe(),
+                start.elapsed().as_secs_f64(),
+            );
+            manifest.kind = Some("capability".into());
+            manifest.realisations = result.realisations as usize;
+            manifest.backend_events = backend.events();
+            if shard.is_some() {
+                std::fs::create_dir_all(&dir)?;
+                dpmc::run::store::write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&result)?)?;
+                eprintln!(
+                    "dpmc: shard {} of the capability study written to {}",
+                    shard.unwrap(),
+                    dir.display()
+                );
+            } else {
+                let md = capability::write(&result, &dir, &format!("DP capability of {}", c.scenario.name))?;
+                print!("{md}");
+            }
+            manifest.write(&dir)?;
         }
         Command::Compare {
             baseline,
@@ -716,7 +745,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "full"
             };
             let plots = compare::plots(&cmp, &out, "validation", scale)?;
-            md += &plot_links(&plots, &out);
+            md += &dpmc::plot::markdown_links(&plots, &out);
             dpmc::run::store::write_atomic(&out.join("validation.md"), md.as_bytes())?;
             print!("{md}");
         }
@@ -810,7 +839,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let mut plots = compare::plot_z(&before, &after, &out.join("gap-before-after"))?;
             plots.extend(compare::plots(&before, &out, "before", scale)?);
             plots.extend(compare::plots(&after, &out, "after", scale)?);
-            md += &plot_links(&plots, &out);
+            md += &dpmc::plot::markdown_links(&plots, &out);
             dpmc::run::store::write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
             print!("{md}");
         }
@@ -943,16 +972,6 @@ Baseline {}, new {}. A statistic moved when |new - baseline| > tol |baseline| + 
         return Err(Regressed(moved).into());
     }
     Ok(())
-}
-
-/// Markdown image links to the PNGs among `files` (relative to `dir`).
-fn plot_links(files: &[PathBuf], dir: &Path) -> String {
-    let mut s = String::from("\n## Plots\n\n");
-    for f in files.iter().filter(|f| f.extension().is_some_and(|e| e == "png")) {
-        let rel = f.strip_prefix(dir).unwrap_or(f);
-        s += &format!("![{}]({})\n\n", rel.display(), rel.display());
-    }
-    s
 }
 
 /// An error and its causes, each said once: a cause whose text the message already contains

@@ -414,3 +414,13 @@ mod tests {
         }
     }
 }
+
+/// Markdown image links to the PNGs among `files` (relative to `dir`), under a "Plots" heading.
+pub fn markdown_links(files: &[std::path::PathBuf], dir: &std::path::Path) -> String {
+    let mut s = String::from("\n## Plots\n\n");
+    for f in files.iter().filter(|f| f.extension().is_some_and(|e| e == "png")) {
+        let rel = f.strip_prefix(dir).unwrap_or(f);
+        s += &format!("![{}]({})\n\n", rel.display(), rel.display());
+    }
+    s
+}

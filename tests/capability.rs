@@ -99,3 +99,79 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
         "header + 4 headings x (intact + 6 failures)"
     );
 }
+
+/// `dpmc capability --shard I/N` splits the (configuration, heading) units; `dpmc merge` gives
+/// exactly the single study's capability.json and capability.csv, and refuses a missing shard.
+#[test]
+fn capability_shards_merge_into_the_single_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut text = format!(
+        "vessel = {:?}\nmethods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n\
+         [capability]\nheading_step_deg = 90.0\nmax_offset_fs_m = 40.0\nmax_heading_deg = 10.0\nprobability = 0.9\n\
+         seeds = 2\nseeds_step = 1\nmax_seeds = 2\nstatic_seeds = 1\nsingle_failures = true\ngusts = false\n",
+        common::vessel_path().display().to_string(),
+        common::header(1, 0.05, 60.0, 30.0)
+    );
+    for (i, v) in CURRENTS.iter().enumerate() {
+        text += &format!(
+            "[[capability.table]]\nnumber = {}\nwind_mps = 0.0\nhs_m = 0.0\ntp_s = 0.0\ncurrent_mps = {}\n",
+            i + 1,
+            v * 40f64.sqrt()
+        );
+    }
+    let campaign = d.join("cap.toml");
+    std::fs::write(&campaign, text).unwrap();
+    let c = campaign.to_str().unwrap();
+    let dpmc = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
+            .args(args)
+            .output()
+            .unwrap();
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let single = d.join("single");
+    let (ok, err) = dpmc(&["capability", c, "--backend", "cpu", "--out", single.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let shards = d.join("shards");
+    for i in [1, 3] {
+        let (ok, err) = dpmc(&[
+            "capability",
+            c,
+            "--backend",
+            "cpu",
+            "--shard",
+            &format!("{i}/3"),
+            "--out",
+            shards.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+    }
+    let merged = d.join("merged");
+    let (ok, err) = dpmc(&["merge", shards.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(!ok && err.contains("2/3") && err.contains("missing"), "{err}");
+    let (ok, err) = dpmc(&[
+        "capability",
+        c,
+        "--backend",
+        "cpu",
+        "--shard",
+        "2/3",
+        "--out",
+        shards.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, err) = dpmc(&["merge", shards.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    for f in ["capability.json", "capability.csv", "capability.md"] {
+        let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
+        assert_eq!(read(&merged), read(&single), "{f}");
+    }
+    // Intact + 6 failures, 4 headings: 28 units, spread over the shards.
+    let part: dpmc::capability::Capability =
+        serde_json::from_str(&std::fs::read_to_string(shards.join("shard-2-of-3/capability.json")).unwrap()).unwrap();
+    assert_eq!(part.results.len(), 9);
+    assert!(std::fs::read_to_string(merged.join("manifest.toml"))
+        .unwrap()
+        .contains("kind = \"capability\""));
+}

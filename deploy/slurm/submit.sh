@@ -2,6 +2,7 @@
 # Submit a dpmc campaign to Slurm as N shards and a merge job that waits for all of them:
 #   deploy/slurm/submit.sh CAMPAIGN OUT N [extra sbatch options...]
 # Prints the array job id and the merge job id. OUT must be on storage every node sees.
+# DPMC_COMMAND=capability submits a capability study instead of a run.
 set -euo pipefail
 if [ $# -lt 3 ]; then
   echo "usage: $0 CAMPAIGN OUT N [sbatch options...]" >&2

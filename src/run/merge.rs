@@ -1,8 +1,8 @@
-//! `dpmc merge`: combine the shards of one campaign (`run --shard I/N`) into the outputs of a
-//! single run. Shards are checked before anything is written: same dpmc version, campaign,
-//! seeds, shard count and inputs (campaign, vessel and data-file hashes), every shard 1..N
-//! present exactly once and finished, and each holding exactly its own realisations. The merged
-//! `realisations.csv` is identical to a single run's, and so are the summaries.
+//! `dpmc merge`: combine the shards of one campaign (`run --shard I/N`, or `capability --shard
+//! I/N`) into the outputs of a single run. Shards are checked before anything is written: same
+//! kind, dpmc version, campaign, seeds, shard count and inputs (campaign, vessel and data-file
+//! hashes), every shard 1..N present exactly once and finished, and each holding exactly its own
+//! work. The merged files are identical to a single run's.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -11,15 +11,14 @@ use anyhow::{bail, Context};
 
 use super::{write_outputs, Manifest, Shard, Sources};
 use crate::campaign::Campaign;
-use crate::summary::Summary;
 
 /// What a merge did.
 #[derive(Debug)]
 pub struct Merged {
     pub out: PathBuf,
     pub shards: usize,
+    /// Realisations (runs) or (configuration, heading) results (capability studies) merged.
     pub realisations: usize,
-    pub summary: Summary,
 }
 
 /// A finished shard on disk.
@@ -68,14 +67,14 @@ fn read_shard(dir: &Path) -> anyhow::Result<ShardDir> {
             .map(|t| t.lines().filter(|l| !l.starts_with('#')).count().saturating_sub(1))
             .unwrap_or(0);
         bail!(
-            "{} has not finished (no manifest.toml; {rows} realisations in {}): rerun its `dpmc run ... --shard` command to resume it, then merge",
+            "{} has not finished (no manifest.toml; {rows} realisations in {}): rerun its `dpmc ... --shard` command to resume it, then merge",
             dir.display(),
             super::store::PartialFile::NAME
         );
     };
     let Some(text) = manifest.shard.clone() else {
         bail!(
-            "{} holds a whole run of `{}`, not a shard; merge the folders written by `dpmc run --shard`",
+            "{} holds a whole run of `{}`, not a shard; merge the folders written with --shard",
             dir.display(),
             manifest.campaign_name
         );
@@ -99,6 +98,10 @@ fn mismatch(a: &ShardDir, b: &ShardDir) -> Option<String> {
             b.dir.display()
         ))
     };
+    let kind = |m: &Manifest| m.kind.clone().unwrap_or_else(|| "run".into());
+    if kind(ma) != kind(mb) {
+        return differ("kinds of work", &kind(ma), &kind(mb));
+    }
     if ma.dpmc_version != mb.dpmc_version {
         return differ("dpmc versions", &ma.dpmc_version, &mb.dpmc_version);
     }
@@ -129,10 +132,8 @@ fn sources_mismatch(a: &BTreeMap<String, String>, b: &BTreeMap<String, String>) 
     a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
 }
 
-/// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`.
-/// `campaign` must be the campaign the shards ran (with the same effects); it is checked against
-/// the inputs the shards recorded.
-pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Result<Merged> {
+/// The shards in `args`, checked to be one piece of work of `campaign`, in shard order.
+fn checked_shards(args: &[PathBuf], campaign: &Campaign) -> anyhow::Result<Vec<ShardDir>> {
     let shards = shard_dirs(args)?
         .iter()
         .map(|d| read_shard(d))
@@ -144,48 +145,100 @@ pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Resul
         }
     }
     let n = first.shard.count;
-    let mut by_index: BTreeMap<u32, &ShardDir> = BTreeMap::new();
-    for s in &shards {
-        if let Some(other) = by_index.insert(s.shard.index, s) {
+    let mut by_index: BTreeMap<u32, ShardDir> = BTreeMap::new();
+    for s in shards {
+        let (index, dir) = (s.shard.index, s.dir.clone());
+        if let Some(other) = by_index.insert(index, s) {
             bail!(
-                "cannot merge: shard {} is given twice ({} and {}); give each shard once",
-                s.shard,
+                "cannot merge: shard {index}/{n} is given twice ({} and {}); give each shard once",
                 other.dir.display(),
-                s.dir.display()
+                dir.display()
             );
         }
     }
-    let missing: Vec<String> = (1..=n)
-        .filter(|i| !by_index.contains_key(i))
-        .map(|i| format!("{i}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        let parent = first.dir.parent().unwrap_or(Path::new("."));
+    let missing: Vec<u32> = (1..=n).filter(|i| !by_index.contains_key(i)).collect();
+    if let Some(&i) = missing.first() {
+        let parent = by_index
+            .values()
+            .next()
+            .unwrap()
+            .dir
+            .parent()
+            .unwrap_or(Path::new("."))
+            .to_path_buf();
         bail!(
             "cannot merge: shard(s) {} missing (expected e.g. {}); run them (or resubmit the failed array tasks), then merge",
-            missing.join(", "),
-            Shard::new(missing[0].split('/').next().unwrap().parse()?, n)?
-                .folder(parent)
-                .display()
+            missing.iter().map(|i| format!("{i}/{n}")).collect::<Vec<_>>().join(", "),
+            Shard::new(i, n)?.folder(&parent).display()
         );
     }
+    let shards: Vec<ShardDir> = by_index.into_values().collect();
     // The campaign given is the one the shards ran.
-    let sources: Sources = campaign.sources();
-    let given: BTreeMap<String, String> = sources.texts.iter().cloned().collect();
-    if let Some(key) = sources_mismatch(&given, &first.manifest.sources) {
+    let given: BTreeMap<String, String> = campaign.sources().texts.into_iter().collect();
+    if let Some(key) = sources_mismatch(&given, &shards[0].manifest.sources) {
         bail!(
             "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and --effect flags the shards ran with",
             campaign.path.display(),
-            first.dir.join(Manifest::NAME).display()
+            shards[0].dir.join(Manifest::NAME).display()
         );
     }
-    let seeds = first.manifest.seeds_per_condition;
+    Ok(shards)
+}
+
+/// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`.
+/// `campaign` must be the campaign the shards ran (with the same effects); it is checked against
+/// the inputs the shards recorded.
+pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Result<Merged> {
+    let shards = checked_shards(args, campaign)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let merged = match shards[0].manifest.kind.as_deref() {
+        Some("capability") => merge_capability(&shards, campaign, out)?,
+        _ => merge_runs(&shards, campaign, out)?,
+    };
+    Ok(Merged {
+        out: out.to_path_buf(),
+        shards: shards.len(),
+        realisations: merged,
+    })
+}
+
+/// The merged manifest: the first shard's, as a whole run, with the shards' backends and events.
+fn merged_manifest(shards: &[ShardDir], sources: &Sources, campaign: &Campaign) -> Manifest {
+    let m = &shards[0].manifest;
+    let mut backends: Vec<&str> = Vec::new();
+    for s in shards {
+        if !backends.contains(&s.manifest.backend.as_str()) {
+            backends.push(&s.manifest.backend);
+        }
+    }
+    Manifest {
+        kind: m.kind.clone(),
+        backend_events: shards
+            .iter()
+            .flat_map(|s| {
+                s.manifest
+                    .backend_events
+                    .iter()
+                    .map(move |e| format!("shard {}: {e}", s.shard))
+            })
+            .collect(),
+        ..Manifest::new(
+            &campaign.scenario,
+            sources,
+            m.seeds_per_condition,
+            None,
+            format!("merged from {} shards ({})", shards.len(), backends.join("; ")),
+            shards.iter().map(|s| s.manifest.wall_seconds).sum(),
+        )
+    }
+}
+
+fn merge_runs(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::Result<usize> {
+    let sources = campaign.sources();
+    let seeds = shards[0].manifest.seeds_per_condition;
     let matrix = campaign.realisations(seeds)?;
     let mut rows = Vec::with_capacity(matrix.len());
-    let mut wall = 0.0;
-    let mut backends: Vec<String> = Vec::new();
-    let mut events = Vec::new();
-    for s in by_index.values() {
+    for s in shards {
         let path = s.dir.join("realisations.csv");
         let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
         let got = super::store::rows_of_csv(&text, &matrix).with_context(|| format!("{}", path.display()))?;
@@ -207,46 +260,33 @@ pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Resul
             );
         }
         rows.extend(got);
-        wall += s.manifest.wall_seconds;
-        if !backends.contains(&s.manifest.backend) {
-            backends.push(s.manifest.backend.clone());
-        }
-        events.extend(
-            s.manifest
-                .backend_events
-                .iter()
-                .map(|e| format!("shard {}: {e}", s.shard)),
-        );
     }
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let m = &first.manifest;
-    let manifest = Manifest {
-        dpmc_version: m.dpmc_version.clone(),
-        campaign_name: m.campaign_name.clone(),
-        campaign_path: sources.origin.clone(),
-        campaign_hash: super::run_fingerprint(&sources, seeds, None),
-        backend: format!("merged from {n} shards ({})", backends.join("; ")),
-        seeds_per_condition: seeds,
-        seeds_by_condition: None,
-        target_ci: None,
-        shard: None,
-        conditions: m.conditions,
-        realisations: rows.len(),
-        matrix_realisations: matrix.len(),
-        diverged_realisations: 0,
-        resumed_realisations: 0,
-        wall_seconds: wall,
-        steps_per_realisation: m.steps_per_realisation,
-        realisation_steps_per_second: rows.len() as f64 * m.steps_per_realisation as f64 / wall.max(1e-9),
-        backend_events: events,
-        finished_unix_s: 0,
-        sources: given,
-    };
-    let summary = write_outputs(&campaign.scenario, &mut rows, out, manifest)?;
-    Ok(Merged {
-        out: out.to_path_buf(),
-        shards: shards.len(),
-        realisations: rows.len(),
-        summary,
-    })
+    let mut manifest = merged_manifest(shards, &sources, campaign);
+    manifest.realisations = rows.len();
+    manifest.matrix_realisations = matrix.len();
+    manifest.realisation_steps_per_second =
+        rows.len() as f64 * manifest.steps_per_realisation as f64 / manifest.wall_seconds.max(1e-9);
+    write_outputs(&campaign.scenario, &mut rows, out, manifest)?;
+    Ok(matrix.len())
+}
+
+fn merge_capability(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::Result<usize> {
+    use crate::capability;
+    let spec = campaign.spec.capability.clone().unwrap_or_default();
+    let parts = shards
+        .iter()
+        .map(|s| {
+            let path = s.dir.join("capability.json");
+            let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            serde_json::from_str::<capability::Capability>(&text)
+                .with_context(|| format!("{}: not a dpmc capability result", path.display()))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let units = capability::units(campaign, &spec);
+    let study = capability::merge(&parts, &units).map_err(|e| anyhow::anyhow!("cannot merge: {e}"))?;
+    capability::write(&study, out, &format!("DP capability of {}", campaign.scenario.name))?;
+    let mut manifest = merged_manifest(shards, &campaign.sources(), campaign);
+    manifest.realisations = study.realisations as usize;
+    manifest.write(out)?;
+    Ok(study.results.len())
 }

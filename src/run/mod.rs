@@ -143,6 +143,9 @@ impl Campaign {
 /// folder check.
 #[derive(Serialize, Deserialize, Clone, Debug)]
 pub struct Manifest {
+    /// What wrote it: absent for a run, `capability` for a capability study.
+    #[serde(default)]
+    pub kind: Option<String>,
     pub dpmc_version: String,
     pub campaign_name: String,
     /// The campaign file (absolute where it could be resolved).
@@ -177,6 +180,48 @@ pub struct Manifest {
 
 impl Manifest {
     pub const NAME: &'static str = "manifest.toml";
+
+    /// The manifest of work on `scenario` from `sources` with `seeds`, on `backend` (its
+    /// description) in `wall` seconds; the counts and events are for the caller to fill in.
+    pub fn new(
+        scenario: &Scenario,
+        sources: &Sources,
+        seeds: u32,
+        shard: Option<Shard>,
+        backend: String,
+        wall: f64,
+    ) -> Self {
+        Self {
+            kind: None,
+            dpmc_version: env!("CARGO_PKG_VERSION").into(),
+            campaign_name: scenario.name.clone(),
+            campaign_path: sources.origin.clone(),
+            campaign_hash: run_fingerprint(sources, seeds, shard),
+            backend,
+            seeds_per_condition: seeds,
+            seeds_by_condition: None,
+            target_ci: None,
+            shard: shard.map(|s| s.to_string()),
+            conditions: scenario.cases.len(),
+            realisations: 0,
+            matrix_realisations: 0,
+            diverged_realisations: 0,
+            resumed_realisations: 0,
+            wall_seconds: wall,
+            steps_per_realisation: scenario.settings.total_steps(),
+            realisation_steps_per_second: 0.0,
+            backend_events: Vec::new(),
+            finished_unix_s: unix_now(),
+            sources: sources.texts.iter().cloned().collect(),
+        }
+    }
+
+    /// Write it into `dir` (atomically, stamped now).
+    pub fn write(mut self, dir: &Path) -> anyhow::Result<()> {
+        self.finished_unix_s = unix_now();
+        write_atomic(&dir.join(Self::NAME), toml::to_string(&self)?.as_bytes())?;
+        Ok(())
+    }
 
     /// The manifest in `dir`, if there is one.
     pub fn read(dir: &Path) -> anyhow::Result<Option<Self>> {
@@ -477,26 +522,14 @@ fn run_rounds(
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
     let manifest = Manifest {
-        dpmc_version: env!("CARGO_PKG_VERSION").into(),
-        campaign_name: scenario.name.clone(),
-        campaign_path: sources.origin.clone(),
-        campaign_hash: hash,
-        backend: backend.describe(),
-        seeds_per_condition: seeds,
         seeds_by_condition: target.map(|_| active.clone()),
         target_ci: target.map(|t| (t.rel, t.stats.clone())),
-        shard: opts.shard.map(|s| s.to_string()),
-        conditions: scenario.cases.len(),
         realisations: done.len(),
         matrix_realisations: matrix.len(),
-        diverged_realisations: 0,
         resumed_realisations: resumed,
-        wall_seconds: wall,
-        steps_per_realisation: steps,
         realisation_steps_per_second: rate,
         backend_events: backend.events(),
-        finished_unix_s: 0,
-        sources: sources.texts.iter().cloned().collect(),
+        ..Manifest::new(scenario, sources, seeds, opts.shard, backend.describe(), wall)
     };
     let summary = write_outputs(scenario, &mut done, &dir, manifest)?;
     partial.remove()?;
@@ -544,10 +577,13 @@ pub(crate) fn write_outputs(
         }
     }
     manifest.diverged_realisations = summary.diverged.len();
-    manifest.finished_unix_s = std::time::SystemTime::now()
+    manifest.write(dir)?;
+    Ok(summary)
+}
+
+fn unix_now() -> u64 {
+    std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
-        .unwrap_or(0);
-    write_atomic(&dir.join(Manifest::NAME), toml::to_string(&manifest)?.as_bytes())?;
-    Ok(summary)
+        .unwrap_or(0)
 }
