@@ -556,6 +556,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let shard = shard
                 .map(|s| runner::Shard::parse(&s, &|k| std::env::var(k).ok()))
                 .transpose()?;
+            if shard.is_some() && baseline.is_some() {
+                anyhow::bail!(
+                    "--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED"
+                );
+            }
             let backend = engine.backend()?;
             let opts = runner::RunOptions {
                 seeds,

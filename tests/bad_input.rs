@@ -387,3 +387,19 @@ proptest! {
         let _ = dpmc::hydro::WamitDatabase::load(dir.path(), None);
     }
 }
+
+/// A library user printing the whole error chain (`{:#}`) also reads each thing once.
+#[test]
+fn error_chains_say_each_thing_once() {
+    let e = anyhow::Error::from(dpmc::campaign::Campaign::load(Path::new("/no/such/campaign.toml")).unwrap_err());
+    let text = format!("{e:#}");
+    assert_eq!(text.matches("No such file or directory").count(), 1, "{text}");
+    let dir = tempfile::tempdir().unwrap();
+    let vessel = vessel_copy(dir.path());
+    std::fs::write(dir.path().join("wamit/mss-fpso/fpso.4"), "").unwrap();
+    let c = dir.path().join("c.toml");
+    std::fs::write(&c, good(&vessel)).unwrap();
+    let e = anyhow::Error::from(dpmc::campaign::Campaign::load(&c).unwrap_err());
+    let text = format!("{e:#}");
+    assert_eq!(text.matches("holds no rows").count(), 1, "{text}");
+}

@@ -22,8 +22,9 @@ pub use schema::{CampaignFile, Scale};
 /// A problem with a campaign or vessel file.
 #[derive(Debug, Error)]
 pub enum CampaignError {
-    #[error("cannot read {file}: {source}")]
-    Io { file: PathBuf, source: std::io::Error },
+    /// (The OS error is said in the message, not also as a `source`, so a chain says it once.)
+    #[error("cannot read {file}: {cause}")]
+    Io { file: PathBuf, cause: std::io::Error },
     #[error("{file}: {message}")]
     Syntax { file: PathBuf, message: String },
     #[error("{file}: key `{key}`: {message}. Fix: {fix}")]
@@ -33,11 +34,11 @@ pub enum CampaignError {
         message: String,
         fix: String,
     },
-    #[error("{file}: key `{key}`: {source}")]
+    #[error("{file}: key `{key}`: {cause}")]
     Wamit {
         file: PathBuf,
         key: String,
-        source: crate::hydro::WamitError,
+        cause: crate::hydro::WamitError,
     },
 }
 
@@ -65,9 +66,9 @@ pub(crate) fn positive(file: &Path, key: &str, value: f64) -> Result<f64, Campai
 }
 
 pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(file: &Path) -> Result<(T, String), CampaignError> {
-    let text = std::fs::read_to_string(file).map_err(|source| CampaignError::Io {
+    let text = std::fs::read_to_string(file).map_err(|cause| CampaignError::Io {
         file: file.to_path_buf(),
-        source,
+        cause,
     })?;
     Ok((parse_toml(file, &text)?, text))
 }
@@ -249,9 +250,9 @@ pub struct Campaign {
 impl Campaign {
     /// Read and resolve a campaign file.
     pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Io {
             file: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::resolve(&text, path, path.parent().unwrap_or(Path::new(".")))
     }

@@ -55,10 +55,10 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
         positive(path, key, val)?;
     }
     let wamit_dir = path.parent().unwrap_or(Path::new(".")).join(&v.hydro.wamit_dir);
-    let db = WamitDatabase::load(&wamit_dir, v.hydro.wamit_stem.as_deref()).map_err(|source| CampaignError::Wamit {
+    let db = WamitDatabase::load(&wamit_dir, v.hydro.wamit_stem.as_deref()).map_err(|cause| CampaignError::Wamit {
         file: path.to_path_buf(),
         key: "hydro.wamit_dir".into(),
-        source,
+        cause,
     })?;
     let data_files = db.files.clone();
     let hydro = Hydro::new(

@@ -20,8 +20,8 @@ use thiserror::Error;
 /// A problem reading a WAMIT file, naming the file and line.
 #[derive(Debug, Error)]
 pub enum WamitError {
-    #[error("cannot read WAMIT file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot read WAMIT file {path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
     #[error("{path}:{line}: {msg}")]
     Parse { path: PathBuf, line: usize, msg: String },
     #[error("{path}: {msg}")]
@@ -145,9 +145,9 @@ fn same_grid(path: &Path, what: &str, grid: &[f64], other: &Path, reference: &[f
 }
 
 fn read_rows(path: &Path) -> Result<Vec<(usize, Vec<f64>)>, WamitError> {
-    let text = std::fs::read_to_string(path).map_err(|source| WamitError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| WamitError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let mut rows = Vec::new();
     for (n, line) in text.lines().enumerate() {
@@ -326,9 +326,9 @@ impl WamitDatabase {
             Some(s) => s.to_string(),
             None => {
                 let mut stems: Vec<String> = std::fs::read_dir(dir)
-                    .map_err(|source| WamitError::Io {
+                    .map_err(|cause| WamitError::Io {
                         path: dir.to_path_buf(),
-                        source,
+                        cause,
                     })?
                     .filter_map(|e| e.ok())
                     .filter_map(|e| {
