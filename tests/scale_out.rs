@@ -549,3 +549,31 @@ fn default_out_is_per_campaign_and_another_campaigns_results_are_kept() {
     .success());
     assert!(read(d.join("results/alpha/manifest.toml")).contains("campaign_name = \"beta\""));
 }
+
+/// A gain sweep (the 1,000-point case of issue 7 in small) sharded and merged gives the single
+/// run's sweep table and Pareto front.
+#[test]
+fn a_sharded_gain_sweep_merges_into_the_single_sweep() {
+    let mut c = Campaign::load(&common::repo().join("campaigns/drillship-gain-sweep.toml")).unwrap();
+    c.scenario.settings.duration = 20.0;
+    c.scenario.settings.warmup = 0.0;
+    c.scenario.seeds = 2;
+    let dir = tempfile::tempdir().unwrap();
+    let opts = |out: PathBuf, shard| RunOptions {
+        seeds: Some(2),
+        shard,
+        ..RunOptions::new(out)
+    };
+    let cpu = CpuBackend::new(2).unwrap();
+    let single = dir.path().join("single");
+    run(&c, &cpu, &opts(single.clone(), None), &Silent).unwrap();
+    let shards = dir.path().join("shards");
+    for i in 1..=4 {
+        run(&c, &cpu, &opts(shards.clone(), Some(Shard::new(i, 4).unwrap())), &Silent).unwrap();
+    }
+    let merged = dir.path().join("merged");
+    merge(&[shards], &c, &merged).unwrap();
+    for f in ["sweep.csv", "sweep.md", "summary.csv", "realisations.csv"] {
+        assert_eq!(read(merged.join(f)), read(single.join(f)), "{f}");
+    }
+}
