@@ -255,6 +255,24 @@ fn bad_measured_rows_name_the_file_and_line() {
         e.contains("bad.csv") && e.contains("line 3") && e.contains("mean_fz") && e.contains("Fix"),
         "{e}"
     );
+    // Non-finite values and uncertainties are refused by line, too.
+    for (row, needle) in [
+        ("T20,dp,none,beam,mean_fy,NaN,N,model,", "value `NaN`"),
+        ("T20,dp,none,beam,mean_fy,inf,N,model,", "value `inf`"),
+        ("T20,dp,none,beam,mean_fy,-29.9,N,model,nan", "u_abs `nan`"),
+        ("T20,dp,none,beam,mean_fy,-29.9,N,model,-1", "u_abs `-1`"),
+    ] {
+        std::fs::write(
+            &path,
+            format!("source_table,method,wind,wave_heading,quantity,value,unit,scale,u_abs\nT20,dp,none,beam,mean_fy,-29.9,N,model,\n{row}\n"),
+        )
+        .unwrap();
+        let e = measured::load(&path, &unc, scale, false).unwrap_err().to_string();
+        assert!(
+            e.contains("line 3") && e.contains(needle) && e.contains("Fix"),
+            "{row}: {e}"
+        );
+    }
     assert!(parse(&["bogus=1".to_string()])
         .unwrap_err()
         .to_string()

@@ -569,7 +569,13 @@ fn a_sharded_gain_sweep_merges_into_the_single_sweep() {
     run(&c, &cpu, &opts(single.clone(), None), &Silent).unwrap();
     let shards = dir.path().join("shards");
     for i in 1..=4 {
-        run(&c, &cpu, &opts(shards.clone(), Some(Shard::new(i, 4).unwrap())), &Silent).unwrap();
+        run(
+            &c,
+            &cpu,
+            &opts(shards.clone(), Some(Shard::new(i, 4).unwrap())),
+            &Silent,
+        )
+        .unwrap();
     }
     let merged = dir.path().join("merged");
     merge(&[shards], &c, &merged).unwrap();

@@ -280,7 +280,9 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
         let text_value = rec[cv].trim();
         let raw: f64 = text_value
             .parse()
-            .map_err(|_| bad(format!("value `{text_value}` is not a number"), "give a number"))?;
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| bad(format!("value `{text_value}` is not a finite number"), "give a number"))?;
         let (unit, sc) = (&rec[cu], &rec[cs]);
         let l3 = scale.lambda.powi(3);
         let to_model = match (quantity.is_force(), unit, sc) {
@@ -300,16 +302,22 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             c_rel.and_then(|c| rec.get(c)).filter(|s| !s.is_empty()),
         ) {
             (Some(a), _) => Some(
-                a.parse::<f64>().map_err(|_| {
-                    bad(
-                        format!("u_abs `{a}` is not a number"),
-                        "give a number in the row's unit",
-                    )
-                })? * to_model,
+                a.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= 0.0)
+                    .ok_or_else(|| {
+                        bad(
+                            format!("u_abs `{a}` is not a finite number >= 0"),
+                            "give a number in the row's unit",
+                        )
+                    })?
+                    * to_model,
             ),
             (None, Some(r)) => Some(
                 r.parse::<f64>()
-                    .map_err(|_| bad(format!("u_rel `{r}` is not a number"), "give a fraction"))?
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= 0.0)
+                    .ok_or_else(|| bad(format!("u_rel `{r}` is not a finite number >= 0"), "give a fraction"))?
                     * value.abs(),
             ),
             _ => None,
