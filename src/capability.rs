@@ -137,6 +137,12 @@ pub enum CapabilityError {
     Campaign(#[from] CampaignError),
     #[error(transparent)]
     Backend(#[from] BackendError),
+    /// Stopped on request (SIGINT/SIGTERM) between rounds; the finished units are journaled.
+    #[error("stopped: {kept} of {total} (configuration, heading) units are finished and kept")]
+    Stopped { kept: usize, total: usize },
+    /// The journal of finished units could not be written.
+    #[error("cannot write the capability journal: {0}")]
+    Journal(String),
     #[error("{file}: capability.{key}: {message}. Fix: {fix}")]
     Invalid {
         file: String,
@@ -416,6 +422,32 @@ pub fn run_shard(
     progress: &dyn Progress,
     shard: Option<crate::run::Shard>,
 ) -> Result<Capability, CapabilityError> {
+    run_resumable(c, spec, backend, progress, shard, Resume::default())
+}
+
+/// What a resumable study starts from and reports to: units finished by an interrupted run
+/// (skipped, their results reused: each unit is deterministic), a sink told of every unit as it
+/// finishes (to journal it), and a stop flag checked between batches.
+#[derive(Default)]
+pub struct Resume<'a> {
+    pub done: Vec<HeadingResult>,
+    pub record: Option<&'a mut dyn FnMut(&HeadingResult) -> std::io::Result<()>>,
+    pub stop: Option<&'a std::sync::atomic::AtomicBool>,
+}
+
+fn unit_key(cfg: Config, heading: f64) -> (Config, i64) {
+    (cfg, (heading * 1e6).round() as i64)
+}
+
+/// [`run_shard`], resuming from and reporting to `resume`.
+pub fn run_resumable(
+    c: &Campaign,
+    spec: &CapabilitySpec,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+    shard: Option<crate::run::Shard>,
+    mut resume: Resume,
+) -> Result<Capability, CapabilityError> {
     let file = c.path.display().to_string();
     let bad = |key: &'static str, message: String, fix: &'static str| CapabilityError::Invalid {
         file: file.clone(),
@@ -496,11 +528,29 @@ pub fn run_shard(
         }
     }
 
-    let mut results = Vec::new();
+    let mut finished: BTreeMap<(Config, i64), HeadingResult> = resume
+        .done
+        .drain(..)
+        .map(|r| (unit_key(r.config, r.heading_deg), r))
+        .collect();
+    let in_shard = |ci: usize, h: usize| {
+        shard.is_none_or(|s| (ci * headings.len() + h) as u64 % s.count as u64 == (s.index - 1) as u64)
+    };
+    let total = (0..configs.len())
+        .flat_map(|ci| (0..headings.len()).map(move |h| (ci, h)))
+        .filter(|&(ci, h)| in_shard(ci, h))
+        .count();
+    // Units of other shards never count; a resumed unit is taken as it was.
+    finished.retain(|k, _| {
+        configs.iter().enumerate().any(|(ci, cfg)| {
+            *cfg == k.0 && (0..headings.len()).any(|h| in_shard(ci, h) && unit_key(*cfg, headings[h]) == *k)
+        })
+    });
+    let stopped = |kept: usize| CapabilityError::Stopped { kept, total };
     for (ci, cfg) in configs.iter().enumerate() {
-        // The headings of this configuration in the shard (all of them without one).
+        // The headings of this configuration still to run in the shard (all of them without one).
         let mine: Vec<bool> = (0..headings.len())
-            .map(|h| shard.is_none_or(|s| (ci * headings.len() + h) as u64 % s.count as u64 == (s.index - 1) as u64))
+            .map(|h| in_shard(ci, h) && !finished.contains_key(&unit_key(*cfg, headings[h])))
             .collect();
         if !mine.iter().any(|&m| m) {
             continue;
@@ -528,10 +578,34 @@ pub fn run_shard(
         let mut hi: Vec<isize> = vec![numbers.len() as isize; headings.len()];
         let mut tallies: Vec<BTreeMap<usize, Tally>> = vec![BTreeMap::new(); headings.len()];
         let mut uncertain = vec![false; headings.len()];
+        let mut recorded = vec![false; headings.len()];
         loop {
+            // Journal every unit that has closed (its answer can no longer change).
+            let closed: Vec<usize> = (0..headings.len())
+                .filter(|&h| mine[h] && !recorded[h] && hi[h] - lo[h] <= 1)
+                .collect();
+            for h in closed {
+                let r = HeadingResult {
+                    config: *cfg,
+                    heading_deg: headings[h],
+                    number: if lo[h] >= 0 { numbers[lo[h] as usize] } else { 0 },
+                    at_number: (lo[h] >= 0).then(|| tallies[h][&(lo[h] as usize)].clone()),
+                    at_next: tallies[h].get(&(hi[h] as usize)).cloned(),
+                    uncertain: uncertain[h],
+                    static_number: static_numbers[h],
+                };
+                if let Some(rec) = resume.record.as_mut() {
+                    rec(&r).map_err(|e| CapabilityError::Journal(e.to_string()))?;
+                }
+                finished.insert(unit_key(*cfg, headings[h]), r);
+                recorded[h] = true;
+            }
             let open: Vec<usize> = (0..headings.len()).filter(|&h| mine[h] && hi[h] - lo[h] > 1).collect();
             if open.is_empty() {
                 break;
+            }
+            if resume.stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst)) {
+                return Err(stopped(finished.len()));
             }
             let mid: Vec<(usize, usize)> = open.iter().map(|&h| (h, ((lo[h] + hi[h]) / 2) as usize)).collect();
             progress.message(&format!(
@@ -600,19 +674,13 @@ pub fn run_shard(
                 undecided = next;
             }
         }
-        for (h, &heading) in headings.iter().enumerate().filter(|(h, _)| mine[*h]) {
-            let number = if lo[h] >= 0 { numbers[lo[h] as usize] } else { 0 };
-            results.push(HeadingResult {
-                config: *cfg,
-                heading_deg: heading,
-                number,
-                at_number: (lo[h] >= 0).then(|| tallies[h][&(lo[h] as usize)].clone()),
-                at_next: tallies[h].get(&(hi[h] as usize)).cloned(),
-                uncertain: uncertain[h],
-                static_number: static_numbers[h],
-            });
-        }
     }
+    // In unit order: configuration-major, then heading.
+    let results: Vec<HeadingResult> = configs
+        .iter()
+        .flat_map(|&cfg| headings.iter().map(move |&h| unit_key(cfg, h)))
+        .filter_map(|k| finished.remove(&k))
+        .collect();
     Ok(Capability {
         results,
         probability: spec.probability,
@@ -667,6 +735,101 @@ pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability
                 .sum::<u64>(),
         static_realisations: first.static_realisations,
     })
+}
+
+/// The journal of a capability study in progress: one finished unit (a [`HeadingResult`] as
+/// JSON) per line.
+pub const JOURNAL: &str = "capability.partial.jsonl";
+
+/// Run a study (or `shard` of it) into `out` (a shard into `out/shard-I-of-N`) as `dpmc
+/// capability` does: every finished (configuration, heading) unit is journaled as it closes, so
+/// an interrupted study (`stop`, a kill) resumes where it stopped with the same result; a
+/// journal of other inputs is refused (`fresh` discards it). Writes `capability.json` (and for a
+/// whole study the CSV, Markdown and polars) and `manifest.toml`; returns the study.
+#[allow(clippy::too_many_arguments)]
+pub fn run_to_disk(
+    c: &Campaign,
+    spec: &CapabilitySpec,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+    shard: Option<crate::run::Shard>,
+    out: &Path,
+    fresh: bool,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> anyhow::Result<Capability> {
+    use crate::run::store::Journal;
+    let dir = shard.map_or(out.to_path_buf(), |s| s.folder(out));
+    let sources = c.sources();
+    crate::run::check_out_folder(&dir, &c.scenario.name, &sources.origin, fresh)?;
+    let start = std::time::Instant::now();
+    let fingerprint = format!(
+        "capability-{}",
+        crate::run::run_fingerprint(&sources, spec.seeds, shard)
+    );
+    let (mut journal, done) = Journal::open(&dir, JOURNAL, &fingerprint, &sources.texts, fresh, |body| {
+        let done: Vec<HeadingResult> = body.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+        let mut kept = Vec::new();
+        for r in &done {
+            kept.extend(serde_json::to_vec(r)?);
+            kept.push(b'\n');
+        }
+        Ok((done, kept))
+    })?;
+    if !done.is_empty() {
+        progress.message(&format!(
+            "resuming: {} units already finished in {}",
+            done.len(),
+            journal.path.display()
+        ));
+    }
+    let path = journal.path.clone();
+    let mut record = |r: &HeadingResult| -> std::io::Result<()> {
+        let mut line = serde_json::to_vec(r)?;
+        line.push(b'\n');
+        journal.append(&line)
+    };
+    let study = match run_resumable(
+        c,
+        spec,
+        backend,
+        progress,
+        shard,
+        Resume {
+            done,
+            record: Some(&mut record),
+            stop,
+        },
+    ) {
+        Ok(s) => s,
+        Err(CapabilityError::Stopped { kept, total }) => {
+            return Err(crate::run::Interrupted {
+                kept,
+                total,
+                partial: path,
+            }
+            .into())
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if shard.is_some() {
+        crate::run::store::write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&study)?)?;
+    } else {
+        write(&study, &dir, &format!("DP capability of {}", c.scenario.name))?;
+    }
+    let mut manifest = crate::run::Manifest::new(
+        &c.scenario,
+        &sources,
+        spec.seeds,
+        shard,
+        backend.describe(),
+        start.elapsed().as_secs_f64(),
+    );
+    manifest.kind = Some("capability".into());
+    manifest.realisations = study.realisations as usize;
+    manifest.backend_events = backend.events();
+    manifest.write(&dir)?;
+    journal.remove()?;
+    Ok(study)
 }
 
 /// Write a study's outputs into `dir`: `capability.csv`, `.json`, `.md` (returned) and the polars.

@@ -288,6 +288,9 @@ enum Command {
         /// `run`), into --out/shard-I-of-N; combine with `dpmc merge`.
         #[arg(long)]
         shard: Option<String>,
+        /// Discard the journal of an interrupted study in --out instead of resuming it.
+        #[arg(long)]
+        fresh: bool,
     },
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
@@ -632,6 +635,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             engine,
             shard,
+            fresh,
         } => {
             use dpmc::capability;
             let c = Campaign::load(&campaign)?;
@@ -646,33 +650,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     eprintln!("dpmc: [{:6.1} s] {msg}", self.0.elapsed().as_secs_f64());
                 }
             }
-            let start = std::time::Instant::now();
-            let result = capability::run_shard(&c, &spec, backend.as_ref(), &Say(start), shard)?;
-            let dir = shard.map_or(out.clone(), |s| s.folder(&out));
-            let mut manifest = runner::Manifest::new(
-                &c.scenario,
-                &c.sources(),
-                spec.seeds,
-                shard,
-                backend.describe(),
-                start.elapsed().as_secs_f64(),
-            );
-            manifest.kind = Some("capability".into());
-            manifest.realisations = result.realisations as usize;
-            manifest.backend_events = backend.events();
-            if shard.is_some() {
-                std::fs::create_dir_all(&dir)?;
-                dpmc::run::store::write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&result)?)?;
-                eprintln!(
-                    "dpmc: shard {} of the capability study written to {}",
-                    shard.unwrap(),
-                    dir.display()
-                );
-            } else {
-                let md = capability::write(&result, &dir, &format!("DP capability of {}", c.scenario.name))?;
-                print!("{md}");
+            let stop = stop_flag()?;
+            let say = Say(std::time::Instant::now());
+            let study = capability::run_to_disk(&c, &spec, backend.as_ref(), &say, shard, &out, fresh, Some(&stop))?;
+            match shard {
+                Some(s) => eprintln!(
+                    "dpmc: shard {s} of the capability study written to {}",
+                    s.folder(&out).display()
+                ),
+                None => print!(
+                    "{}",
+                    capability::to_markdown(&study, &format!("DP capability of {}", c.scenario.name))
+                ),
             }
-            manifest.write(&dir)?;
         }
         Command::Compare {
             baseline,

@@ -14,6 +14,16 @@ use dpmc::capability::{self, CapabilitySpec, Config, EnvironmentRow};
 const CURRENTS: [f64; 6] = [0.2, 0.3, 0.38, 0.42, 0.47, 0.55];
 
 fn study(single_failures: bool) -> capability::Capability {
+    let (c, spec) = study_inputs(single_failures);
+    struct Quiet;
+    impl capability::Progress for Quiet {
+        fn message(&self, _: &str) {}
+    }
+    capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap()
+}
+
+/// The campaign and capability table of the hand-value study.
+fn study_inputs(single_failures: bool) -> (Campaign, CapabilitySpec) {
     let body = format!(
         "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n",
         common::header(1, 0.05, 120.0, 60.0)
@@ -42,11 +52,7 @@ fn study(single_failures: bool) -> capability::Capability {
             })
             .collect(),
     };
-    struct Quiet;
-    impl capability::Progress for Quiet {
-        fn message(&self, _: &str) {}
-    }
-    capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap()
+    (c, spec)
 }
 
 /// The hand value: the highest row whose beam drag the capacity covers.
@@ -174,4 +180,69 @@ fn capability_shards_merge_into_the_single_study() {
     assert!(std::fs::read_to_string(merged.join("manifest.toml"))
         .unwrap()
         .contains("kind = \"capability\""));
+}
+
+/// A capability study stopped between rounds keeps its finished units in a journal and resumes
+/// to the uninterrupted result; a journal of another study is refused.
+#[test]
+fn a_stopped_capability_study_resumes_to_the_same_result() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let (c, spec) = study_inputs(true);
+    let cpu = CpuBackend::new(2).unwrap();
+    struct StopAfter<'a>(&'a AtomicBool, AtomicUsize, usize);
+    impl capability::Progress for StopAfter<'_> {
+        fn message(&self, _: &str) {
+            if self.1.fetch_add(1, Ordering::SeqCst) + 1 >= self.2 {
+                self.0.store(true, Ordering::SeqCst);
+            }
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let never = AtomicBool::new(false);
+    // A study of `spec` into `out`, stopped by `stop` after `messages` progress messages.
+    let study = |spec: &CapabilitySpec, out: &std::path::Path, stop: &AtomicBool, messages: usize| {
+        capability::run_to_disk(
+            &c,
+            spec,
+            &cpu,
+            &StopAfter(stop, AtomicUsize::new(0), messages),
+            None,
+            out,
+            false,
+            Some(stop),
+        )
+    };
+    let single = dir.path().join("single");
+    study(&spec, &single, &never, usize::MAX).unwrap();
+
+    let out = dir.path().join("stopped");
+    let stop = AtomicBool::new(false);
+    let e = study(&spec, &out, &stop, 8).unwrap_err();
+    let i = e.downcast_ref::<dpmc::run::Interrupted>().expect("stopped");
+    assert!(i.kept >= 1 && i.kept < 28, "{i}");
+    let journal = std::fs::read_to_string(out.join(capability::JOURNAL)).unwrap();
+    assert_eq!(journal.lines().filter(|l| !l.starts_with('#')).count(), i.kept);
+    assert!(!out.join("capability.json").exists());
+
+    // Another study (more seeds) into the same folder is refused, not mixed in.
+    let other = CapabilitySpec {
+        max_seeds: 3,
+        seeds: 3,
+        ..spec.clone()
+    };
+    let e = study(&other, &out, &never, usize::MAX).unwrap_err().to_string();
+    assert!(e.contains("--fresh"), "{e}");
+
+    let resumed = study(&spec, &out, &never, usize::MAX).unwrap();
+    assert_eq!(resumed.results.len(), 28);
+    let json = |d: &std::path::Path| std::fs::read_to_string(d.join("capability.json")).unwrap();
+    let (a, b): (capability::Capability, capability::Capability) = (
+        serde_json::from_str(&json(&single)).unwrap(),
+        serde_json::from_str(&json(&out)).unwrap(),
+    );
+    assert_eq!(
+        serde_json::to_string(&a.results).unwrap(),
+        serde_json::to_string(&b.results).unwrap()
+    );
+    assert!(!out.join(capability::JOURNAL).exists());
 }

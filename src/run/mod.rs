@@ -239,7 +239,7 @@ impl Manifest {
     }
 }
 
-fn run_fingerprint(sources: &Sources, seeds: u32, shard: Option<Shard>) -> String {
+pub(crate) fn run_fingerprint(sources: &Sources, seeds: u32, shard: Option<Shard>) -> String {
     let mut parts: Vec<&[u8]> = sources.texts.iter().map(|(_, t)| t.as_bytes()).collect();
     let seed_bytes = seeds.to_le_bytes();
     parts.push(&seed_bytes);
@@ -253,7 +253,7 @@ fn run_fingerprint(sources: &Sources, seeds: u32, shard: Option<Shard>) -> Strin
 
 /// Refuse to write into a folder holding the finished results of another campaign (unless
 /// `fresh`): a second campaign run without `--out` must not overwrite the first one's results.
-fn check_out_folder(dir: &Path, name: &str, origin: &str, fresh: bool) -> anyhow::Result<()> {
+pub(crate) fn check_out_folder(dir: &Path, name: &str, origin: &str, fresh: bool) -> anyhow::Result<()> {
     if fresh {
         return Ok(());
     }

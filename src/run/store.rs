@@ -39,10 +39,61 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     std::fs::rename(tmp, path)
 }
 
-/// The partial file of a run in progress.
-pub struct PartialFile {
+/// An append-only file of finished work that survives interruption: a `# dpmc partial
+/// <fingerprint>` line, one `# source <name> <hash>` line per input, then the work, one line per
+/// item, appended and fsync'd. Reopened with the same fingerprint it gives back its body (a line
+/// cut short by a kill is dropped); with another it is refused, naming the inputs that changed.
+pub struct Journal {
     pub path: PathBuf,
     file: std::fs::File,
+}
+
+impl Journal {
+    /// Open `dir/name`. The body of an earlier journal with the same `fingerprint` (unless
+    /// `fresh`; "" otherwise) goes to `parse`, which returns what it read and the body to keep;
+    /// the file is rewritten with exactly that body.
+    pub fn open<T>(
+        dir: &Path,
+        name: &str,
+        fingerprint: &str,
+        inputs: &[(String, String)],
+        fresh: bool,
+        parse: impl FnOnce(&str) -> anyhow::Result<(T, Vec<u8>)>,
+    ) -> anyhow::Result<(Self, T)> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        let path = dir.join(name);
+        let body = if path.exists() && !fresh {
+            read_body(&path, fingerprint, inputs)?
+        } else {
+            String::new()
+        };
+        let (value, kept) = parse(&body)?;
+        let mut bytes = format!("# dpmc partial {fingerprint}\n").into_bytes();
+        for (name, text) in inputs {
+            bytes.extend(format!("# source {} {:016x}\n", name.replace(' ', "_"), fingerprint_of(text)).bytes());
+        }
+        bytes.extend(kept);
+        write_atomic(&path, &bytes)?;
+        let file = std::fs::OpenOptions::new().append(true).open(&path)?;
+        Ok((Self { path, file }, value))
+    }
+
+    /// Append finished work and flush it to disk.
+    pub fn append(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(bytes)?;
+        self.file.sync_data()
+    }
+
+    /// Remove the journal once the final outputs are written.
+    pub fn remove(self) -> std::io::Result<()> {
+        std::fs::remove_file(&self.path)
+    }
+}
+
+/// The partial file of a run in progress: a [`Journal`] of `realisations.csv` rows.
+pub struct PartialFile {
+    pub path: PathBuf,
+    journal: Journal,
 }
 
 impl PartialFile {
@@ -58,21 +109,22 @@ impl PartialFile {
         matrix: &[Realisation],
         fresh: bool,
     ) -> anyhow::Result<(Self, Vec<(Realisation, Outcome)>)> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
-        let path = dir.join(Self::NAME);
-        let done = if path.exists() && !fresh {
-            read_partial(&path, fingerprint, inputs, matrix)?
-        } else {
-            Vec::new()
-        };
-        let mut bytes = format!("# dpmc partial {fingerprint}\n").into_bytes();
-        for (name, text) in inputs {
-            bytes.extend(format!("# source {} {:016x}\n", name.replace(' ', "_"), fingerprint_of(text)).bytes());
-        }
-        bytes.extend(report::realisations_csv(scenario, &done)?);
-        write_atomic(&path, &bytes)?;
-        let file = std::fs::OpenOptions::new().append(true).open(&path)?;
-        Ok((Self { path, file }, done))
+        let (journal, done) = Journal::open(dir, Self::NAME, fingerprint, inputs, fresh, |body| {
+            let rows = if body.trim().is_empty() {
+                Vec::new()
+            } else {
+                rows_of_csv(body, matrix)?
+            };
+            let kept = report::realisations_csv(scenario, &rows)?;
+            Ok((rows, kept))
+        })?;
+        Ok((
+            Self {
+                path: journal.path.clone(),
+                journal,
+            },
+            done,
+        ))
     }
 
     /// Append finished rows and flush them to disk.
@@ -81,14 +133,13 @@ impl PartialFile {
         for (r, o) in rows {
             w.write_record(report::realisation_record(scenario, r, o))?;
         }
-        self.file.write_all(&w.into_inner()?)?;
-        self.file.sync_data()?;
+        self.journal.append(&w.into_inner()?)?;
         Ok(())
     }
 
     /// Remove the partial file once the final outputs are written.
     pub fn remove(self) -> std::io::Result<()> {
-        std::fs::remove_file(&self.path)
+        self.journal.remove()
     }
 }
 
@@ -97,16 +148,10 @@ pub fn fingerprint_of(text: &str) -> u64 {
     fingerprint(&[text.as_bytes()])
 }
 
-/// Rows already finished by an interrupted run with the same fingerprint, parsed back by column
-/// name through `outcome::columns`.
-fn read_partial(
-    path: &Path,
-    fingerprint: &str,
-    inputs: &[(String, String)],
-    matrix: &[Realisation],
-) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
+/// The body of an interrupted journal with the same fingerprint (its `#` header lines dropped,
+/// and a last line cut short by an interruption).
+fn read_body(path: &Path, fingerprint: &str, inputs: &[(String, String)]) -> anyhow::Result<String> {
     let mut text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    // A row cut short by an interruption is dropped and recomputed.
     if !text.ends_with('\n') {
         text.truncate(text.rfind('\n').map_or(0, |i| i + 1));
     }
@@ -138,7 +183,12 @@ fn read_partial(
             path.display()
         );
     }
-    rows_of_csv(&text, matrix)
+    let header: usize = text
+        .lines()
+        .take_while(|l| l.starts_with('#'))
+        .map(|l| l.len() + 1)
+        .sum();
+    Ok(text[header.min(text.len())..].to_string())
 }
 
 /// Rows of a realisations table (`realisations.csv` or a partial file; `#` lines skipped) whose
