@@ -805,6 +805,7 @@ pub fn run_to_disk(
             return Err(crate::run::Interrupted {
                 kept,
                 total,
+                what: "(configuration, heading) units",
                 partial: path,
             }
             .into())

@@ -65,10 +65,12 @@ impl RunOptions {
 
 /// The run stopped on request (SIGINT/SIGTERM) with its finished work on disk.
 #[derive(Debug, thiserror::Error)]
-#[error("stopped: {kept} of {total} realisations are finished and kept in {}; rerun the same command to resume", .partial.display())]
+#[error("stopped: {kept} of {total} {what} are finished and kept in {}; rerun the same command to resume", .partial.display())]
 pub struct Interrupted {
     pub kept: usize,
     pub total: usize,
+    /// What was counted: realisations, or a capability study's units.
+    pub what: &'static str,
     pub partial: PathBuf,
 }
 
@@ -471,6 +473,7 @@ fn run_rounds(
                 return Err(Interrupted {
                     kept: done.len(),
                     total: mine.len(),
+                    what: "realisations",
                     partial: partial.path.clone(),
                 }
                 .into());
