@@ -536,16 +536,17 @@ pub fn run_resumable(
     let in_shard = |ci: usize, h: usize| {
         shard.is_none_or(|s| (ci * headings.len() + h) as u64 % s.count as u64 == (s.index - 1) as u64)
     };
-    let total = (0..configs.len())
-        .flat_map(|ci| (0..headings.len()).map(move |h| (ci, h)))
-        .filter(|&(ci, h)| in_shard(ci, h))
-        .count();
-    // Units of other shards never count; a resumed unit is taken as it was.
-    finished.retain(|k, _| {
-        configs.iter().enumerate().any(|(ci, cfg)| {
-            *cfg == k.0 && (0..headings.len()).any(|h| in_shard(ci, h) && unit_key(*cfg, headings[h]) == *k)
-        })
-    });
+    // Units of other shards never count; a resumed unit of this one is taken as it was.
+    let mut own = std::collections::BTreeSet::new();
+    for (ci, &cfg) in configs.iter().enumerate() {
+        own.extend(
+            (0..headings.len())
+                .filter(|&h| in_shard(ci, h))
+                .map(|h| unit_key(cfg, headings[h])),
+        );
+    }
+    finished.retain(|k, _| own.contains(k));
+    let total = own.len();
     let stopped = |kept: usize| CapabilityError::Stopped { kept, total };
     for (ci, cfg) in configs.iter().enumerate() {
         // The headings of this configuration still to run in the shard (all of them without one).

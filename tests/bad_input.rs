@@ -5,38 +5,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
+
+use common::{dpmc, vessel_copy};
 
 use proptest::prelude::*;
 
-fn dpmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dpmc"))
-}
-
 fn good(vessel: &Path) -> String {
-    format!(
-        "vessel = {:?}\nmethods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n\
-         [campaign]\nname = \"bad\"\nseed = 7\nseeds = 2\nscale = \"model\"\nlambda = 40.0\ng = 9.808\n\
-         [time]\ndt_s = 0.05\nduration_s = 20.0\nwarmup_s = 5.0\n\
-         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n\
-         [[environment]]\nname = \"beam\"\nwind = {{ label = \"beam\", speed_mps = 1.79, direction_deg = 90.0 }}\n",
-        vessel.display().to_string()
-    )
-}
-
-/// A copy of the vessel file and its WAMIT folder, for cases that break a data file.
-fn vessel_copy(dir: &Path) -> PathBuf {
-    let wamit = dir.join("wamit/mss-fpso");
-    std::fs::create_dir_all(&wamit).unwrap();
-    for e in std::fs::read_dir(common::repo().join("data/wamit/mss-fpso")).unwrap() {
-        let p = e.unwrap().path();
-        std::fs::copy(&p, wamit.join(p.file_name().unwrap())).unwrap();
-    }
-    std::fs::create_dir_all(dir.join("vessels")).unwrap();
-    let v = dir.join("vessels/drillship.toml");
-    std::fs::copy(common::vessel_path(), &v).unwrap();
-    v
+    common::small_campaign_text("bad", vessel, 2, 20.0)
 }
 
 /// `good` with `from` replaced by `to` (which must occur).

@@ -59,14 +59,7 @@ fn slurm_job_array_and_merge_job_reproduce_a_single_run() {
     let campaign = dir.path().join("c.toml");
     std::fs::write(
         &campaign,
-        format!(
-            "vessel = {:?}\nmethods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n\
-             [campaign]\nname = \"slurm\"\nseed = 7\nseeds = 3\nscale = \"model\"\nlambda = 40.0\ng = 9.808\n\
-             [time]\ndt_s = 0.05\nduration_s = 30.0\nwarmup_s = 5.0\n\
-             [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n[[environment]]\nname = \"beam\"\n\
-             wind = {{ speed_mps = 1.79, direction_deg = 90.0 }}\n",
-            common::vessel_path().display().to_string()
-        ),
+        common::small_campaign_text("slurm", &common::vessel_path(), 3, 30.0),
     )
     .unwrap();
     let o = Command::new(common::repo().join("deploy/slurm/local-cluster-test.sh"))

@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::process::Command;
+use common::dpmc;
 
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::Backend;
@@ -106,10 +106,6 @@ fn run_seeds2(campaign: &std::path::Path, out: &std::path::Path, threads: &str) 
         .args(["run", c, "--out", o, "--seeds", "2", "--threads", threads])
         .output()
         .unwrap()
-}
-
-fn dpmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dpmc"))
 }
 
 #[test]

@@ -10,26 +10,11 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use common::{dpmc, small_campaign_text, vessel_copy};
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::campaign::Campaign;
 use dpmc::run::merge::merge;
 use dpmc::run::{run, Monitor, RunOptions, Shard, Silent};
-
-fn dpmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dpmc"))
-}
-
-/// A small campaign file (2 methods x 2 headings) named `name` with `seeds`, `duration` s.
-fn campaign_text(name: &str, vessel: &Path, seeds: u32, duration: f64) -> String {
-    format!(
-        "vessel = {:?}\nmethods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n\
-         [campaign]\nname = \"{name}\"\nseed = 7\nseeds = {seeds}\nscale = \"model\"\nlambda = 40.0\ng = 9.808\n\
-         [time]\ndt_s = 0.05\nduration_s = {duration}\nwarmup_s = 5.0\n\
-         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n\
-         [[environment]]\nname = \"beam\"\nwind = {{ label = \"beam\", speed_mps = 1.79, direction_deg = 90.0, gust_components = 16 }}\n",
-        vessel.display().to_string()
-    )
-}
 
 fn write_campaign(dir: &Path, file: &str, text: &str) -> PathBuf {
     let p = dir.join(file);
@@ -39,20 +24,6 @@ fn write_campaign(dir: &Path, file: &str, text: &str) -> PathBuf {
 
 fn read(p: impl AsRef<Path>) -> String {
     std::fs::read_to_string(p.as_ref()).unwrap_or_else(|e| panic!("{}: {e}", p.as_ref().display()))
-}
-
-/// A copy of the vessel file and its WAMIT folder in `dir` (so a test may change a data file).
-fn vessel_copy(dir: &Path) -> PathBuf {
-    let wamit = dir.join("wamit/mss-fpso");
-    std::fs::create_dir_all(&wamit).unwrap();
-    for e in std::fs::read_dir(common::repo().join("data/wamit/mss-fpso")).unwrap() {
-        let p = e.unwrap().path();
-        std::fs::copy(&p, wamit.join(p.file_name().unwrap())).unwrap();
-    }
-    std::fs::create_dir_all(dir.join("vessels")).unwrap();
-    let v = dir.join("vessels/drillship.toml");
-    std::fs::copy(common::vessel_path(), &v).unwrap();
-    v
 }
 
 /// Change one drift value in `fpso.9` (same size, same grid: only the content differs).
@@ -88,7 +59,7 @@ fn shards_merge_into_exactly_the_single_run() {
     let path = write_campaign(
         dir.path(),
         "c.toml",
-        &campaign_text("shards", &common::vessel_path(), 5, 30.0),
+        &small_campaign_text("shards", &common::vessel_path(), 5, 30.0),
     );
     let c = Campaign::load(&path).unwrap();
     let single = dir.path().join("single");
@@ -122,7 +93,12 @@ fn merge_refuses_shards_that_do_not_make_one_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let vessel = vessel_copy(d);
-    let c = Campaign::load(&write_campaign(d, "c.toml", &campaign_text("m", &vessel, 3, 20.0))).unwrap();
+    let c = Campaign::load(&write_campaign(
+        d,
+        "c.toml",
+        &small_campaign_text("m", &vessel, 3, 20.0),
+    ))
+    .unwrap();
     let shard = |i, n| Some(Shard::new(i, n).unwrap());
     let err = |args: &[PathBuf], c: &Campaign| merge(args, c, &d.join("merged")).unwrap_err().to_string();
 
@@ -169,7 +145,12 @@ fn merge_refuses_shards_that_do_not_make_one_run() {
     assert!(e.contains("seeds per condition differ"), "{e}");
 
     // Different campaigns.
-    let other = Campaign::load(&write_campaign(d, "o.toml", &campaign_text("other", &vessel, 3, 20.0))).unwrap();
+    let other = Campaign::load(&write_campaign(
+        d,
+        "o.toml",
+        &small_campaign_text("other", &vessel, 3, 20.0),
+    ))
+    .unwrap();
     let mixed = d.join("mixed");
     run_shard(&c, &mixed, shard(1, 2));
     run_shard(&other, &mixed, shard(2, 2));
@@ -219,7 +200,11 @@ fn merge_refuses_shards_that_do_not_make_one_run() {
 fn shard_auto_reads_the_scheduler_and_merge_cli_matches_a_single_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let campaign = write_campaign(d, "c.toml", &campaign_text("auto", &common::vessel_path(), 3, 20.0));
+    let campaign = write_campaign(
+        d,
+        "c.toml",
+        &small_campaign_text("auto", &common::vessel_path(), 3, 20.0),
+    );
     let c = campaign.to_str().unwrap();
     let single = d.join("single");
     let ok = |cmd: &mut Command| {
@@ -307,7 +292,12 @@ fn a_stopped_run_keeps_its_work_and_a_changed_data_file_is_refused_on_resume() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let vessel = vessel_copy(d);
-    let c = Campaign::load(&write_campaign(d, "c.toml", &campaign_text("stop", &vessel, 12, 20.0))).unwrap();
+    let c = Campaign::load(&write_campaign(
+        d,
+        "c.toml",
+        &small_campaign_text("stop", &vessel, 12, 20.0),
+    ))
+    .unwrap();
     let out = d.join("out");
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
@@ -384,7 +374,11 @@ fn wait_for_rows(out: &Path, child: &mut std::process::Child, at_least: usize) -
 fn signals_and_kills_then_resume_give_the_clean_result() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let campaign = write_campaign(d, "c.toml", &campaign_text("kill", &common::vessel_path(), 100, 600.0));
+    let campaign = write_campaign(
+        d,
+        "c.toml",
+        &small_campaign_text("kill", &common::vessel_path(), 100, 600.0),
+    );
     let c = campaign.to_str().unwrap();
     let clean = d.join("clean");
     let o = dpmc()
@@ -482,7 +476,7 @@ fn progress_is_printed_as_lines_without_a_terminal() {
     let campaign = write_campaign(
         dir.path(),
         "c.toml",
-        &campaign_text("lines", &common::vessel_path(), 6, 20.0),
+        &small_campaign_text("lines", &common::vessel_path(), 6, 20.0),
     );
     let o = dpmc()
         .args([
@@ -514,8 +508,16 @@ fn progress_is_printed_as_lines_without_a_terminal() {
 fn default_out_is_per_campaign_and_another_campaigns_results_are_kept() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let a = write_campaign(d, "a.toml", &campaign_text("alpha", &common::vessel_path(), 2, 20.0));
-    let b = write_campaign(d, "b.toml", &campaign_text("beta", &common::vessel_path(), 2, 20.0));
+    let a = write_campaign(
+        d,
+        "a.toml",
+        &small_campaign_text("alpha", &common::vessel_path(), 2, 20.0),
+    );
+    let b = write_campaign(
+        d,
+        "b.toml",
+        &small_campaign_text("beta", &common::vessel_path(), 2, 20.0),
+    );
     let run_in = |args: &[&str]| dpmc().current_dir(d).args(args).output().unwrap();
     assert!(run_in(&["run", a.to_str().unwrap(), "--backend", "cpu"])
         .status

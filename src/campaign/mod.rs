@@ -144,7 +144,7 @@ fn with_fix(e: &toml::de::Error) -> String {
 /// period, the thruster lags and the observer's wave model; docs/physics.md section 13).
 fn check_time_step(file: &Path, scenario: &Scenario) -> Result<(), CampaignError> {
     let dt = scenario.settings.dt;
-    for case in &scenario.cases {
+    for (ci, case) in scenario.cases.iter().enumerate() {
         let env = &case.labels.environment;
         if let Some(w) = &case.condition.waves {
             let tp = 2.0 * std::f64::consts::PI / w.spectrum.peak_omega();
@@ -171,7 +171,7 @@ fn check_time_step(file: &Path, scenario: &Scenario) -> Result<(), CampaignError
                 ));
             }
         }
-        let vessel = scenario.vessel_of(case_index(scenario, case));
+        let vessel = scenario.vessel_of(ci);
         if let Holding::Dp(dp) = &case.condition.holding {
             for (i, t) in vessel.thrusters.iter().enumerate() {
                 if dt > t.rpm_time_constant / 2.0 {
@@ -219,10 +219,6 @@ fn check_time_step(file: &Path, scenario: &Scenario) -> Result<(), CampaignError
         ));
     }
     Ok(())
-}
-
-fn case_index(scenario: &Scenario, case: &Case) -> usize {
-    scenario.cases.iter().position(|c| std::ptr::eq(c, case)).unwrap_or(0)
 }
 
 /// The fewest recorded steps a realisation may have.

@@ -74,3 +74,37 @@ pub fn vessel_with_wind_table(dir: &Path) -> PathBuf {
     std::fs::write(&path, text + table).unwrap();
     path
 }
+
+/// The `dpmc` binary built for the tests.
+pub fn dpmc() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
+}
+
+/// A small, complete campaign file: DP and mooring S1 at 45 and 90 deg in one beam environment
+/// (JONSWAP Hs 0.092 m, Tp 1.534 s, 60 components; 1.79 m/s wind with 16 gust components),
+/// model scale, dt 0.05 s, 5 s warm-up; named `name`, with `seeds` and a `duration` s record.
+pub fn small_campaign_text(name: &str, vessel: &Path, seeds: u32, duration: f64) -> String {
+    format!(
+        "vessel = {:?}\nmethods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [45.0, 90.0]\n\
+         [campaign]\nname = \"{name}\"\nseed = 7\nseeds = {seeds}\nscale = \"model\"\nlambda = 40.0\ng = 9.808\n\
+         [time]\ndt_s = 0.05\nduration_s = {duration:?}\nwarmup_s = 5.0\n\
+         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = 60\n\
+         [[environment]]\nname = \"beam\"\nwind = {{ label = \"beam\", speed_mps = 1.79, direction_deg = 90.0, gust_components = 16 }}\n",
+        vessel.display().to_string()
+    )
+}
+
+/// A copy of the vessel file (`dir/vessels/drillship.toml`) and its WAMIT folder, so that a
+/// test may change a data file.
+pub fn vessel_copy(dir: &Path) -> PathBuf {
+    let wamit = dir.join("wamit/mss-fpso");
+    std::fs::create_dir_all(&wamit).unwrap();
+    for e in std::fs::read_dir(repo().join("data/wamit/mss-fpso")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, wamit.join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("vessels")).unwrap();
+    let v = dir.join("vessels/drillship.toml");
+    std::fs::copy(vessel_path(), &v).unwrap();
+    v
+}
