@@ -1,7 +1,7 @@
 //! Print a coarse time trace of one realisation through the library API:
 //! `cargo run --release --example trace -- CAMPAIGN CASE SEED [EVERY_S]`.
 use dpmc::campaign::Campaign;
-use dpmc::matrix::Realisation;
+use dpmc::scenario::matrix::Realisation;
 
 fn main() -> anyhow::Result<()> {
     let a: Vec<String> = std::env::args().collect();

@@ -2,7 +2,7 @@
 //! thrust efficiency, run both on the CPU and compare the mean sway force of the beam-sea DP case.
 use dpmc::backend::{cpu::CpuBackend, Backend};
 use dpmc::campaign::Campaign;
-use dpmc::summary::summarise;
+use dpmc::stats::summary::summarise;
 
 fn main() -> anyhow::Result<()> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/drillship-1to40.toml");

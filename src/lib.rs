@@ -1,28 +1,32 @@
 //! dpmc: Monte Carlo campaigns of dynamically positioned and moored vessels, as a library.
 //!
-//! Data flow (ARCHITECTURE.md): campaign file -> [`campaign`] (parse, validate, resolve to SI at
-//! the campaign scale) -> [`scenario::Scenario`] (vessels, cases, settings; built, edited or
-//! derived in code) -> [`matrix`] (realisations in a fixed order) -> [`backend`] (CPU reference
-//! or GPU) -> per-realisation [`outcome::Outcome`]s -> [`summary`] (statistics as data, with
-//! exporters) and [`report`] (rows) -> [`run`] (the run store on disk).
+//! The modules are listed in data-flow order (ARCHITECTURE.md); each imports only those above it:
+//! leaves ([`io`], [`units`], [`rng`]) -> [`outcome`] (what one realisation reports) ->
+//! [`hydro`] (hydrodynamic databases) -> [`model`] (the physics of one realisation) ->
+//! [`scenario`] (what the engine runs, its matrix and the effect library) -> [`campaign`] (the
+//! TOML input layer, which resolves to a Scenario) and [`backend`] (CPU reference or GPU) ->
+//! [`stats`] (numbers and summaries as data) -> [`report`] (exporters: CSV, JSON, Markdown,
+//! plots) -> [`run`] (the run store on disk) -> [`study`] (capability, sweeps, calibration,
+//! regression, benchmarks).
+
+pub mod io;
+pub mod rng;
+pub mod units;
+
+pub mod outcome;
+
+pub mod hydro;
+pub mod model;
+
+pub mod scenario;
 
 pub mod backend;
-pub mod bench;
-pub mod calibrate;
 pub mod campaign;
-pub mod capability;
-pub mod design_report;
-pub mod hydro;
-pub mod matrix;
-pub mod model;
-pub mod outcome;
-pub mod plot;
-pub mod regression;
-pub mod report;
-pub mod rng;
-pub mod run;
-pub mod scenario;
+
 pub mod stats;
-pub mod summary;
-pub mod sweep;
-pub mod units;
+
+pub mod report;
+
+pub mod run;
+
+pub mod study;

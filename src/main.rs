@@ -9,8 +9,9 @@ use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::gpu::{AdapterChoice, GpuBackend, GpuContext};
 use dpmc::backend::{Backend, WithFallback};
 use dpmc::campaign::Campaign;
+use dpmc::run as runner;
 use dpmc::run::{Monitor, RunPlan, RunReport};
-use dpmc::{bench, run as runner};
+use dpmc::study::bench;
 
 /// The command line's view of a run: a progress bar on a terminal, else (CI, nohup, Slurm logs)
 /// a line with count, rate and ETA every `DPMC_PROGRESS_SECONDS` (default 30) seconds.
@@ -251,7 +252,7 @@ enum Command {
         #[arg(long = "stat")]
         stats: Vec<String>,
         /// Relative tolerance of the statistics named without one.
-        #[arg(long, default_value_t = dpmc::regression::DEFAULT_REL_TOL)]
+        #[arg(long, default_value_t = dpmc::study::regression::DEFAULT_REL_TOL)]
         rel_tol: f64,
         /// An absolute limit on the new run, NAME=MAX (repeatable): fails when the statistic plus its
         /// 95% half-width exceeds MAX, e.g. `--max radius_max_p90_m=0.8` (campaign units).
@@ -409,8 +410,8 @@ impl DataArgs {
         campaign: &Path,
     ) -> anyhow::Result<(
         Campaign,
-        Vec<dpmc::calibrate::measured::Item>,
-        dpmc::calibrate::measured::Uncertainties,
+        Vec<dpmc::study::calibrate::measured::Item>,
+        dpmc::study::calibrate::measured::Uncertainties,
         CpuBackend,
     )> {
         let (c, items, unc) = load_data(
@@ -433,10 +434,11 @@ fn load_data(
     quantities: &[String],
 ) -> anyhow::Result<(
     Campaign,
-    Vec<dpmc::calibrate::measured::Item>,
-    dpmc::calibrate::measured::Uncertainties,
+    Vec<dpmc::study::calibrate::measured::Item>,
+    dpmc::study::calibrate::measured::Uncertainties,
 )> {
-    use dpmc::calibrate::{effects as fx, measured};
+    use dpmc::scenario::effects as fx;
+    use dpmc::study::calibrate::measured;
     let mut c = Campaign::load(campaign)?;
     c.scenario = fx::apply_all(&c.scenario, &fx::parse(effects)?);
     let unc_path = uncertainty
@@ -467,7 +469,7 @@ fn load_data(
 }
 
 /// A runnable campaign file: `campaign` with its vessel path made absolute and `effects` set.
-fn calibrated_campaign(c: &Campaign, effects: &[dpmc::calibrate::effects::Applied]) -> String {
+fn calibrated_campaign(c: &Campaign, effects: &[dpmc::scenario::effects::Applied]) -> String {
     let list: Vec<String> = effects
         .iter()
         .flat_map(|a| a.parameters.iter().map(move |(k, v)| format!("\"{}.{k}={v}\"", a.name)))
@@ -500,8 +502,8 @@ fn calibrated_campaign(c: &Campaign, effects: &[dpmc::calibrate::effects::Applie
 fn load_with_effects(path: &Path, effects: &[String]) -> anyhow::Result<Campaign> {
     let mut campaign = Campaign::load(path)?;
     if !effects.is_empty() {
-        let fx = dpmc::calibrate::effects::parse(effects)?;
-        campaign.scenario = dpmc::calibrate::effects::apply_all(&campaign.scenario, &fx);
+        let fx = dpmc::scenario::effects::parse(effects)?;
+        campaign.scenario = dpmc::scenario::effects::apply_all(&campaign.scenario, &fx);
         campaign
             .text
             .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
@@ -600,14 +602,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             if print {
-                use dpmc::summary::SummaryExporter;
+                use dpmc::stats::summary::SummaryExporter;
                 print!(
                     "{}",
-                    String::from_utf8(dpmc::summary::MarkdownSummary.export(&report.summary)?)?
+                    String::from_utf8(dpmc::stats::summary::MarkdownSummary.export(&report.summary)?)?
                 );
             }
             if let Some(base) = baseline {
-                regression_check(&base, &out, &[], dpmc::regression::DEFAULT_REL_TOL, &[], None)?;
+                regression_check(&base, &out, &[], dpmc::study::regression::DEFAULT_REL_TOL, &[], None)?;
             }
         }
         Command::Merge {
@@ -637,7 +639,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             shard,
             fresh,
         } => {
-            use dpmc::capability;
+            use dpmc::study::capability;
             let c = Campaign::load(&campaign)?;
             let spec = c.spec.capability.clone().unwrap_or_default();
             let shard = shard
@@ -711,7 +713,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Info => info(),
         Command::Effects => {
-            for e in dpmc::calibrate::effects::LIBRARY {
+            for e in dpmc::scenario::effects::LIBRARY {
                 println!("{} ({:?} stage): {}", e.name, e.stage, e.doc);
                 for p in e.params {
                     println!(
@@ -728,7 +730,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Validate { campaign, data, out } => {
-            use dpmc::calibrate::compare;
+            use dpmc::study::calibrate::compare;
             let (c, items, unc, cpu) = data.load(&campaign)?;
             let seeds: Vec<u32> = (0..data.seeds).collect();
             eprintln!(
@@ -740,7 +742,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let sim = compare::simulate(&c.scenario, &items, &seeds, &cpu, &|_| {})?;
             let cmp = compare::compare(&items, &sim, &unc);
             std::fs::create_dir_all(&out)?;
-            dpmc::run::store::write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
+            dpmc::io::write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
             let mut md = compare::to_markdown(
                 &cmp,
                 &format!(
@@ -751,8 +753,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
             if decay_file.exists() {
-                let rows = dpmc::calibrate::decay::decay_tests(&c.scenario, &decay_file)?;
-                md += &dpmc::calibrate::decay::to_markdown(&rows);
+                let rows = dpmc::study::calibrate::decay::decay_tests(&c.scenario, &decay_file)?;
+                md += &dpmc::study::calibrate::decay::to_markdown(&rows);
             }
             let scale = if c.scenario.to_full_scale.length > 1.0 {
                 "model"
@@ -760,8 +762,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "full"
             };
             let plots = compare::plots(&cmp, &out, "validation", scale)?;
-            md += &dpmc::plot::markdown_links(&plots, &out);
-            dpmc::run::store::write_atomic(&out.join("validation.md"), md.as_bytes())?;
+            md += &dpmc::report::plot::markdown_links(&plots, &out);
+            dpmc::io::write_atomic(&out.join("validation.md"), md.as_bytes())?;
             print!("{md}");
         }
         Command::Twin {
@@ -775,10 +777,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             threads,
         } => {
-            use dpmc::calibrate::twin;
+            use dpmc::study::calibrate::twin;
             let (c, mut items, _) = load_data(&campaign, &items, uncertainty.as_deref(), &effects, &[])?;
             let all = items.len();
-            items.retain(|i| dpmc::calibrate::compare::case_of(&c.scenario, i).is_ok());
+            items.retain(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok());
             if items.is_empty() {
                 anyhow::bail!("no item of the measured file has a case in {}", campaign.display());
             }
@@ -800,11 +802,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 c.scenario.settings.campaign_seed,
                 seed_offset + seeds.len() as u32 - 1
             );
-            dpmc::run::store::write_atomic(&out, &twin::to_csv(&items, &values, &sea)?)?;
+            dpmc::io::write_atomic(&out, &twin::to_csv(&items, &values, &sea)?)?;
             eprintln!("dpmc: wrote {} twin items to {}", items.len(), out.display());
         }
         Command::Diagnose { campaign, data, out } => {
-            use dpmc::calibrate::{compare, diagnose};
+            use dpmc::study::calibrate::{compare, diagnose};
             let (c, items, unc, cpu) = data.load(&campaign)?;
             let opts = diagnose::Options {
                 seeds: (0..data.seeds).collect(),
@@ -817,7 +819,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             std::fs::create_dir_all(&out)?;
             let effects: Vec<_> = d.effects.iter().map(|f| f.applied.clone()).collect();
             let calibrated = calibrated_campaign(&c, &effects);
-            dpmc::run::store::write_atomic(&out.join("calibrated.toml"), calibrated.as_bytes())?;
+            dpmc::io::write_atomic(&out.join("calibrated.toml"), calibrated.as_bytes())?;
             // Rerun with fresh seeds, base and calibrated, to show the gap shrink.
             let fresh: Vec<u32> = (50_000..50_000 + data.seeds).collect();
             let recal = Campaign::from_str(&calibrated, &out)?;
@@ -833,7 +835,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             let mut json = serde_json::to_value(&d)?;
             json["fresh_seeds"] = serde_json::json!({ "gap_before": before.chi2, "gap_after": after.chi2 });
-            dpmc::run::store::write_atomic(&out.join("diagnosis.json"), &serde_json::to_vec_pretty(&json)?)?;
+            dpmc::io::write_atomic(&out.join("diagnosis.json"), &serde_json::to_vec_pretty(&json)?)?;
             let mut md = diagnose::to_markdown(
                 &d,
                 &format!(
@@ -854,8 +856,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let mut plots = compare::plot_z(&before, &after, &out.join("gap-before-after"))?;
             plots.extend(compare::plots(&before, &out, "before", scale)?);
             plots.extend(compare::plots(&after, &out, "after", scale)?);
-            md += &dpmc::plot::markdown_links(&plots, &out);
-            dpmc::run::store::write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
+            md += &dpmc::report::plot::markdown_links(&plots, &out);
+            dpmc::io::write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
             print!("{md}");
         }
         Command::Bench {
@@ -957,7 +959,7 @@ fn regression_check(
     limits: &[String],
     out: Option<&Path>,
 ) -> anyhow::Result<()> {
-    use dpmc::regression;
+    use dpmc::study::regression;
     let checks = stats
         .iter()
         .map(|s| regression::parse_check(s, rel_tol))
@@ -980,7 +982,7 @@ Baseline {}, new {}. A statistic moved when |new - baseline| > tol |baseline| + 
     );
     print!("{md}");
     if let Some(path) = out {
-        dpmc::run::store::write_atomic(path, md.as_bytes())?;
+        dpmc::io::write_atomic(path, md.as_bytes())?;
     }
     let moved = c.failures();
     if moved > 0 {

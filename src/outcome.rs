@@ -7,9 +7,7 @@
 
 use std::sync::OnceLock;
 
-/// The most thrusters a vessel may have (fixed-size per-thruster statistics; the GPU kernel's
-/// arrays have the same size).
-pub const MAX_THRUSTERS: usize = 8;
+use crate::model::MAX_THRUSTERS;
 
 /// Statistics of one realisation over the recorded part of the record (after warm-up), in the
 /// campaign's units. Forces follow the sign convention of the paper's tables: the environmental
@@ -110,7 +108,7 @@ pub enum Access {
     ThrusterPeak(usize),
 }
 
-/// Where the GPU kernel keeps a column's value (`backend::gpu::layout::slot` names the indices).
+/// Where the GPU kernel keeps a column's value ([`slot`] names the indices).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum GpuSource {
     /// Mean of accumulated quantity q.
@@ -206,7 +204,6 @@ pub fn column(name: &str) -> Option<&'static Column> {
 }
 
 fn build_table() -> Vec<Column> {
-    use crate::backend::gpu::layout::slot;
     use GpuSource::*;
     use Quantity::*;
     let mut t = vec![
@@ -487,4 +484,46 @@ mod tests {
         }
         assert_eq!(column("mean_force_n").unwrap().get(&o), 0.5f64.hypot(1.5));
     }
+}
+
+/// Named indices into `GpuState::acc` (accumulated quantities) and `GpuState::maxima`, shared
+/// with the WGSL constants `Q_*` and `M_*` (a naga test checks they agree).
+pub mod slot {
+    /// Stationkeeping force X, Y, N (3 slots).
+    pub const FORCE: usize = 0;
+    /// Delivered thruster force X, Y, N (3 slots).
+    pub const DELIVERED: usize = 3;
+    pub const POSITION_X: usize = 6;
+    pub const POSITION_Y: usize = 7;
+    pub const HEADING: usize = 8;
+    pub const ELEVATION: usize = 9;
+    pub const POWER: usize = 10;
+    pub const AZIMUTH_TRAVEL: usize = 11;
+    pub const QUANTITIES: usize = 12;
+
+    pub const MAX_FORCE: usize = 0;
+    pub const MAX_RADIUS: usize = 1;
+    pub const MAX_HEADING: usize = 2;
+    pub const MAX_UTILISATION: usize = 3;
+    pub const MAX_X: usize = 4;
+    pub const MAX_Y: usize = 5;
+
+    /// (WGSL constant, value) for the naga check.
+    pub const WGSL_NAMES: [(&str, usize); 15] = [
+        ("Q_FORCE", FORCE),
+        ("Q_DELIVERED", DELIVERED),
+        ("Q_POSITION_X", POSITION_X),
+        ("Q_POSITION_Y", POSITION_Y),
+        ("Q_HEADING", HEADING),
+        ("Q_ELEVATION", ELEVATION),
+        ("Q_POWER", POWER),
+        ("Q_AZIMUTH_TRAVEL", AZIMUTH_TRAVEL),
+        ("Q_QUANTITIES", QUANTITIES),
+        ("M_FORCE", MAX_FORCE),
+        ("M_RADIUS", MAX_RADIUS),
+        ("M_HEADING", MAX_HEADING),
+        ("M_UTILISATION", MAX_UTILISATION),
+        ("M_X", MAX_X),
+        ("M_Y", MAX_Y),
+    ];
 }

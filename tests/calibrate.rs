@@ -5,11 +5,11 @@
 mod common;
 
 use dpmc::backend::cpu::CpuBackend;
-use dpmc::calibrate::diagnose::{diagnose, Diagnosis, Options};
-use dpmc::calibrate::effects::{apply_all, parse};
-use dpmc::calibrate::measured::{self, DataScale, Item, Uncertainties};
-use dpmc::calibrate::twin::twin_values;
 use dpmc::campaign::Campaign;
+use dpmc::scenario::effects::{apply_all, parse};
+use dpmc::study::calibrate::diagnose::{diagnose, Diagnosis, Options};
+use dpmc::study::calibrate::measured::{self, DataScale, Item, Uncertainties};
+use dpmc::study::calibrate::twin::twin_values;
 
 fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
     let c = Campaign::load(&common::repo().join("tests/data/twin-small.toml")).unwrap();
@@ -21,7 +21,7 @@ fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
         density_ratio: 1.025,
     };
     let mut items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false).unwrap();
-    items.retain(|i| dpmc::calibrate::compare::case_of(&c.scenario, i).is_ok());
+    items.retain(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok());
     assert_eq!(items.len(), 48, "both methods x 3 headings x 2 winds x 4 quantities");
     (c, items, unc)
 }
@@ -74,7 +74,7 @@ fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
     let (c, items, unc) = setup();
     let data = twin(&c, &items, &["thrust_efficiency=0.85"], false);
     let d = run(&c, &data, &unc);
-    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "thrust loss"));
+    eprintln!("{}", dpmc::study::calibrate::diagnose::to_markdown(&d, "thrust loss"));
     assert_eq!(d.verdict, "named");
     assert!(names_or_confounds(&d, "thrust_efficiency"));
     let f = d
@@ -91,7 +91,7 @@ fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
         d.gap_after
     );
     assert!(
-        d.effects.iter().all(|f| f.stage == dpmc::calibrate::effects::Stage::Dp),
+        d.effects.iter().all(|f| f.stage == dpmc::scenario::effects::Stage::Dp),
         "no environment effect invented"
     );
 }
@@ -101,11 +101,11 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
     let (c, items, unc) = setup();
     let data = twin(&c, &items, &["drift_scale=1.6"], false);
     let d = run(&c, &data, &unc);
-    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "drift"));
+    eprintln!("{}", dpmc::study::calibrate::diagnose::to_markdown(&d, "drift"));
     assert_eq!(d.verdict, "named");
     let f = &d.effects[0];
     assert_eq!(f.applied.name, "drift_scale");
-    assert_eq!(f.stage, dpmc::calibrate::effects::Stage::Environment);
+    assert_eq!(f.stage, dpmc::scenario::effects::Stage::Environment);
     let v = f.applied.parameters["value"] * f.applied.parameters["surge"].max(f.applied.parameters["sway"]);
     assert!((v / 1.6 - 1.0).abs() < 0.15, "{:?}", f.applied.parameters);
     // The interval accounts for the seas every item shares: it covers the truth (every fitted
@@ -125,7 +125,7 @@ fn nothing_hidden_gives_none() {
         d.verdict,
         "none",
         "{}",
-        dpmc::calibrate::diagnose::to_markdown(&d, "none")
+        dpmc::study::calibrate::diagnose::to_markdown(&d, "none")
     );
     assert!(d.effects.is_empty());
 }
@@ -148,7 +148,7 @@ fn an_effect_outside_the_library_is_not_confidently_misnamed() {
     }
     let data = twin(&truth, &items, &[], false);
     let d = run(&c, &data, &unc);
-    eprintln!("{}", dpmc::calibrate::diagnose::to_markdown(&d, "outside"));
+    eprintln!("{}", dpmc::study::calibrate::diagnose::to_markdown(&d, "outside"));
     assert!(
         d.verdict == "unexplained" || !d.partial.is_empty() || !d.confounded.is_empty(),
         "a clean `named` verdict for an effect outside the library: {:?}",
@@ -165,7 +165,7 @@ fn paper_level_measurement_noise_keeps_the_result() {
         d.verdict,
         "named",
         "{}",
-        dpmc::calibrate::diagnose::to_markdown(&d, "noise")
+        dpmc::study::calibrate::diagnose::to_markdown(&d, "noise")
     );
     assert!(names_or_confounds(&d, "thrust_efficiency"));
 }
@@ -185,12 +185,12 @@ fn a_hidden_inflow_loss_in_a_current_is_named() {
     c.scenario = apply_all(&c.scenario, &current);
     let data = twin(&c, &items, &["inflow_loss=1.5"], false);
     let d = run(&c, &data, &unc);
-    let md = dpmc::calibrate::diagnose::to_markdown(&d, "inflow");
+    let md = dpmc::study::calibrate::diagnose::to_markdown(&d, "inflow");
     eprintln!("{md}");
     assert_eq!(d.verdict, "named", "{md}");
     assert!(names_or_confounds(&d, "inflow_loss"), "{md}");
     assert!(
-        d.effects.iter().all(|f| f.stage == dpmc::calibrate::effects::Stage::Dp),
+        d.effects.iter().all(|f| f.stage == dpmc::scenario::effects::Stage::Dp),
         "{md}"
     );
     if let Some(f) = d.effects.iter().find(|f| f.applied.name == "inflow_loss") {
@@ -376,8 +376,9 @@ fn twin_then_diagnose_on_the_command_line() {
 #[test]
 fn decay_periods_are_compared_and_the_inconsistency_is_stated() {
     let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
-    let rows = dpmc::calibrate::decay::decay_tests(&c.scenario, &common::repo().join("data/drillship-1to40/decay.csv"))
-        .unwrap();
+    let rows =
+        dpmc::study::calibrate::decay::decay_tests(&c.scenario, &common::repo().join("data/drillship-1to40/decay.csv"))
+            .unwrap();
     let get = |m: &str, mode: &str| rows.iter().find(|r| r.method == m && r.mode == mode).unwrap();
     let s2 = get("mooring_s2", "sway");
     assert!((s2.simulated_s / s2.measured_s - 1.0).abs() < 0.10, "{s2:?}");
@@ -386,5 +387,5 @@ fn decay_periods_are_compared_and_the_inconsistency_is_stated() {
         let s1 = get("mooring_s1", mode);
         assert!(s1.inconsistent, "{s1:?}");
     }
-    assert!(dpmc::calibrate::decay::to_markdown(&rows).contains("less inertia than the dry mass"));
+    assert!(dpmc::study::calibrate::decay::to_markdown(&rows).contains("less inertia than the dry mass"));
 }

@@ -8,7 +8,7 @@ mod common;
 
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::campaign::Campaign;
-use dpmc::capability::{self, CapabilitySpec, Config, EnvironmentRow};
+use dpmc::study::capability::{self, CapabilitySpec, Config, EnvironmentRow};
 
 /// Current-only rows (model-scale speeds, given full scale as the table is).
 const CURRENTS: [f64; 6] = [0.2, 0.3, 0.38, 0.42, 0.47, 0.55];
@@ -174,7 +174,7 @@ fn capability_shards_merge_into_the_single_study() {
         assert_eq!(read(&merged), read(&single), "{f}");
     }
     // Intact + 6 failures, 4 headings: 28 units, spread over the shards.
-    let part: dpmc::capability::Capability =
+    let part: dpmc::study::capability::Capability =
         serde_json::from_str(&std::fs::read_to_string(shards.join("shard-2-of-3/capability.json")).unwrap()).unwrap();
     assert_eq!(part.results.len(), 9);
     assert!(std::fs::read_to_string(merged.join("manifest.toml"))

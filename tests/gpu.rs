@@ -233,11 +233,11 @@ fn check_bindings(src: &str, names: &[&str]) {
     assert_eq!(bound, expected);
 }
 
-/// The WGSL accumulator and maximum slot constants (Q_*, M_*) equal `layout::slot`.
+/// The WGSL accumulator and maximum slot constants (Q_*, M_*) equal `outcome::slot`.
 #[test]
 fn accumulator_slots_match_their_names() {
     let m = module(&gpu::sim_source());
-    for (name, value) in layout::slot::WGSL_NAMES {
+    for (name, value) in dpmc::outcome::slot::WGSL_NAMES {
         let (_, c) = m
             .constants
             .iter()
@@ -354,9 +354,9 @@ fn gpu_matches_cpu_for_every_feature() {
     for vessel in [common::vessel_path(), table] {
         let c = common::campaign_with_vessel(&every_feature(120.0, 80), &vessel).scenario;
         // The calibration effects' kernel terms as well: heading-sensor bias, delay, inflow loss.
-        let c = dpmc::calibrate::effects::apply_all(
+        let c = dpmc::scenario::effects::apply_all(
             &c,
-            &dpmc::calibrate::effects::parse(&[
+            &dpmc::scenario::effects::parse(&[
                 "heading_offset=2".to_string(),
                 "control_delay=0.3".to_string(),
                 "inflow_loss=1.2".to_string(),
@@ -567,7 +567,7 @@ fn a_diverging_realisation_is_detected_on_the_gpu() {
     let batch = c.realisations(2).unwrap();
     let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
     let rows: Vec<_> = batch.iter().copied().zip(gpu).collect();
-    let s = dpmc::summary::summarise(&c, &rows);
+    let s = dpmc::stats::summary::summarise(&c, &rows);
     assert_eq!(
         s.diverged.iter().map(|d| d.case).collect::<Vec<_>>(),
         vec![1, 1],

@@ -6,8 +6,8 @@ mod common;
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::Backend;
 use dpmc::campaign::Campaign;
-use dpmc::matrix::Realisation;
-use dpmc::summary::{summarise, JsonSummary, MarkdownSummary, SummaryExporter};
+use dpmc::scenario::matrix::Realisation;
+use dpmc::stats::summary::{summarise, JsonSummary, MarkdownSummary, SummaryExporter};
 
 /// Every .rs file under a folder.
 fn sources(dir: &std::path::Path) -> Vec<std::path::PathBuf> {

@@ -390,9 +390,9 @@ fn a_heading_sensor_bias_turns_the_vessel_by_minus_the_bias() {
         common::header(1, 0.05, 200.0, 200.0)
     );
     let s = common::campaign(&body).scenario;
-    let s = dpmc::calibrate::effects::apply_all(
+    let s = dpmc::scenario::effects::apply_all(
         &s,
-        &dpmc::calibrate::effects::parse(&["heading_offset=2".to_string()]).unwrap(),
+        &dpmc::scenario::effects::parse(&["heading_offset=2".to_string()]).unwrap(),
     );
     let o = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);
     assert!(
@@ -412,8 +412,8 @@ fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
     let (s, [m, damping, kp, kd]) = set_point_step();
     let analytic = |tau: f64| first_crossing(m - kd * tau, damping + kd - kp * tau, kp);
     let crossing = |delay: f64| {
-        let fx = dpmc::calibrate::effects::parse(&[format!("control_delay={delay}")]).unwrap();
-        simulated_crossing(&dpmc::calibrate::effects::apply_all(&s, &fx))
+        let fx = dpmc::scenario::effects::parse(&[format!("control_delay={delay}")]).unwrap();
+        simulated_crossing(&dpmc::scenario::effects::apply_all(&s, &fx))
     };
     let (t0, base) = crossing(0.0);
     let plain = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);
@@ -442,9 +442,9 @@ fn inflow_loss_in_a_steady_current_matches_the_advance_ratio_law() {
     let (s, load) = common::steady_current_case();
     let dp = s.cases.iter().position(|c| c.labels.method == "dp").unwrap();
     let slope = 1.2;
-    let with = dpmc::calibrate::effects::apply_all(
+    let with = dpmc::scenario::effects::apply_all(
         &s,
-        &dpmc::calibrate::effects::parse(&[format!("inflow_loss.kt_slope={slope}")]).unwrap(),
+        &dpmc::scenario::effects::parse(&[format!("inflow_loss.kt_slope={slope}")]).unwrap(),
     );
     let off = simulate(&s.vessels[0], &s.cases[dp].condition, &s.settings, 0, None);
     let on = simulate(&with.vessels[0], &with.cases[dp].condition, &with.settings, 0, None);

@@ -35,7 +35,7 @@ fn the_estimates_campaign_is_the_paper_campaign_before_calibration() {
         .unwrap();
     let cpu = CpuBackend::new(2).unwrap();
     let fx = |s: &dpmc::scenario::Scenario| {
-        let batch = dpmc::matrix::numbered((0..2).map(|seed| (head, seed)));
+        let batch = dpmc::scenario::matrix::numbered((0..2).map(|seed| (head, seed)));
         cpu.run(s, &batch, &|_| {})
             .unwrap()
             .iter()
@@ -70,10 +70,10 @@ fn the_capability_campaign_runs() {
     spec.static_seeds = 1;
     spec.single_failures = false;
     struct Quiet;
-    impl dpmc::capability::Progress for Quiet {
+    impl dpmc::study::capability::Progress for Quiet {
         fn message(&self, _: &str) {}
     }
-    let r = dpmc::capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
+    let r = dpmc::study::capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
     assert_eq!(r.results.len(), 4);
     for h in &r.results {
         assert!(h.number <= 11 && h.static_number <= 11);
@@ -87,7 +87,7 @@ fn the_capability_campaign_runs() {
 fn the_gain_sweep_campaign_expands_and_runs() {
     let mut c = load("drillship-gain-sweep.toml");
     assert_eq!(c.scenario.cases.len(), 40 * 3);
-    let points = dpmc::sweep::points_of(&c.scenario);
+    let points = dpmc::study::sweep::points_of(&c.scenario);
     assert_eq!(points.len(), 40);
     for (_, params) in &points {
         let get = |n: &str| params.iter().find(|(k, _)| k == n).unwrap().1;

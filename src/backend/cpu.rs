@@ -4,9 +4,9 @@
 use rayon::prelude::*;
 
 use super::{Backend, BackendError};
-use crate::matrix::Realisation;
 use crate::model::sim::simulate;
 use crate::outcome::Outcome;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
 pub struct CpuBackend {

@@ -6,8 +6,8 @@ pub mod gpu;
 
 use thiserror::Error;
 
-use crate::matrix::Realisation;
 use crate::outcome::Outcome;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
 /// Why a backend could not compute a batch.

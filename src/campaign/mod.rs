@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use thiserror::Error;
 
-use crate::matrix::{self, Realisation};
-use crate::outcome::MAX_THRUSTERS;
+use crate::model::MAX_THRUSTERS;
+use crate::scenario::matrix::{self, Realisation};
 use crate::scenario::{Case, CaseLabels, Scenario, ScenarioError};
 
 use crate::model::thrusters::ThrustLoss;
@@ -334,7 +334,7 @@ impl Campaign {
                             "name a [gains.<name>] of either file",
                         )
                     })?;
-                crate::sweep::expand(&mut spec, &g).map_err(|(k, m, f)| invalid(file, &k, m, f))?
+                crate::study::sweep::expand(&mut spec, &g).map_err(|(k, m, f)| invalid(file, &k, m, f))?
             }
             None => Vec::new(),
         };
@@ -479,7 +479,7 @@ impl Campaign {
             });
             if let (Some(case), false) = (cases.last_mut(), sweep_points.is_empty()) {
                 if let Holding::Dp(dp) = &mut case.condition.holding {
-                    crate::sweep::apply_observer(dp, &case.params);
+                    crate::study::sweep::apply_observer(dp, &case.params);
                 }
             }
         }
@@ -519,7 +519,7 @@ impl Campaign {
             seeds: c.seeds,
             max_realisations: c.max_realisations,
         };
-        let effects = crate::calibrate::effects::parse(&spec.effects).map_err(|e| {
+        let effects = crate::scenario::effects::parse(&spec.effects).map_err(|e| {
             invalid(
                 file,
                 "effects",
@@ -527,7 +527,7 @@ impl Campaign {
                 "use `dpmc effects` names, e.g. effects = [\"thrust_efficiency=0.93\"]",
             )
         })?;
-        scenario = crate::calibrate::effects::apply_all(&scenario, &effects);
+        scenario = crate::scenario::effects::apply_all(&scenario, &effects);
         check_time_step(file, &scenario)?;
         Ok(Self {
             path: file.to_path_buf(),
@@ -703,7 +703,7 @@ fn content_hash(path: &Path) -> String {
         Ok(bytes) => format!(
             "{} bytes, fnv1a64 {:016x}",
             bytes.len(),
-            crate::run::store::fingerprint(&[&bytes])
+            crate::io::fingerprint(&[&bytes])
         ),
         Err(e) => format!("unreadable ({e})"),
     }

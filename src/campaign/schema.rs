@@ -49,9 +49,9 @@ pub struct CampaignFile {
     #[serde(default)]
     pub effects: Vec<String>,
     /// The DP capability study of `dpmc capability` (ignored by `run`).
-    pub capability: Option<crate::capability::CapabilitySpec>,
-    /// A gain-tuning sweep: its points replace `gain_sets` (`crate::sweep`).
-    pub sweep: Option<crate::sweep::SweepSpec>,
+    pub capability: Option<crate::study::capability::CapabilitySpec>,
+    /// A gain-tuning sweep: its points replace `gain_sets` (`crate::study::sweep`).
+    pub sweep: Option<crate::study::sweep::SweepSpec>,
 }
 
 /// Waves of the cases a filter matches.

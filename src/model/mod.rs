@@ -19,6 +19,10 @@ use observer::AxisTuning;
 use thrusters::{ThrustLoss, Thruster};
 use waves::{Jonswap, Spreading};
 
+/// The most thrusters a vessel may have (fixed-size per-thruster statistics; the GPU kernel's
+/// arrays have the same size).
+pub const MAX_THRUSTERS: usize = 8;
+
 /// The vessel: 3-DOF low-frequency model about the CG (Fossen 2021: M nu' + C(nu) nu + D nu = tau),
 /// its wave-frequency response and its loads, at the campaign scale.
 #[derive(Clone, Debug)]

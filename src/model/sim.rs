@@ -632,7 +632,7 @@ pub fn simulate(
     let mut hm = Moments::default();
     let mut em = Moments::default();
     let mut power = Moments::default();
-    let mut util_sum = [0.0f64; crate::outcome::MAX_THRUSTERS];
+    let mut util_sum = [0.0f64; super::MAX_THRUSTERS];
     let mut outside = 0u64;
     let r_out = settings.exceedance_radius;
     let mut out = Outcome::default();
@@ -711,7 +711,7 @@ pub fn simulate(
                     let nu_r = env.relative_velocity(&r_psi, nu);
                     thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp, &mut thr.inflow);
                 }
-                let mut before = [0.0; crate::outcome::MAX_THRUSTERS];
+                let mut before = [0.0; super::MAX_THRUSTERS];
                 before[..n_thr].copy_from_slice(&thr.azimuth);
                 let delivered = thr.step_with_directions(
                     &vessel.thrusters,

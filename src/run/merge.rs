@@ -271,7 +271,7 @@ fn merge_runs(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::R
 }
 
 fn merge_capability(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::Result<usize> {
-    use crate::capability;
+    use crate::study::capability;
     let spec = campaign.spec.capability.clone().unwrap_or_default();
     let parts = shards
         .iter()

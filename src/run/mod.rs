@@ -17,13 +17,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::Backend;
 use crate::campaign::Campaign;
-use crate::matrix::Realisation;
+use crate::io::{fingerprint, write_atomic};
 use crate::outcome::Outcome;
-use crate::report;
+use crate::report::rows as report;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
-use crate::summary::{exporters, summarise, Summary};
+use crate::stats::summary::{exporters, summarise, Summary};
 pub use shard::Shard;
-use store::{fingerprint, write_atomic, PartialFile};
+use store::PartialFile;
 
 pub struct RunOptions {
     pub out: PathBuf,
@@ -323,7 +324,7 @@ impl Target {
     /// The statistics judged by default: magnitudes, whose means are not zero by symmetry.
     pub const DEFAULT_STATS: [&'static str; 3] = ["mean_force_n", "sd_position_m", "radius_max_mean_m"];
 
-    fn met(&self, c: &crate::summary::CaseSummary) -> bool {
+    fn met(&self, c: &crate::stats::summary::CaseSummary) -> bool {
         self.stats.iter().all(|name| {
             let (mean, half) = if name == "radius_max_mean_m" {
                 (c.watch_circle.mean_m, c.watch_circle.mean_ci95_m)
@@ -338,7 +339,9 @@ impl Target {
     pub fn unknown_stat(&self) -> Option<&str> {
         self.stats
             .iter()
-            .find(|n| n.as_str() != "radius_max_mean_m" && !crate::summary::SUMMARY_METRICS.iter().any(|(m, _)| m == n))
+            .find(|n| {
+                n.as_str() != "radius_max_mean_m" && !crate::stats::summary::SUMMARY_METRICS.iter().any(|(m, _)| m == n)
+            })
             .map(String::as_str)
     }
 }
@@ -355,7 +358,7 @@ pub fn run_to_target(
     if let Some(n) = target.unknown_stat() {
         anyhow::bail!(
             "--ci-stat {n}: not a summary statistic; use one of {} or radius_max_mean_m",
-            crate::summary::SUMMARY_METRICS
+            crate::stats::summary::SUMMARY_METRICS
                 .iter()
                 .map(|(m, _)| *m)
                 .collect::<Vec<_>>()
@@ -569,14 +572,14 @@ pub(crate) fn write_outputs(
         }
         let diverged = dir.join("diverged.csv");
         if !summary.diverged.is_empty() {
-            write_atomic(&diverged, &crate::summary::diverged_csv(&summary)?)?;
+            write_atomic(&diverged, &crate::stats::summary::diverged_csv(&summary)?)?;
         } else if diverged.exists() {
             std::fs::remove_file(&diverged)?;
         }
-        crate::design_report::write(scenario, &summary, dir)?;
-        let sweep = crate::sweep::points_of(scenario);
+        crate::report::design::write(scenario, &summary, dir)?;
+        let sweep = crate::study::sweep::points_of(scenario);
         if !sweep.is_empty() {
-            crate::sweep::write(&summary, &sweep, dir)?;
+            crate::study::sweep::write(&summary, &sweep, dir)?;
         }
     }
     manifest.diverged_realisations = summary.diverged.len();

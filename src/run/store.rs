@@ -11,33 +11,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
-use crate::matrix::Realisation;
+use crate::io::{fingerprint_of, write_atomic};
 use crate::outcome::Outcome;
-use crate::report;
+use crate::report::rows as report;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
-
-/// FNV-1a 64-bit: a stable fingerprint of what the results depend on.
-pub fn fingerprint(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for p in parts {
-        for b in p.iter().chain(&[0xff]) {
-            h ^= *b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
-}
-
-/// Write a file atomically: to `<path>.tmp`, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("tmp");
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(tmp, path)
-}
 
 /// An append-only file of finished work that survives interruption: a `# dpmc partial
 /// <fingerprint>` line, one `# source <name> <hash>` line per input, then the work, one line per
@@ -141,11 +119,6 @@ impl PartialFile {
     pub fn remove(self) -> std::io::Result<()> {
         self.journal.remove()
     }
-}
-
-/// The fingerprint of one input's text.
-pub fn fingerprint_of(text: &str) -> u64 {
-    fingerprint(&[text.as_bytes()])
 }
 
 /// The body of an interrupted journal with the same fingerprint (its `#` header lines dropped,

@@ -8,7 +8,8 @@ use crate::model::sim::Start;
 use crate::model::thrusters::ThrustLoss;
 use crate::model::{Condition, Holding, Settings, Vessel};
 
-pub use crate::outcome::MAX_THRUSTERS;
+pub use crate::model::MAX_THRUSTERS;
+use crate::outcome::slot;
 pub const ZONES_PER_THRUSTER: usize = 4;
 pub const PAIRS_PER_THRUSTER: usize = 7;
 pub const WIND_TABLE: usize = 37;
@@ -131,48 +132,6 @@ pub struct GpuState {
 
 /// The longest measurement-to-thrust delay the kernel holds, in steps.
 pub const MAX_DELAY_STEPS: usize = 63;
-
-/// Named indices into `GpuState::acc` (accumulated quantities) and `GpuState::maxima`, shared
-/// with the WGSL constants `Q_*` and `M_*` (a naga test checks they agree).
-pub mod slot {
-    /// Stationkeeping force X, Y, N (3 slots).
-    pub const FORCE: usize = 0;
-    /// Delivered thruster force X, Y, N (3 slots).
-    pub const DELIVERED: usize = 3;
-    pub const POSITION_X: usize = 6;
-    pub const POSITION_Y: usize = 7;
-    pub const HEADING: usize = 8;
-    pub const ELEVATION: usize = 9;
-    pub const POWER: usize = 10;
-    pub const AZIMUTH_TRAVEL: usize = 11;
-    pub const QUANTITIES: usize = 12;
-
-    pub const MAX_FORCE: usize = 0;
-    pub const MAX_RADIUS: usize = 1;
-    pub const MAX_HEADING: usize = 2;
-    pub const MAX_UTILISATION: usize = 3;
-    pub const MAX_X: usize = 4;
-    pub const MAX_Y: usize = 5;
-
-    /// (WGSL constant, value) for the naga check.
-    pub const WGSL_NAMES: [(&str, usize); 15] = [
-        ("Q_FORCE", FORCE),
-        ("Q_DELIVERED", DELIVERED),
-        ("Q_POSITION_X", POSITION_X),
-        ("Q_POSITION_Y", POSITION_Y),
-        ("Q_HEADING", HEADING),
-        ("Q_ELEVATION", ELEVATION),
-        ("Q_POWER", POWER),
-        ("Q_AZIMUTH_TRAVEL", AZIMUTH_TRAVEL),
-        ("Q_QUANTITIES", QUANTITIES),
-        ("M_FORCE", MAX_FORCE),
-        ("M_RADIUS", MAX_RADIUS),
-        ("M_HEADING", MAX_HEADING),
-        ("M_UTILISATION", MAX_UTILISATION),
-        ("M_X", MAX_X),
-        ("M_Y", MAX_Y),
-    ];
-}
 
 /// The kernel's bind group 0, by slot: the WGSL variable bound at each index (a naga test checks
 /// the shader binds these names at these slots).

@@ -16,9 +16,9 @@ use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
 use super::{Backend, BackendError};
-use crate::matrix::Realisation;
 use crate::model::sim::{start, Start};
 use crate::outcome::{GpuSource, Outcome};
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 use layout::{GpuCondition, GpuGlobals, GpuState};
 

@@ -6,8 +6,8 @@
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use crate::matrix::Realisation;
 use crate::model::sim::Start;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
 pub const FFT_WGSL: &str = include_str!("../../../shaders/fft.wgsl");

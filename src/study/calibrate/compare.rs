@@ -4,7 +4,7 @@
 //! statistic chi2 = mean(z^2) (docs/physics.md section 10).
 
 use crate::backend::Backend;
-use crate::matrix::Realisation;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
 use super::measured::{Item, Quantity, Uncertainties};
@@ -129,7 +129,7 @@ pub fn simulate_seeds(
     needed.sort();
     needed.dedup();
     let batch: Vec<Realisation> =
-        crate::matrix::numbered(needed.iter().flat_map(|&c| seeds.iter().map(move |&s| (c, s))));
+        crate::scenario::matrix::numbered(needed.iter().flat_map(|&c| seeds.iter().map(move |&s| (c, s))));
     let outcomes = backend.run(scenario, &batch, progress)?;
     Ok(items
         .iter()
@@ -268,8 +268,8 @@ pub fn plots(
     dir: &std::path::Path,
     stem: &str,
     scale: &str,
-) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
-    use crate::plot::{Chart, Mark, Series};
+) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Chart, Mark, Series};
     let mut files = Vec::new();
     for (suffix, what, unit, forces) in [
         ("forces", "mean forces", "N", true),
@@ -316,8 +316,8 @@ pub fn plot_z(
     before: &Comparison,
     after: &Comparison,
     path_stem: &std::path::Path,
-) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
-    use crate::plot::{Chart, Mark, Series};
+) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Chart, Mark, Series};
     let pts =
         |c: &Comparison| -> Vec<(f64, f64)> { c.items.iter().enumerate().map(|(k, i)| (k as f64, i.z)).collect() };
     Chart {

@@ -5,10 +5,10 @@
 
 use serde::Serialize;
 
-use crate::matrix::Realisation;
 use crate::model::Holding;
 use crate::outcome::{column, Outcome};
-use crate::report::{label_fields, LABEL_COLUMNS};
+use crate::report::rows::{label_fields, LABEL_COLUMNS};
+use crate::scenario::matrix::Realisation;
 use crate::scenario::{CaseLabels, Scenario};
 use crate::stats::{bootstrap_ci95, distribution, mean_ci95, narrow_band_mpm, Distribution, Gumbel};
 

@@ -516,8 +516,9 @@ pub fn run_resumable(
         numbers.len(),
         spec.static_seeds
     ));
-    let batch =
-        crate::matrix::numbered((0..base.cases.len()).flat_map(|ci| (0..spec.static_seeds).map(move |s| (ci, s))));
+    let batch = crate::scenario::matrix::numbered(
+        (0..base.cases.len()).flat_map(|ci| (0..spec.static_seeds).map(move |s| (ci, s))),
+    );
     let outcomes = backend.run(&base, &batch, &|_| {})?;
     realisations += batch.len() as u64;
     let static_realisations = realisations;
@@ -634,7 +635,7 @@ pub fn run_resumable(
                         batch.push((h, k, seed));
                     }
                 }
-                let real = crate::matrix::numbered(batch.iter().map(|&(h, k, seed)| (case_of[h][k], seed)));
+                let real = crate::scenario::matrix::numbered(batch.iter().map(|&(h, k, seed)| (case_of[h][k], seed)));
                 let outcomes = backend.run(&s, &real, &|_| {})?;
                 realisations += real.len() as u64;
                 for (&(h, k, _), o) in batch.iter().zip(&outcomes) {
@@ -814,7 +815,7 @@ pub fn run_to_disk(
         Err(e) => return Err(e.into()),
     };
     if shard.is_some() {
-        crate::run::store::write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&study)?)?;
+        crate::io::write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&study)?)?;
     } else {
         write(&study, &dir, &format!("DP capability of {}", c.scenario.name))?;
     }
@@ -836,14 +837,14 @@ pub fn run_to_disk(
 
 /// Write a study's outputs into `dir`: `capability.csv`, `.json`, `.md` (returned) and the polars.
 pub fn write(c: &Capability, dir: &Path, title: &str) -> anyhow::Result<String> {
-    use crate::run::store::write_atomic;
+    use crate::io::write_atomic;
     std::fs::create_dir_all(dir)?;
     write_atomic(&dir.join("capability.csv"), &to_csv(c)?)?;
     write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(c)?)?;
     let mut md = to_markdown(c, title);
     let mut plots = plot(c, &dir.join("capability-polar"))?;
     plots.extend(plot_at_capability(c, dir)?);
-    md += &crate::plot::markdown_links(&plots, dir);
+    md += &crate::report::plot::markdown_links(&plots, dir);
     write_atomic(&dir.join("capability.md"), md.as_bytes())?;
     Ok(md)
 }
@@ -998,8 +999,11 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
 
 /// Polars at each heading's intact capability number: the watch circle (P50 and P90 of the
 /// per-record largest radius, full scale) and the peak thrust utilisation (mean over seeds).
-pub fn plot_at_capability(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
-    use crate::plot::{Mark, Polar, Series};
+pub fn plot_at_capability(
+    c: &Capability,
+    dir: &Path,
+) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Mark, Polar, Series};
     let intact: Vec<&HeadingResult> = c.results.iter().filter(|r| r.config == Config::Intact).collect();
     let q = |t: &Tally, p: f64| {
         let mut v = t.radius_fs_m.clone();
@@ -1039,8 +1043,8 @@ pub fn plot_at_capability(c: &Capability, dir: &Path) -> Result<Vec<std::path::P
 }
 
 /// The capability polar (PNG and SVG): intact, worst single failure and the static reference.
-pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crate::plot::PlotError> {
-    use crate::plot::{Mark, Polar, Series};
+pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Mark, Polar, Series};
     let intact: Vec<(f64, f64)> = c
         .results
         .iter()

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::campaign::schema::{CampaignFile, GainSpec};
 use crate::rng::{draw, uniform_open, Stream};
-use crate::summary::Summary;
+use crate::stats::summary::Summary;
 
 /// How the points are placed.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -255,7 +255,7 @@ pub struct PointResult {
 
 /// Aggregate a run's summary per point and mark the front (radius P90 against power proxy).
 pub fn results(summary: &Summary, points: &Points) -> Vec<PointResult> {
-    let mut by: BTreeMap<&str, Vec<&crate::summary::CaseSummary>> = BTreeMap::new();
+    let mut by: BTreeMap<&str, Vec<&crate::stats::summary::CaseSummary>> = BTreeMap::new();
     for c in &summary.cases {
         by.entry(c.labels.gain_set.as_str()).or_default().push(c);
     }
@@ -288,7 +288,7 @@ pub fn results(summary: &Summary, points: &Points) -> Vec<PointResult> {
 
 /// `sweep.csv`, `sweep.md` and the front's plot in `out`.
 pub fn write(summary: &Summary, points: &Points, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    use crate::plot::{Chart, Mark, Series};
+    use crate::report::plot::{Chart, Mark, Series};
     let res = results(summary, points);
     let mut w = csv::Writer::from_writer(Vec::new());
     let names: Vec<String> = points
@@ -323,7 +323,7 @@ pub fn write(summary: &Summary, points: &Points, out: &Path) -> anyhow::Result<V
         rec.push(p.pareto.to_string());
         w.write_record(&rec)?;
     }
-    crate::run::store::write_atomic(&out.join("sweep.csv"), &w.into_inner()?)?;
+    crate::io::write_atomic(&out.join("sweep.csv"), &w.into_inner()?)?;
     let mut front: Vec<&PointResult> = res.iter().filter(|p| p.pareto).collect();
     front.sort_by(|a, b| a.power_proxy_mean.total_cmp(&b.power_proxy_mean));
     let mut md = format!(
@@ -371,7 +371,7 @@ pub fn write(summary: &Summary, points: &Points, out: &Path) -> anyhow::Result<V
         let rel = f.strip_prefix(out).unwrap_or(f);
         md += &format!("\n![{}]({})\n", rel.display(), rel.display());
     }
-    crate::run::store::write_atomic(&out.join("sweep.md"), md.as_bytes())?;
+    crate::io::write_atomic(&out.join("sweep.md"), md.as_bytes())?;
     files.push(out.join("sweep.md"));
     files.push(out.join("sweep.csv"));
     Ok(files)

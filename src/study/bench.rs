@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use crate::backend::Backend;
 use crate::campaign::Campaign;
-use crate::matrix::Realisation;
 use crate::model::Synthesis;
+use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
 /// The reference campaign: the drillship at full scale, one condition.

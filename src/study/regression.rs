@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::report::LABEL_COLUMNS;
+use crate::report::rows::LABEL_COLUMNS;
 
 /// The statistics compared when none are named: what a DP engineer's acceptance rests on.
 pub const DEFAULT_STATS: [&str; 6] = [

@@ -1,11 +1,10 @@
 //! Calibration against measurements: the measured data (`measured`), item-by-item comparison
-//! (`compare`, `dpmc validate`), the library of named candidate effects (`effects`,
+//! (`compare`, `dpmc validate`), the library of named candidate effects (`crate::scenario::effects`,
 //! `dpmc effects`, `--effect`), the missing-effect workflow (`diagnose`, `dpmc diagnose`) and
 //! twin data that hide a known effect (`twin`, `dpmc twin`). docs/physics.md section 10.
 
 pub mod compare;
 pub mod decay;
 pub mod diagnose;
-pub mod effects;
 pub mod measured;
 pub mod twin;

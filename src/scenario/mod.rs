@@ -9,11 +9,15 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
-use crate::matrix::Realisation;
 use crate::model::thrusters::ThrustLoss;
+use crate::model::MAX_THRUSTERS;
 use crate::model::{Condition, DpSystem, Holding, Settings, Vessel};
-use crate::outcome::{Outcome, MAX_THRUSTERS};
+use crate::outcome::Outcome;
+use crate::scenario::matrix::Realisation;
 use crate::units::Froude;
+
+pub mod effects;
+pub mod matrix;
 
 /// The labels of one case, as written to the outputs.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -110,10 +114,10 @@ impl Scenario {
         Ok(())
     }
 
-    /// The realisation matrix with `seeds` wave seeds per case (see [`crate::matrix::expand`]).
+    /// The realisation matrix with `seeds` wave seeds per case (see [`crate::scenario::matrix::expand`]).
     pub fn realisations(&self, seeds: u32) -> Result<Vec<Realisation>, ScenarioError> {
         self.validate()?;
-        crate::matrix::expand(self, seeds)
+        crate::scenario::matrix::expand(self, seeds)
     }
 
     /// Most thrusters of any vessel (per-thruster columns are written up to this).

@@ -101,7 +101,7 @@ fn colour(i: usize) -> RGBColor {
 fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, include_bytes!("../assets/DejaVuSans.ttf"))
+        plotters::style::register_font(FONT, FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"))
             .map_err(|_| ())
             .expect("the embedded DejaVu Sans is a valid font");
     });

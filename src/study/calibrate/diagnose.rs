@@ -8,8 +8,8 @@ use crate::backend::Backend;
 use crate::scenario::Scenario;
 
 use super::compare::{compare, mean_sd_n, simulate_seeds, CompareError, Comparison};
-use super::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
 use super::measured::{Item, Uncertainties};
+use crate::scenario::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
 
 /// Settings of a diagnosis.
 #[derive(Clone, Debug)]
@@ -277,7 +277,7 @@ impl Evaluator<'_> {
     }
 }
 
-fn to_unit(p: &super::effects::Param, x: f64) -> f64 {
+fn to_unit(p: &crate::scenario::effects::Param, x: f64) -> f64 {
     if p.log {
         (x.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
     } else {
@@ -285,7 +285,7 @@ fn to_unit(p: &super::effects::Param, x: f64) -> f64 {
     }
 }
 
-fn from_unit(p: &super::effects::Param, t: f64) -> f64 {
+fn from_unit(p: &crate::scenario::effects::Param, t: f64) -> f64 {
     let t = t.clamp(0.0, 1.0);
     let x = if p.log {
         (p.lo.ln() + t * (p.hi.ln() - p.lo.ln())).exp()
@@ -345,7 +345,7 @@ fn fit_values(
     items: &[usize],
     opts: &Options,
 ) -> Result<(Vec<f64>, f64), CompareError> {
-    let params: Vec<&super::effects::Param> = c
+    let params: Vec<&crate::scenario::effects::Param> = c
         .free
         .iter()
         .map(|n| c.effect.params.iter().find(|p| p.name == *n).unwrap())
@@ -448,7 +448,7 @@ fn sandwich_intervals(
     x: &[f64],
     best: f64,
 ) -> Result<Vec<[f64; 2]>, CompareError> {
-    let params: Vec<&super::effects::Param> = c
+    let params: Vec<&crate::scenario::effects::Param> = c
         .free
         .iter()
         .map(|n| c.effect.params.iter().find(|p| p.name == *n).unwrap())

@@ -5,16 +5,16 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::plot::{Chart, Mark, Polar, Series};
+use crate::report::plot::{Chart, Mark, Polar, Series};
 use crate::scenario::Scenario;
-use crate::summary::{CaseSummary, Summary};
+use crate::stats::summary::{CaseSummary, Summary};
 
 /// Cases with a histogram plot of their watch-circle radius (the rest are in `summary.json`).
 pub const MAX_HISTOGRAMS: usize = 24;
 
 /// Three significant figures, "-" for NaN.
 fn f(v: f64) -> String {
-    crate::summary::sig_figs(v, 3)
+    crate::stats::summary::sig_figs(v, 3)
 }
 
 fn group_label(c: &CaseSummary) -> String {
@@ -266,7 +266,7 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
         let rel = p.strip_prefix(out).unwrap_or(p);
         md += &format!("![{}]({})\n\n", rel.display(), rel.display());
     }
-    crate::run::store::write_atomic(&out.join("report.md"), md.as_bytes())?;
+    crate::io::write_atomic(&out.join("report.md"), md.as_bytes())?;
     files.push(out.join("report.md"));
     Ok(files)
 }

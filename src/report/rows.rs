@@ -1,10 +1,10 @@
 //! Per-realisation rows (`realisations.csv`): index, seed, the case's labels and parameters, every
 //! column of `outcome::columns` (per-thruster columns up to the scenario's largest thruster
 //! count), and full-scale copies for model-scale scenarios. Column names are stable: scripts
-//! depend on them. Per-condition summaries are in [`crate::summary`].
+//! depend on them. Per-condition summaries are in [`crate::stats::summary`].
 
-use crate::matrix::Realisation;
 use crate::outcome::{columns_for, mean_force_magnitude, Column, Outcome};
+use crate::scenario::matrix::Realisation;
 use crate::scenario::{CaseLabels, Scenario};
 
 /// Label columns that lead every row.
