@@ -10,7 +10,7 @@ fn main() -> anyhow::Result<()> {
     let every: f64 = a.get(4).map_or(Ok(10.0), |s| s.parse())?;
     let r = Realisation {
         index: 0,
-        condition: case,
+        case: case,
         seed,
     };
     let (o, tr) = s.trace(&r, (every / s.settings.dt).round() as usize);

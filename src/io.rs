@@ -31,3 +31,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 pub fn fingerprint_of(text: &str) -> u64 {
     fingerprint(&[text.as_bytes()])
 }
+
+/// The inputs a run's results depend on, beyond the scenario: named source texts (campaign
+/// file, vessel file, one line per data file with its content hash) that go into the
+/// fingerprint and the manifest.
+#[derive(Clone, Debug)]
+pub struct Sources {
+    pub origin: String,
+    pub texts: Vec<(String, String)>,
+}

@@ -1,7 +1,7 @@
 //! dpmc: Monte Carlo campaigns of dynamically positioned and moored vessels, as a library.
 //!
 //! The modules are listed in data-flow order (ARCHITECTURE.md); each imports only those above it:
-//! leaves ([`io`], [`units`], [`rng`]) -> [`outcome`] (what one realisation reports) ->
+//! leaves ([`io`], [`progress`], [`units`], [`rng`]) -> [`outcome`] (what one realisation reports) ->
 //! [`hydro`] (hydrodynamic databases) -> [`model`] (the physics of one realisation) ->
 //! [`scenario`] (what the engine runs, its matrix and the effect library) -> [`campaign`] (the
 //! TOML input layer, which resolves to a Scenario) and [`backend`] (CPU reference or GPU) ->
@@ -10,6 +10,7 @@
 //! regression, benchmarks).
 
 pub mod io;
+pub mod progress;
 pub mod rng;
 pub mod units;
 

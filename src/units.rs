@@ -17,6 +17,14 @@ impl Froude {
         density: 1.0,
     };
 
+    /// The conversion back (target to source).
+    pub fn inverse(&self) -> Froude {
+        Froude {
+            length: 1.0 / self.length,
+            density: 1.0 / self.density,
+        }
+    }
+
     /// A quantity of dimension L^a (Froude: every SI unit reduces to powers of length at
     /// constant g) and mass^m: value * L^a * r^m.
     pub fn scale(&self, value: f64, length_power: f64, mass_power: f64) -> f64 {
@@ -43,6 +51,16 @@ impl Froude {
     pub fn moment(&self, v: f64) -> f64 {
         self.scale(v, 4.0, 1.0)
     }
+}
+
+/// The scale of measured data against a campaign: lambda and g of the campaign, and the
+/// density ratio for forces stated in kN at full scale (`study::calibrate::measured`).
+#[derive(Clone, Copy, Debug)]
+pub struct DataScale {
+    pub lambda: f64,
+    pub g: f64,
+    /// rho_full / rho_model, for kN at full scale (dpmc's convention).
+    pub density_ratio: f64,
 }
 
 #[cfg(test)]

@@ -277,7 +277,13 @@ fn a_diverging_realisation_is_reported_and_kept_out_of_the_statistics() {
     *stiffness = [1e9, 1e9, 1e9];
     let out = tempfile::tempdir().unwrap();
     let cpu = dpmc::backend::cpu::CpuBackend::new(2).unwrap();
-    let r = dpmc::run::run(&c, &cpu, &dpmc::run::RunOptions::new(out.path()), &dpmc::run::Silent).unwrap();
+    let r = common::run(
+        &c,
+        &cpu,
+        &dpmc::run::RunOptions::new(out.path()),
+        &dpmc::progress::Silent,
+    )
+    .unwrap();
     let s = &r.summary;
     assert_eq!(s.diverged.len(), 3, "{:?}", s.diverged);
     for d in &s.diverged {
@@ -287,11 +293,11 @@ fn a_diverging_realisation_is_reported_and_kept_out_of_the_statistics() {
     }
     // The diverged case has no statistics; the other is as in a clean run.
     assert_eq!(s.cases.len(), 1);
-    let reference = dpmc::run::run(
+    let reference = common::run(
         &clean,
         &cpu,
         &dpmc::run::RunOptions::new(out.path().join("clean")),
-        &dpmc::run::Silent,
+        &dpmc::progress::Silent,
     )
     .unwrap();
     assert_eq!(s.cases[0].metrics, reference.summary.cases[0].metrics);

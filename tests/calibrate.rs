@@ -55,7 +55,15 @@ fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {
         seeds: (0..4).collect(),
         ..Default::default()
     };
-    diagnose(&c.scenario, data, unc, &CpuBackend::new(2).unwrap(), &opts, &|_| {}).unwrap()
+    diagnose(
+        &c.scenario,
+        data,
+        unc,
+        &CpuBackend::new(2).unwrap(),
+        &opts,
+        &dpmc::progress::Silent,
+    )
+    .unwrap()
 }
 
 /// The effect named for a hidden one: itself, or one flagged confounded with it.

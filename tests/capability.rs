@@ -16,10 +16,10 @@ const CURRENTS: [f64; 6] = [0.2, 0.3, 0.38, 0.42, 0.47, 0.55];
 fn study(single_failures: bool) -> capability::Capability {
     let (c, spec) = study_inputs(single_failures);
     struct Quiet;
-    impl capability::Progress for Quiet {
+    impl dpmc::progress::Progress for Quiet {
         fn message(&self, _: &str) {}
     }
-    capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap()
+    capability::run(&common::capability_plan(&c, spec), &CpuBackend::new(2).unwrap(), &Quiet).unwrap()
 }
 
 /// The campaign and capability table of the hand-value study.
@@ -190,7 +190,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     let (c, spec) = study_inputs(true);
     let cpu = CpuBackend::new(2).unwrap();
     struct StopAfter<'a>(&'a AtomicBool, AtomicUsize, usize);
-    impl capability::Progress for StopAfter<'_> {
+    impl dpmc::progress::Progress for StopAfter<'_> {
         fn message(&self, _: &str) {
             if self.1.fetch_add(1, Ordering::SeqCst) + 1 >= self.2 {
                 self.0.store(true, Ordering::SeqCst);
@@ -202,8 +202,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     // A study of `spec` into `out`, stopped by `stop` after `messages` progress messages.
     let study = |spec: &CapabilitySpec, out: &std::path::Path, stop: &AtomicBool, messages: usize| {
         capability::run_to_disk(
-            &c,
-            spec,
+            &common::capability_plan(&c, spec.clone()),
             &cpu,
             &StopAfter(stop, AtomicUsize::new(0), messages),
             None,

@@ -367,7 +367,7 @@ fn gpu_matches_cpu_for_every_feature() {
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
         let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-            eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.cases[batch[i].condition].labels);
+            eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.cases[batch[i].case].labels);
             compare(a, b, c.max_thrusters(), 30.0, 0.5);
         }
     }
@@ -470,9 +470,11 @@ fn gpu_batch_with_cases_of_two_vessels_matches_cpu() {
 /// finished batches kept under `--backend gpu`; the manifest records what happened.
 #[test]
 fn gpu_faults_are_retried_fall_back_or_stop_with_the_work_kept() {
+    use common::run;
     use dpmc::backend::gpu::GpuBackend;
     use dpmc::backend::WithFallback;
-    use dpmc::run::{run, RunOptions, Silent};
+    use dpmc::progress::Silent;
+    use dpmc::run::RunOptions;
     if context().is_none() {
         return;
     }
@@ -582,12 +584,14 @@ fn a_diverging_realisation_is_detected_on_the_gpu() {
 /// later ones are sized to `commit_seconds` of work.
 #[test]
 fn gpu_runs_commit_in_bounded_batches() {
+    use common::run;
     use dpmc::backend::gpu::GpuBackend;
-    use dpmc::run::{run, Monitor, RunOptions};
+    use dpmc::progress::Progress;
+    use dpmc::run::RunOptions;
     use std::sync::Mutex;
     let Some(ctx) = context() else { return };
     struct Batches(Mutex<Vec<u64>>);
-    impl Monitor for Batches {
+    impl Progress for Batches {
         fn advanced(&self, n: u64) {
             self.0.lock().unwrap().push(n);
         }

@@ -6,8 +6,9 @@ mod common;
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::Backend;
 use dpmc::campaign::Campaign;
+use dpmc::report::summary::{JsonSummary, MarkdownSummary, SummaryExporter};
 use dpmc::scenario::matrix::Realisation;
-use dpmc::stats::summary::{summarise, JsonSummary, MarkdownSummary, SummaryExporter};
+use dpmc::stats::summary::summarise;
 
 /// Every .rs file under a folder.
 fn sources(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
@@ -105,7 +106,7 @@ fn a_trace_is_decimated_and_agrees_with_the_backend() {
     let (s, _) = common::steady_current_case();
     let r = Realisation {
         index: 1,
-        condition: 1,
+        case: 1,
         seed: 0,
     };
     let steps = (s.settings.warmup_steps() + s.settings.record_steps()) as usize;

@@ -5,10 +5,12 @@ mod common;
 
 use common::dpmc;
 
+use common::run;
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::Backend;
 use dpmc::campaign::Campaign;
-use dpmc::run::{run, RunOptions, Silent};
+use dpmc::progress::Silent;
+use dpmc::run::RunOptions;
 
 fn small_body() -> String {
     format!(
@@ -204,7 +206,8 @@ fn cli_run_writes_outputs_and_resumes_an_interrupted_run() {
 /// the manifest records the seeds each condition used.
 #[test]
 fn target_ci_adds_seeds_where_needed_and_stays_reproducible() {
-    use dpmc::run::{run_to_target, Target};
+    use common::run_to_target;
+    use dpmc::run::Target;
     let body = format!(
         "methods = [\"dp\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\n[[environment]]\nname = \"none\"\n",
         common::header(4, 0.05, 200.0, 40.0)

@@ -10,11 +10,13 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use common::merge;
+use common::run;
 use common::{dpmc, small_campaign_text, vessel_copy};
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::campaign::Campaign;
-use dpmc::run::merge::merge;
-use dpmc::run::{run, Monitor, RunOptions, Shard, Silent};
+use dpmc::progress::{Progress, Silent};
+use dpmc::run::{RunOptions, Shard};
 
 fn write_campaign(dir: &Path, file: &str, text: &str) -> PathBuf {
     let p = dir.join(file);
@@ -279,7 +281,7 @@ fn shard_auto_reads_the_scheduler_and_merge_cli_matches_a_single_run() {
 
 /// Stops the run (as SIGINT does) once the first realisation has finished.
 struct StopAfterFirst(Arc<AtomicBool>);
-impl Monitor for StopAfterFirst {
+impl Progress for StopAfterFirst {
     fn advanced(&self, _n: u64) {
         self.0.store(true, Ordering::SeqCst);
     }

@@ -70,10 +70,11 @@ fn the_capability_campaign_runs() {
     spec.static_seeds = 1;
     spec.single_failures = false;
     struct Quiet;
-    impl dpmc::study::capability::Progress for Quiet {
+    impl dpmc::progress::Progress for Quiet {
         fn message(&self, _: &str) {}
     }
-    let r = dpmc::study::capability::run(&c, &spec, &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
+    let r =
+        dpmc::study::capability::run(&common::capability_plan(&c, spec), &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
     assert_eq!(r.results.len(), 4);
     for h in &r.results {
         assert!(h.number <= 11 && h.static_number <= 11);
@@ -97,14 +98,14 @@ fn the_gain_sweep_campaign_expands_and_runs() {
     c.scenario.settings.duration = 20.0;
     c.scenario.settings.warmup = 0.0;
     let out = tempfile::tempdir().unwrap();
-    dpmc::run::run(
+    common::run(
         &c,
         &CpuBackend::new(2).unwrap(),
         &dpmc::run::RunOptions {
             seeds: Some(2),
             ..dpmc::run::RunOptions::new(out.path())
         },
-        &dpmc::run::Silent,
+        &dpmc::progress::Silent,
     )
     .unwrap();
     let sweep = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();

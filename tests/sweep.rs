@@ -4,8 +4,10 @@
 
 mod common;
 
+use common::run;
 use dpmc::backend::cpu::CpuBackend;
-use dpmc::run::{run, RunOptions, Silent};
+use dpmc::progress::Silent;
+use dpmc::run::RunOptions;
 
 #[test]
 fn a_grid_sweep_runs_every_point_and_marks_the_front() {
@@ -78,7 +80,7 @@ fn the_observer_lf_noise_can_be_swept_and_bad_names_are_refused() {
         batch
             .iter()
             .zip(&out)
-            .filter(|(r, _)| r.condition == case)
+            .filter(|(r, _)| r.case == case)
             .map(|(_, o)| o.sd_position)
             .sum::<f64>()
             / 2.0

@@ -58,9 +58,9 @@ impl Backend for CpuBackend {
             batch
                 .par_iter()
                 .map(|r| {
-                    let case = &scenario.cases[r.condition];
+                    let case = &scenario.cases[r.case];
                     let o = simulate(
-                        scenario.vessel_of(r.condition),
+                        scenario.vessel_of(r.case),
                         &case.condition,
                         &scenario.settings,
                         r.seed,

@@ -123,3 +123,50 @@ impl Backend for WithFallback {
         self.fallback.run(scenario, batch, progress)
     }
 }
+
+/// Which backend a user asks for (`--backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Choice {
+    /// The CPU reference path (rayon).
+    Cpu,
+    /// A GPU through wgpu: a hardware GPU, or the adapter named by `adapter`.
+    Gpu,
+    /// A hardware GPU when present (falling back to the CPU on a failed batch), else the CPU
+    /// path; software adapters only by name.
+    Auto,
+}
+
+/// Build the backend asked for. `say` is told when `Auto` does not get what a GPU user may
+/// expect (no GPU, or a GPU batch failed and the run went on on the CPU).
+pub fn select(
+    choice: Choice,
+    adapter: Option<&str>,
+    threads: usize,
+    say: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
+) -> anyhow::Result<Box<dyn Backend>> {
+    let gpu = || -> anyhow::Result<Box<dyn Backend>> {
+        let pick = match adapter {
+            Some(name) => gpu::AdapterChoice::Named(name.to_string()),
+            None => gpu::AdapterChoice::Hardware,
+        };
+        Ok(Box::new(gpu::GpuBackend::new(gpu::GpuContext::new(&pick)?)))
+    };
+    Ok(match choice {
+        Choice::Cpu => Box::new(cpu::CpuBackend::new(threads)?),
+        Choice::Gpu => gpu()?,
+        Choice::Auto => match gpu() {
+            Ok(b) => {
+                let say = say.clone();
+                Box::new(WithFallback::new(
+                    b,
+                    Box::new(cpu::CpuBackend::new(threads)?),
+                    Box::new(move |e| say(&format!("GPU batch failed ({e}); continuing on the CPU"))),
+                ))
+            }
+            Err(e) => {
+                say(&format!("backend auto: no GPU used ({e:#}); running on the CPU"));
+                Box::new(cpu::CpuBackend::new(threads)?)
+            }
+        },
+    })
+}

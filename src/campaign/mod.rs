@@ -2,7 +2,9 @@
 //! name the file, the key and the fix), and resolve into the model's SI structs at the campaign's
 //! scale. The vessel file may be written at another scale; it is converted by Froude scaling.
 
+mod capability;
 pub mod schema;
+pub mod sweep;
 mod vessel;
 
 use std::path::{Path, PathBuf};
@@ -13,10 +15,12 @@ use crate::model::MAX_THRUSTERS;
 use crate::scenario::matrix::{self, Realisation};
 use crate::scenario::{Case, CaseLabels, Scenario, ScenarioError};
 
+use crate::io::Sources;
 use crate::model::thrusters::ThrustLoss;
 use crate::model::waves::{Jonswap, Spreading};
 use crate::model::{Condition, Current, Gust, Holding, Settings, Vessel, Waves, Wind};
-use crate::units::Froude;
+use crate::scenario::effects::{self, Applied};
+use crate::units::{DataScale, Froude};
 pub use schema::{CampaignFile, Scale};
 
 /// A problem with a campaign or vessel file.
@@ -261,7 +265,11 @@ impl Campaign {
     }
 
     fn resolve(text: &str, file: &Path, base_dir: &Path) -> Result<Self, CampaignError> {
-        let mut spec: CampaignFile = parse_toml(file, text)?;
+        Self::resolve_file(parse_toml(file, text)?, text.to_string(), file, base_dir)
+    }
+
+    /// Resolve a parsed campaign file (`text` is its source, kept for the fingerprint).
+    fn resolve_file(mut spec: CampaignFile, text: String, file: &Path, base_dir: &Path) -> Result<Self, CampaignError> {
         let c = &spec.campaign.clone();
         positive(file, "campaign.lambda", c.lambda)?;
         positive(file, "campaign.g", c.g)?;
@@ -279,13 +287,7 @@ impl Campaign {
             Scale::Model => positive(file, "campaign.rho_water_model", c.rho_water_model)?,
             Scale::Full => positive(file, "campaign.rho_water_full", c.rho_water_full)?,
         };
-        let to_full_scale = match c.scale {
-            Scale::Model => Froude {
-                length: c.lambda,
-                density: c.rho_water_full / c.rho_water_model,
-            },
-            Scale::Full => Froude::IDENTITY,
-        };
+        let to_full_scale = c.to_full_scale();
         let t = &spec.time.clone();
         positive(file, "time.dt_s", t.dt_s)?;
         positive(file, "time.duration_s", t.duration_s)?;
@@ -334,7 +336,7 @@ impl Campaign {
                             "name a [gains.<name>] of either file",
                         )
                     })?;
-                crate::study::sweep::expand(&mut spec, &g).map_err(|(k, m, f)| invalid(file, &k, m, f))?
+                sweep::expand(&mut spec, &g).map_err(|(k, m, f)| invalid(file, &k, m, f))?
             }
             None => Vec::new(),
         };
@@ -479,7 +481,7 @@ impl Campaign {
             });
             if let (Some(case), false) = (cases.last_mut(), sweep_points.is_empty()) {
                 if let Holding::Dp(dp) = &mut case.condition.holding {
-                    crate::study::sweep::apply_observer(dp, &case.params);
+                    sweep::apply_observer(dp, &case.params);
                 }
             }
         }
@@ -519,7 +521,7 @@ impl Campaign {
             seeds: c.seeds,
             max_realisations: c.max_realisations,
         };
-        let effects = crate::scenario::effects::parse(&spec.effects).map_err(|e| {
+        let effects = effects::parse(&spec.effects).map_err(|e| {
             invalid(
                 file,
                 "effects",
@@ -527,11 +529,15 @@ impl Campaign {
                 "use `dpmc effects` names, e.g. effects = [\"thrust_efficiency=0.93\"]",
             )
         })?;
-        scenario = crate::scenario::effects::apply_all(&scenario, &effects);
+        scenario = effects::apply_all(&scenario, &effects);
         check_time_step(file, &scenario)?;
+        if let Some(cap) = &spec.capability {
+            cap.validate()
+                .map_err(|(key, message, fix)| invalid(file, &format!("capability.{key}"), message, fix))?;
+        }
         Ok(Self {
             path: file.to_path_buf(),
-            text: text.to_string(),
+            text,
             vessel_path,
             vessel_text,
             data_files: data_files
@@ -544,6 +550,76 @@ impl Campaign {
             spec,
             scenario,
         })
+    }
+
+    /// The campaign's source texts, and the content hash of every data file it read: what a
+    /// run's results depend on beyond the scenario (its fingerprint and manifest).
+    pub fn sources(&self) -> Sources {
+        let mut texts = vec![
+            ("campaign_file".into(), self.text.clone()),
+            ("vessel_file".into(), self.vessel_text.clone()),
+        ];
+        for (f, hash) in &self.data_files {
+            let name = f
+                .file_name()
+                .map_or(f.display().to_string(), |n| n.to_string_lossy().into());
+            texts.push((format!("data:{name}"), hash.clone()));
+        }
+        Sources {
+            origin: std::fs::canonicalize(&self.path)
+                .unwrap_or(self.path.clone())
+                .display()
+                .to_string(),
+            texts,
+        }
+    }
+
+    /// The campaign with `--effect` flags applied to its scenario. The effects are inputs, so
+    /// they go into the fingerprint and the manifest (as a comment in the campaign text).
+    pub fn with_effects(mut self, effects: &[String]) -> Result<Self, effects::EffectError> {
+        if !effects.is_empty() {
+            let fx = effects::parse(effects)?;
+            self.scenario = effects::apply_all(&self.scenario, &fx);
+            self.text
+                .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
+        }
+        Ok(self)
+    }
+
+    /// The scale conversion of measured data stated against this campaign.
+    pub fn data_scale(&self) -> DataScale {
+        let cs = &self.spec.campaign;
+        DataScale {
+            lambda: self.scenario.to_full_scale.length,
+            g: cs.g,
+            density_ratio: cs.rho_water_full / cs.rho_water_model,
+        }
+    }
+
+    /// A runnable campaign file that sets `effects` (the diagnosis's named effects) instead of
+    /// this campaign's, with the vessel path made absolute, serialised from the campaign's
+    /// structure (`calibrated.toml`); and the campaign it resolves to.
+    pub fn calibrated(&self, effects: &[Applied]) -> Result<(String, Campaign), CampaignError> {
+        let mut f = self.spec.clone();
+        f.vessel = std::fs::canonicalize(&self.vessel_path)
+            .unwrap_or(self.vessel_path.clone())
+            .display()
+            .to_string();
+        f.effects = effects
+            .iter()
+            .flat_map(|a| a.parameters.iter().map(move |(k, v)| format!("{}.{k}={v}", a.name)))
+            .collect();
+        let body = toml::to_string(&f).map_err(|e| CampaignError::Syntax {
+            file: self.path.clone(),
+            message: format!("cannot write the calibrated campaign: {e}"),
+        })?;
+        let text = format!(
+            "# Calibrated by `dpmc diagnose` from {}: the named effects are set in `effects`.\n{body}",
+            self.path.display()
+        );
+        let base_dir = self.path.parent().unwrap_or(Path::new("."));
+        let c = Self::resolve_file(f, text.clone(), &self.path, base_dir)?;
+        Ok((text, c))
     }
 
     /// The realisation matrix with `seeds` per case; a matrix over the guard names the key.

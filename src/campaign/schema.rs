@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::hydro::AddedMassLimit;
+use crate::units::Froude;
 
 /// The scale the numbers of a file are written at.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
@@ -49,9 +50,9 @@ pub struct CampaignFile {
     #[serde(default)]
     pub effects: Vec<String>,
     /// The DP capability study of `dpmc capability` (ignored by `run`).
-    pub capability: Option<crate::study::capability::CapabilitySpec>,
+    pub capability: Option<crate::scenario::plan::CapabilitySpec>,
     /// A gain-tuning sweep: its points replace `gain_sets` (`crate::study::sweep`).
-    pub sweep: Option<crate::study::sweep::SweepSpec>,
+    pub sweep: Option<super::sweep::SweepSpec>,
 }
 
 /// Waves of the cases a filter matches.
@@ -117,6 +118,20 @@ fn default_rho_air() -> f64 {
 }
 fn default_max_realisations() -> u64 {
     1_000_000
+}
+
+impl CampaignSection {
+    /// The conversion from the campaign's scale to full scale (identity for a full-scale
+    /// campaign): the one place the campaign's Froude factors are derived.
+    pub fn to_full_scale(&self) -> Froude {
+        match self.scale {
+            Scale::Model => Froude {
+                length: self.lambda,
+                density: self.rho_water_full / self.rho_water_model,
+            },
+            Scale::Full => Froude::IDENTITY,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

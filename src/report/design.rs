@@ -14,7 +14,7 @@ pub const MAX_HISTOGRAMS: usize = 24;
 
 /// Three significant figures, "-" for NaN.
 fn f(v: f64) -> String {
-    crate::stats::summary::sig_figs(v, 3)
+    super::summary::sig_figs(v, 3)
 }
 
 fn group_label(c: &CaseSummary) -> String {
@@ -32,6 +32,15 @@ fn scale_statement(s: &Scenario) -> String {
         )
     } else {
         "Values are full scale (N, N m, m, deg).".into()
+    }
+}
+
+/// The design report of a run: `report.md` and `plots/`.
+pub struct DesignReport;
+
+impl<'a> super::Exporter<super::RunResults<'a>> for DesignReport {
+    fn write(&self, run: &super::RunResults<'a>, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+        write(run.scenario, run.summary, dir)
     }
 }
 

@@ -42,7 +42,7 @@ pub fn realisation_header(scenario: &Scenario) -> Vec<String> {
 }
 
 pub fn realisation_record(scenario: &Scenario, r: &Realisation, o: &Outcome) -> Vec<String> {
-    let case = &scenario.cases[r.condition];
+    let case = &scenario.cases[r.case];
     let mut rec = vec![r.index.to_string(), r.seed.to_string()];
     rec.extend(label_fields(&case.labels));
     for p in scenario.param_names() {

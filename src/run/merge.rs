@@ -9,8 +9,30 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
-use super::{write_outputs, Manifest, Shard, Sources};
-use crate::campaign::Campaign;
+use super::{write_outputs, Manifest, Shard};
+use crate::io::Sources;
+use crate::report::RunExporter;
+use crate::scenario::Scenario;
+
+/// A kind of sharded work that `merge` can combine: a run's realisations ([`RunShards`]), or a
+/// study's results (the capability study implements it). `merge` reads the shards' manifests
+/// and hands them to the one whose [`kind`](MergeKind::kind) they record.
+pub trait MergeKind {
+    /// The manifest's `kind` this merges (`None`: a run).
+    fn kind(&self) -> Option<&str>;
+    /// The inputs the work depends on: checked against what the shards recorded.
+    fn sources(&self) -> &Sources;
+    /// Combine the checked shards into `out`; returns how many results were merged.
+    fn merge(&self, shards: &[ShardDir], out: &Path) -> anyhow::Result<usize>;
+}
+
+/// The shards of a run of `scenario` from `sources`, merged into the single run's files with
+/// the same exporters a run writes.
+pub struct RunShards<'a> {
+    pub scenario: &'a Scenario,
+    pub sources: Sources,
+    pub exporters: Vec<Box<RunExporter>>,
+}
 
 /// What a merge did.
 #[derive(Debug)]
@@ -22,10 +44,10 @@ pub struct Merged {
 }
 
 /// A finished shard on disk.
-struct ShardDir {
-    dir: PathBuf,
-    shard: Shard,
-    manifest: Manifest,
+pub struct ShardDir {
+    pub dir: PathBuf,
+    pub shard: Shard,
+    pub manifest: Manifest,
 }
 
 /// The shard folders named by `args`: each is a shard's folder, or a run's `--out` holding
@@ -132,8 +154,8 @@ fn sources_mismatch(a: &BTreeMap<String, String>, b: &BTreeMap<String, String>) 
     a.keys().chain(b.keys()).find(|k| a.get(*k) != b.get(*k)).cloned()
 }
 
-/// The shards in `args`, checked to be one piece of work of `campaign`, in shard order.
-fn checked_shards(args: &[PathBuf], campaign: &Campaign) -> anyhow::Result<Vec<ShardDir>> {
+/// The shards in `args`, checked to be one piece of work from `sources`, in shard order.
+fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<ShardDir>> {
     let shards = shard_dirs(args)?
         .iter()
         .map(|d| read_shard(d))
@@ -174,27 +196,40 @@ fn checked_shards(args: &[PathBuf], campaign: &Campaign) -> anyhow::Result<Vec<S
     }
     let shards: Vec<ShardDir> = by_index.into_values().collect();
     // The campaign given is the one the shards ran.
-    let given: BTreeMap<String, String> = campaign.sources().texts.into_iter().collect();
+    let given: BTreeMap<String, String> = sources.texts.iter().cloned().collect();
     if let Some(key) = sources_mismatch(&given, &shards[0].manifest.sources) {
         bail!(
             "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and --effect flags the shards ran with",
-            campaign.path.display(),
+            sources.origin,
             shards[0].dir.join(Manifest::NAME).display()
         );
     }
     Ok(shards)
 }
 
-/// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`.
-/// `campaign` must be the campaign the shards ran (with the same effects); it is checked against
-/// the inputs the shards recorded.
-pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Result<Merged> {
-    let shards = checked_shards(args, campaign)?;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let merged = match shards[0].manifest.kind.as_deref() {
-        Some("capability") => merge_capability(&shards, campaign, out)?,
-        _ => merge_runs(&shards, campaign, out)?,
+/// The kind of work the first shard in `args` recorded (`None`: a run).
+pub fn kind_of(args: &[PathBuf]) -> anyhow::Result<Option<String>> {
+    Ok(shard_dirs(args)?
+        .first()
+        .map(|d| read_shard(d))
+        .transpose()?
+        .and_then(|s| s.manifest.kind))
+}
+
+/// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`, with
+/// the one of `kinds` that the shards' manifests name. Its sources must be the inputs the shards
+/// ran (the campaign with the same effects); they are checked against what the shards recorded.
+pub fn merge(args: &[PathBuf], kinds: &[&dyn MergeKind], out: &Path) -> anyhow::Result<Merged> {
+    let recorded = kind_of(args)?;
+    let Some(kind) = kinds.iter().find(|k| k.kind() == recorded.as_deref()) else {
+        bail!(
+            "cannot merge: the shards hold `{}` work, which this command does not merge",
+            recorded.as_deref().unwrap_or("run")
+        );
     };
+    let shards = checked_shards(args, kind.sources())?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let merged = kind.merge(&shards, out)?;
     Ok(Merged {
         out: out.to_path_buf(),
         shards: shards.len(),
@@ -203,7 +238,7 @@ pub fn merge(args: &[PathBuf], campaign: &Campaign, out: &Path) -> anyhow::Resul
 }
 
 /// The merged manifest: the first shard's, as a whole run, with the shards' backends and events.
-fn merged_manifest(shards: &[ShardDir], sources: &Sources, campaign: &Campaign) -> Manifest {
+pub fn merged_manifest(shards: &[ShardDir], sources: &Sources, scenario: &Scenario) -> Manifest {
     let m = &shards[0].manifest;
     let mut backends: Vec<&str> = Vec::new();
     for s in shards {
@@ -223,7 +258,7 @@ fn merged_manifest(shards: &[ShardDir], sources: &Sources, campaign: &Campaign) 
             })
             .collect(),
         ..Manifest::new(
-            &campaign.scenario,
+            scenario,
             sources,
             m.seeds_per_condition,
             None,
@@ -233,60 +268,48 @@ fn merged_manifest(shards: &[ShardDir], sources: &Sources, campaign: &Campaign) 
     }
 }
 
-fn merge_runs(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::Result<usize> {
-    let sources = campaign.sources();
-    let seeds = shards[0].manifest.seeds_per_condition;
-    let matrix = campaign.realisations(seeds)?;
-    let mut rows = Vec::with_capacity(matrix.len());
-    for s in shards {
-        let path = s.dir.join("realisations.csv");
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let got = super::store::rows_of_csv(&text, &matrix).with_context(|| format!("{}", path.display()))?;
-        let want = matrix.iter().filter(|r| s.shard.holds(r)).count();
-        if let Some((r, _)) = got.iter().find(|(r, _)| !s.shard.holds(r)) {
-            bail!(
-                "cannot merge: {} holds realisation {} which belongs to another shard; rerun shard {} with --fresh",
-                path.display(),
-                r.index,
-                s.shard
-            );
-        }
-        if got.len() != want {
-            bail!(
-                "cannot merge: {} holds {} of the {want} realisations of shard {}; rerun it with --fresh",
-                path.display(),
-                got.len(),
-                s.shard
-            );
-        }
-        rows.extend(got);
+impl MergeKind for RunShards<'_> {
+    fn kind(&self) -> Option<&str> {
+        None
     }
-    let mut manifest = merged_manifest(shards, &sources, campaign);
-    manifest.realisations = rows.len();
-    manifest.matrix_realisations = matrix.len();
-    manifest.realisation_steps_per_second =
-        rows.len() as f64 * manifest.steps_per_realisation as f64 / manifest.wall_seconds.max(1e-9);
-    write_outputs(&campaign.scenario, &mut rows, out, manifest)?;
-    Ok(matrix.len())
-}
 
-fn merge_capability(shards: &[ShardDir], campaign: &Campaign, out: &Path) -> anyhow::Result<usize> {
-    use crate::study::capability;
-    let spec = campaign.spec.capability.clone().unwrap_or_default();
-    let parts = shards
-        .iter()
-        .map(|s| {
-            let path = s.dir.join("capability.json");
+    fn sources(&self) -> &Sources {
+        &self.sources
+    }
+
+    fn merge(&self, shards: &[ShardDir], out: &Path) -> anyhow::Result<usize> {
+        let seeds = shards[0].manifest.seeds_per_condition;
+        let matrix = self.scenario.realisations(seeds)?;
+        let mut rows = Vec::with_capacity(matrix.len());
+        for s in shards {
+            let path = s.dir.join("realisations.csv");
             let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_str::<capability::Capability>(&text)
-                .with_context(|| format!("{}: not a dpmc capability result", path.display()))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let units = capability::units(campaign, &spec);
-    let study = capability::merge(&parts, &units).map_err(|e| anyhow::anyhow!("cannot merge: {e}"))?;
-    capability::write(&study, out, &format!("DP capability of {}", campaign.scenario.name))?;
-    let mut manifest = merged_manifest(shards, &campaign.sources(), campaign);
-    manifest.realisations = study.realisations as usize;
-    manifest.write(out)?;
-    Ok(study.results.len())
+            let got = super::store::rows_of_csv(&text, &matrix).with_context(|| format!("{}", path.display()))?;
+            let want = matrix.iter().filter(|r| s.shard.holds(r)).count();
+            if let Some((r, _)) = got.iter().find(|(r, _)| !s.shard.holds(r)) {
+                bail!(
+                    "cannot merge: {} holds realisation {} which belongs to another shard; rerun shard {} with --fresh",
+                    path.display(),
+                    r.index,
+                    s.shard
+                );
+            }
+            if got.len() != want {
+                bail!(
+                    "cannot merge: {} holds {} of the {want} realisations of shard {}; rerun it with --fresh",
+                    path.display(),
+                    got.len(),
+                    s.shard
+                );
+            }
+            rows.extend(got);
+        }
+        let mut manifest = merged_manifest(shards, &self.sources, self.scenario);
+        manifest.realisations = rows.len();
+        manifest.matrix_realisations = matrix.len();
+        manifest.realisation_steps_per_second =
+            rows.len() as f64 * manifest.steps_per_realisation as f64 / manifest.wall_seconds.max(1e-9);
+        write_outputs(self.scenario, &mut rows, out, manifest, &self.exporters)?;
+        Ok(matrix.len())
+    }
 }

@@ -1,7 +1,7 @@
 //! Running a scenario to disk: expand, compute in batches on a backend, append each finished
 //! batch to the run store (so an interrupted run loses at most one batch and resumes where it
 //! stopped), then write `realisations.csv`, the summaries and `manifest.toml` atomically. Library
-//! code here never prints: what happens is reported to a [`Monitor`].
+//! code here never prints: what happens is reported to a [`Progress`].
 
 pub mod merge;
 pub mod shard;
@@ -16,13 +16,14 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Backend;
-use crate::campaign::Campaign;
-use crate::io::{fingerprint, write_atomic};
+use crate::io::{fingerprint, write_atomic, Sources};
 use crate::outcome::Outcome;
+use crate::progress::{self, Progress};
 use crate::report::rows as report;
+use crate::report::{RunExporter, RunResults};
 use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
-use crate::stats::summary::{exporters, summarise, Summary};
+use crate::stats::summary::{summarise, Summary};
 pub use shard::Shard;
 use store::PartialFile;
 
@@ -42,6 +43,9 @@ pub struct RunOptions {
     /// The most realisations handed to the backend at once (default: the backend's preferred
     /// batch); lower it for a GPU with little memory, or to commit more often.
     pub max_batch: Option<usize>,
+    /// What a whole run writes besides `realisations.csv` and `manifest.toml` (default: the
+    /// report's summary files and design report; `study::run_exporters` adds the sweep tables).
+    pub exporters: Vec<Box<RunExporter>>,
 }
 
 impl RunOptions {
@@ -55,6 +59,7 @@ impl RunOptions {
             stop: None,
             commit_seconds: 10.0,
             max_batch: None,
+            exporters: crate::report::run_exporters(),
         }
     }
 
@@ -75,19 +80,6 @@ pub struct Interrupted {
     pub partial: PathBuf,
 }
 
-/// What a run is about to do.
-#[derive(Clone, Debug)]
-pub struct RunPlan {
-    pub name: String,
-    pub cases: usize,
-    pub seeds: u32,
-    /// Realisations this run (or shard) holds, and how many of them are already finished.
-    pub realisations: usize,
-    pub resumed: usize,
-    pub backend: String,
-    pub shard: Option<Shard>,
-}
-
 /// What a run did.
 #[derive(Clone, Debug)]
 pub struct RunReport {
@@ -97,49 +89,6 @@ pub struct RunReport {
     pub wall_seconds: f64,
     pub realisation_steps_per_second: f64,
     pub summary: Summary,
-}
-
-/// Told what a run does, as it does it (the command line shows a progress bar).
-pub trait Monitor: Sync {
-    fn planned(&self, _plan: &RunPlan) {}
-    fn advanced(&self, _realisations: u64) {}
-    fn finished(&self, _report: &RunReport) {}
-}
-
-/// A monitor that ignores everything.
-pub struct Silent;
-impl Monitor for Silent {}
-
-/// The inputs a run's results depend on, beyond the scenario: named source texts (campaign
-/// file, vessel file, one line per data file with its content hash) that go into the
-/// fingerprint and the manifest.
-#[derive(Clone, Debug)]
-pub struct Sources {
-    pub origin: String,
-    pub texts: Vec<(String, String)>,
-}
-
-impl Campaign {
-    /// The campaign's source texts, and the content hash of every data file it read.
-    pub fn sources(&self) -> Sources {
-        let mut texts = vec![
-            ("campaign_file".into(), self.text.clone()),
-            ("vessel_file".into(), self.vessel_text.clone()),
-        ];
-        for (f, hash) in &self.data_files {
-            let name = f
-                .file_name()
-                .map_or(f.display().to_string(), |n| n.to_string_lossy().into());
-            texts.push((format!("data:{name}"), hash.clone()));
-        }
-        Sources {
-            origin: std::fs::canonicalize(&self.path)
-                .unwrap_or(self.path.clone())
-                .display()
-                .to_string(),
-            texts,
-        }
-    }
 }
 
 /// `manifest.toml`: what a finished run (or shard) was, read back by `merge` and by the output
@@ -287,24 +236,18 @@ pub fn default_out(campaign_name: &str) -> PathBuf {
     Path::new("results").join(if safe.is_empty() { "campaign".into() } else { safe })
 }
 
-/// Run a campaign file's scenario and write the outputs.
+/// Run a scenario's realisations (`opts.seeds`, or the scenario's, per case) and write the
+/// outputs; `sources` are the inputs the results depend on (the fingerprint of a resume).
 pub fn run(
-    campaign: &Campaign,
+    scenario: &Scenario,
+    sources: &Sources,
     backend: &dyn Backend,
     opts: &RunOptions,
-    monitor: &dyn Monitor,
+    progress: &dyn Progress,
 ) -> anyhow::Result<RunReport> {
-    let seeds = opts.seeds.unwrap_or(campaign.scenario.seeds);
-    let matrix = campaign.realisations(seeds)?;
-    run_scenario(
-        &campaign.scenario,
-        &campaign.sources(),
-        &matrix,
-        seeds,
-        backend,
-        opts,
-        monitor,
-    )
+    let seeds = opts.seeds.unwrap_or(scenario.seeds);
+    let matrix = scenario.realisations(seeds)?;
+    run_rounds(scenario, sources, &matrix, seeds, backend, opts, progress, None)
 }
 
 /// Convergence by seeds (`run --target-ci`): per condition, seeds are added in their fixed order,
@@ -346,14 +289,15 @@ impl Target {
     }
 }
 
-/// Run a campaign to a target precision: at most `cap` seeds per condition (see [`Target`]).
+/// Run a scenario to a target precision: at most `cap` seeds per condition (see [`Target`]).
 pub fn run_to_target(
-    campaign: &Campaign,
+    scenario: &Scenario,
+    sources: &Sources,
     backend: &dyn Backend,
     opts: &RunOptions,
     target: &Target,
     cap: u32,
-    monitor: &dyn Monitor,
+    progress: &dyn Progress,
 ) -> anyhow::Result<RunReport> {
     if let Some(n) = target.unknown_stat() {
         anyhow::bail!(
@@ -370,8 +314,8 @@ pub fn run_to_target(
             "--target-ci cannot run as shards: the seeds a condition needs are decided over all of its seeds. Run the target once without --shard, then shard a run with that many --seeds"
         );
     }
-    let matrix = campaign.realisations(cap)?;
-    let mut sources = campaign.sources();
+    let matrix = scenario.realisations(cap)?;
+    let mut sources = sources.clone();
     sources.texts.push((
         "target".into(),
         format!(
@@ -379,29 +323,7 @@ pub fn run_to_target(
             target.rel, target.stats, target.start, target.step
         ),
     ));
-    run_rounds(
-        &campaign.scenario,
-        &sources,
-        &matrix,
-        cap,
-        backend,
-        opts,
-        monitor,
-        Some(target),
-    )
-}
-
-/// Run `matrix` (realisations of `scenario` with `seeds` per case) and write the outputs.
-pub fn run_scenario(
-    scenario: &Scenario,
-    sources: &Sources,
-    matrix: &[Realisation],
-    seeds: u32,
-    backend: &dyn Backend,
-    opts: &RunOptions,
-    monitor: &dyn Monitor,
-) -> anyhow::Result<RunReport> {
-    run_rounds(scenario, sources, matrix, seeds, backend, opts, monitor, None)
+    run_rounds(scenario, &sources, &matrix, cap, backend, opts, progress, Some(target))
 }
 
 /// Compute the unfinished realisations of `matrix` (all of them, or round by round to a
@@ -414,7 +336,7 @@ fn run_rounds(
     seeds: u32,
     backend: &dyn Backend,
     opts: &RunOptions,
-    monitor: &dyn Monitor,
+    progress: &dyn Progress,
     target: Option<&Target>,
 ) -> anyhow::Result<RunReport> {
     let dir = opts.folder();
@@ -446,19 +368,19 @@ fn run_rounds(
     let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
     let todo_of = |active: &[u32], finished: &[bool]| -> Vec<Realisation> {
         mine.iter()
-            .filter(|r| !finished[r.index as usize] && r.seed < active[r.condition])
+            .filter(|r| !finished[r.index as usize] && r.seed < active[r.case])
             .copied()
             .collect()
     };
     let mut todo = todo_of(&active, &finished);
-    monitor.planned(&RunPlan {
+    progress.planned(&progress::Plan {
         name: scenario.name.clone(),
         cases: scenario.cases.len(),
         seeds,
         realisations: mine.len(),
         resumed,
         backend: backend.describe(),
-        shard: opts.shard,
+        shard: opts.shard.map(|s| s.to_string()),
     });
     let start = Instant::now();
     let mut computed = 0usize;
@@ -483,7 +405,7 @@ fn run_rounds(
             }
             let batch = &todo[pos..(pos + size).min(todo.len())];
             let t0 = Instant::now();
-            let outcomes = backend.run(scenario, batch, &|n| monitor.advanced(n)).map_err(|e| {
+            let outcomes = backend.run(scenario, batch, &|n| progress.advanced(n)).map_err(|e| {
                 anyhow::anyhow!(
                     "{e}; {} of {} realisations are finished and kept in {}: rerun the same command to resume (or with --backend cpu)",
                     done.len(),
@@ -504,11 +426,8 @@ fn run_rounds(
         }
         let Some(t) = target else { break };
         // Judged on the seeds in use only, so a resumed run decides as a clean one.
-        let in_use: Vec<(Realisation, Outcome)> = done
-            .iter()
-            .filter(|(r, _)| r.seed < active[r.condition])
-            .cloned()
-            .collect();
+        let in_use: Vec<(Realisation, Outcome)> =
+            done.iter().filter(|(r, _)| r.seed < active[r.case]).cloned().collect();
         let summary = summarise(scenario, &in_use);
         let mut grew = false;
         for c in &summary.cases {
@@ -523,7 +442,7 @@ fn run_rounds(
         todo = todo_of(&active, &finished);
     }
     // Only the seeds in use count (a resumed target run may hold more of some case).
-    done.retain(|(r, _)| r.seed < active[r.condition]);
+    done.retain(|(r, _)| r.seed < active[r.case]);
     let wall = start.elapsed().as_secs_f64();
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
@@ -537,7 +456,7 @@ fn run_rounds(
         backend_events: backend.events(),
         ..Manifest::new(scenario, sources, seeds, opts.shard, backend.describe(), wall)
     };
-    let summary = write_outputs(scenario, &mut done, &dir, manifest)?;
+    let summary = write_outputs(scenario, &mut done, &dir, manifest, &opts.exporters)?;
     partial.remove()?;
     let report = RunReport {
         out: dir,
@@ -547,18 +466,25 @@ fn run_rounds(
         realisation_steps_per_second: rate,
         summary,
     };
-    monitor.finished(&report);
+    progress.finished(&progress::Done {
+        out: report.out.clone(),
+        computed,
+        wall_seconds: wall,
+        realisation_steps_per_second: rate,
+        diverged: report.summary.diverged.len(),
+    });
     Ok(report)
 }
 
 /// Write a finished run's outputs into `dir`: `realisations.csv` (every row, in matrix order),
-/// and, for a whole run (not a shard), the summaries, `diverged.csv`, the report and plots, and
-/// the sweep tables; `manifest.toml` last, so its presence means the rest is complete.
-pub(crate) fn write_outputs(
+/// and, for a whole run (not a shard), what `exporters` write; `manifest.toml` last, so its
+/// presence means the rest is complete.
+pub fn write_outputs(
     scenario: &Scenario,
     rows: &mut [(Realisation, Outcome)],
     dir: &Path,
     mut manifest: Manifest,
+    exporters: &[Box<RunExporter>],
 ) -> anyhow::Result<Summary> {
     rows.sort_by_key(|(r, _)| r.index);
     write_atomic(
@@ -567,19 +493,12 @@ pub(crate) fn write_outputs(
     )?;
     let summary = summarise(scenario, rows);
     if manifest.shard.is_none() {
-        for e in exporters() {
-            write_atomic(&dir.join(e.file_name()), &e.export(&summary)?)?;
-        }
-        let diverged = dir.join("diverged.csv");
-        if !summary.diverged.is_empty() {
-            write_atomic(&diverged, &crate::stats::summary::diverged_csv(&summary)?)?;
-        } else if diverged.exists() {
-            std::fs::remove_file(&diverged)?;
-        }
-        crate::report::design::write(scenario, &summary, dir)?;
-        let sweep = crate::study::sweep::points_of(scenario);
-        if !sweep.is_empty() {
-            crate::study::sweep::write(&summary, &sweep, dir)?;
+        let results = RunResults {
+            scenario,
+            summary: &summary,
+        };
+        for e in exporters {
+            e.write(&results, dir)?;
         }
     }
     manifest.diverged_realisations = summary.diverged.len();

@@ -89,7 +89,13 @@ impl Shard {
 
     /// Whether realisation `r` belongs to this shard.
     pub fn holds(&self, r: &Realisation) -> bool {
-        r.index % self.count as u64 == (self.index - 1) as u64
+        self.holds_index(r.index)
+    }
+
+    /// The one shard rule: the unit of work at position `i` (a realisation's matrix index, a
+    /// capability study's unit) belongs to shard `i mod N + 1`.
+    pub fn holds_index(&self, i: u64) -> bool {
+        i % self.count as u64 == (self.index - 1) as u64
     }
 
     /// The shard's own folder inside a run's `--out`.
@@ -133,7 +139,7 @@ mod tests {
         let matrix: Vec<Realisation> = (0..103)
             .map(|i| Realisation {
                 index: i,
-                condition: (i / 10) as usize,
+                case: (i / 10) as usize,
                 seed: (i % 10) as u32,
             })
             .collect();

@@ -11,7 +11,7 @@ use crate::scenario::{Scenario, ScenarioError};
 pub struct Realisation {
     pub index: u64,
     /// Index into `Scenario::cases`.
-    pub condition: usize,
+    pub case: usize,
     pub seed: u32,
 }
 
@@ -85,9 +85,9 @@ pub fn numbered(pairs: impl IntoIterator<Item = (usize, u32)>) -> Vec<Realisatio
     pairs
         .into_iter()
         .enumerate()
-        .map(|(i, (condition, seed))| Realisation {
+        .map(|(i, (case, seed))| Realisation {
             index: i as u64,
-            condition,
+            case,
             seed,
         })
         .collect()

@@ -18,6 +18,7 @@ use crate::units::Froude;
 
 pub mod effects;
 pub mod matrix;
+pub mod plan;
 
 /// The labels of one case, as written to the outputs.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -193,8 +194,8 @@ impl Scenario {
     pub fn trace(&self, r: &Realisation, every_steps: usize) -> (Outcome, crate::model::sim::Trace) {
         let mut tr = crate::model::sim::Trace::every(every_steps);
         let o = crate::model::sim::simulate(
-            self.vessel_of(r.condition),
-            &self.cases[r.condition].condition,
+            self.vessel_of(r.case),
+            &self.cases[r.case].condition,
             &self.settings,
             r.seed,
             Some(&mut tr),

@@ -7,14 +7,14 @@ use std::path::Path;
 use std::time::Instant;
 
 use crate::backend::Backend;
-use crate::campaign::Campaign;
 use crate::model::Synthesis;
 use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
-/// The reference campaign: the drillship at full scale, one condition.
-pub fn reference_campaign(repo: &Path) -> anyhow::Result<Campaign> {
-    let text = format!(
+/// The reference campaign's text: the drillship (vessel file `vessel`) at full scale, one
+/// condition. The command line resolves it into the reference scenario.
+pub fn reference_campaign(vessel: &Path) -> String {
+    format!(
         r#"
 vessel = "{vessel}"
 methods = ["dp"]
@@ -39,9 +39,8 @@ gamma = 3.3
 name = "beam"
 wind = {{ label = "beam", speed_mps = 11.32, direction_deg = 90.0 }}
 "#,
-        vessel = repo.join("data/vessels/drillship-1to40.toml").display()
-    );
-    Ok(Campaign::from_str(&text, repo)?)
+        vessel = vessel.display()
+    )
 }
 
 /// The baseline: the reference with the previous engine's sea (200 components, direct sums).
@@ -72,7 +71,7 @@ pub fn reference_batch(n: u32) -> Vec<Realisation> {
     (0..n)
         .map(|seed| Realisation {
             index: seed as u64,
-            condition: 0,
+            case: 0,
             seed,
         })
         .collect()
@@ -159,4 +158,58 @@ pub fn line(backend: &str, threads: usize, components: usize, t: &Timing) -> Str
         t.rate(t.median()),
         t.rate(t.min())
     )
+}
+
+/// What `dpmc bench` measures.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The GPU adapter to time (`None`: the CPU path).
+    pub gpu: Option<crate::backend::gpu::AdapterChoice>,
+    pub threads: usize,
+    /// Realisations to time (default: 48 per thread on the CPU, 10,000 on a GPU).
+    pub realisations: Option<u32>,
+    pub repeats: usize,
+    /// Time the baseline in the same run (the previous engine on the CPU; the CPU reference
+    /// beside a GPU).
+    pub baseline: bool,
+}
+
+/// Run the benchmark of `reference` (the scenario of [`reference_campaign`]): the lines to
+/// print, the baseline first. `progress` is told which GPU is timed.
+pub fn run(
+    reference: &Scenario,
+    opts: &Options,
+    progress: &dyn crate::progress::Progress,
+) -> anyhow::Result<Vec<String>> {
+    let base = baseline(reference);
+    let (comps, base_comps) = (components(reference), components(&base));
+    let cpu = crate::backend::cpu::CpuBackend::new(opts.threads)?;
+    let mut lines = Vec::new();
+    let Some(pick) = &opts.gpu else {
+        let r = opts.realisations.unwrap_or(48 * cpu.threads() as u32);
+        if opts.baseline {
+            let t = time_backend(&base, &cpu, r, opts.repeats)?;
+            lines.push(format!(
+                "baseline (previous engine: 200 components summed every step): {}",
+                line("cpu", cpu.threads(), base_comps, &t)
+            ));
+        }
+        let t = time_backend(reference, &cpu, r, opts.repeats)?;
+        lines.push(line("cpu", cpu.threads(), comps, &t));
+        return Ok(lines);
+    };
+    let ctx = crate::backend::gpu::GpuContext::new(pick)?;
+    let r = opts.realisations.unwrap_or(10_000);
+    progress.message(&format!("bench on {}", ctx.describe()));
+    if opts.baseline {
+        let rc = (4 * cpu.threads() as u32).min(r);
+        let t = time_backend(reference, &cpu, rc, 1)?;
+        lines.push(format!(
+            "baseline (CPU reference, same run): {}",
+            line("cpu", cpu.threads(), comps, &t)
+        ));
+    }
+    let (t, how) = time_gpu(reference, &ctx, r, opts.repeats)?;
+    lines.push(format!("{} timing={how}", line("gpu", 0, comps, &t)));
+    Ok(lines)
 }

@@ -8,3 +8,11 @@ pub mod calibrate;
 pub mod capability;
 pub mod regression;
 pub mod sweep;
+
+/// The exporters of a whole run of `dpmc run` or `dpmc merge`: the report's (summary files,
+/// design report) and the sweep tables, which write nothing for a scenario without a sweep.
+pub fn run_exporters() -> Vec<Box<crate::report::RunExporter>> {
+    let mut e = crate::report::run_exporters();
+    e.push(Box::new(sweep::SweepTables));
+    e
+}

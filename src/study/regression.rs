@@ -364,3 +364,37 @@ mod tests {
         assert!(e.to_string().contains("no column `nope`"), "{e}");
     }
 }
+
+/// The regression report of `dpmc compare`: the table of `checks` (statistic names, optionally
+/// `NAME=REL_TOL`; `rel_tol` for bare names) and `limits` (`NAME=MAX`) between the runs in
+/// `base` and `new`, as Markdown (also written to `out` when given), and how many checks failed.
+pub fn report(
+    base: &Path,
+    new: &Path,
+    checks: &[String],
+    rel_tol: f64,
+    limits: &[String],
+    out: Option<&Path>,
+) -> anyhow::Result<(String, usize)> {
+    let checks = checks
+        .iter()
+        .map(|s| parse_check(s, rel_tol))
+        .collect::<Result<Vec<_>, _>>()?;
+    let limits = limits.iter().map(|s| parse_limit(s)).collect::<Result<Vec<_>, _>>()?;
+    let mut c = compare(base, new, &checks)?;
+    c.limits = check_limits(new, &limits)?;
+    let md = format!(
+        "# dpmc compare
+
+Baseline {}, new {}. A statistic moved when |new - baseline| > tol |baseline| + sqrt(h_b^2 + h_n^2), h the 95% half-widths.
+
+{}",
+        base.display(),
+        new.display(),
+        c.to_markdown()
+    );
+    if let Some(path) = out {
+        crate::io::write_atomic(path, md.as_bytes())?;
+    }
+    Ok((md, c.failures()))
+}

@@ -108,3 +108,61 @@ pub fn vessel_copy(dir: &Path) -> PathBuf {
     std::fs::copy(vessel_path(), &v).unwrap();
     v
 }
+
+/// A campaign run to disk as `dpmc run` runs it: its scenario and sources, with every exporter
+/// of a whole run (the sweep tables included).
+pub fn run(
+    c: &Campaign,
+    backend: &dyn dpmc::backend::Backend,
+    opts: &dpmc::run::RunOptions,
+    progress: &dyn dpmc::progress::Progress,
+) -> anyhow::Result<dpmc::run::RunReport> {
+    let opts = with_run_exporters(opts);
+    dpmc::run::run(&c.scenario, &c.sources(), backend, &opts, progress)
+}
+
+/// [`run`] to a target precision (`run --target-ci`).
+pub fn run_to_target(
+    c: &Campaign,
+    backend: &dyn dpmc::backend::Backend,
+    opts: &dpmc::run::RunOptions,
+    target: &dpmc::run::Target,
+    cap: u32,
+    progress: &dyn dpmc::progress::Progress,
+) -> anyhow::Result<dpmc::run::RunReport> {
+    let opts = with_run_exporters(opts);
+    dpmc::run::run_to_target(&c.scenario, &c.sources(), backend, &opts, target, cap, progress)
+}
+
+fn with_run_exporters(opts: &dpmc::run::RunOptions) -> dpmc::run::RunOptions {
+    dpmc::run::RunOptions {
+        out: opts.out.clone(),
+        seeds: opts.seeds,
+        fresh: opts.fresh,
+        shard: opts.shard,
+        stop: opts.stop.clone(),
+        commit_seconds: opts.commit_seconds,
+        max_batch: opts.max_batch,
+        exporters: dpmc::study::run_exporters(),
+    }
+}
+
+/// Merge a run's shards as `dpmc merge` does.
+pub fn merge(args: &[PathBuf], c: &Campaign, out: &Path) -> anyhow::Result<dpmc::run::merge::Merged> {
+    let runs = dpmc::run::merge::RunShards {
+        scenario: &c.scenario,
+        sources: c.sources(),
+        exporters: dpmc::study::run_exporters(),
+    };
+    dpmc::run::merge::merge(args, &[&runs], out)
+}
+
+/// The capability study of campaign `c` with `spec`.
+pub fn capability_plan(c: &Campaign, spec: dpmc::scenario::plan::CapabilitySpec) -> dpmc::study::capability::Plan<'_> {
+    dpmc::study::capability::Plan {
+        origin: &c.scenario,
+        scenario: c.capability_scenario(&spec).unwrap_or_else(|e| panic!("{e}")),
+        spec,
+        sources: c.sources(),
+    }
+}

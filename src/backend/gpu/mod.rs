@@ -172,13 +172,13 @@ impl GpuContext {
         scenario.validate()?;
         for r in batch {
             if let Some(reason) = layout::unsupported(
-                scenario.vessel_of(r.condition),
-                &scenario.cases[r.condition].condition,
+                scenario.vessel_of(r.case),
+                &scenario.cases[r.case].condition,
                 scenario.settings.dt,
             ) {
                 return Err(BackendError::Unsupported {
                     backend: self.describe(),
-                    case: r.condition,
+                    case: r.case,
                     reason,
                 });
             }
@@ -319,8 +319,8 @@ impl Packed {
             .par_iter()
             .map(|r| {
                 start(
-                    scenario.vessel_of(r.condition),
-                    &scenario.cases[r.condition].condition,
+                    scenario.vessel_of(r.case),
+                    &scenario.cases[r.case].condition,
                     settings,
                     r.seed,
                 )
@@ -330,26 +330,18 @@ impl Packed {
         let mut slot_of = vec![u32::MAX; scenario.cases.len()];
         let mut conditions: Vec<GpuCondition> = Vec::new();
         for (r, st) in batch.iter().zip(&starts) {
-            if slot_of[r.condition] == u32::MAX {
-                slot_of[r.condition] = conditions.len() as u32;
-                let cond = &scenario.cases[r.condition].condition;
-                conditions.push(layout::condition(
-                    scenario.vessel_of(r.condition),
-                    cond,
-                    st,
-                    settings.dt,
-                ));
+            if slot_of[r.case] == u32::MAX {
+                slot_of[r.case] = conditions.len() as u32;
+                let cond = &scenario.cases[r.case].condition;
+                conditions.push(layout::condition(scenario.vessel_of(r.case), cond, st, settings.dt));
             }
         }
         let states = batch
             .iter()
             .zip(&starts)
             .map(|(r, st)| {
-                let dp = matches!(
-                    scenario.cases[r.condition].condition.holding,
-                    crate::model::Holding::Dp(_)
-                );
-                layout::state(st, scenario.vessel_of(r.condition), slot_of[r.condition], dp)
+                let dp = matches!(scenario.cases[r.case].condition.holding, crate::model::Holding::Dp(_));
+                layout::state(st, scenario.vessel_of(r.case), slot_of[r.case], dp)
             })
             .collect();
         let signals = signals::SignalInputs::pack(scenario, batch, &starts, &slot_of, conditions.len());

@@ -137,7 +137,7 @@ impl SignalInputs {
         let mut gust_amp = vec![[0.0f32; 2]; batch.len() * ng];
         let mut gust_bins = vec![0u32; slots * ng];
         let spread = |r: &Realisation| {
-            scenario.cases[r.condition]
+            scenario.cases[r.case]
                 .condition
                 .waves
                 .as_ref()
@@ -149,7 +149,7 @@ impl SignalInputs {
         let mut filled = vec![false; slots];
         let mut next_spread = slots;
         for (k, (r, st)) in batch.iter().zip(starts).enumerate() {
-            let slot = slot_of[r.condition] as usize;
+            let slot = slot_of[r.case] as usize;
             let mut set = slot;
             if let Some(h) = &st.waves {
                 for (i, c) in h.coefs.iter().enumerate() {

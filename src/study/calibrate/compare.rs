@@ -138,7 +138,7 @@ pub fn simulate_seeds(
             batch
                 .iter()
                 .zip(&outcomes)
-                .filter(|(r, _)| r.condition == c)
+                .filter(|(r, _)| r.case == c)
                 .map(|(_, o)| item.quantity.of(o))
                 .collect()
         })

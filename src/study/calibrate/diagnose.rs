@@ -5,6 +5,7 @@
 //! Every candidate is judged on the same seeds (common random numbers).
 
 use crate::backend::Backend;
+use crate::progress::Progress;
 use crate::scenario::Scenario;
 
 use super::compare::{compare, mean_sd_n, simulate_seeds, CompareError, Comparison};
@@ -176,7 +177,7 @@ struct Evaluator<'a> {
     backend: &'a dyn Backend,
     seeds: &'a [u32],
     evaluations: std::cell::Cell<usize>,
-    progress: &'a dyn Fn(&str),
+    progress: &'a dyn Progress,
     /// For the DP stage: the moorings' measured / simulated ratio per (wind, heading, quantity)
     /// and its relative uncertainty. The moorings measure the load of the same sea, so DP force
     /// items are judged against the environment as the moorings saw it.
@@ -498,7 +499,7 @@ pub fn diagnose(
     unc: &Uncertainties,
     backend: &dyn Backend,
     opts: &Options,
-    progress: &dyn Fn(&str),
+    progress: &dyn Progress,
 ) -> Result<Diagnosis, CompareError> {
     let ev = Evaluator {
         base,
@@ -544,7 +545,7 @@ pub fn diagnose(
         let mut signatures: Vec<(String, Vec<f64>)> = Vec::new();
         if significant(s0, n) {
             for c in candidates(stage) {
-                (ev.progress)(&format!(
+                ev.progress.message(&format!(
                     "{} stage: fitting {} ({} evaluations so far)",
                     stage_name(stage),
                     c.label(),
@@ -634,7 +635,8 @@ pub fn diagnose(
                         {
                             continue;
                         }
-                        (ev.progress)(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
+                        ev.progress
+                            .message(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
                         fit_values(&ev, c, &fixed, &idx, opts)?
                     };
                     let gain = qaicc_gain(current, k_before, s, k_before + c.free.len(), n);
@@ -671,7 +673,11 @@ pub fn diagnose(
                                 idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
                             let test: Vec<usize> =
                                 idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
-                            (ev.progress)(&format!("{} stage: leave out {h} for {}", stage_name(stage), c.label()));
+                            ev.progress.message(&format!(
+                                "{} stage: leave out {h} for {}",
+                                stage_name(stage),
+                                c.label()
+                            ));
                             let (xh, _) = fit_values(
                                 &ev,
                                 c,
@@ -701,7 +707,8 @@ pub fn diagnose(
                         ));
                         continue;
                     }
-                    (ev.progress)(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
+                    ev.progress
+                        .message(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
                     for (p, iv) in c.free.iter().zip(sandwich_intervals(&ev, c, &fixed, &idx, &x, s)?) {
                         fit.interval.insert(p.to_string(), iv);
                     }

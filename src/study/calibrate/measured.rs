@@ -210,14 +210,7 @@ fn resolution(text: &str) -> f64 {
     0.5 * 10f64.powi(-decimals) / 3f64.sqrt()
 }
 
-/// Scale conversion of the data: lambda and g of the campaign.
-#[derive(Clone, Copy, Debug)]
-pub struct DataScale {
-    pub lambda: f64,
-    pub g: f64,
-    /// rho_full / rho_model, for kN at full scale (dpmc's convention).
-    pub density_ratio: f64,
-}
+pub use crate::units::DataScale;
 
 /// Read measured items. Numerical-code rows are skipped unless `numerical` is set.
 pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool) -> Result<Vec<Item>, MeasuredError> {

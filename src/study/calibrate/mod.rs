@@ -8,3 +8,4 @@ pub mod decay;
 pub mod diagnose;
 pub mod measured;
 pub mod twin;
+pub mod workflow;

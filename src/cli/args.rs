@@ -1,0 +1,282 @@
+//! The command line's arguments: one `Command` per subcommand, and the argument groups shared
+//! by several (`EngineArgs` on every command that simulates, `DataArgs` on those that compare
+//! with measured data).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use dpmc::backend::{Backend, Choice};
+
+#[derive(Parser)]
+#[command(
+    name = "dpmc",
+    version,
+    about = "Monte Carlo stationkeeping campaigns for DP and moored vessels"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum BackendChoice {
+    /// The CPU reference path (rayon).
+    Cpu,
+    /// A GPU through wgpu: a hardware GPU, or the adapter named by --adapter.
+    Gpu,
+    /// A hardware GPU when present, else the CPU path (software adapters only by name).
+    Auto,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Run a campaign (default: campaigns/drillship-1to40.toml, the paper's programme).
+    Run(RunArgs),
+    /// Regression check: did any statistic of NEW move from BASELINE by more than its tolerance,
+    /// judged against both runs' Monte Carlo intervals? Exit 0: no; 1: yes; 2: error.
+    Compare(CompareArgs),
+    /// Combine the shards of a run (`run --shard`) into the outputs of a single run; refuses
+    /// shards of different campaigns, versions, seeds or inputs, and names missing ones.
+    Merge(MergeArgs),
+    /// DP capability polar: per heading, the highest DNV-ST-0111 number held with the campaign's
+    /// required probability, intact and with each single thruster failed, and a static reference.
+    Capability(CapabilityArgs),
+    /// List the library of named candidate effects (used by --effect, twin and diagnose).
+    Effects,
+    /// Compare a campaign with measured data item by item (S, D, E, u, z, chi2).
+    Validate(ValidateArgs),
+    /// Write twin data: simulated statistics in the measured format, optionally hiding effects.
+    Twin(TwinArgs),
+    /// The missing-effect workflow: find the gap, name the effect, add it, show the gap shrink.
+    Diagnose(DiagnoseArgs),
+    /// Validate a campaign file and print its matrix, without running it.
+    Check(CheckArgs),
+    /// List the GPU adapters wgpu sees and whether dpmc would use them.
+    Info,
+    /// Benchmark the reference configuration (3 h full scale, 200 components, DP).
+    Bench(BenchArgs),
+}
+
+/// The arguments of `dpmc run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    pub campaign: Option<PathBuf>,
+    /// Output folder for realisations.csv, the summaries, report and manifest.toml (default
+    /// results/<campaign name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Wave seeds per condition (overrides the campaign's `seeds`).
+    #[arg(long)]
+    pub seeds: Option<u32>,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+    /// Discard partial results of an interrupted run in --out (or finished results of
+    /// another campaign) instead of resuming them or refusing.
+    #[arg(long)]
+    pub fresh: bool,
+    /// Run one shard of the matrix, I/N (1 <= I <= N), into --out/shard-I-of-N; `auto` reads
+    /// a Slurm job array (SLURM_ARRAY_TASK_ID) or a Kubernetes Indexed Job
+    /// (JOB_COMPLETION_INDEX, with DPMC_SHARDS). Combine the shards with `dpmc merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Print the summary table when done.
+    #[arg(long)]
+    pub print: bool,
+    /// Apply a library effect: NAME=VALUE or NAME.PARAM=VALUE (repeatable; `dpmc effects`).
+    #[arg(long = "effect")]
+    pub effects: Vec<String>,
+    /// Add seeds per condition (in their fixed order) until the 95% half-widths of the
+    /// --ci-stat statistics are at most this fraction of their means; the campaign's `seeds`
+    /// (or --seeds) is the first look and --max-seeds the cap.
+    #[arg(long)]
+    pub target_ci: Option<f64>,
+    /// Statistics the target judges (repeatable; default mean_force_n, sd_position_m,
+    /// radius_max_mean_m).
+    #[arg(long = "ci-stat")]
+    pub ci_stats: Vec<String>,
+    /// Most seeds per condition with --target-ci.
+    #[arg(long, default_value_t = 200)]
+    pub max_seeds: u32,
+    /// After the run, compare it with the run in this folder as `dpmc compare` does (default
+    /// statistics and tolerance); exit 1 when a statistic moved.
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+}
+
+/// The arguments of `dpmc compare`.
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    pub baseline: PathBuf,
+    pub new: PathBuf,
+    /// A statistic (a summary.csv column) to check, NAME or NAME=REL_TOL (repeatable); default:
+    /// mean_fx_n, mean_fy_n, mean_mz_nm, sd_position_m, radius_max_mean_m, radius_max_p90_m.
+    #[arg(long = "stat")]
+    pub stats: Vec<String>,
+    /// Relative tolerance of the statistics named without one.
+    #[arg(long, default_value_t = dpmc::study::regression::DEFAULT_REL_TOL)]
+    pub rel_tol: f64,
+    /// An absolute limit on the new run, NAME=MAX (repeatable): fails when the statistic plus its
+    /// 95% half-width exceeds MAX, e.g. `--max radius_max_p90_m=0.8` (campaign units).
+    #[arg(long = "max")]
+    pub limits: Vec<String>,
+    /// Also write the table (Markdown) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The arguments of `dpmc merge`.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// Shard folders, or the --out of the sharded run (holding shard-I-of-N folders).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The campaign the shards ran (default: the path recorded in their manifest).
+    #[arg(long)]
+    pub campaign: Option<PathBuf>,
+    /// The --effect flags the shards ran with.
+    #[arg(long = "effect")]
+    pub effects: Vec<String>,
+}
+
+/// The arguments of `dpmc capability`.
+#[derive(clap::Args)]
+pub struct CapabilityArgs {
+    pub campaign: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+    /// Run one shard of the study's (configuration, heading) units, I/N or `auto` (as for
+    /// `run`), into --out/shard-I-of-N; combine with `dpmc merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Discard the journal of an interrupted study in --out instead of resuming it.
+    #[arg(long)]
+    pub fresh: bool,
+}
+
+/// The arguments of `dpmc validate`.
+#[derive(clap::Args)]
+pub struct ValidateArgs {
+    pub campaign: PathBuf,
+    #[command(flatten)]
+    pub data: DataArgs,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+}
+
+/// The arguments of `dpmc twin`.
+#[derive(clap::Args)]
+pub struct TwinArgs {
+    pub campaign: PathBuf,
+    /// The measured file whose items (and units) the twin repeats.
+    #[arg(long, default_value = "data/drillship-1to40/stationkeeping.csv")]
+    pub items: PathBuf,
+    #[arg(long)]
+    pub uncertainty: Option<PathBuf>,
+    #[arg(long = "effect")]
+    pub effects: Vec<String>,
+    #[arg(long, default_value_t = 8)]
+    pub seeds: u32,
+    /// First wave seed (use seeds disjoint from those `diagnose` uses).
+    #[arg(long, default_value_t = 10_000)]
+    pub seed_offset: u32,
+    /// `paper`: add Gaussian noise at each item's stated measurement uncertainty.
+    #[arg(long, default_value = "none")]
+    pub noise: String,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+}
+
+/// The arguments of `dpmc diagnose`.
+#[derive(clap::Args)]
+pub struct DiagnoseArgs {
+    pub campaign: PathBuf,
+    #[command(flatten)]
+    pub data: DataArgs,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+}
+
+/// The arguments of `dpmc check`.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    pub campaign: PathBuf,
+    #[arg(long)]
+    pub seeds: Option<u32>,
+}
+
+/// The arguments of `dpmc bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    #[arg(long)]
+    pub adapter: Option<String>,
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Realisations to time (default: 48 per thread on the CPU, 10,000 on a GPU).
+    #[arg(long)]
+    pub realisations: Option<u32>,
+    /// Timed repeats; the line gives the median and the best.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Skip the trigonometric baseline.
+    #[arg(long)]
+    pub no_baseline: bool,
+}
+
+/// Where realisations run: threads, backend and adapter.
+#[derive(clap::Args, Debug)]
+pub struct EngineArgs {
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Use the wgpu adapter whose name contains this text (e.g. "llvmpipe", "H100").
+    #[arg(long)]
+    pub adapter: Option<String>,
+}
+
+impl EngineArgs {
+    /// The backend asked for; what `auto` falls back to is said on stderr.
+    pub fn backend(&self) -> anyhow::Result<Box<dyn Backend>> {
+        let choice = match self.backend {
+            BackendChoice::Cpu => Choice::Cpu,
+            BackendChoice::Gpu => Choice::Gpu,
+            BackendChoice::Auto => Choice::Auto,
+        };
+        let say = Arc::new(|msg: &str| eprintln!("dpmc: {msg}"));
+        dpmc::backend::select(choice, self.adapter.as_deref(), self.threads, say)
+    }
+}
+
+/// Measured data and how to simulate it.
+#[derive(clap::Args, Clone, Debug)]
+pub struct DataArgs {
+    /// Measured statistics in the long format (method, wind, wave_heading, quantity, value, unit, scale).
+    #[arg(long)]
+    pub measured: PathBuf,
+    /// Table 23-style uncertainties (default: uncertainty.csv beside the measured file).
+    #[arg(long)]
+    pub uncertainty: Option<PathBuf>,
+    /// Wave seeds per case (common to every candidate).
+    #[arg(long, default_value_t = 8)]
+    pub seeds: u32,
+    /// Effects applied before comparing (NAME=VALUE or NAME.PARAM=VALUE).
+    #[arg(long = "effect")]
+    pub effects: Vec<String>,
+    /// Use only these quantities (repeatable: mean_fx, mean_fy, mean_force, sd_position); default all.
+    #[arg(long = "quantity")]
+    pub quantities: Vec<String>,
+}

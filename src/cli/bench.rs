@@ -1,0 +1,28 @@
+//! `dpmc bench`: throughput of the reference configuration, with its baseline in the same run.
+
+use super::args::{BackendChoice, BenchArgs};
+use super::progress::CliProgress;
+use dpmc::backend::gpu::AdapterChoice;
+use dpmc::campaign::Campaign;
+use dpmc::study::bench;
+
+pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    let repo = super::repo_root();
+    let text = bench::reference_campaign(&repo.join("data/vessels/drillship-1to40.toml"));
+    let reference = Campaign::from_str(&text, &repo)?.scenario;
+    let gpu = (a.backend != BackendChoice::Cpu).then(|| match a.adapter {
+        Some(name) => AdapterChoice::Named(name),
+        None => AdapterChoice::Hardware,
+    });
+    let opts = bench::Options {
+        gpu,
+        threads: a.threads,
+        realisations: a.realisations,
+        repeats: a.repeats,
+        baseline: !a.no_baseline,
+    };
+    for line in bench::run(&reference, &opts, &CliProgress::new())? {
+        println!("{line}");
+    }
+    Ok(())
+}

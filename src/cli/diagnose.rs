@@ -1,0 +1,32 @@
+//! `dpmc diagnose CAMPAIGN --measured FILE --out DIR`: the missing-effect workflow.
+
+use super::args::DiagnoseArgs;
+use super::progress::CliProgress;
+use dpmc::study::calibrate::workflow;
+
+pub fn run(a: DiagnoseArgs) -> anyhow::Result<()> {
+    let (c, data) = super::validate::load(&a.campaign, &a.data)?;
+    let seeds: Vec<u32> = (0..a.data.seeds).collect();
+    let title = format!(
+        "Diagnosis of {} against {}",
+        a.campaign.display(),
+        data.measured.display()
+    );
+    let backend = a.engine.backend()?;
+    let calibrate = |fx: &[_]| -> anyhow::Result<_> {
+        let (text, campaign) = c.calibrated(fx)?;
+        Ok((text, campaign.scenario))
+    };
+    let d = workflow::diagnose_to_disk(
+        &c.scenario,
+        &data,
+        &seeds,
+        backend.as_ref(),
+        &calibrate,
+        &a.out,
+        &title,
+        &CliProgress::new(),
+    )?;
+    print!("{}", d.markdown);
+    Ok(())
+}

@@ -1,0 +1,59 @@
+//! `dpmc info` (the GPU adapters) and `dpmc effects` (the library of named effects).
+
+/// `dpmc effects`: the library of named candidate effects, with each parameter's range.
+pub fn effects() {
+    for e in dpmc::scenario::effects::LIBRARY {
+        println!("{} ({:?} stage): {}", e.name, e.stage, e.doc);
+        for p in e.params {
+            println!(
+                "    {}.{} = {} (neutral; {} to {} {}{})",
+                e.name,
+                p.name,
+                p.neutral,
+                p.lo,
+                p.hi,
+                p.unit,
+                if p.log { ", log scale" } else { "" }
+            );
+        }
+    }
+}
+
+/// `dpmc info`: the GPU adapters wgpu sees and whether dpmc would use them.
+pub fn adapters() {
+    let adapters = dpmc::backend::gpu::adapters();
+    if adapters.is_empty() {
+        println!("wgpu sees no adapter: no Vulkan/Metal/DX12/GL driver is installed or visible.");
+        println!("  On a GPU server install the vendor's Vulkan ICD (NVIDIA: nvidia_icd.json); for a software");
+        println!("  adapter install mesa-vulkan-drivers (lavapipe). `--backend auto` runs on the CPU.");
+        return;
+    }
+    for a in &adapters {
+        let i = a.get_info();
+        let l = a.limits();
+        let hw = dpmc::backend::gpu::is_hardware(&i);
+        println!(
+            "{} [{:?}, {:?}] driver: {} {}",
+            i.name, i.device_type, i.backend, i.driver, i.driver_info
+        );
+        println!(
+            "  max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, max invocations/workgroup {}, timestamps: {}",
+            l.max_storage_buffer_binding_size >> 20,
+            l.max_buffer_size >> 20,
+            l.max_compute_workgroups_per_dimension,
+            l.max_compute_invocations_per_workgroup,
+            a.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+        );
+        if hw {
+            println!("  used by --backend gpu and --backend auto");
+        } else {
+            println!(
+                "  software adapter: slower than the CPU path, used only with --adapter {:?}",
+                i.name.split_whitespace().next().unwrap_or("")
+            );
+        }
+    }
+    if !adapters.iter().any(|a| dpmc::backend::gpu::is_hardware(&a.get_info())) {
+        println!("no hardware GPU: `--backend auto` runs on the CPU.");
+    }
+}

@@ -1,0 +1,46 @@
+//! `dpmc merge SHARDS --out DIR`: the shards of a run or of a capability study into the single
+//! run's (or study's) files.
+
+use std::path::PathBuf;
+
+use super::args::MergeArgs;
+use dpmc::run::merge::{kind_of, merge, shard_dirs, RunShards};
+use dpmc::run::Manifest;
+use dpmc::study::capability::{self, CapabilityShards};
+
+/// The campaign path recorded in the first finished shard's manifest.
+fn recorded_campaign(shards: &[PathBuf]) -> anyhow::Result<PathBuf> {
+    for d in shard_dirs(shards)? {
+        if let Some(m) = Manifest::read(&d)? {
+            return Ok(PathBuf::from(m.campaign_path));
+        }
+    }
+    anyhow::bail!("no finished shard found to read the campaign from; pass --campaign FILE")
+}
+
+pub fn run(a: MergeArgs) -> anyhow::Result<()> {
+    let path = match a.campaign {
+        Some(p) => p,
+        None => recorded_campaign(&a.shards)?,
+    };
+    let c = super::load(&path, &a.effects)?;
+    let m = if kind_of(&a.shards)?.as_deref() == Some(capability::KIND) {
+        let plan = super::capability::plan(&c)?;
+        merge(&a.shards, &[&CapabilityShards { plan: &plan }], &a.out)?
+    } else {
+        let runs = RunShards {
+            scenario: &c.scenario,
+            sources: c.sources(),
+            exporters: dpmc::study::run_exporters(),
+        };
+        merge(&a.shards, &[&runs], &a.out)?
+    };
+    eprintln!(
+        "dpmc: merged {} shards ({} realisations) of `{}` into {}",
+        m.shards,
+        m.realisations,
+        c.scenario.name,
+        m.out.display()
+    );
+    Ok(())
+}

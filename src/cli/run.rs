@@ -1,0 +1,70 @@
+//! `dpmc run`: a campaign (or one shard of it) to disk, optionally to a target precision and
+//! checked against a baseline.
+
+use std::path::PathBuf;
+
+use super::args::RunArgs;
+use super::progress::{stop_flag, CliProgress};
+use dpmc::report::summary::{MarkdownSummary, SummaryExporter};
+use dpmc::run::{self as runner, RunOptions, Target};
+
+/// The campaign run when none is named: the paper's programme.
+fn default_campaign() -> PathBuf {
+    let local = PathBuf::from("campaigns/drillship-1to40.toml");
+    if local.exists() {
+        local
+    } else {
+        super::repo_root().join("campaigns/drillship-1to40.toml")
+    }
+}
+
+pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    let path = a.campaign.unwrap_or_else(default_campaign);
+    let campaign = super::load(&path, &a.effects)?;
+    let out = a.out.unwrap_or_else(|| runner::default_out(&campaign.scenario.name));
+    let shard = super::shard(a.shard.as_deref())?;
+    if shard.is_some() && a.baseline.is_some() {
+        anyhow::bail!("--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED");
+    }
+    let start = a.seeds.unwrap_or(campaign.scenario.seeds);
+    let cap = a.max_seeds.max(start);
+    // The matrix is checked against the campaign's guard first (the error names its key).
+    campaign.realisations(if a.target_ci.is_some() { cap } else { start })?;
+    let backend = a.engine.backend()?;
+    let opts = RunOptions {
+        seeds: a.seeds,
+        fresh: a.fresh,
+        shard,
+        stop: Some(stop_flag()?),
+        exporters: dpmc::study::run_exporters(),
+        ..RunOptions::new(out.clone())
+    };
+    let (scenario, sources) = (&campaign.scenario, campaign.sources());
+    let progress = CliProgress::new();
+    let report = match a.target_ci {
+        None => runner::run(scenario, &sources, backend.as_ref(), &opts, &progress)?,
+        Some(rel) => {
+            if !(rel > 0.0 && rel.is_finite()) {
+                anyhow::bail!("--target-ci {rel}: give a positive fraction, e.g. 0.05");
+            }
+            let target = Target {
+                rel,
+                stats: if a.ci_stats.is_empty() {
+                    Target::DEFAULT_STATS.iter().map(|s| s.to_string()).collect()
+                } else {
+                    a.ci_stats
+                },
+                start,
+                step: start,
+            };
+            runner::run_to_target(scenario, &sources, backend.as_ref(), &opts, &target, cap, &progress)?
+        }
+    };
+    if a.print {
+        print!("{}", String::from_utf8(MarkdownSummary.export(&report.summary)?)?);
+    }
+    if let Some(base) = a.baseline {
+        super::compare::check(&base, &out, &[], dpmc::study::regression::DEFAULT_REL_TOL, &[], None)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,190 @@
+//! The calibration workflows to disk, as `dpmc validate`, `dpmc twin` and `dpmc diagnose` run
+//! them (the counterparts of `capability::run_to_disk`): measured data loaded and filtered,
+//! compared or diagnosed on a backend, and written as CSV, JSON, Markdown and plots.
+//! docs/physics.md section 10.
+
+use std::path::{Path, PathBuf};
+
+use super::compare::{self, Comparison};
+use super::diagnose::{self, Diagnosis};
+use super::measured::{self, DataScale, Item, Quantity, Uncertainties};
+use super::{decay, twin};
+use crate::backend::Backend;
+use crate::io::write_atomic;
+use crate::progress::Progress;
+use crate::report::plot::markdown_links;
+use crate::scenario::effects::Applied;
+use crate::scenario::Scenario;
+
+/// First wave seed of the fresh-seed rerun after a diagnosis (disjoint from the fit's seeds).
+pub const FRESH_SEED_OFFSET: u32 = 50_000;
+
+/// Measured data: the items of a long-format file and their uncertainties.
+#[derive(Clone, Debug)]
+pub struct Data {
+    pub measured: PathBuf,
+    pub items: Vec<Item>,
+    pub uncertainties: Uncertainties,
+}
+
+impl Data {
+    /// The items of `measured` (long format) at `scale`, with the uncertainties of
+    /// `uncertainty` (default: `uncertainty.csv` beside the measured file), only of
+    /// `quantities` (mean_fx, mean_fy, mean_force, sd_position; all when empty).
+    pub fn load(
+        measured: &Path,
+        uncertainty: Option<&Path>,
+        scale: DataScale,
+        quantities: &[String],
+    ) -> anyhow::Result<Self> {
+        let unc_path = uncertainty
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| measured.parent().unwrap_or(Path::new(".")).join("uncertainty.csv"));
+        let uncertainties = Uncertainties::load(&unc_path)?;
+        let mut items = measured::load(measured, &uncertainties, scale, false)?;
+        if let Some(q) = quantities.iter().find(|q| Quantity::parse(q).is_none()) {
+            anyhow::bail!("--quantity {q}: use mean_fx, mean_fy, mean_force or sd_position");
+        }
+        if !quantities.is_empty() {
+            items.retain(|i| quantities.iter().any(|q| q == i.quantity.name()));
+        }
+        Ok(Self {
+            measured: measured.to_path_buf(),
+            items,
+            uncertainties,
+        })
+    }
+
+    /// The items that have a case in `scenario`.
+    pub fn keep_cases_of(&mut self, scenario: &Scenario) {
+        self.items.retain(|i| compare::case_of(scenario, i).is_ok());
+    }
+}
+
+/// "model" or "full": the scale the plots label.
+fn scale_label(s: &Scenario) -> &'static str {
+    if s.to_full_scale.length > 1.0 {
+        "model"
+    } else {
+        "full"
+    }
+}
+
+/// The comparison of `scenario` with the data on `seeds`.
+pub fn comparison(
+    scenario: &Scenario,
+    data: &Data,
+    seeds: &[u32],
+    backend: &dyn Backend,
+) -> anyhow::Result<Comparison> {
+    let sim = compare::simulate(scenario, &data.items, seeds, backend, &|_| {})?;
+    Ok(compare::compare(&data.items, &sim, &data.uncertainties))
+}
+
+/// `dpmc validate`: compare `scenario` with the data item by item into `out`
+/// (`validation.csv`, `validation.md` with the decay tests when a `decay.csv` lies beside the
+/// measured file, and the S-against-D plots); returns the Markdown.
+pub fn validate_to_disk(
+    scenario: &Scenario,
+    data: &Data,
+    seeds: &[u32],
+    backend: &dyn Backend,
+    out: &Path,
+    title: &str,
+) -> anyhow::Result<String> {
+    let cmp = comparison(scenario, data, seeds, backend)?;
+    std::fs::create_dir_all(out)?;
+    write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
+    let mut md = compare::to_markdown(&cmp, title);
+    let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
+    if decay_file.exists() {
+        md += &decay::to_markdown(&decay::decay_tests(scenario, &decay_file)?);
+    }
+    let plots = compare::plots(&cmp, out, "validation", scale_label(scenario))?;
+    md += &markdown_links(&plots, out);
+    write_atomic(&out.join("validation.md"), md.as_bytes())?;
+    Ok(md)
+}
+
+/// `dpmc twin`: simulated statistics of the data's items on `seeds` (with measurement noise
+/// drawn from `noise_seed` when given) written in the measured format to `path`. `campaign_seed`
+/// labels the sea in the file.
+pub fn twin_to_disk(
+    scenario: &Scenario,
+    items: &[Item],
+    seeds: &[u32],
+    noise_seed: Option<u32>,
+    backend: &dyn Backend,
+    path: &Path,
+) -> anyhow::Result<()> {
+    let values = twin::twin_values(scenario, items, seeds, backend, noise_seed)?;
+    let sea = format!(
+        "campaign seed {} wave seeds {}-{}",
+        scenario.settings.campaign_seed,
+        seeds.first().copied().unwrap_or(0),
+        seeds.last().copied().unwrap_or(0)
+    );
+    write_atomic(path, &twin::to_csv(items, &values, &sea)?)?;
+    Ok(())
+}
+
+/// What `dpmc diagnose` found and showed.
+pub struct Diagnosed {
+    pub diagnosis: Diagnosis,
+    /// Mean z^2 on fresh seeds of the base and of the calibrated campaign.
+    pub gap_before: f64,
+    pub gap_after: f64,
+    pub markdown: String,
+}
+
+/// `dpmc diagnose`: find the gap, name the effects, add them, show the gap shrink. The
+/// diagnosis runs on `seeds`; `calibrate` turns the named effects into a runnable campaign file
+/// (written as `calibrated.toml`) and its scenario (a campaign's `Campaign::calibrated`), which
+/// is rerun beside the base on as many fresh seeds to show the gap shrink. Writes
+/// `diagnosis.json`, `diagnosis.md` and the before/after plots into `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn diagnose_to_disk(
+    scenario: &Scenario,
+    data: &Data,
+    seeds: &[u32],
+    backend: &dyn Backend,
+    calibrate: &dyn Fn(&[Applied]) -> anyhow::Result<(String, Scenario)>,
+    out: &Path,
+    title: &str,
+    progress: &dyn Progress,
+) -> anyhow::Result<Diagnosed> {
+    let opts = diagnose::Options {
+        seeds: seeds.to_vec(),
+        ..Default::default()
+    };
+    let d = diagnose::diagnose(scenario, &data.items, &data.uncertainties, backend, &opts, progress)?;
+    std::fs::create_dir_all(out)?;
+    let effects: Vec<Applied> = d.effects.iter().map(|f| f.applied.clone()).collect();
+    let (text, calibrated) = calibrate(&effects)?;
+    write_atomic(&out.join("calibrated.toml"), text.as_bytes())?;
+    // Rerun with fresh seeds, base and calibrated, to show the gap shrink.
+    let fresh: Vec<u32> = (FRESH_SEED_OFFSET..FRESH_SEED_OFFSET + seeds.len() as u32).collect();
+    progress.message("rerunning the base and calibrated campaigns on fresh seeds");
+    let before = comparison(scenario, data, &fresh, backend)?;
+    let after = comparison(&calibrated, data, &fresh, backend)?;
+    let mut json = serde_json::to_value(&d)?;
+    json["fresh_seeds"] = serde_json::json!({ "gap_before": before.chi2, "gap_after": after.chi2 });
+    write_atomic(&out.join("diagnosis.json"), &serde_json::to_vec_pretty(&json)?)?;
+    let mut md = diagnose::to_markdown(&d, title);
+    md += &format!(
+        "\n## Rerun of `calibrated.toml` with fresh seeds\n\nGap mean(z^2): {:.2} before, {:.2} after.\n",
+        before.chi2, after.chi2
+    );
+    let scale = scale_label(scenario);
+    let mut plots = compare::plot_z(&before, &after, &out.join("gap-before-after"))?;
+    plots.extend(compare::plots(&before, out, "before", scale)?);
+    plots.extend(compare::plots(&after, out, "after", scale)?);
+    md += &markdown_links(&plots, out);
+    write_atomic(&out.join("diagnosis.md"), md.as_bytes())?;
+    Ok(Diagnosed {
+        diagnosis: d,
+        gap_before: before.chi2,
+        gap_after: after.chi2,
+        markdown: md,
+    })
+}

@@ -1,0 +1,202 @@
+//! The outputs of a capability study: `capability.csv`, `capability.json`, `capability.md` and
+//! the polars (capability, watch circle and utilisation at each heading's number), behind the
+//! report's [`Exporter`] trait.
+
+use std::path::{Path, PathBuf};
+
+use super::{Capability, Config, HeadingResult, Tally};
+use crate::io::write_atomic;
+use crate::report::Exporter;
+
+/// Every file of a study (a whole one, not a shard), with `title` on the Markdown report.
+pub struct CapabilityFiles {
+    pub title: String,
+}
+
+impl Exporter<Capability> for CapabilityFiles {
+    fn write(&self, c: &Capability, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir)?;
+        let (csv, json, md) = (
+            dir.join("capability.csv"),
+            dir.join("capability.json"),
+            dir.join("capability.md"),
+        );
+        write_atomic(&csv, &to_csv(c)?)?;
+        write_atomic(&json, &serde_json::to_vec_pretty(c)?)?;
+        let mut text = to_markdown(c, &self.title);
+        let mut plots = plot(c, &dir.join("capability-polar"))?;
+        plots.extend(plot_at_capability(c, dir)?);
+        text += &crate::report::plot::markdown_links(&plots, dir);
+        write_atomic(&md, text.as_bytes())?;
+        plots.extend([csv, json, md]);
+        Ok(plots)
+    }
+}
+
+/// Write a study's outputs into `dir` ([`CapabilityFiles`]); returns the files written.
+pub fn write(c: &Capability, dir: &Path, title: &str) -> anyhow::Result<Vec<PathBuf>> {
+    CapabilityFiles { title: title.into() }.write(c, dir)
+}
+
+/// `capability.csv`: one row per configuration and heading.
+pub fn to_csv(c: &Capability) -> anyhow::Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "config",
+        "heading_deg",
+        "number",
+        "p_hold",
+        "p_hold_lo95",
+        "p_hold_hi95",
+        "seeds",
+        "next_number_p_hold",
+        "next_number_seeds",
+        "limiting_criterion",
+        "uncertain",
+        "static_number",
+    ])?;
+    for r in &c.results {
+        let at = r.at_number.as_ref();
+        let next = r.at_next.as_ref();
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+        w.write_record([
+            r.config.label(),
+            format!("{}", r.heading_deg),
+            r.number.to_string(),
+            opt(at.map(Tally::probability)),
+            opt(at.map(|t| t.interval()[0])),
+            opt(at.map(|t| t.interval()[1])),
+            at.map_or(String::new(), |t| t.seeds.to_string()),
+            opt(next.map(Tally::probability)),
+            next.map_or(String::new(), |t| t.seeds.to_string()),
+            next.map_or("-", Tally::limiting).to_string(),
+            r.uncertain.to_string(),
+            r.static_number.to_string(),
+        ])?;
+    }
+    Ok(w.into_inner()?)
+}
+
+/// `capability.md`: the polar as a table (intact, worst single failure and which, static).
+pub fn to_markdown(c: &Capability, title: &str) -> String {
+    let mut s = format!(
+        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the mean loads against the thrusters (no dynamics).\n\n",
+        c.criteria_radius_fs_m, c.criteria_heading_deg, c.probability, c.realisations
+    );
+    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | static intact |\n|---|---|---|---|---|---|---|\n";
+    let worst = c.worst_failure();
+    for r in c.results.iter().filter(|r| r.config == Config::Intact) {
+        let p = r.at_number.as_ref().map_or("-".into(), |t| {
+            let [a, b] = t.interval();
+            format!("{:.2} [{a:.2}, {b:.2}] of {}", t.probability(), t.seeds)
+        });
+        let w = worst.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
+        s += &format!(
+            "| {} | {}{} | {} | {} | {} | {} | {} |\n",
+            r.heading_deg,
+            r.number,
+            if r.uncertain { " (uncertain)" } else { "" },
+            p,
+            r.at_next.as_ref().map_or("-", Tally::limiting),
+            w.map_or("-".into(), |w| w.1.to_string()),
+            w.map_or("-".into(), |w| w.2.label()),
+            r.static_number
+        );
+    }
+    let intact: Vec<u32> = c
+        .results
+        .iter()
+        .filter(|r| r.config == Config::Intact)
+        .map(|r| r.number)
+        .collect();
+    s += &format!(
+        "\nLowest over headings: intact {}, worst single failure {}.\n",
+        intact.iter().min().copied().unwrap_or(0),
+        worst.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string())
+    );
+    s
+}
+
+/// Polars at each heading's intact capability number: the watch circle (P50 and P90 of the
+/// per-record largest radius, full scale) and the peak thrust utilisation (mean over seeds).
+pub fn plot_at_capability(
+    c: &Capability,
+    dir: &Path,
+) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Mark, Polar, Series};
+    let intact: Vec<&HeadingResult> = c.results.iter().filter(|r| r.config == Config::Intact).collect();
+    let q = |t: &Tally, p: f64| {
+        let mut v = t.radius_fs_m.clone();
+        v.sort_by(f64::total_cmp);
+        crate::stats::quantile(&v, p)
+    };
+    let series = |f: &dyn Fn(&Tally) -> f64| -> Vec<(f64, f64)> {
+        intact
+            .iter()
+            .filter_map(|r| r.at_number.as_ref().map(|t| (r.heading_deg, f(t))))
+            .collect()
+    };
+    let mut files = Polar {
+        title: "Watch circle at each heading's capability number (intact)".into(),
+        radial_label: "largest radius per record (m, full scale)".into(),
+        series: vec![
+            Series::new("P50", series(&|t| q(t, 0.5)), Mark::Line),
+            Series::new("P90", series(&|t| q(t, 0.9)), Mark::Line),
+        ],
+        max_radius: None,
+    }
+    .save(&dir.join("watch-circle-at-capability"))?;
+    files.extend(
+        Polar {
+            title: "Peak thrust utilisation at each heading's capability number (intact)".into(),
+            radial_label: "max T_cmd / T_max (-), mean over seeds".into(),
+            series: vec![Series::new(
+                "peak utilisation",
+                series(&|t| t.utilisation.iter().sum::<f64>() / t.utilisation.len().max(1) as f64),
+                Mark::Line,
+            )],
+            max_radius: Some(1.0),
+        }
+        .save(&dir.join("utilisation-at-capability"))?,
+    );
+    Ok(files)
+}
+
+/// The capability polar (PNG and SVG): intact, worst single failure and the static reference.
+pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Mark, Polar, Series};
+    let intact: Vec<(f64, f64)> = c
+        .results
+        .iter()
+        .filter(|r| r.config == Config::Intact)
+        .map(|r| (r.heading_deg, r.number as f64))
+        .collect();
+    let stat: Vec<(f64, f64)> = c
+        .results
+        .iter()
+        .filter(|r| r.config == Config::Intact)
+        .map(|r| (r.heading_deg, r.static_number as f64))
+        .collect();
+    let mut series = vec![
+        Series::new(format!("intact, P(hold) >= {}", c.probability), intact, Mark::Line),
+        Series::new("static (mean loads), intact", stat, Mark::Line),
+    ];
+    let worst = c.worst_failure();
+    if !worst.is_empty() {
+        series.insert(
+            1,
+            Series::new(
+                "worst single thruster failure",
+                worst.iter().map(|w| (w.0, w.1 as f64)).collect(),
+                Mark::Line,
+            ),
+        );
+    }
+    Polar {
+        title: "DP capability number per wave heading (wind, waves, current collinear)".into(),
+        radial_label: "DNV-ST-0111 capability number".into(),
+        series,
+        max_radius: Some(11.0),
+    }
+    .save(stem)
+}

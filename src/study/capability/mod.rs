@@ -1,0 +1,368 @@
+//! DP capability by Monte Carlo (docs/physics.md section 11): per heading, the highest DNV-ST-0111
+//! capability number at which the probability of holding station meets the requirement, intact
+//! and with each single thruster failed, with a Wilson interval on the probability; and a static
+//! (Level 1-style) capability from the same vessel and mean loads as a reference.
+//!
+//! A realisation holds when its record stays within the criteria: largest radius of the
+//! measurement point <= `max_offset_fs_m` (full scale) and largest |heading| <= `max_heading_deg`.
+//! Per heading the numbers are searched by bisection (holding is taken as monotone in the
+//! number), every heading in step so one backend batch runs them all; seeds are added, in their
+//! fixed order, only while the Wilson interval straddles the requirement.
+
+mod disk;
+mod export;
+mod search;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::BackendError;
+use crate::io::Sources;
+use crate::model::allocation::{Allocation, Allocator, KeepOut};
+use crate::model::thrusters::ThrustLoss;
+use crate::model::Holding;
+use crate::outcome::Outcome;
+use crate::run::Shard;
+use crate::scenario::Scenario;
+
+pub use crate::scenario::plan::{dnv_table, CapabilitySpec, EnvironmentRow};
+pub use disk::{run_to_disk, CapabilityShards, JOURNAL, KIND};
+pub use export::{plot, plot_at_capability, to_csv, to_markdown, write};
+pub use search::{run, run_resumable, run_shard, Resume};
+
+/// What a capability study runs on.
+pub struct Plan<'a> {
+    /// The scenario the study belongs to (a campaign's): its name labels the outputs and the
+    /// manifest, and its output folder is checked as a run's is.
+    pub origin: &'a Scenario,
+    /// The capability scenario: the intact vessel at every heading of `spec` and one
+    /// environment per row of its table (`Campaign::capability_scenario` derives it).
+    pub scenario: Scenario,
+    pub spec: CapabilitySpec,
+    /// The inputs the study depends on (its fingerprint and manifest).
+    pub sources: Sources,
+}
+
+impl Plan<'_> {
+    /// The study's units of work in order: (configuration, heading) pairs, configuration-major.
+    /// Each unit's bisection is independent of the others (its own seeds and tallies), so any
+    /// partition of the units gives the same per-unit results; shard I of N runs the units
+    /// whose position is I - 1 modulo N ([`Shard::holds_index`]).
+    pub fn units(&self) -> Vec<(Config, f64)> {
+        let headings = self.spec.headings();
+        self.configs()
+            .iter()
+            .flat_map(|&cfg| headings.iter().map(move |&h| (cfg, h)))
+            .collect()
+    }
+
+    /// Intact, then (with `single_failures`) each thruster failed.
+    fn configs(&self) -> Vec<Config> {
+        let mut configs = vec![Config::Intact];
+        if self.spec.single_failures {
+            configs.extend((0..self.scenario.vessels[0].thrusters.len()).map(Config::Failed));
+        }
+        configs
+    }
+
+    /// The title of the study's report.
+    pub fn title(&self) -> String {
+        format!("DP capability of {}", self.origin.name)
+    }
+}
+
+/// A problem building or running a capability study.
+#[derive(Debug, thiserror::Error)]
+pub enum CapabilityError {
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+    /// Stopped on request (SIGINT/SIGTERM) between rounds; the finished units are journaled.
+    #[error("stopped: {kept} of {total} (configuration, heading) units are finished and kept")]
+    Stopped { kept: usize, total: usize },
+    /// The journal of finished units could not be written.
+    #[error("cannot write the capability journal: {0}")]
+    Journal(String),
+    #[error("{file}: capability.{key}: {message}. Fix: {fix}")]
+    Invalid {
+        file: String,
+        key: &'static str,
+        message: String,
+        fix: &'static str,
+    },
+}
+
+/// Wilson score interval (95%) of a binomial proportion k / n.
+pub fn wilson95(k: u32, n: u32) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (n, p, z) = (n as f64, k as f64 / n as f64, 1.959_963_985);
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
+    [(c - h).max(0.0), (c + h).min(1.0)]
+}
+
+/// A thruster configuration: intact, or one thruster (0-based) failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Config {
+    Intact,
+    Failed(usize),
+}
+
+impl Config {
+    pub fn label(&self) -> String {
+        match self {
+            Config::Intact => "intact".into(),
+            Config::Failed(i) => format!("thruster {} failed", i + 1),
+        }
+    }
+}
+
+/// The scenario with thruster `failed` removed: the vessel loses it, the allocator works over
+/// the others (keep-out zones and interaction pairs renumbered).
+pub fn fail_thruster(s: &Scenario, failed: usize) -> Scenario {
+    let mut out = s.clone();
+    let renumber = |i: usize| if i > failed { i - 1 } else { i };
+    for v in &mut out.vessels {
+        let mut nv = (**v).clone();
+        if failed < nv.thrusters.len() {
+            nv.thrusters.remove(failed);
+        }
+        *v = std::sync::Arc::new(nv);
+    }
+    for c in &mut out.cases {
+        let thrusters = out.vessels[c.vessel].thrusters.clone();
+        if let Holding::Dp(dp) = &mut c.condition.holding {
+            let zones: Vec<KeepOut> = dp
+                .allocator
+                .keepouts()
+                .iter()
+                .filter(|k| k.thruster != failed)
+                .map(|k| KeepOut {
+                    thruster: renumber(k.thruster),
+                    ..*k
+                })
+                .collect();
+            dp.allocator = Allocator::new(&thrusters, zones);
+            for l in &mut dp.losses {
+                if let ThrustLoss::ThrusterInteraction { pairs } = l {
+                    pairs.retain(|p| p.upstream != failed && p.downstream != failed);
+                    for p in pairs.iter_mut() {
+                        p.upstream = renumber(p.upstream);
+                        p.downstream = renumber(p.downstream);
+                    }
+                }
+            }
+        }
+        crate::scenario::set_param(&mut c.params, "failed_thruster", (failed + 1) as f64);
+    }
+    out
+}
+
+/// Holding of one record against the criteria (campaign scale).
+#[derive(Clone, Copy, Debug)]
+pub struct Criteria {
+    pub max_radius: f64,
+    pub max_heading_deg: f64,
+}
+
+impl Criteria {
+    pub fn holds(&self, o: &Outcome) -> bool {
+        o.radius_max <= self.max_radius && o.max_heading_deg <= self.max_heading_deg
+    }
+}
+
+/// The tally of one (configuration, heading, number).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Tally {
+    pub seeds: u32,
+    pub held: u32,
+    /// Seeds that exceeded the radius or the heading criterion.
+    pub radius_exceeded: u32,
+    pub heading_exceeded: u32,
+    /// Per seed: the record's largest radius (full scale, m) and largest thrust utilisation.
+    pub radius_fs_m: Vec<f64>,
+    pub utilisation: Vec<f64>,
+}
+
+impl Tally {
+    pub fn probability(&self) -> f64 {
+        self.held as f64 / self.seeds.max(1) as f64
+    }
+    pub fn interval(&self) -> [f64; 2] {
+        wilson95(self.held, self.seeds)
+    }
+    /// The criterion that failed most often.
+    pub fn limiting(&self) -> &'static str {
+        if self.held == self.seeds {
+            "-"
+        } else if self.radius_exceeded >= self.heading_exceeded {
+            "radius"
+        } else {
+            "heading"
+        }
+    }
+}
+
+/// One heading's answer for one configuration.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HeadingResult {
+    pub config: Config,
+    pub heading_deg: f64,
+    /// Highest number that holds with the required probability (0: none of the table).
+    pub number: u32,
+    /// The tally at `number` (if > 0) and at the next number (the one that failed), if run.
+    pub at_number: Option<Tally>,
+    pub at_next: Option<Tally>,
+    /// True where a decision was taken on the point estimate at `max_seeds` (the interval still
+    /// straddled the requirement).
+    pub uncertain: bool,
+    /// Static (Level 1-style) number from the mean loads.
+    pub static_number: u32,
+}
+
+/// The whole study (or one shard of it: the units `units(..)` assigns to the shard).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Capability {
+    pub results: Vec<HeadingResult>,
+    pub probability: f64,
+    pub criteria_radius_fs_m: f64,
+    pub criteria_heading_deg: f64,
+    /// Realisations run, and of them the static reference's (run by every shard alike).
+    pub realisations: u64,
+    #[serde(default)]
+    pub static_realisations: u64,
+}
+
+impl Capability {
+    /// Per heading, the worst single failure: the lowest number over failure cases, and which.
+    pub fn worst_failure(&self) -> Vec<(f64, u32, Config)> {
+        let mut by: BTreeMap<i64, (f64, u32, Config)> = BTreeMap::new();
+        for r in self.results.iter().filter(|r| r.config != Config::Intact) {
+            let key = (r.heading_deg * 1000.0).round() as i64;
+            let e = by.entry(key).or_insert((r.heading_deg, u32::MAX, r.config));
+            if r.number < e.1 {
+                *e = (r.heading_deg, r.number, r.config);
+            }
+        }
+        by.into_values().collect()
+    }
+}
+
+/// Combine the shards of a study (`parts`, shard I at position I - 1 of `count`) into the study
+/// a single run gives: every unit exactly once, from the shard it belongs to, in unit order.
+pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability, String> {
+    let count = parts.len();
+    let key = |cfg: Config, h: f64| (cfg, (h * 1e6).round() as i64);
+    let mut by_unit = BTreeMap::new();
+    for (i, p) in parts.iter().enumerate() {
+        let shard = Shard::new(i as u32 + 1, count as u32).map_err(|e| e.to_string())?;
+        let want = (0..units.len()).filter(|&u| shard.holds_index(u as u64)).count();
+        if p.results.len() != want {
+            return Err(format!(
+                "shard {}/{count} holds {} results where it should hold {want}",
+                i + 1,
+                p.results.len()
+            ));
+        }
+        for r in &p.results {
+            let u = units
+                .iter()
+                .position(|&(cfg, h)| key(cfg, h) == key(r.config, r.heading_deg))
+                .filter(|&u| shard.holds_index(u as u64))
+                .ok_or_else(|| {
+                    format!(
+                        "shard {}/{count} holds {} at heading {} which is not its unit",
+                        i + 1,
+                        r.config.label(),
+                        r.heading_deg
+                    )
+                })?;
+            by_unit.insert(u, r.clone());
+        }
+    }
+    let first = parts.first().ok_or("no shards")?;
+    Ok(Capability {
+        results: by_unit.into_values().collect(),
+        probability: first.probability,
+        criteria_radius_fs_m: first.criteria_radius_fs_m,
+        criteria_heading_deg: first.criteria_heading_deg,
+        realisations: first.static_realisations
+            + parts
+                .iter()
+                .map(|p| p.realisations - p.static_realisations)
+                .sum::<u64>(),
+        static_realisations: first.static_realisations,
+    })
+}
+
+/// Whether the thrusters of case `ci` can meet the mean load `load` (N, N, N m; the
+/// stationkeeping force) statically: the command -load / (flat losses) is allocated and met
+/// within 1% with every thruster at or below its cap (interaction losses are not in this
+/// reference).
+pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
+    let case = &s.cases[ci];
+    let Holding::Dp(dp) = &case.condition.holding else {
+        return false;
+    };
+    let vessel = &s.vessels[case.vessel];
+    let flat: f64 = dp
+        .losses
+        .iter()
+        .map(|l| match l {
+            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => *efficiency,
+            _ => 1.0,
+        })
+        .product();
+    // The command that delivers the load after the flat losses.
+    let tau = [-load[0] / flat, -load[1] / flat, -load[2] / flat];
+    let mut alloc = Allocation::default();
+    dp.allocator
+        .allocate(tau, &vec![0.0; vessel.thrusters.len()], &mut alloc);
+    let mut got = [0.0; 3];
+    for (i, t) in vessel.thrusters.iter().enumerate() {
+        let f = alloc.thrust[i];
+        let (sn, cs) = alloc.azimuth[i].sin_cos();
+        let (fx, fy) = (f * cs, f * sn);
+        got[0] += fx;
+        got[1] += fy;
+        got[2] += t.x * fy - t.y * fx;
+    }
+    let force = tau[0].hypot(tau[1]).max(1e-9);
+    let lever = vessel
+        .thrusters
+        .iter()
+        .map(|t| t.x.hypot(t.y))
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    let ok_force = (got[0] - tau[0]).hypot(got[1] - tau[1]) <= 0.01 * force.max(tau[2].abs() / lever);
+    let ok_moment = (got[2] - tau[2]).abs() <= 0.01 * (force * lever).max(tau[2].abs());
+    ok_force && ok_moment
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_matches_published_values() {
+        // Brown, Cai & DasGupta (2001) style check: 9 of 10 -> (0.596, 0.982).
+        let [a, b] = wilson95(9, 10);
+        assert!((a - 0.596).abs() < 2e-3 && (b - 0.982).abs() < 2e-3, "{a} {b}");
+        let [a, b] = wilson95(0, 20);
+        assert_eq!(a, 0.0);
+        assert!((b - 0.161).abs() < 2e-3, "{b}");
+    }
+
+    #[test]
+    fn the_dnv_table_has_eleven_increasing_numbers() {
+        let t = dnv_table();
+        assert_eq!(t.len(), 11);
+        assert!(t
+            .windows(2)
+            .all(|w| w[1].wind_mps > w[0].wind_mps && w[1].hs_m > w[0].hs_m));
+        assert_eq!(t[10].wind_mps, 32.6);
+    }
+}

@@ -1,0 +1,352 @@
+//! The search of a capability study: the static reference from the mean loads, then per
+//! configuration a bisection over the table's numbers at every heading in step (one backend batch
+//! per round), seeds added in their fixed order only while a Wilson interval straddles the
+//! requirement.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::Tally;
+use super::{fail_thruster, static_holds, Capability, CapabilityError, Config, Criteria, HeadingResult, Plan};
+use crate::backend::Backend;
+use crate::progress::Progress;
+use crate::run::Shard;
+use crate::scenario::matrix::numbered;
+use crate::scenario::Scenario;
+
+/// Run the study.
+pub fn run(plan: &Plan, backend: &dyn Backend, progress: &dyn Progress) -> Result<Capability, CapabilityError> {
+    run_shard(plan, backend, progress, None)
+}
+
+/// Run the study, or only `shard`'s units of it (see [`Plan::units`]; merge shards with
+/// [`super::merge`]).
+pub fn run_shard(
+    plan: &Plan,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+    shard: Option<Shard>,
+) -> Result<Capability, CapabilityError> {
+    run_resumable(plan, backend, progress, shard, Resume::default())
+}
+
+/// What a resumable study starts from and reports to: units finished by an interrupted run
+/// (skipped, their results reused: each unit is deterministic), a sink told of every unit as it
+/// finishes (to journal it), and a stop flag checked between batches.
+#[derive(Default)]
+pub struct Resume<'a> {
+    pub done: Vec<HeadingResult>,
+    pub record: Option<&'a mut dyn FnMut(&HeadingResult) -> std::io::Result<()>>,
+    pub stop: Option<&'a AtomicBool>,
+}
+
+fn unit_key(cfg: Config, heading: f64) -> (Config, i64) {
+    (cfg, (heading * 1e6).round() as i64)
+}
+
+/// The fixed frame of one study: headings, numbers, criteria and where each (heading, number)
+/// is in the capability scenario.
+struct Frame<'p> {
+    plan: &'p Plan<'p>,
+    headings: Vec<f64>,
+    numbers: Vec<u32>,
+    criteria: Criteria,
+    /// Case index of (heading, number): the same in the failure scenarios (they keep the order).
+    case_of: Vec<Vec<usize>>,
+}
+
+impl<'p> Frame<'p> {
+    fn new(plan: &'p Plan<'p>) -> Self {
+        let (base, spec) = (&plan.scenario, &plan.spec);
+        let headings = spec.headings();
+        let numbers: Vec<u32> = spec.rows().iter().map(|r| r.number).collect();
+        let case_of = headings
+            .iter()
+            .map(|&h| {
+                numbers
+                    .iter()
+                    .map(|n| {
+                        let env = format!("dnv-{n}");
+                        base.cases
+                            .iter()
+                            .position(|cs| {
+                                (cs.labels.wave_heading_deg - h).abs() < 1e-9 && cs.labels.environment == env
+                            })
+                            .expect("every heading and number is a case")
+                    })
+                    .collect()
+            })
+            .collect();
+        let criteria = Criteria {
+            max_radius: spec.max_offset_fs_m / base.to_full_scale.length,
+            max_heading_deg: spec.max_heading_deg,
+        };
+        Self {
+            plan,
+            headings,
+            numbers,
+            criteria,
+            case_of,
+        }
+    }
+
+    /// Static reference: mean loads of the intact vessel per case, and the realisations run.
+    fn mean_loads(&self, backend: &dyn Backend, progress: &dyn Progress) -> Result<Vec<[f64; 3]>, CapabilityError> {
+        let (base, seeds) = (&self.plan.scenario, self.plan.spec.static_seeds);
+        progress.message(&format!(
+            "static reference: mean loads of {} headings x {} numbers x {seeds} seeds",
+            self.headings.len(),
+            self.numbers.len(),
+        ));
+        let batch = numbered((0..base.cases.len()).flat_map(|ci| (0..seeds).map(move |s| (ci, s))));
+        let outcomes = backend.run(base, &batch, &|_| {})?;
+        let mut mean_load = vec![[0.0f64; 3]; base.cases.len()];
+        for (r, o) in batch.iter().zip(&outcomes) {
+            for k in 0..3 {
+                mean_load[r.case][k] += o.mean_force[k] / seeds as f64;
+            }
+        }
+        Ok(mean_load)
+    }
+
+    /// The static number per heading for configuration scenario `s`: the highest number up to
+    /// which every number holds statically.
+    fn static_numbers(&self, s: &Scenario, mean_load: &[[f64; 3]]) -> Vec<u32> {
+        (0..self.headings.len())
+            .map(|h| {
+                let mut best = 0;
+                for (k, &n) in self.numbers.iter().enumerate() {
+                    if !static_holds(s, self.case_of[h][k], mean_load[self.case_of[h][k]]) {
+                        break;
+                    }
+                    best = n;
+                }
+                best
+            })
+            .collect()
+    }
+}
+
+/// The bisection of one configuration over table indices, per heading: `lo` holds (-1 =
+/// nothing tried), `hi` fails; a heading is closed when they are adjacent.
+struct Bisection {
+    lo: Vec<isize>,
+    hi: Vec<isize>,
+    tallies: Vec<BTreeMap<usize, Tally>>,
+    uncertain: Vec<bool>,
+    recorded: Vec<bool>,
+    /// The headings this run decides (its shard's, not resumed).
+    mine: Vec<bool>,
+}
+
+impl Bisection {
+    fn new(numbers: usize, mine: Vec<bool>) -> Self {
+        let n = mine.len();
+        Self {
+            lo: vec![-1; n],
+            hi: vec![numbers as isize; n],
+            tallies: vec![BTreeMap::new(); n],
+            uncertain: vec![false; n],
+            recorded: vec![false; n],
+            mine,
+        }
+    }
+
+    fn is_open(&self, h: usize) -> bool {
+        self.mine[h] && self.hi[h] - self.lo[h] > 1
+    }
+
+    /// The result of every heading that closed since the last call.
+    fn newly_closed(&mut self, cfg: Config, frame: &Frame, static_numbers: &[u32]) -> Vec<HeadingResult> {
+        let closed: Vec<usize> = (0..self.mine.len())
+            .filter(|&h| self.mine[h] && !self.recorded[h] && !self.is_open(h))
+            .collect();
+        closed
+            .into_iter()
+            .map(|h| {
+                self.recorded[h] = true;
+                let (lo, hi) = (self.lo[h], self.hi[h]);
+                HeadingResult {
+                    config: cfg,
+                    heading_deg: frame.headings[h],
+                    number: if lo >= 0 { frame.numbers[lo as usize] } else { 0 },
+                    at_number: (lo >= 0).then(|| self.tallies[h][&(lo as usize)].clone()),
+                    at_next: self.tallies[h].get(&(hi as usize)).cloned(),
+                    uncertain: self.uncertain[h],
+                    static_number: static_numbers[h],
+                }
+            })
+            .collect()
+    }
+
+    /// Decide the mid points `mid` (heading, number index) on scenario `s`, adding seeds until
+    /// each is decided or has `max_seeds`; returns the realisations run.
+    fn decide(
+        &mut self,
+        mid: &[(usize, usize)],
+        s: &Scenario,
+        frame: &Frame,
+        backend: &dyn Backend,
+    ) -> Result<u64, CapabilityError> {
+        let spec = &frame.plan.spec;
+        let mut run = 0u64;
+        let mut undecided: Vec<(usize, usize)> = mid.to_vec();
+        while !undecided.is_empty() {
+            let mut batch = Vec::new();
+            for &(h, k) in &undecided {
+                let t = self.tallies[h].entry(k).or_default();
+                let from = t.seeds;
+                let to = if from == 0 {
+                    spec.seeds
+                } else {
+                    (from + spec.seeds_step).min(spec.max_seeds)
+                };
+                batch.extend((from..to).map(|seed| (h, k, seed)));
+            }
+            let real = numbered(batch.iter().map(|&(h, k, seed)| (frame.case_of[h][k], seed)));
+            let outcomes = backend.run(s, &real, &|_| {})?;
+            run += real.len() as u64;
+            for (&(h, k, _), o) in batch.iter().zip(&outcomes) {
+                let t = self.tallies[h].get_mut(&k).expect("tally made above");
+                t.seeds += 1;
+                t.radius_fs_m.push(s.to_full_scale.length(o.radius_max));
+                t.utilisation.push(o.max_thrust_utilisation);
+                if frame.criteria.holds(o) {
+                    t.held += 1;
+                } else {
+                    t.radius_exceeded += (o.radius_max > frame.criteria.max_radius) as u32;
+                    t.heading_exceeded += (o.max_heading_deg > frame.criteria.max_heading_deg) as u32;
+                }
+            }
+            undecided.retain(|&(h, k)| !self.settle(h, k, spec.probability, spec.max_seeds));
+        }
+        Ok(run)
+    }
+
+    /// Whether number `k` at heading `h` is decided (its interval clear of the requirement, or
+    /// `max_seeds` reached, then on the point estimate and marked uncertain); if so, move the
+    /// bracket.
+    fn settle(&mut self, h: usize, k: usize, probability: f64, max_seeds: u32) -> bool {
+        let t = &self.tallies[h][&k];
+        let [a, b] = t.interval();
+        let decided = a >= probability || b < probability;
+        if !decided && t.seeds < max_seeds {
+            return false;
+        }
+        let holds = if decided {
+            a >= probability
+        } else {
+            self.uncertain[h] = true;
+            t.probability() >= probability
+        };
+        if holds {
+            self.lo[h] = k as isize;
+        } else {
+            self.hi[h] = k as isize;
+        }
+        true
+    }
+}
+
+/// [`run_shard`], resuming from and reporting to `resume`.
+pub fn run_resumable(
+    plan: &Plan,
+    backend: &dyn Backend,
+    progress: &dyn Progress,
+    shard: Option<Shard>,
+    mut resume: Resume,
+) -> Result<Capability, CapabilityError> {
+    let spec = &plan.spec;
+    spec.validate()
+        .map_err(|(key, message, fix)| CapabilityError::Invalid {
+            file: plan.sources.origin.clone(),
+            key,
+            message,
+            fix,
+        })?;
+    let frame = Frame::new(plan);
+    let mean_load = frame.mean_loads(backend, progress)?;
+    let static_realisations = plan.scenario.cases.len() as u64 * spec.static_seeds as u64;
+    let mut realisations = static_realisations;
+    let configs = plan.configs();
+    let n_head = frame.headings.len();
+    let in_shard = |ci: usize, h: usize| shard.is_none_or(|s| s.holds_index((ci * n_head + h) as u64));
+    // Units of other shards never count; a resumed unit of this one is taken as it was.
+    let own: BTreeSet<(Config, i64)> = configs
+        .iter()
+        .enumerate()
+        .flat_map(|(ci, &cfg)| {
+            let frame = &frame;
+            (0..n_head)
+                .filter(move |&h| in_shard(ci, h))
+                .map(move |h| unit_key(cfg, frame.headings[h]))
+        })
+        .collect();
+    let mut finished: BTreeMap<(Config, i64), HeadingResult> = resume
+        .done
+        .drain(..)
+        .map(|r| (unit_key(r.config, r.heading_deg), r))
+        .filter(|(k, _)| own.contains(k))
+        .collect();
+    for (ci, &cfg) in configs.iter().enumerate() {
+        // The headings of this configuration still to run in the shard (all of them without one).
+        let mine: Vec<bool> = (0..n_head)
+            .map(|h| in_shard(ci, h) && !finished.contains_key(&unit_key(cfg, frame.headings[h])))
+            .collect();
+        if !mine.iter().any(|&m| m) {
+            continue;
+        }
+        let s = match cfg {
+            Config::Intact => plan.scenario.clone(),
+            Config::Failed(i) => fail_thruster(&plan.scenario, i),
+        };
+        let static_numbers = frame.static_numbers(&s, &mean_load);
+        let mut b = Bisection::new(frame.numbers.len(), mine);
+        loop {
+            // Journal every unit that has closed (its answer can no longer change).
+            for r in b.newly_closed(cfg, &frame, &static_numbers) {
+                if let Some(rec) = resume.record.as_mut() {
+                    rec(&r).map_err(|e| CapabilityError::Journal(e.to_string()))?;
+                }
+                finished.insert(unit_key(cfg, r.heading_deg), r);
+            }
+            let mid: Vec<(usize, usize)> = (0..n_head)
+                .filter(|&h| b.is_open(h))
+                .map(|h| (h, ((b.lo[h] + b.hi[h]) / 2) as usize))
+                .collect();
+            if mid.is_empty() {
+                break;
+            }
+            if resume.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                return Err(CapabilityError::Stopped {
+                    kept: finished.len(),
+                    total: own.len(),
+                });
+            }
+            progress.message(&format!(
+                "{}: {} headings open, numbers {}",
+                cfg.label(),
+                mid.len(),
+                mid.iter()
+                    .map(|(_, k)| frame.numbers[*k].to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ));
+            realisations += b.decide(&mid, &s, &frame, backend)?;
+        }
+    }
+    // In unit order: configuration-major, then heading.
+    let results: Vec<HeadingResult> = plan
+        .units()
+        .into_iter()
+        .filter_map(|(cfg, h)| finished.remove(&unit_key(cfg, h)))
+        .collect();
+    Ok(Capability {
+        results,
+        probability: spec.probability,
+        criteria_radius_fs_m: spec.max_offset_fs_m,
+        criteria_heading_deg: spec.max_heading_deg,
+        realisations,
+        static_realisations,
+    })
+}
