@@ -397,7 +397,7 @@ fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<functi
     }
 }
 
-fn allocate(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
+fn solve_allocation(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
     let n = conditions[cid].holding.thrusters;
     var f: array<vec2<f32>, 8>;
     var free: array<bool, 8>;
@@ -482,6 +482,245 @@ fn accumulate(s: ptr<function, State>, q: u32, value: f32) {
     (*s).acc[q] = a;
 }
 
+// ---- One step, in the named steps of model::sim::simulate (the same names, the same order).
+
+// The measurement point, LF + WF (earth frame): the CG carried to the point by the heading,
+// plus its WF motion rotated to the earth frame (model::sim::sense).
+fn sense(eta: vec3<f32>, rmp: vec2<f32>, wf: vec3<f32>) -> vec3<f32> {
+    let mp_lf = rot(eta.z, rmp);
+    let wfe = rot(eta.z, wf.xy);
+    return vec3<f32>(eta.x + mp_lf.x + wfe.x, eta.y + mp_lf.y + wfe.y, eta.z + wf.z);
+}
+
+// Mooring springs about the rest position, body axes (model::sim::mooring).
+fn mooring(eta: vec3<f32>, rest: vec3<f32>) -> vec3<f32> {
+    let k = conditions[cid].stiffness;
+    let fe = vec2<f32>(-k.x * (eta.x - rest.x), -k.y * (eta.y - rest.y));
+    let fb = rot(-eta.z, fe);
+    return vec3<f32>(fb.x, fb.y, -k.z * eta.z);
+}
+
+// The sensed measurement: with the heading sensor's offset, delay_steps ago (a ring buffer
+// filled with the first measurement) (DpLoop::delayed).
+fn delayed(s: ptr<function, State>, meas: vec3<f32>, step: u32) -> vec3<f32> {
+    let now = vec4<f32>(meas.x, meas.y, meas.z + conditions[cid].sensor.heading_offset, 0.0);
+    let cap = u32(conditions[cid].sensor.delay_steps) + 1u;
+    if (step == 0u) {
+        for (var j = 0u; j < cap; j = j + 1u) {
+            (*s).delay[j] = now;
+        }
+    }
+    (*s).delay[step % cap] = now;
+    return (*s).delay[(step + 1u) % cap].xyz;
+}
+
+// The control law: Kalman update per axis (yaw innovation wrapped), PD(+I) on the LF estimate in
+// body axes less the wind feedforward ff, and the observer's time update with the demand in the
+// earth frame (DpLoop::control). Returns the demand tau (body axes).
+fn control(s: ptr<function, State>, sensed: vec3<f32>, ff: vec3<f32>, dt: f32) -> vec3<f32> {
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        let b = a * 5u;
+        var innov = sensed[a] - (ob(s, a, 1u) + ob(s, a, 2u));
+        if (a == 2u) {
+            innov = wrap(innov);
+        }
+        for (var i = 0u; i < 5u; i = i + 1u) {
+            let j = b + i;
+            (*s).obs[j / 4u][j % 4u] = (*s).obs[j / 4u][j % 4u] + conditions[cid].obs_gain[j / 4u][j % 4u] * innov;
+        }
+    }
+    let psi_hat = ob(s, 2u, 2u);
+    let e2 = rot(-psi_hat, vec2<f32>(-ob(s, 0u, 2u), -ob(s, 1u, 2u)));
+    let e = vec3<f32>(e2.x, e2.y, wrap(-psi_hat));
+    let v2 = rot(-psi_hat, vec2<f32>(ob(s, 0u, 3u), ob(s, 1u, 3u)));
+    let v = vec3<f32>(v2.x, v2.y, ob(s, 2u, 3u));
+    var tau = vec3<f32>(0.0);
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        if (conditions[cid].gain_i[k] > 0.0) {
+            (*s).integral[k] = (*s).integral[k] + e[k] * dt;
+        }
+        tau[k] = conditions[cid].stiffness[k] * e[k] - conditions[cid].gain_d[k] * v[k] + conditions[cid].gain_i[k] * (*s).integral[k] - ff[k];
+    }
+    let te2 = rot(psi_hat, tau.xy);
+    let te = vec3<f32>(te2.x, te2.y, tau.z);
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        let b = a * 5u;
+        var x: array<f32, 5>;
+        for (var i = 0u; i < 5u; i = i + 1u) {
+            x[i] = (*s).obs[(b + i) / 4u][(b + i) % 4u];
+        }
+        for (var i = 0u; i < 5u; i = i + 1u) {
+            var acc = 0.0;
+            for (var j = 0u; j < 5u; j = j + 1u) {
+                acc = acc + flat4(conditions[cid].obs_phi, a * 25u + i * 5u + j) * x[j];
+            }
+            let gi = b + i;
+            (*s).obs[gi / 4u][gi % 4u] = acc + conditions[cid].obs_gamma[gi / 4u][gi % 4u] * te[a];
+        }
+    }
+    return tau;
+}
+
+// Allocate the demand over the thrusters from their present azimuths and record the commanded
+// utilisations (DpLoop::allocate).
+fn allocate(s: ptr<function, State>, tau: vec3<f32>, recording: bool) -> Alloc {
+    var prev: array<f32, 8>;
+    for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+        prev[i] = (*s).azimuth[i / 4u][i % 4u];
+    }
+    let al = solve_allocation(tau, prev);
+    for (var i = 0u; i < conditions[cid].holding.thrusters; i = i + 1u) {
+        let u = al.thrust[i] / conditions[cid].thrusters[i].max_thrust;
+        keep_max(s, M_UTILISATION, u);
+        if (recording) {
+            accumulate_utilisation(s, i, u);
+        }
+    }
+    return al;
+}
+
+// Thruster i's loss factor on its bollard thrust: flat efficiencies, the inflow loss from its
+// velocity through the water (nu_w relative to the water at the CG, wf_vel of the measurement
+// point) and the interaction with upstream thrusters (model::thrusters).
+fn thrust_factor(i: u32, az: array<f32, 8>, rps: f32, bollard: array<f32, 8>, nu_w: vec3<f32>, wf_vel: vec3<f32>, rmp: vec2<f32>) -> f32 {
+    let kt_slope = conditions[cid].losses.inflow_kt_slope;
+    var factor = conditions[cid].losses.uniform_efficiency * conditions[cid].losses.hull_efficiency;
+    if (kt_slope != 0.0) {
+        let tx = conditions[cid].thrusters[i].x;
+        let ty = conditions[cid].thrusters[i].y;
+        let vx = nu_w.x - nu_w.z * ty + wf_vel.x - wf_vel.z * (ty - rmp.y);
+        let vy = nu_w.y + nu_w.z * tx + wf_vel.y + wf_vel.z * (tx - rmp.x);
+        let n_d = rps * conditions[cid].thrusters[i].diameter;
+        if (n_d > 0.0) {
+            let j = clamp((vx * cos(az[i]) + vy * sin(az[i])) / n_d, -1.0, 1.0);
+            factor = factor * max(1.0 - kt_slope * j, 0.0);
+        }
+    }
+    if (conditions[cid].losses.interaction != 0.0) {
+        let np = u32(conditions[cid].thrusters[i].pairs);
+        for (var p = 0u; p < np; p = p + 1u) {
+            let pr = conditions[cid].pairs[i * PAIRS_PER_THRUSTER + p];
+            let up = u32(pr.upstream);
+            if (bollard[up] <= 0.0) {
+                continue;
+            }
+            let phi = wrap(az[up] + PI - pr.bearing) * DEG;
+            factor = factor * interaction_factor(pr.axial_factor, phi);
+        }
+    }
+    return factor;
+}
+
+// Step the thrusters toward the allocation (azimuth slew with the reversal rule, rpm lag) and
+// record the azimuth travel and power proxy; then the delivered force after the losses, body
+// axes (DpLoop::thrusters). nu_w and wf_vel are the inflow velocities (thrust_factor).
+fn thrusters(s: ptr<function, State>, al: Alloc, recording: bool, nu_w: vec3<f32>, wf_vel: vec3<f32>, rmp: vec2<f32>, dt: f32) -> vec3<f32> {
+    let n_thr = conditions[cid].holding.thrusters;
+    var az: array<f32, 8>;
+    var rps: array<f32, 8>;
+    for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+        az[i] = (*s).azimuth[i / 4u][i % 4u];
+        rps[i] = (*s).rps[i / 4u][i % 4u];
+    }
+    var bollard: array<f32, 8>;
+    var travel = 0.0;
+    var power = 0.0;
+    for (var i = 0u; i < n_thr; i = i + 1u) {
+        let before = az[i];
+        let k = conditions[cid].thrusters[i].bollard_k;
+        let max_turn = conditions[cid].thrusters[i].azimuth_rate * dt;
+        var delta = wrap(al.azimuth[i] - az[i]);
+        if (abs(delta) > PI - 1e-6) {
+            // An exact reversal: turn as the thruster's reversal side says, then alternate.
+            if ((((*s).flags.x >> i) & 1u) != 0u) {
+                delta = -PI;
+            } else {
+                delta = PI;
+            }
+            (*s).flags.x = (*s).flags.x ^ (1u << i);
+        }
+        var reduce = 1.0;
+        if (abs(delta) <= max_turn) {
+            az[i] = al.azimuth[i];
+        } else {
+            let turn = clamp(delta, -max_turn, max_turn);
+            az[i] = wrap(az[i] + turn);
+            if (conditions[cid].holding.slew_reduce != 0u) {
+                reduce = max(cos(delta - turn), 0.0);
+            }
+        }
+        let n_cmd = sqrt(al.thrust[i] * reduce / k);
+        let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
+        rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
+        bollard[i] = k * rps[i] * rps[i];
+        travel = travel + abs(wrap(az[i] - before)) * DEG;
+        power = power + pow(bollard[i], 1.5);
+    }
+    if (recording) {
+        accumulate(s, Q_AZIMUTH_TRAVEL, travel);
+        accumulate(s, Q_POWER, power);
+    }
+    var delivered = vec3<f32>(0.0);
+    for (var i = 0u; i < n_thr; i = i + 1u) {
+        let t = bollard[i] * thrust_factor(i, az, rps[i], bollard, nu_w, wf_vel, rmp);
+        let fx = t * cos(az[i]);
+        let fy = t * sin(az[i]);
+        delivered = delivered + vec3<f32>(fx, fy, conditions[cid].thrusters[i].x * fy - conditions[cid].thrusters[i].y * fx);
+    }
+    for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+        (*s).azimuth[i / 4u][i % 4u] = az[i];
+        (*s).rps[i / 4u][i % 4u] = rps[i];
+    }
+    return delivered;
+}
+
+// The loads besides the holding system's `hold`, body axes: wave drift, wind, current drag and
+// linear damping, Coriolis, wave-drift damping (model::sim::loads).
+fn loads(s: ptr<function, State>, drift: vec3<f32>, wind_speed: f32, psi: f32, nu: vec3<f32>, hold: vec3<f32>) -> vec3<f32> {
+    let wl = wind_load(wind_speed, psi, nu);
+    let nu_r = relative_velocity(psi, nu);
+    let hull = hull_load(nu_r, nu);
+    let cor = coriolis(nu, nu_r);
+    let wdd0 = (*s).drift_damping[0];
+    let wdd1 = (*s).drift_damping[1];
+    let wdd = vec3<f32>(wdd0.x * nu.x + wdd0.y * nu.y, wdd0.z * nu.x + wdd0.w * nu.y, wdd1.x * nu.x + wdd1.y * nu.y);
+    return drift + wl + hull + cor + hold + wdd;
+}
+
+// Semi-implicit Euler: nu += dt M^-1 f, then eta += dt R(psi) nu (model::sim::integrate).
+fn integrate(s: ptr<function, State>, f: vec3<f32>, dt: f32) {
+    let eta = (*s).eta.xyz;
+    var nn = (*s).nu.xyz;
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        nn[k] = nn[k] + dt * (conditions[cid].m_inv[k].x * f.x + conditions[cid].m_inv[k].y * f.y + conditions[cid].m_inv[k].z * f.z);
+    }
+    let vel = rot(eta.z, nn.xy);
+    (*s).nu = vec4<f32>(nn, 0.0);
+    (*s).eta = vec4<f32>(eta.x + dt * vel.x, eta.y + dt * vel.y, eta.z + dt * nn.z, 0.0);
+}
+
+// One recorded step: stationkeeping and delivered force, the measurement point and the wave
+// elevation (model::sim::Record::step).
+fn record(s: ptr<function, State>, station: vec3<f32>, delivered: vec3<f32>, meas: vec3<f32>, elevation: f32) {
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        accumulate(s, Q_FORCE + k, -station[k]);
+        accumulate(s, Q_DELIVERED + k, -delivered[k]);
+    }
+    accumulate(s, Q_POSITION_X, meas.x);
+    accumulate(s, Q_POSITION_Y, meas.y);
+    accumulate(s, Q_HEADING, meas.z * DEG);
+    accumulate(s, Q_ELEVATION, elevation);
+    keep_max(s, M_FORCE, length(station.xy));
+    keep_max(s, M_RADIUS, length(meas.xy));
+    keep_max(s, M_HEADING, abs(meas.z * DEG));
+    keep_max(s, M_X, abs(meas.x));
+    keep_max(s, M_Y, abs(meas.y));
+    if (dot(meas.xy, meas.xy) > g.exceedance_radius2) {
+        (*s).counters.w = (*s).counters.w + 1u;
+    }
+    (*s).counters.z = (*s).counters.z + 1u;
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let r = gid.x;
@@ -489,17 +728,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var s = states[r];
-    let ci = s.counters.y;
-    cid = ci;
+    cid = s.counters.y;
     let dt = g.dt;
-    let n_thr = conditions[cid].holding.thrusters;
     let end = min(s.counters.x + g.steps_per_dispatch, g.total_steps);
     let rmp = vec2<f32>(conditions[cid].body.mp_x, conditions[cid].body.mp_y);
     for (var step = s.counters.x; step < end; step = step + 1u) {
         // Wave and gust signals of this step (precomputed for the whole record by fft.wgsl).
         let sa = series[(r * g.total_steps + step) * 2u];
         let sb = series[(r * g.total_steps + step) * 2u + 1u];
-        let drift = sa.xyz;
         let wf = sb.xyz;
         var wind_speed = 0.0;
         if (conditions[cid].wind.present != 0.0) {
@@ -507,214 +743,39 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let eta = s.eta.xyz;
         let nu = s.nu.xyz;
-        let psi = eta.z;
-        let mp_lf = rot(psi, rmp);
-        let wfe = rot(psi, wf.xy);
-        let meas = vec3<f32>(eta.x + mp_lf.x + wfe.x, eta.y + mp_lf.y + wfe.y, psi + wf.z);
-
+        let recording = step >= g.warm_steps;
+        let meas = sense(eta, rmp, wf);
         var hold = vec3<f32>(0.0);
         var station = vec3<f32>(0.0);
         var delivered = vec3<f32>(0.0);
         if (conditions[cid].holding.dp == 0u) {
-            let fe = vec2<f32>(-conditions[cid].stiffness.x * (eta.x - s.rest.x), -conditions[cid].stiffness.y * (eta.y - s.rest.y));
-            let fb = rot(-psi, fe);
-            hold = vec3<f32>(fb.x, fb.y, -conditions[cid].stiffness.z * eta.z);
+            hold = mooring(eta, s.rest.xyz);
             station = hold;
         } else {
-            // The measurement the DP acts on: delay_steps ago (ring buffer filled with the first).
-            let now = vec4<f32>(meas.x, meas.y, meas.z + conditions[cid].sensor.heading_offset, 0.0);
-            let cap = u32(conditions[cid].sensor.delay_steps) + 1u;
-            if (step == 0u) {
-                for (var j = 0u; j < cap; j = j + 1u) {
-                    s.delay[j] = now;
-                }
-            }
-            s.delay[step % cap] = now;
-            let sensed_all = s.delay[(step + 1u) % cap];
-            // Kalman filter update, per axis (yaw innovation wrapped).
-            for (var a = 0u; a < 3u; a = a + 1u) {
-                let b = a * 5u;
-                let sensed = sensed_all[a];
-                var innov = sensed - (ob(&s, a, 1u) + ob(&s, a, 2u));
-                if (a == 2u) {
-                    innov = wrap(innov);
-                }
-                for (var i = 0u; i < 5u; i = i + 1u) {
-                    let j = b + i;
-                    s.obs[j / 4u][j % 4u] = s.obs[j / 4u][j % 4u] + conditions[cid].obs_gain[j / 4u][j % 4u] * innov;
-                }
-            }
-            let psi_hat = ob(&s, 2u, 2u);
-            let e2 = rot(-psi_hat, vec2<f32>(-ob(&s, 0u, 2u), -ob(&s, 1u, 2u)));
-            let e = vec3<f32>(e2.x, e2.y, wrap(-psi_hat));
-            let v2 = rot(-psi_hat, vec2<f32>(ob(&s, 0u, 3u), ob(&s, 1u, 3u)));
-            let v = vec3<f32>(v2.x, v2.y, ob(&s, 2u, 3u));
+            let sensed = delayed(&s, meas, step);
             var ff = vec3<f32>(0.0);
             if (conditions[cid].holding.wind_feedforward != 0u) {
-                ff = wind_load(wind_speed, psi, nu);
+                ff = wind_load(wind_speed, eta.z, nu);
             }
-            var tau = vec3<f32>(0.0);
-            for (var k = 0u; k < 3u; k = k + 1u) {
-                if (conditions[cid].gain_i[k] > 0.0) {
-                    s.integral[k] = s.integral[k] + e[k] * dt;
-                }
-                tau[k] = conditions[cid].stiffness[k] * e[k] - conditions[cid].gain_d[k] * v[k] + conditions[cid].gain_i[k] * s.integral[k] - ff[k];
-            }
-            var prev: array<f32, 8>;
-            var rps: array<f32, 8>;
-            var az: array<f32, 8>;
-            for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
-                prev[i] = s.azimuth[i / 4u][i % 4u];
-                rps[i] = s.rps[i / 4u][i % 4u];
-            }
-            let al = allocate(tau, prev);
-            let recording = step >= g.warm_steps;
-            var bollard: array<f32, 8>;
-            var travel = 0.0;
-            var power = 0.0;
-            for (var i = 0u; i < n_thr; i = i + 1u) {
-                let u = al.thrust[i] / conditions[cid].thrusters[i].max_thrust;
-                keep_max(&s, M_UTILISATION, u);
-                if (recording) {
-                    accumulate_utilisation(&s, i, u);
-                }
-                let before = prev[i];
-                let k = conditions[cid].thrusters[i].bollard_k;
-                let max_turn = conditions[cid].thrusters[i].azimuth_rate * dt;
-                var delta = wrap(al.azimuth[i] - prev[i]);
-                if (abs(delta) > PI - 1e-6) {
-                    // An exact reversal: turn as the thruster's reversal side says, then alternate.
-                    if (((s.flags.x >> i) & 1u) != 0u) {
-                        delta = -PI;
-                    } else {
-                        delta = PI;
-                    }
-                    s.flags.x = s.flags.x ^ (1u << i);
-                }
-                var reduce = 1.0;
-                if (abs(delta) <= max_turn) {
-                    prev[i] = al.azimuth[i];
-                } else {
-                    let turn = clamp(delta, -max_turn, max_turn);
-                    prev[i] = wrap(prev[i] + turn);
-                    if (conditions[cid].holding.slew_reduce != 0u) {
-                        reduce = max(cos(delta - turn), 0.0);
-                    }
-                }
-                let n_cmd = sqrt(al.thrust[i] * reduce / k);
-                let lag = 1.0 - exp(-dt / conditions[cid].thrusters[i].rpm_time_constant);
-                rps[i] = rps[i] + (n_cmd - rps[i]) * lag;
-                bollard[i] = k * rps[i] * rps[i];
-                travel = travel + abs(wrap(prev[i] - before)) * DEG;
-                power = power + pow(bollard[i], 1.5);
-            }
-            if (recording) {
-                accumulate(&s, Q_AZIMUTH_TRAVEL, travel);
-                accumulate(&s, Q_POWER, power);
-            }
-            // Inflow loss: each thruster's velocity through the water (LF relative to the water at
-            // the CG carried by the yaw rate, plus the WF velocity of the measurement point by
-            // backward difference), as model::sim::thruster_velocities.
-            let kt_slope = conditions[cid].losses.inflow_kt_slope;
+            let tau = control(&s, sensed, ff, dt);
+            let al = allocate(&s, tau, recording);
+            // Inflow velocities (model::sim::thruster_velocities): LF relative to the water, and
+            // the WF velocity of the measurement point by backward difference.
             var wf_vel = vec3<f32>(0.0);
             var nu_w = nu;
-            if (kt_slope != 0.0) {
+            if (conditions[cid].losses.inflow_kt_slope != 0.0) {
                 if (step > 0u) {
                     wf_vel = (wf - series[(r * g.total_steps + step - 1u) * 2u + 1u].xyz) / dt;
                 }
-                nu_w = relative_velocity(psi, nu);
+                nu_w = relative_velocity(eta.z, nu);
             }
-            for (var i = 0u; i < n_thr; i = i + 1u) {
-                var factor = conditions[cid].losses.uniform_efficiency * conditions[cid].losses.hull_efficiency;
-                if (kt_slope != 0.0) {
-                    let tx = conditions[cid].thrusters[i].x;
-                    let ty = conditions[cid].thrusters[i].y;
-                    let vx = nu_w.x - nu_w.z * ty + wf_vel.x - wf_vel.z * (ty - rmp.y);
-                    let vy = nu_w.y + nu_w.z * tx + wf_vel.y + wf_vel.z * (tx - rmp.x);
-                    let n_d = rps[i] * conditions[cid].thrusters[i].diameter;
-                    if (n_d > 0.0) {
-                        let j = clamp((vx * cos(prev[i]) + vy * sin(prev[i])) / n_d, -1.0, 1.0);
-                        factor = factor * max(1.0 - kt_slope * j, 0.0);
-                    }
-                }
-                if (conditions[cid].losses.interaction != 0.0) {
-                    let np = u32(conditions[cid].thrusters[i].pairs);
-                    for (var p = 0u; p < np; p = p + 1u) {
-                        let pr = conditions[cid].pairs[i * PAIRS_PER_THRUSTER + p];
-                        let up = u32(pr.upstream);
-                        if (bollard[up] <= 0.0) {
-                            continue;
-                        }
-                        let phi = wrap(prev[up] + PI - pr.bearing) * DEG;
-                        factor = factor * interaction_factor(pr.axial_factor, phi);
-                    }
-                }
-                let t = bollard[i] * factor;
-                let fx = t * cos(prev[i]);
-                let fy = t * sin(prev[i]);
-                delivered = delivered + vec3<f32>(fx, fy, conditions[cid].thrusters[i].x * fy - conditions[cid].thrusters[i].y * fx);
-            }
-            for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
-                s.azimuth[i / 4u][i % 4u] = prev[i];
-                s.rps[i / 4u][i % 4u] = rps[i];
-            }
-            // Observer time update with the DP's own demand, in the earth frame.
-            let te2 = rot(psi_hat, tau.xy);
-            let te = vec3<f32>(te2.x, te2.y, tau.z);
-            for (var a = 0u; a < 3u; a = a + 1u) {
-                let b = a * 5u;
-                var x: array<f32, 5>;
-                for (var i = 0u; i < 5u; i = i + 1u) {
-                    x[i] = s.obs[(b + i) / 4u][(b + i) % 4u];
-                }
-                for (var i = 0u; i < 5u; i = i + 1u) {
-                    var acc = 0.0;
-                    for (var j = 0u; j < 5u; j = j + 1u) {
-                        acc = acc + flat4(conditions[cid].obs_phi, a * 25u + i * 5u + j) * x[j];
-                    }
-                    let gi = b + i;
-                    s.obs[gi / 4u][gi % 4u] = acc + conditions[cid].obs_gamma[gi / 4u][gi % 4u] * te[a];
-                }
-            }
+            delivered = thrusters(&s, al, recording, nu_w, wf_vel, rmp, dt);
             hold = delivered;
             station = tau;
         }
-
-        // Dynamics: semi-implicit Euler.
-        let wl = wind_load(wind_speed, psi, nu);
-        let nu_r = relative_velocity(psi, nu);
-        let hull = hull_load(nu_r, nu);
-        let cor = coriolis(nu, nu_r);
-        let wdd0 = s.drift_damping[0];
-        let wdd1 = s.drift_damping[1];
-        let wdd = vec3<f32>(wdd0.x * nu.x + wdd0.y * nu.y, wdd0.z * nu.x + wdd0.w * nu.y, wdd1.x * nu.x + wdd1.y * nu.y);
-        let f = drift + wl + hull + cor + hold + wdd;
-        var nn = nu;
-        for (var k = 0u; k < 3u; k = k + 1u) {
-            nn[k] = nn[k] + dt * (conditions[cid].m_inv[k].x * f.x + conditions[cid].m_inv[k].y * f.y + conditions[cid].m_inv[k].z * f.z);
-        }
-        let vel = rot(psi, nn.xy);
-        s.nu = vec4<f32>(nn, 0.0);
-        s.eta = vec4<f32>(eta.x + dt * vel.x, eta.y + dt * vel.y, eta.z + dt * nn.z, 0.0);
-
-        if (step >= g.warm_steps) {
-            for (var k = 0u; k < 3u; k = k + 1u) {
-                accumulate(&s, Q_FORCE + k, -station[k]);
-                accumulate(&s, Q_DELIVERED + k, -delivered[k]);
-            }
-            accumulate(&s, Q_POSITION_X, meas.x);
-            accumulate(&s, Q_POSITION_Y, meas.y);
-            accumulate(&s, Q_HEADING, meas.z * DEG);
-            accumulate(&s, Q_ELEVATION, sa.w);
-            keep_max(&s, M_FORCE, length(station.xy));
-            keep_max(&s, M_RADIUS, length(meas.xy));
-            keep_max(&s, M_HEADING, abs(meas.z * DEG));
-            keep_max(&s, M_X, abs(meas.x));
-            keep_max(&s, M_Y, abs(meas.y));
-            if (dot(meas.xy, meas.xy) > g.exceedance_radius2) {
-                s.counters.w = s.counters.w + 1u;
-            }
-            s.counters.z = s.counters.z + 1u;
+        integrate(&s, loads(&s, sa.xyz, wind_speed, eta.z, nu, hold), dt);
+        if (recording) {
+            record(&s, station, delivered, meas, sa.w);
         }
     }
     s.counters.x = end;

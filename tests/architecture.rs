@@ -17,8 +17,8 @@ mod common;
 /// The layers, lowest first; a module may import its own layer's and lower layers' modules.
 const LAYERS: [&[&str]; 11] = [
     &["io", "progress", "units", "rng"],
-    &["outcome", "model"],
     &["hydro"],
+    &["outcome", "model"],
     &["scenario"],
     &["campaign", "backend"],
     &["stats"],
@@ -30,11 +30,7 @@ const LAYERS: [&[&str]; 11] = [
 ];
 
 /// Imports that run back up, each with its reason (ARCHITECTURE.md repeats them).
-const UPWARD: [(&str, &str, &str); 1] = [(
-    "model",
-    "hydro",
-    "a vessel holds its hydrodynamic database (Vessel::hydro) and the time loop reads it",
-)];
+const UPWARD: [(&str, &str, &str); 0] = [];
 
 /// The layer rules the issue states, as (module, modules it must not import).
 const FORBIDDEN: [(&str, &[&str]); 6] = [

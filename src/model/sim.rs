@@ -24,7 +24,7 @@ use super::phasor::PhasorBank;
 use super::synthesis::{signal, synthesise, Harmonics, SIGNALS};
 use super::thrusters::{wrap, ThrustLoss, Thruster, ThrusterState};
 use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
-use super::{Condition, Holding, Settings, Synthesis, Vessel};
+use super::{Condition, DpSystem, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::{Outcome, DIVERGED_HEADING_RAD, DIVERGED_POSITION_M};
 use crate::rng::{draw, uniform_open, Stream};
 
@@ -48,6 +48,23 @@ pub struct Trace {
 }
 
 impl Trace {
+    fn push(
+        &mut self,
+        t: f64,
+        eta: [f64; 3],
+        meas: [f64; 3],
+        estimate: [f64; 3],
+        force: [f64; 3],
+        delivered: [f64; 3],
+    ) {
+        self.t.push(t);
+        self.eta.push(eta);
+        self.measured.push([meas[0], meas[1]]);
+        self.estimate.push(estimate);
+        self.force.push(force);
+        self.delivered.push(delivered);
+    }
+
     /// An empty trace that keeps every `every_steps`-th step.
     pub fn every(every_steps: usize) -> Self {
         Self {
@@ -268,14 +285,20 @@ fn wave_drift_damping(vessel: &Vessel, omega: &[f64], sea: &SeaRealisation) -> [
     out
 }
 
-/// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
-/// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
-pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
+/// The drawn sea of wave seed `seed`: the realisation, its components on the record's grid,
+/// the mean drift load sum a_i^2 T_i and the wave-drift damping (body axes).
+struct DrawnWaves {
+    sea: Option<SeaRealisation>,
+    waves: Option<Harmonics<7>>,
+    mean_drift: [f64; 3],
+    drift_damping: [[f64; 2]; 3],
+}
+
+fn draw_waves(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) -> DrawnWaves {
+    let steps = settings.total_steps();
     let mut sea = None;
     let mut mean_drift = [0.0; 3];
     let mut drift_damping = [[0.0; 2]; 3];
-    let steps = settings.total_steps();
-    let n_fft = fft_len(steps);
     let waves = cond.waves.as_ref().map(|w| {
         let grid = FrequencyGrid::new(
             w.band[0],
@@ -328,7 +351,19 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             coefs,
         }
     });
-    let gust = cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
+    DrawnWaves {
+        sea,
+        waves,
+        mean_drift,
+        drift_damping,
+    }
+}
+
+/// The NPD gust components of wave seed `seed` (random amplitudes and phases), if the wind has
+/// gusts.
+fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) -> Option<Harmonics<1>> {
+    let steps = settings.total_steps();
+    cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
         let [lo, hi] = g.band();
         let grid = FrequencyGrid::new(
             lo,
@@ -354,7 +389,20 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
             bins: grid.bins,
             coefs,
         }
-    });
+    })
+}
+
+/// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
+/// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
+pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
+    let n_fft = fft_len(settings.total_steps());
+    let DrawnWaves {
+        sea,
+        waves,
+        mean_drift,
+        drift_damping,
+    } = draw_waves(vessel, cond, settings, seed, n_fft);
+    let gust = draw_gusts(cond, settings, seed, n_fft);
     let env = Environment::with_signals(
         vessel,
         cond,
@@ -596,7 +644,263 @@ pub fn delay_steps(delay: f64, dt: f64) -> usize {
     (delay / dt).round().max(0.0) as usize
 }
 
-/// Simulate one realisation: wave seed `seed` of condition `cond`.
+/// The DP system's state between steps: observer, integral, the delayed measurements, the
+/// allocation and the thrusters.
+struct DpLoop<'a> {
+    dp: &'a DpSystem,
+    filters: [AxisFilter; 3],
+    obs: [AxisState; 3],
+    integral: [f64; 3],
+    delay_ring: Vec<[f64; 3]>,
+    alloc: Allocation,
+    thr: ThrusterState,
+    inflow_on: bool,
+}
+
+/// The measurement point, LF + WF (earth frame; m, m, rad): the CG position `eta` carried to
+/// the point `rmp` by the heading, plus its WF motion (body axes) rotated to the earth frame.
+fn sense(eta: [f64; 3], r_psi: &Rot, rmp: [f64; 2], wf_motion: [f64; 3]) -> [f64; 3] {
+    let mp_lf = r_psi.apply(rmp);
+    let wf = r_psi.apply([wf_motion[0], wf_motion[1]]);
+    [
+        eta[0] + mp_lf[0] + wf[0],
+        eta[1] + mp_lf[1] + wf[1],
+        eta[2] + wf_motion[2],
+    ]
+}
+
+/// Mooring springs about the rest position (body axes; N, N, N m).
+fn mooring(stiffness: &[f64; 3], eta: [f64; 3], rest: [f64; 3], r_psi: &Rot) -> [f64; 3] {
+    let fe = [-stiffness[0] * (eta[0] - rest[0]), -stiffness[1] * (eta[1] - rest[1])];
+    let fb = r_psi.apply_t(fe);
+    [fb[0], fb[1], -stiffness[2] * eta[2]]
+}
+
+impl DpLoop<'_> {
+    /// The sensed measurement: `meas` with the heading sensor's offset, `control_delay` ago (a
+    /// ring buffer filled with the first measurement).
+    fn delayed(&mut self, meas: [f64; 3], step: u64, dt: f64) -> [f64; 3] {
+        let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
+        if self.delay_ring.is_empty() {
+            self.delay_ring = vec![now; delay_steps(self.dp.control_delay, dt) + 1];
+        }
+        let cap = self.delay_ring.len();
+        self.delay_ring[step as usize % cap] = now;
+        self.delay_ring[(step as usize + 1) % cap]
+    }
+
+    /// The control law: the Kalman update on the sensed measurement, PD(+I) on the LF estimate
+    /// in body axes less the wind feedforward `ff`, and the observer's time update with the
+    /// demand (earth frame). Returns the demand tau (body axes).
+    fn control(&mut self, sensed: [f64; 3], ff: [f64; 3], dt: f64) -> [f64; 3] {
+        for k in 0..3 {
+            let mut innov = sensed[k] - self.obs[k].predicted_measurement();
+            if k == 2 {
+                innov = wrap(innov);
+            }
+            self.obs[k].update(&self.filters[k], innov);
+        }
+        let psi_hat = self.obs[2].lf_position();
+        let r_hat = Rot::of(psi_hat);
+        let e = r_hat.apply_t([-self.obs[0].lf_position(), -self.obs[1].lf_position()]);
+        let e = [e[0], e[1], wrap(-psi_hat)];
+        let v = r_hat.apply_t([self.obs[0].lf_velocity(), self.obs[1].lf_velocity()]);
+        let v = [v[0], v[1], self.obs[2].lf_velocity()];
+        let g = &self.dp.gains;
+        let mut tau = [0.0; 3];
+        for k in 0..3 {
+            if g.i[k] > 0.0 {
+                self.integral[k] += e[k] * dt;
+            }
+            tau[k] = g.p[k] * e[k] - g.d[k] * v[k] + g.i[k] * self.integral[k] - ff[k];
+        }
+        // The DP predicts with its own demand, rotated to the earth frame.
+        let te = r_hat.apply([tau[0], tau[1]]);
+        let te = [te[0], te[1], tau[2]];
+        for k in 0..3 {
+            self.obs[k].predict(&self.filters[k], te[k]);
+        }
+        tau
+    }
+
+    /// Allocate the demand over the thrusters (from their present azimuths) and record the
+    /// commanded utilisations.
+    fn allocate(&mut self, tau: [f64; 3], vessel: &Vessel, rec: &mut Record) {
+        self.dp.allocator.allocate(tau, &self.thr.azimuth, &mut self.alloc);
+        for (i, t) in vessel.thrusters.iter().enumerate() {
+            rec.utilisation(i, self.alloc.thrust[i] / t.max_thrust);
+        }
+    }
+
+    /// Step the thrusters toward the allocation (azimuth slew, rpm lag, losses with each
+    /// thruster's inflow velocity in `thr.inflow`) and record the power proxy and azimuth travel; returns the
+    /// delivered force (body axes).
+    fn thrusters(&mut self, vessel: &Vessel, dt: f64, rec: &mut Record) -> [f64; 3] {
+        let n_thr = vessel.thrusters.len();
+        let mut before = [0.0; super::MAX_THRUSTERS];
+        before[..n_thr].copy_from_slice(&self.thr.azimuth);
+        let a = &self.alloc;
+        let delivered = self.thr.step_with_directions(
+            &vessel.thrusters,
+            &self.dp.losses,
+            &a.thrust,
+            &a.azimuth,
+            Some(&a.direction),
+            self.dp.slew_policy,
+            dt,
+        );
+        rec.thrusters(&self.thr, &before[..n_thr]);
+        delivered
+    }
+}
+
+/// The running statistics of the recorded steps (after warm-up).
+struct Record {
+    recording: bool,
+    fm: [Moments; 3],
+    dm: [Moments; 3],
+    pm: [Moments; 2],
+    hm: Moments,
+    em: Moments,
+    power: Moments,
+    util_sum: [f64; super::MAX_THRUSTERS],
+    outside: u64,
+    r_out: f64,
+    out: Outcome,
+}
+
+impl Record {
+    fn new(r_out: f64) -> Self {
+        Self {
+            recording: false,
+            fm: Default::default(),
+            dm: Default::default(),
+            pm: Default::default(),
+            hm: Moments::default(),
+            em: Moments::default(),
+            power: Moments::default(),
+            util_sum: [0.0; super::MAX_THRUSTERS],
+            outside: 0,
+            r_out,
+            out: Outcome::default(),
+        }
+    }
+
+    /// Thruster `i`'s commanded utilisation (its peak over the whole record, warm-up included;
+    /// mean and per-thruster peak over the recorded steps).
+    fn utilisation(&mut self, i: usize, u: f64) {
+        self.out.max_thrust_utilisation = self.out.max_thrust_utilisation.max(u);
+        if self.recording {
+            self.util_sum[i] += u;
+            self.out.thruster_peak_utilisation[i] = self.out.thruster_peak_utilisation[i].max(u);
+        }
+    }
+
+    /// Azimuth travel since `before` (deg) and the power proxy sum (k n^2)^1.5.
+    fn thrusters(&mut self, thr: &ThrusterState, before: &[f64]) {
+        if !self.recording {
+            return;
+        }
+        let mut p = 0.0;
+        for (i, b0) in before.iter().enumerate() {
+            self.out.azimuth_travel_deg += wrap(thr.azimuth[i] - b0).abs().to_degrees();
+            let b = thr.bollard(i);
+            p += b * b.sqrt();
+        }
+        self.power.add(p);
+    }
+
+    /// One recorded step: stationkeeping and delivered force (body axes), the measurement
+    /// point and the wave elevation.
+    fn step(&mut self, station_force: [f64; 3], delivered: [f64; 3], meas: [f64; 3], elevation: f64) {
+        if !self.recording {
+            return;
+        }
+        let out = &mut self.out;
+        for k in 0..3 {
+            self.fm[k].add(-station_force[k]);
+            self.dm[k].add(-delivered[k]);
+        }
+        self.pm[0].add(meas[0]);
+        self.pm[1].add(meas[1]);
+        self.hm.add(meas[2].to_degrees());
+        self.em.add(elevation);
+        out.max_force = out
+            .max_force
+            .max((station_force[0].powi(2) + station_force[1].powi(2)).sqrt());
+        out.radius_max = out.radius_max.max((meas[0] * meas[0] + meas[1] * meas[1]).sqrt());
+        out.max_heading_deg = out.max_heading_deg.max(meas[2].to_degrees().abs());
+        out.max_excursion[0] = out.max_excursion[0].max(meas[0].abs());
+        out.max_excursion[1] = out.max_excursion[1].max(meas[1].abs());
+        if meas[0] * meas[0] + meas[1] * meas[1] > self.r_out * self.r_out {
+            self.outside += 1;
+        }
+    }
+
+    /// The outcome of the record: means, SDs and maxima; `hs_components` from the drawn sea.
+    fn finish(self, n_thr: usize, hs_components: f64) -> Outcome {
+        let (fm, dm, pm, hm) = (&self.fm, &self.dm, &self.pm, &self.hm);
+        let mut out = self.out;
+        out.mean_force = std::array::from_fn(|k| fm[k].mean());
+        out.sd_force = std::array::from_fn(|k| fm[k].sd());
+        out.mean_delivered = std::array::from_fn(|k| dm[k].mean());
+        out.mean_position = [pm[0].mean(), pm[1].mean()];
+        out.sd_position_xy = [pm[0].sd(), pm[1].sd()];
+        out.sd_position = (pm[0].sd().powi(2) + pm[1].sd().powi(2)).sqrt();
+        out.sd_heading_deg = hm.sd();
+        out.mean_heading_deg = hm.mean();
+        out.time_outside_radius = self.outside as f64 / hm.n.max(1.0);
+        out.mean_power_proxy = self.power.mean();
+        for i in 0..n_thr {
+            out.thruster_mean_utilisation[i] = self.util_sum[i] / hm.n.max(1.0);
+        }
+        out.hs_components = hs_components;
+        out.hs_record = 4.0 * self.em.sd();
+        out
+    }
+}
+
+/// The loads on the hull besides the holding system's `hold` (body axes; N, N, N m): wave
+/// drift, wind, current drag and linear damping, Coriolis, and wave-drift damping `wdd`.
+fn loads(
+    env: &Environment,
+    vessel: &Vessel,
+    drift: [f64; 3],
+    wind_speed: f64,
+    r_psi: &Rot,
+    nu: [f64; 3],
+    wdd: &[[f64; 2]; 3],
+    hold: [f64; 3],
+) -> [f64; 3] {
+    let wind = env.wind_load(wind_speed, r_psi, nu);
+    let nu_r = env.relative_velocity(r_psi, nu);
+    let hull = env.hull_load(nu_r, nu);
+    let cor = coriolis(vessel, nu, nu_r);
+    std::array::from_fn(|k| drift[k] + wind[k] + hull[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1]))
+}
+
+/// Semi-implicit Euler: nu += dt M^-1 f, then eta += dt R(psi) nu (psi of the step's start).
+fn integrate(eta: &mut [f64; 3], nu: &mut [f64; 3], f: [f64; 3], m_inv: &[[f64; 3]; 3], r_psi: &Rot, dt: f64) {
+    for r in 0..3 {
+        nu[r] += dt * (m_inv[r][0] * f[0] + m_inv[r][1] * f[1] + m_inv[r][2] * f[2]);
+    }
+    let v = r_psi.apply([nu[0], nu[1]]);
+    eta[0] += dt * v[0];
+    eta[1] += dt * v[1];
+    eta[2] += dt * nu[2];
+}
+
+/// Whether the state left the bounds of a sane simulation (docs/physics.md section 13).
+fn diverged(eta: [f64; 3], nu: [f64; 3]) -> bool {
+    !(eta[0].abs() < DIVERGED_POSITION_M
+        && eta[1].abs() < DIVERGED_POSITION_M
+        && eta[2].abs() < DIVERGED_HEADING_RAD
+        && nu.iter().all(|v| v.is_finite()))
+}
+
+/// Simulate one realisation: wave seed `seed` of condition `cond`. Each step: signals, sense,
+/// the holding system (mooring, or DP: control, allocate, thrusters), loads, integrate, record;
+/// `shaders/sim.wgsl` has the same steps under the same names.
 pub fn simulate(
     vessel: &Vessel,
     cond: &Condition,
@@ -609,212 +913,71 @@ pub fn simulate(
     let mut env = Environment::new(vessel, cond, settings, &st);
     let m_inv = inverse3(vessel.mass_matrix());
     let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
-    let rest = st.rest;
-    let mut eta = st.eta;
-    let mut nu = [0.0f64; 3];
-    let dp = match &cond.holding {
-        Holding::Dp(dp) => Some(dp.as_ref()),
+    let (mut eta, mut nu) = (st.eta, [0.0f64; 3]);
+    let mut dp = match (&cond.holding, st.filters) {
+        (Holding::Dp(dp), Some(filters)) => Some(DpLoop {
+            dp: dp.as_ref(),
+            filters,
+            obs: st.observer,
+            integral: st.integral,
+            delay_ring: Vec::new(),
+            alloc: Allocation::default(),
+            thr: st.thrusters.clone(),
+            inflow_on: dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })),
+        }),
         _ => None,
     };
-    let filters = st.filters;
-    let mut obs = st.observer;
-    let mut integral = st.integral;
-    let n_thr = vessel.thrusters.len();
-    let mut alloc = Allocation::default();
-    let mut thr = st.thrusters.clone();
-    let sea = st.sea.as_ref();
-
     let warm = settings.warmup_steps();
     let total = warm + settings.record_steps();
-    let mut fm: [Moments; 3] = Default::default();
-    let mut dm: [Moments; 3] = Default::default();
-    let mut pm: [Moments; 2] = Default::default();
-    let mut hm = Moments::default();
-    let mut em = Moments::default();
-    let mut power = Moments::default();
-    let mut util_sum = [0.0f64; super::MAX_THRUSTERS];
-    let mut outside = 0u64;
-    let r_out = settings.exceedance_radius;
-    let mut out = Outcome::default();
-    let mut delay_ring: Vec<[f64; 3]> = Vec::new();
-    let inflow_on = dp.is_some_and(|d| d.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })));
+    let mut rec = Record::new(settings.exceedance_radius);
     let mut prev_motion = [0.0f64; 3];
-
     for step in 0..total {
         let t = step as f64 * dt;
+        rec.recording = step >= warm;
         let w = env.wave_step();
         let wind_speed = env.wind_speed(w.gust);
-        let psi = eta[2];
-
-        // Measurement point position (LF + WF), earth frame.
-        let r_psi = Rot::of(psi);
-        let mp_lf = r_psi.apply(rmp);
-        let wf = r_psi.apply([w.motion[0], w.motion[1]]);
-        let meas = [eta[0] + mp_lf[0] + wf[0], eta[1] + mp_lf[1] + wf[1], psi + w.motion[2]];
-
-        // Holding system.
-        let (hold, station_force, delivered) = match (&cond.holding, dp, filters.as_ref()) {
-            (Holding::Mooring { stiffness }, _, _) => {
-                let fe = [-stiffness[0] * (eta[0] - rest[0]), -stiffness[1] * (eta[1] - rest[1])];
-                let fb = r_psi.apply_t(fe);
-                let f = [fb[0], fb[1], -stiffness[2] * eta[2]];
+        let r_psi = Rot::of(eta[2]);
+        let meas = sense(eta, &r_psi, rmp, w.motion);
+        let (hold, station_force, delivered) = match (&cond.holding, dp.as_mut()) {
+            (Holding::Mooring { stiffness }, _) => {
+                let f = mooring(stiffness, eta, st.rest, &r_psi);
                 (f, f, [0.0; 3])
             }
-            (Holding::Dp(_), Some(d), Some(filt)) => {
-                let now = [meas[0], meas[1], meas[2] + d.heading_offset];
-                // The measurement `delay_steps` ago (a ring buffer filled with the first one).
-                if delay_ring.is_empty() {
-                    delay_ring = vec![now; delay_steps(d.control_delay, dt) + 1];
-                }
-                let cap = delay_ring.len();
-                delay_ring[step as usize % cap] = now;
-                let sensed_all = delay_ring[(step as usize + 1) % cap];
-                for k in 0..3 {
-                    let sensed = sensed_all[k];
-                    let mut innov = sensed - obs[k].predicted_measurement();
-                    if k == 2 {
-                        innov = wrap(innov);
-                    }
-                    obs[k].update(&filt[k], innov);
-                }
-                let psi_hat = obs[2].lf_position();
-                let r_hat = Rot::of(psi_hat);
-                let e = r_hat.apply_t([-obs[0].lf_position(), -obs[1].lf_position()]);
-                let e = [e[0], e[1], wrap(-psi_hat)];
-                let v = r_hat.apply_t([obs[0].lf_velocity(), obs[1].lf_velocity()]);
-                let v = [v[0], v[1], obs[2].lf_velocity()];
+            (Holding::Dp(d), Some(l)) => {
+                let sensed = l.delayed(meas, step, dt);
                 let ff = if d.wind_feedforward {
                     env.wind_load(wind_speed, &r_psi, nu)
                 } else {
                     [0.0; 3]
                 };
-                let mut tau = [0.0; 3];
-                for k in 0..3 {
-                    if d.gains.i[k] > 0.0 {
-                        integral[k] += e[k] * dt;
-                    }
-                    tau[k] = d.gains.p[k] * e[k] - d.gains.d[k] * v[k] + d.gains.i[k] * integral[k] - ff[k];
-                }
-                d.allocator.allocate(tau, &thr.azimuth, &mut alloc);
-                let recording = step >= warm;
-                let mut p = 0.0;
-                for i in 0..n_thr {
-                    let u = alloc.thrust[i] / vessel.thrusters[i].max_thrust;
-                    out.max_thrust_utilisation = out.max_thrust_utilisation.max(u);
-                    if recording {
-                        util_sum[i] += u;
-                        out.thruster_peak_utilisation[i] = out.thruster_peak_utilisation[i].max(u);
-                    }
-                }
-                if inflow_on {
+                let tau = l.control(sensed, ff, dt);
+                l.allocate(tau, vessel, &mut rec);
+                if l.inflow_on {
                     let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);
                     let nu_r = env.relative_velocity(&r_psi, nu);
-                    thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp, &mut thr.inflow);
+                    thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp, &mut l.thr.inflow);
                 }
-                let mut before = [0.0; super::MAX_THRUSTERS];
-                before[..n_thr].copy_from_slice(&thr.azimuth);
-                let delivered = thr.step_with_directions(
-                    &vessel.thrusters,
-                    &d.losses,
-                    &alloc.thrust,
-                    &alloc.azimuth,
-                    Some(&alloc.direction),
-                    d.slew_policy,
-                    dt,
-                );
-                if recording {
-                    for i in 0..n_thr {
-                        out.azimuth_travel_deg += wrap(thr.azimuth[i] - before[i]).abs().to_degrees();
-                        let b = thr.bollard(i);
-                        p += b * b.sqrt();
-                    }
-                    power.add(p);
-                }
-                // The DP predicts with its own demand, rotated to the earth frame.
-                let te = r_hat.apply([tau[0], tau[1]]);
-                let te = [te[0], te[1], tau[2]];
-                for k in 0..3 {
-                    obs[k].predict(&filt[k], te[k]);
-                }
+                let delivered = l.thrusters(vessel, dt, &mut rec);
                 (delivered, tau, delivered)
             }
             _ => unreachable!("DP holding always has filters"),
         };
-
         prev_motion = w.motion;
-
-        // Dynamics.
-        let wind = env.wind_load(wind_speed, &r_psi, nu);
-        let nu_r = env.relative_velocity(&r_psi, nu);
-        let hull = env.hull_load(nu_r, nu);
-        let cor = coriolis(vessel, nu, nu_r);
-        let wdd = &st.drift_damping;
-        let f: [f64; 3] = std::array::from_fn(|k| {
-            w.drift[k] + wind[k] + hull[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1])
-        });
-        for r in 0..3 {
-            nu[r] += dt * (m_inv[r][0] * f[0] + m_inv[r][1] * f[1] + m_inv[r][2] * f[2]);
-        }
-        let v = r_psi.apply([nu[0], nu[1]]);
-        eta[0] += dt * v[0];
-        eta[1] += dt * v[1];
-        eta[2] += dt * nu[2];
-        // Divergence (docs/physics.md section 13): stop, and report every statistic as NaN.
-        if !(eta[0].abs() < DIVERGED_POSITION_M
-            && eta[1].abs() < DIVERGED_POSITION_M
-            && eta[2].abs() < DIVERGED_HEADING_RAD
-            && nu.iter().all(|v| v.is_finite()))
-        {
+        let f = loads(&env, vessel, w.drift, wind_speed, &r_psi, nu, &st.drift_damping, hold);
+        integrate(&mut eta, &mut nu, f, &m_inv, &r_psi, dt);
+        if diverged(eta, nu) {
             return Outcome::diverged(t + dt);
         }
-
         if let Some(tr) = trace
             .as_deref_mut()
             .filter(|tr| step as usize % tr.every_steps.max(1) == 0)
         {
-            tr.t.push(t);
-            tr.eta.push(eta);
-            tr.measured.push([meas[0], meas[1]]);
-            tr.estimate
-                .push([obs[0].lf_position(), obs[1].lf_position(), obs[2].lf_position()]);
-            tr.force.push(station_force);
-            tr.delivered.push(delivered);
+            let obs = dp.as_ref().map_or(&st.observer, |l| &l.obs);
+            let estimate = std::array::from_fn(|k| obs[k].lf_position());
+            tr.push(t, eta, meas, estimate, station_force, delivered);
         }
-        if step >= warm {
-            for k in 0..3 {
-                fm[k].add(-station_force[k]);
-                dm[k].add(-delivered[k]);
-            }
-            pm[0].add(meas[0]);
-            pm[1].add(meas[1]);
-            hm.add(meas[2].to_degrees());
-            em.add(w.elevation);
-            out.max_force = out
-                .max_force
-                .max((station_force[0].powi(2) + station_force[1].powi(2)).sqrt());
-            out.radius_max = out.radius_max.max((meas[0] * meas[0] + meas[1] * meas[1]).sqrt());
-            out.max_heading_deg = out.max_heading_deg.max(meas[2].to_degrees().abs());
-            out.max_excursion[0] = out.max_excursion[0].max(meas[0].abs());
-            out.max_excursion[1] = out.max_excursion[1].max(meas[1].abs());
-            if meas[0] * meas[0] + meas[1] * meas[1] > r_out * r_out {
-                outside += 1;
-            }
-        }
+        rec.step(station_force, delivered, meas, w.elevation);
     }
-    out.mean_force = std::array::from_fn(|k| fm[k].mean());
-    out.sd_force = std::array::from_fn(|k| fm[k].sd());
-    out.mean_delivered = std::array::from_fn(|k| dm[k].mean());
-    out.mean_position = [pm[0].mean(), pm[1].mean()];
-    out.sd_position_xy = [pm[0].sd(), pm[1].sd()];
-    out.sd_position = (pm[0].sd().powi(2) + pm[1].sd().powi(2)).sqrt();
-    out.sd_heading_deg = hm.sd();
-    out.mean_heading_deg = hm.mean();
-    out.time_outside_radius = outside as f64 / hm.n.max(1.0);
-    out.mean_power_proxy = power.mean();
-    for i in 0..n_thr {
-        out.thruster_mean_utilisation[i] = util_sum[i] / hm.n.max(1.0);
-    }
-    out.hs_components = sea.map_or(0.0, |s| 4.0 * s.m0().sqrt());
-    out.hs_record = 4.0 * em.sd();
-    out
+    let hs_components = st.sea.as_ref().map_or(0.0, |s| 4.0 * s.m0().sqrt());
+    rec.finish(vessel.thrusters.len(), hs_components)
 }
