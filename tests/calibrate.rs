@@ -376,6 +376,111 @@ fn twin_then_diagnose_on_the_command_line() {
             .count()
             == 49
     );
+
+    // The library alone does what the command did: the same diagnosis, calibrated campaign and
+    // report, through `workflow::diagnose_to_disk` (no code of the command line).
+    use dpmc::study::calibrate::workflow::{diagnose_to_disk, Data};
+    let c = Campaign::load(&campaign).unwrap();
+    let data = Data::load(&twin, Some(&unc), c.data_scale(), &[]).unwrap();
+    let lib = dir.path().join("library");
+    let calibrate = |fx: &[_]| -> anyhow::Result<_> {
+        let (text, calibrated) = c.calibrated(fx)?;
+        Ok((text, calibrated.scenario))
+    };
+    let title = format!("Diagnosis of {} against {}", campaign.display(), twin.display());
+    let seeds: Vec<u32> = (0..4).collect();
+    let cpu = CpuBackend::new(0).unwrap();
+    let d = diagnose_to_disk(
+        &c.scenario,
+        &data,
+        &seeds,
+        &cpu,
+        &calibrate,
+        &lib,
+        &title,
+        &dpmc::progress::Silent,
+    )
+    .unwrap();
+    assert_eq!(d.diagnosis.verdict, "named");
+    for file in ["diagnosis.json", "diagnosis.md", "calibrated.toml"] {
+        assert_eq!(
+            std::fs::read_to_string(lib.join(file)).unwrap(),
+            std::fs::read_to_string(out.join(file)).unwrap(),
+            "{file}: the library and the command line differ"
+        );
+    }
+}
+
+/// `dpmc diagnose --backend gpu` runs the workflow on a wgpu adapter (lavapipe in CI, where a
+/// missing adapter fails the test; elsewhere it is skipped with the reason): a reduced case
+/// (`tests/data/twin-gpu.toml`: DP, beam seas, two seeds), a twin with a hidden thrust loss,
+/// named as on the CPU.
+#[test]
+fn diagnose_runs_on_the_gpu_backend() {
+    let adapter = std::env::var("DPMC_ADAPTER").unwrap_or_else(|_| "llvmpipe".into());
+    let usable = dpmc::backend::gpu::GpuContext::new(&dpmc::backend::gpu::AdapterChoice::Named(adapter.clone()));
+    if let Err(e) = usable {
+        if std::env::var_os("DPMC_CI").is_some() {
+            panic!("DPMC_CI is set but the adapter `{adapter}` is not usable: {e:#}");
+        }
+        eprintln!("SKIPPED (no wgpu adapter `{adapter}`: {e:#}); install mesa-vulkan-drivers to run it");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = common::repo().join("tests/data/twin-gpu.toml");
+    let unc = common::repo().join("data/drillship-1to40/uncertainty.csv");
+    let twin = dir.path().join("twin.csv");
+    let (c, t, u) = (
+        campaign.to_str().unwrap(),
+        twin.to_str().unwrap(),
+        unc.to_str().unwrap(),
+    );
+    let dpmc = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    };
+    dpmc(&[
+        "twin",
+        c,
+        "--effect",
+        "thrust_efficiency=0.85",
+        "--seeds",
+        "4",
+        "--out",
+        t,
+        "--backend",
+        "cpu",
+    ]);
+    let out = dir.path().join("diag");
+    let o = out.to_str().unwrap();
+    let run = dpmc(&[
+        "diagnose",
+        c,
+        "--measured",
+        t,
+        "--uncertainty",
+        u,
+        "--seeds",
+        "4",
+        "--out",
+        o,
+        "--backend",
+        "gpu",
+        "--adapter",
+        &adapter,
+    ]);
+    let d: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("diagnosis.json")).unwrap()).unwrap();
+    eprintln!("{}", String::from_utf8_lossy(&run.stdout));
+    assert_eq!(d["effects"][0]["name"], "thrust_efficiency", "{d:#}");
+    assert!(d["gap_after"].as_f64().unwrap() < d["gap_before"].as_f64().unwrap());
 }
 
 /// Simulated decay tests against Table 25: S2 sway within 10% of the measured 13.3 s, and S1's

@@ -21,6 +21,7 @@ use crate::model::waves::{Jonswap, Spreading};
 use crate::model::{Condition, Current, Gust, Holding, Settings, Vessel, Waves, Wind};
 use crate::scenario::effects::{self, Applied};
 use crate::units::{DataScale, Froude};
+use schema::VesselFile;
 pub use schema::{CampaignFile, Scale};
 
 /// A problem with a campaign or vessel file.
@@ -271,43 +272,9 @@ impl Campaign {
     /// Resolve a parsed campaign file (`text` is its source, kept for the fingerprint).
     fn resolve_file(mut spec: CampaignFile, text: String, file: &Path, base_dir: &Path) -> Result<Self, CampaignError> {
         let c = &spec.campaign.clone();
-        positive(file, "campaign.lambda", c.lambda)?;
-        positive(file, "campaign.g", c.g)?;
-        positive(file, "campaign.rho_air", c.rho_air)?;
-        positive(file, "campaign.exceedance_radius_fs_m", c.exceedance_radius_fs_m)?;
-        if c.seeds == 0 {
-            return Err(invalid(
-                file,
-                "campaign.seeds",
-                "must be at least 1",
-                "set `seeds = 20` (or override with --seeds)",
-            ));
-        }
-        let rho = match c.scale {
-            Scale::Model => positive(file, "campaign.rho_water_model", c.rho_water_model)?,
-            Scale::Full => positive(file, "campaign.rho_water_full", c.rho_water_full)?,
-        };
-        let to_full_scale = c.to_full_scale();
         let t = &spec.time.clone();
-        positive(file, "time.dt_s", t.dt_s)?;
-        positive(file, "time.duration_s", t.duration_s)?;
-        if !(t.warmup_s >= 0.0) {
-            return Err(invalid(
-                file,
-                "time.warmup_s",
-                "must be zero or positive",
-                "set `warmup_s = 0` or more",
-            ));
-        }
-        let steps = (t.warmup_s + t.duration_s) / t.dt_s;
-        if steps > 4.0e7 {
-            return Err(invalid(
-                file,
-                "time.duration_s",
-                format!("{steps:.0} steps per realisation is more than 40 million"),
-                "shorten the duration or lengthen dt_s",
-            ));
-        }
+        let rho = check_header(file, &spec)?;
+        let to_full_scale = c.to_full_scale();
         let vessel_path = base_dir.join(&spec.vessel);
         let (vessel, vessel_text, vessel_file, data_files) = vessel::load(&vessel_path, &spec, rho)?;
         if vessel.thrusters.len() > MAX_THRUSTERS {
@@ -341,91 +308,8 @@ impl Campaign {
             None => Vec::new(),
         };
         let spec = spec;
-        for (i, e) in spec.environments.iter().enumerate() {
-            if let Some(j) = spec.environments[..i].iter().position(|o| o.name == e.name) {
-                return Err(invalid(
-                    file,
-                    &format!("environment[{i}].name"),
-                    format!("`{}` is also the name of environment[{j}]", e.name),
-                    "give every [[environment]] its own name (results are labelled by it)",
-                ));
-            }
-        }
-        for (i, h) in spec.headings_deg.iter().enumerate() {
-            if spec.headings_deg[..i].contains(h) {
-                return Err(invalid(
-                    file,
-                    &format!("headings_deg[{i}]"),
-                    format!("heading {h} is listed twice"),
-                    "list each heading once (more seeds give more realisations of a heading)",
-                ));
-            }
-        }
-        if spec.headings_deg.is_empty() {
-            return Err(invalid(
-                file,
-                "headings_deg",
-                "is empty",
-                "list at least one wave heading, e.g. `headings_deg = [0, 45, 90]`",
-            ));
-        }
-        if spec.methods.is_empty() {
-            return Err(invalid(
-                file,
-                "methods",
-                "is empty",
-                "list at least one of \"dp\", \"mooring_<name>\"",
-            ));
-        }
-        if spec.environments.is_empty() {
-            return Err(invalid(
-                file,
-                "environment",
-                "no [[environment]] tables",
-                "add at least one [[environment]] with a `name`",
-            ));
-        }
-        // Check every method before expanding the matrix.
-        for (mi, method) in spec.methods.iter().enumerate() {
-            let key = format!("methods[{mi}]");
-            if method == "dp" {
-                if spec.gain_sets.is_empty() {
-                    return Err(invalid(
-                        file,
-                        "gain_sets",
-                        "is empty but the `dp` method is listed",
-                        "list a gain set, e.g. `gain_sets = [\"dp\"]`",
-                    ));
-                }
-            } else if let Some(name) = method.strip_prefix("mooring_") {
-                if !vessel_file.mooring.contains_key(name) {
-                    return Err(invalid(
-                        file,
-                        &key,
-                        format!(
-                            "method `{method}` needs `[mooring.{name}]` in {}",
-                            vessel_path.display()
-                        ),
-                        format!(
-                            "use one of: {}",
-                            vessel_file
-                                .mooring
-                                .keys()
-                                .map(|k| format!("mooring_{k}"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    ));
-                }
-            } else {
-                return Err(invalid(
-                    file,
-                    &key,
-                    format!("unknown method `{method}`"),
-                    "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file",
-                ));
-            }
-        }
+        check_lists(file, &spec)?;
+        check_methods(file, &spec, &vessel_file, &vessel_path)?;
         let settings = Settings {
             dt: t.dt_s,
             warmup: t.warmup_s,
@@ -435,83 +319,19 @@ impl Campaign {
             synthesis: Default::default(),
             exceedance_radius: c.exceedance_radius_fs_m / to_full_scale.length(1.0),
         };
-        let cells = matrix::cells(
-            spec.methods.len(),
-            spec.headings_deg.len(),
-            spec.environments.len(),
-            spec.gain_sets.len(),
-            |m| spec.methods[m] == "dp",
-        );
-        let mut cases = Vec::with_capacity(cells.len());
-        for cell in cells {
-            let method = &spec.methods[cell.method];
-            let heading = spec.headings_deg[cell.heading];
-            let ei = cell.environment;
-            let gain_set = cell.gain_set.map(|g| &spec.gain_sets[g]);
-            let holding = match gain_set {
-                Some(g) => Holding::Dp(Box::new(vessel::dp_system(
-                    &vessel,
-                    &vessel_file,
-                    &vessel_path,
-                    &spec,
-                    file,
-                    g,
-                    env_peak(&spec, ei),
-                )?)),
-                None => {
-                    let m = &vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
-                    vessel::mooring_stiffness(m, &vessel_path, &vessel_file, &spec)?
-                }
-            };
-            let (condition, wind_label) = environment(&spec, file, ei, heading, holding, &to_full_scale)?;
-            cases.push(Case {
-                vessel: 0,
-                labels: CaseLabels {
-                    method: method.clone(),
-                    wave_heading_deg: heading,
-                    environment: spec.environments[ei].name.clone(),
-                    wind: wind_label,
-                    gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
-                },
-                params: sweep_points
-                    .iter()
-                    .find(|(name, _)| gain_set.is_some_and(|g| g == name))
-                    .map_or(Vec::new(), |(_, p)| p.clone()),
-                condition,
-            });
-            if let (Some(case), false) = (cases.last_mut(), sweep_points.is_empty()) {
-                if let Holding::Dp(dp) = &mut case.condition.holding {
-                    sweep::apply_observer(dp, &case.params);
-                }
-            }
-        }
-        for (oi, o) in spec.wave_overrides.iter().enumerate() {
-            let key = format!("wave_override[{oi}]");
-            positive(file, &format!("{key}.hs_m"), o.hs_m)?;
-            positive(file, &format!("{key}.tp_s"), o.tp_s)?;
-            let mut matched = 0;
-            for case in &mut cases {
-                let l = &case.labels;
-                let hit = o.method.as_ref().is_none_or(|m| *m == l.method)
-                    && o.heading_deg.is_none_or(|h| (h - l.wave_heading_deg).abs() < 1e-9)
-                    && o.environment.as_ref().is_none_or(|e| *e == l.environment);
-                if let (true, Some(w)) = (hit, case.condition.waves.as_mut()) {
-                    let (lo, hi) = (w.band[0] / w.spectrum.peak_omega(), w.band[1] / w.spectrum.peak_omega());
-                    w.spectrum = Jonswap::new(o.hs_m, o.tp_s, w.spectrum.gamma);
-                    let wp = w.spectrum.peak_omega();
-                    w.band = [lo * wp, hi * wp];
-                    matched += 1;
-                }
-            }
-            if matched == 0 {
-                return Err(invalid(
-                    file,
-                    &key,
-                    "matches no case with waves",
-                    "check its method, heading_deg and environment against the campaign's",
-                ));
-            }
-        }
+        let cases = build_cases(
+            &spec,
+            &CaseInputs {
+                file,
+                vessel: &vessel,
+                vessel_file: &vessel_file,
+                vessel_path: &vessel_path,
+                sweep_points: &sweep_points,
+                to_full_scale: &to_full_scale,
+            },
+        )?;
+        let mut cases = cases;
+        apply_wave_overrides(file, &spec, &mut cases)?;
         let mut scenario = Scenario {
             name: c.name.clone(),
             vessels: vec![Arc::new(vessel)],
@@ -829,4 +649,246 @@ pub(crate) fn losses(spec: &schema::LossSpec, vessel: &Vessel, file: &Path) -> R
         }
     }
     Ok(out)
+}
+
+/// Check the `[campaign]` and `[time]` tables; returns the water density at the campaign's
+/// scale (kg/m^3).
+fn check_header(file: &Path, spec: &CampaignFile) -> Result<f64, CampaignError> {
+    let c = &spec.campaign;
+    positive(file, "campaign.lambda", c.lambda)?;
+    positive(file, "campaign.g", c.g)?;
+    positive(file, "campaign.rho_air", c.rho_air)?;
+    positive(file, "campaign.exceedance_radius_fs_m", c.exceedance_radius_fs_m)?;
+    if c.seeds == 0 {
+        return Err(invalid(
+            file,
+            "campaign.seeds",
+            "must be at least 1",
+            "set `seeds = 20` (or override with --seeds)",
+        ));
+    }
+    let rho = match c.scale {
+        Scale::Model => positive(file, "campaign.rho_water_model", c.rho_water_model)?,
+        Scale::Full => positive(file, "campaign.rho_water_full", c.rho_water_full)?,
+    };
+    let t = &spec.time;
+    positive(file, "time.dt_s", t.dt_s)?;
+    positive(file, "time.duration_s", t.duration_s)?;
+    if !(t.warmup_s >= 0.0) {
+        return Err(invalid(
+            file,
+            "time.warmup_s",
+            "must be zero or positive",
+            "set `warmup_s = 0` or more",
+        ));
+    }
+    let steps = (t.warmup_s + t.duration_s) / t.dt_s;
+    if steps > 4.0e7 {
+        return Err(invalid(
+            file,
+            "time.duration_s",
+            format!("{steps:.0} steps per realisation is more than 40 million"),
+            "shorten the duration or lengthen dt_s",
+        ));
+    }
+    Ok(rho)
+}
+
+/// Check the lists of the matrix: environments named once, headings listed once, none empty.
+fn check_lists(file: &Path, spec: &CampaignFile) -> Result<(), CampaignError> {
+    for (i, e) in spec.environments.iter().enumerate() {
+        if let Some(j) = spec.environments[..i].iter().position(|o| o.name == e.name) {
+            return Err(invalid(
+                file,
+                &format!("environment[{i}].name"),
+                format!("`{}` is also the name of environment[{j}]", e.name),
+                "give every [[environment]] its own name (results are labelled by it)",
+            ));
+        }
+    }
+    for (i, h) in spec.headings_deg.iter().enumerate() {
+        if spec.headings_deg[..i].contains(h) {
+            return Err(invalid(
+                file,
+                &format!("headings_deg[{i}]"),
+                format!("heading {h} is listed twice"),
+                "list each heading once (more seeds give more realisations of a heading)",
+            ));
+        }
+    }
+    if spec.headings_deg.is_empty() {
+        return Err(invalid(
+            file,
+            "headings_deg",
+            "is empty",
+            "list at least one wave heading, e.g. `headings_deg = [0, 45, 90]`",
+        ));
+    }
+    if spec.methods.is_empty() {
+        return Err(invalid(
+            file,
+            "methods",
+            "is empty",
+            "list at least one of \"dp\", \"mooring_<name>\"",
+        ));
+    }
+    if spec.environments.is_empty() {
+        return Err(invalid(
+            file,
+            "environment",
+            "no [[environment]] tables",
+            "add at least one [[environment]] with a `name`",
+        ));
+    }
+    Ok(())
+}
+
+/// Check every method before expanding the matrix: `dp` needs a gain set, `mooring_<name>` a
+/// `[mooring.<name>]` of the vessel file.
+fn check_methods(
+    file: &Path,
+    spec: &CampaignFile,
+    vessel_file: &VesselFile,
+    vessel_path: &Path,
+) -> Result<(), CampaignError> {
+    for (mi, method) in spec.methods.iter().enumerate() {
+        let key = format!("methods[{mi}]");
+        if method == "dp" {
+            if spec.gain_sets.is_empty() {
+                return Err(invalid(
+                    file,
+                    "gain_sets",
+                    "is empty but the `dp` method is listed",
+                    "list a gain set, e.g. `gain_sets = [\"dp\"]`",
+                ));
+            }
+        } else if let Some(name) = method.strip_prefix("mooring_") {
+            if !vessel_file.mooring.contains_key(name) {
+                return Err(invalid(
+                    file,
+                    &key,
+                    format!(
+                        "method `{method}` needs `[mooring.{name}]` in {}",
+                        vessel_path.display()
+                    ),
+                    format!(
+                        "use one of: {}",
+                        vessel_file
+                            .mooring
+                            .keys()
+                            .map(|k| format!("mooring_{k}"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+        } else {
+            return Err(invalid(
+                file,
+                &key,
+                format!("unknown method `{method}`"),
+                "use \"dp\" or \"mooring_<name>\" for a [mooring.<name>] of the vessel file",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// What the cases are built from besides the campaign file.
+struct CaseInputs<'a> {
+    file: &'a Path,
+    vessel: &'a Vessel,
+    vessel_file: &'a VesselFile,
+    vessel_path: &'a Path,
+    sweep_points: &'a sweep::Points,
+    to_full_scale: &'a Froude,
+}
+
+/// One case per cell of the matrix (methods x headings x environments x gain sets): its holding
+/// system, condition, labels and sweep parameters.
+fn build_cases(spec: &CampaignFile, inp: &CaseInputs) -> Result<Vec<Case>, CampaignError> {
+    let cells = matrix::cells(
+        spec.methods.len(),
+        spec.headings_deg.len(),
+        spec.environments.len(),
+        spec.gain_sets.len(),
+        |m| spec.methods[m] == "dp",
+    );
+    let mut cases = Vec::with_capacity(cells.len());
+    for cell in cells {
+        let method = &spec.methods[cell.method];
+        let heading = spec.headings_deg[cell.heading];
+        let ei = cell.environment;
+        let gain_set = cell.gain_set.map(|g| &spec.gain_sets[g]);
+        let holding = match gain_set {
+            Some(g) => Holding::Dp(Box::new(vessel::dp_system(
+                inp.vessel,
+                inp.vessel_file,
+                inp.vessel_path,
+                spec,
+                inp.file,
+                g,
+                env_peak(spec, ei),
+            )?)),
+            None => {
+                let m = &inp.vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
+                vessel::mooring_stiffness(m, inp.vessel_path, inp.vessel_file, &spec)?
+            }
+        };
+        let (condition, wind_label) = environment(spec, inp.file, ei, heading, holding, inp.to_full_scale)?;
+        cases.push(Case {
+            vessel: 0,
+            labels: CaseLabels {
+                method: method.clone(),
+                wave_heading_deg: heading,
+                environment: spec.environments[ei].name.clone(),
+                wind: wind_label,
+                gain_set: gain_set.cloned().unwrap_or_else(|| "-".into()),
+            },
+            params: inp
+                .sweep_points
+                .iter()
+                .find(|(name, _)| gain_set.is_some_and(|g| g == name))
+                .map_or(Vec::new(), |(_, p)| p.clone()),
+            condition,
+        });
+        if let (Some(case), false) = (cases.last_mut(), inp.sweep_points.is_empty()) {
+            if let Holding::Dp(dp) = &mut case.condition.holding {
+                sweep::apply_observer(dp, &case.params);
+            }
+        }
+    }
+    Ok(cases)
+}
+
+/// Apply the `[[wave_override]]`s to the cases they match (each must match one with waves).
+fn apply_wave_overrides(file: &Path, spec: &CampaignFile, cases: &mut [Case]) -> Result<(), CampaignError> {
+    for (oi, o) in spec.wave_overrides.iter().enumerate() {
+        let key = format!("wave_override[{oi}]");
+        positive(file, &format!("{key}.hs_m"), o.hs_m)?;
+        positive(file, &format!("{key}.tp_s"), o.tp_s)?;
+        let mut matched = 0;
+        for case in cases.iter_mut() {
+            let l = &case.labels;
+            let hit = o.method.as_ref().is_none_or(|m| *m == l.method)
+                && o.heading_deg.is_none_or(|h| (h - l.wave_heading_deg).abs() < 1e-9)
+                && o.environment.as_ref().is_none_or(|e| *e == l.environment);
+            if let (true, Some(w)) = (hit, case.condition.waves.as_mut()) {
+                let (lo, hi) = (w.band[0] / w.spectrum.peak_omega(), w.band[1] / w.spectrum.peak_omega());
+                w.spectrum = Jonswap::new(o.hs_m, o.tp_s, w.spectrum.gamma);
+                let wp = w.spectrum.peak_omega();
+                w.band = [lo * wp, hi * wp];
+                matched += 1;
+            }
+        }
+        if matched == 0 {
+            return Err(invalid(
+                file,
+                &key,
+                "matches no case with waves",
+                "check its method, heading_deg and environment against the campaign's",
+            ));
+        }
+    }
+    Ok(())
 }

@@ -318,9 +318,8 @@ pub(super) fn dp_system(
         observer,
         allocator: Allocator::new(&vessel.thrusters, keepouts),
         slew_policy: spec.dp.slew_policy,
-        heading_offset: 0.0,
-        control_delay: 0.0,
         losses: losses(&spec.dp.losses, vessel, campaign_path)?,
+        ..Default::default()
     })
 }
 

@@ -59,7 +59,7 @@ impl Vessel {
 }
 
 /// PD(+I) gains per axis [surge, sway, yaw] (N/m, N s/m, N/(m s); yaw per rad).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Gains {
     pub p: [f64; 3],
     pub d: [f64; 3],
@@ -83,6 +83,24 @@ pub struct DpSystem {
     /// Measurement-to-thrust delay (s): the DP acts on the measurement this long ago (0 by
     /// default; the calibration effect `control_delay`).
     pub control_delay: f64,
+}
+
+impl Default for DpSystem {
+    /// No gains, no observer tuning, no thrusters, and every optional term off (no feedforward,
+    /// no losses, no sensor offset or delay). The vessel loader sets what a vessel file gives and
+    /// takes the rest from here, so a new term with a neutral default touches only the model.
+    fn default() -> Self {
+        Self {
+            gains: Gains::default(),
+            wind_feedforward: false,
+            observer: [AxisTuning::default(); 3],
+            allocator: Allocator::new(&[], Vec::new()),
+            losses: Vec::new(),
+            slew_policy: thrusters::SlewPolicy::default(),
+            heading_offset: 0.0,
+            control_delay: 0.0,
+        }
+    }
 }
 
 /// How the vessel holds station.

@@ -18,7 +18,7 @@ type M5 = SMatrix<f64, 5, 5>;
 type V5 = SMatrix<f64, 5, 1>;
 
 /// Tuning of one axis (SI at the campaign scale; yaw in rad).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct AxisTuning {
     /// LF model mass M (kg, or kg m^2 for yaw): rigid body plus added mass.
     pub mass: f64,

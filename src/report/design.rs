@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::report::plot::{Chart, Mark, Polar, Series};
 use crate::scenario::Scenario;
 use crate::stats::summary::{CaseSummary, Summary};
+use crate::units::Froude;
 
 /// Cases with a histogram plot of their watch-circle radius (the rest are in `summary.json`).
 pub const MAX_HISTOGRAMS: usize = 24;
@@ -48,7 +49,32 @@ impl<'a> super::Exporter<super::RunResults<'a>> for DesignReport {
 pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let plots_dir = out.join("plots");
     std::fs::create_dir_all(&plots_dir)?;
-    let mut files = Vec::new();
+    let fs = scenario.to_full_scale;
+    let model = fs.length > 1.0;
+    let unit_len = if model { "m, model scale" } else { "m" };
+    let mut md = intro(scenario, summary);
+    md += &watch_circle_table(summary, fs, model);
+    md += &force_table(summary, model);
+    md += &narrow_band_table(summary);
+    md += "\n## Plots\n\n";
+    let mut files = polars(summary, &plots_dir, model, unit_len)?;
+    files.extend(histograms(summary, &plots_dir, unit_len)?);
+    if summary.cases.len() > MAX_HISTOGRAMS {
+        md += &format!(
+            "Histograms are drawn for the first {MAX_HISTOGRAMS} conditions; `summary.json` has every condition's histogram data.\n\n"
+        );
+    }
+    for p in files.iter().filter(|p| p.extension().is_some_and(|e| e == "png")) {
+        let rel = p.strip_prefix(out).unwrap_or(p);
+        md += &format!("![{}]({})\n\n", rel.display(), rel.display());
+    }
+    crate::io::write_atomic(&out.join("report.md"), md.as_bytes())?;
+    files.push(out.join("report.md"));
+    Ok(files)
+}
+
+/// The report's opening: what was run, at which scale.
+fn intro(scenario: &Scenario, summary: &Summary) -> String {
     let fs = scenario.to_full_scale;
     let model = fs.length > 1.0;
     let st = &scenario.settings;
@@ -68,8 +94,12 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
         scale_statement(scenario)
     );
     md += "Intervals are 95%: Student-t for means over seeds, percentile bootstrap over seeds for the Gumbel extremes.\n\n";
+    md
+}
 
-    // Watch circle.
+/// The watch-circle table: per case, the distribution of the largest radius and its Gumbel extremes.
+fn watch_circle_table(summary: &Summary, fs: Froude, model: bool) -> String {
+    let mut md = String::new();
     md += "## Watch circle (largest radius of the measurement point per record)\n\n";
     md += "| method | environment | gains | heading (deg) | seeds | P50 (m) | P90 (m) | P99 (m) | Gumbel MPM (m) [95%] | Gumbel P90 (m) [95%] |";
     if model {
@@ -110,8 +140,12 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
         }
         md += "\n";
     }
+    md
+}
 
-    // Forces.
+/// The stationkeeping-force table: means over seeds with their 95% intervals.
+fn force_table(summary: &Summary, model: bool) -> String {
+    let mut md = String::new();
     md += "\n## Stationkeeping force (mean over each record; mean over seeds +- 95%)\n\n";
     md += "| method | environment | gains | heading (deg) | Fx (N) | Fy (N) | Mz (N m) | abs(F) P50 (N) | abs(F) P90 (N) | position SD (m) |";
     if model {
@@ -150,8 +184,12 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
         }
         md += "\n";
     }
+    md
+}
 
-    // Narrow-band check.
+/// The extremes check: Gumbel MPM against the narrow-band Gaussian estimate.
+fn narrow_band_table(summary: &Summary) -> String {
+    let mut md = String::new();
     md +=
         "\n## Extremes check: Gumbel MPM of the per-record max |x|, |y| against the narrow-band Gaussian estimate\n\n";
     md += "|mean| + sigma sqrt(2 ln N), N = record / T_n, T_n the holding system's natural period (mass + added mass over mooring stiffness or DP P gain). A ratio well above 1 says the response is broader-banded than the LF resonance alone (wave-frequency motion, slow drift).\n\n";
@@ -174,9 +212,13 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
             );
         }
     }
+    md
+}
 
-    // Polars per method: one series per environment / gain set.
-    md += "\n## Plots\n\n";
+/// The polars per method (watch circle, force, DP utilisation), one series per environment and
+/// gain set; returns the files written.
+fn polars(summary: &Summary, plots_dir: &Path, model: bool, unit_len: &str) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
     let mut by_method: BTreeMap<String, BTreeMap<String, Vec<&CaseSummary>>> = BTreeMap::new();
     for c in &summary.cases {
         by_method
@@ -186,7 +228,6 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
             .or_default()
             .push(c);
     }
-    let unit_len = if model { "m, model scale" } else { "m" };
     for (method, groups) in &by_method {
         let polar = |title: String, radial: String, value: &dyn Fn(&CaseSummary) -> f64| -> Polar {
             Polar {
@@ -234,6 +275,12 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
             files.extend(p.save(&plots_dir.join(format!("utilisation-{method}")))?);
         }
     }
+    Ok(files)
+}
+
+/// The radius histograms of the first [`MAX_HISTOGRAMS`] cases; returns the files written.
+fn histograms(summary: &Summary, plots_dir: &Path, unit_len: &str) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
     for (k, c) in summary.cases.iter().take(MAX_HISTOGRAMS).enumerate() {
         let h = &c
             .distributions
@@ -266,16 +313,5 @@ pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Resu
         };
         files.extend(chart.save(&plots_dir.join(format!("radius-histogram-{k:03}")))?);
     }
-    if summary.cases.len() > MAX_HISTOGRAMS {
-        md += &format!(
-            "Histograms are drawn for the first {MAX_HISTOGRAMS} conditions; `summary.json` has every condition's histogram data.\n\n"
-        );
-    }
-    for p in files.iter().filter(|p| p.extension().is_some_and(|e| e == "png")) {
-        let rel = p.strip_prefix(out).unwrap_or(p);
-        md += &format!("![{}]({})\n\n", rel.display(), rel.display());
-    }
-    crate::io::write_atomic(&out.join("report.md"), md.as_bytes())?;
-    files.push(out.join("report.md"));
     Ok(files)
 }

@@ -38,6 +38,8 @@ pub struct Effect {
     pub params: &'static [Param],
     /// One line of physics and source.
     pub doc: &'static str,
+    /// How it changes a scenario.
+    pub apply: fn(&Scenario, &Applied) -> Scenario,
 }
 
 const fn p(name: &'static str, neutral: f64, lo: f64, hi: f64, log: bool, unit: &'static str) -> Param {
@@ -63,84 +65,98 @@ pub const LIBRARY: &[Effect] = &[
             p("yaw", 1.0, 0.25, 4.0, true, "-"),
         ],
         doc: "factors on the WAMIT mean drift coefficients: `value` on every axis times a per-axis factor (a stand-in hull's drift differs from the real one's, most in head seas)",
+        apply: apply_drift_scale,
     },
     Effect {
         name: "wind_scale",
         stage: Stage::Environment,
         params: &[p("value", 1.0, 0.5, 2.0, true, "-")],
         doc: "factor on the wind loads (the projected areas are ESTIMATEs fitted to the wind increments)",
+        apply: apply_wind_scale,
     },
     Effect {
         name: "wave_direction_offset",
         stage: Stage::Environment,
         params: &[p("deg", 0.0, -15.0, 15.0, false, "deg")],
         doc: "the basin's waves arrive this many degrees off the nominal heading (positive from starboard)",
+        apply: apply_wave_direction_offset,
     },
     Effect {
         name: "current",
         stage: Stage::Environment,
         params: &[p("speed_mps", 0.0, 0.0, 0.1, false, "m/s"), p("direction_deg", 90.0, -180.0, 180.0, false, "deg")],
         doc: "a uniform current (campaign scale, coming from this direction relative to the bow); the paper says current was present but gives no speed",
+        apply: apply_current,
     },
     Effect {
         name: "lf_damping",
         stage: Stage::Environment,
         params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
         doc: "factor on the low-frequency damping time constants M/B (an ESTIMATE: the paper gives none)",
+        apply: apply_lf_damping,
     },
     Effect {
         name: "wave_drift_damping",
         stage: Stage::Environment,
         params: &[p("scale", 0.0, 0.0, 4.0, false, "-")],
         doc: "Aranha's wave-drift damping, times this scale (0: off, as the default model)",
+        apply: apply_wave_drift_damping,
     },
     Effect {
         name: "thrust_efficiency",
         stage: Stage::Dp,
         params: &[p("value", 1.0, 0.5, 1.0, false, "-")],
         doc: "a uniform thrust efficiency on every thruster ([dp.losses] uniform_efficiency; the measured bollard output was 93%)",
+        apply: apply_thrust_efficiency,
     },
     Effect {
         name: "thruster_interaction",
         stage: Stage::Dp,
         params: &[p("base", 0.0, 0.0, 0.95, false, "-")],
         doc: "Dang & Laheij thruster-thruster interaction, t = 1 - base^(x/D), with Lehn's angle recovery (their constant: 0.8; 0: no interaction, the default model)",
+        apply: apply_thruster_interaction,
     },
     Effect {
         name: "thruster_hull",
         stage: Stage::Dp,
         params: &[p("value", 1.0, 0.7, 1.0, false, "-")],
         doc: "a flat thruster-hull interaction factor (ABS: about 0.97)",
+        apply: apply_thruster_hull,
     },
     Effect {
         name: "heading_offset",
         stage: Stage::Dp,
         params: &[p("deg", 0.0, -5.0, 5.0, false, "deg")],
         doc: "a bias of the DP's heading sensor: the DP holds the heading it believes, the vessel turns by the offset",
+        apply: apply_heading_offset,
     },
     Effect {
         name: "control_delay",
         stage: Stage::Dp,
         params: &[p("s", 0.0, 0.0, 1.0, false, "s")],
         doc: "a measurement-to-thrust delay (campaign scale): the DP acts on the position this long ago",
+        apply: apply_control_delay,
     },
     Effect {
         name: "observer_lf_noise",
         stage: Stage::Dp,
         params: &[p("scale", 1.0, 0.1, 1000.0, true, "-")],
         doc: "factor on the observer's LF noise intensity (an ESTIMATE: larger follows the LF motion more closely)",
+        apply: apply_observer_lf_noise,
     },
     Effect {
         name: "azimuth_rate",
         stage: Stage::Dp,
         params: &[p("scale", 1.0, 0.1, 3.0, true, "-")],
         doc: "factor on the thrusters' azimuth slew rate (an ESTIMATE); slower slews lose more thrust while turning",
+        apply: apply_azimuth_rate,
     },
     Effect {
         name: "inflow_loss",
         stage: Stage::Dp,
         params: &[p("kt_slope", 0.0, 0.0, 3.0, false, "-")],
         doc: "thrust falls with the axial inflow the vessel's LF + WF motion gives each thruster: K_T ~ K_T0 (1 - kt_slope J), J = V_a / (n D) (open-water curves: 1-1.5)",
+        apply: apply_inflow_loss,
     },
 ];
 
@@ -256,132 +272,11 @@ pub fn parse(args: &[String]) -> Result<Vec<Applied>, EffectError> {
         .collect()
 }
 
-/// This scenario with `effect` applied (every case; DP effects to DP cases). The case parameters
-/// record `<effect>.<param>`.
+/// This scenario with `effect` applied (every case; DP effects to DP cases), by the library
+/// entry's own `apply`. The case parameters record `<effect>.<param>`.
 pub fn apply(scenario: &Scenario, a: &Applied) -> Scenario {
-    let tag = |p: &str| format!("{}.{p}", a.name);
-    match a.name.as_str() {
-        "drift_scale" => {
-            let v = a.get("value");
-            let axes = [a.get("surge") * v, a.get("sway") * v, a.get("yaw") * v];
-            // On top of the vessel file's own `hydro.drift_scale` (a calibration already made).
-            let mut s = scenario.map_vessels(&tag("value"), v, |ves| {
-                for (d, a) in ves.drift_scale.iter_mut().zip(axes) {
-                    *d *= a;
-                }
-            });
-            for k in ["surge", "sway", "yaw"] {
-                s = tagged(s, &tag(k), a.get(k));
-            }
-            s
-        }
-        "wind_scale" => {
-            let v = a.get("value");
-            scenario.map_vessels(&tag("value"), v, |ves| {
-                ves.wind.frontal_area *= v;
-                ves.wind.lateral_area *= v;
-            })
-        }
-        "wave_direction_offset" => {
-            let d = a.get("deg");
-            let mut s = tagged(scenario.clone(), &tag("deg"), d);
-            for c in &mut s.cases {
-                if let Some(w) = c.condition.waves.as_mut() {
-                    w.direction += d.to_radians();
-                }
-            }
-            s
-        }
-        "current" => {
-            let (v, d) = (a.get("speed_mps"), a.get("direction_deg"));
-            let mut s = tagged(tagged(scenario.clone(), &tag("speed_mps"), v), &tag("direction_deg"), d);
-            for c in &mut s.cases {
-                c.condition.current = (v > 0.0).then_some(Current {
-                    speed: v,
-                    direction: d.to_radians(),
-                });
-            }
-            s
-        }
-        "lf_damping" => {
-            let k = a.get("scale");
-            scenario.map_vessels(&tag("scale"), k, |ves| {
-                for b in &mut ves.linear_damping {
-                    *b /= k;
-                }
-            })
-        }
-        "wave_drift_damping" => {
-            let k = a.get("scale");
-            let mut s = tagged(scenario.clone(), &tag("scale"), k);
-            for c in &mut s.cases {
-                if let Some(w) = c.condition.waves.as_mut() {
-                    w.drift_damping = k;
-                }
-            }
-            s
-        }
-        "thrust_efficiency" => scenario.with_thrust_efficiency(a.get("value")),
-        "thruster_hull" => {
-            let v = a.get("value");
-            scenario.map_dp(&tag("value"), v, |dp| {
-                dp.losses.retain(|l| !matches!(l, ThrustLoss::ThrusterHull { .. }));
-                dp.losses.push(ThrustLoss::ThrusterHull { efficiency: v });
-            })
-        }
-        "thruster_interaction" => {
-            let base = a.get("base");
-            let mut s = scenario.clone();
-            for c in &mut s.cases {
-                let thrusters = s.vessels[c.vessel].thrusters.clone();
-                if let Holding::Dp(dp) = &mut c.condition.holding {
-                    dp.losses
-                        .retain(|l| !matches!(l, ThrustLoss::ThrusterInteraction { .. }));
-                    if base > 0.0 {
-                        dp.losses.push(ThrustLoss::ThrusterInteraction {
-                            pairs: InteractionPair::with_base(&thrusters, base),
-                        });
-                    }
-                    set_param(&mut c.params, &tag("base"), base);
-                }
-            }
-            s
-        }
-        "heading_offset" => {
-            let d = a.get("deg");
-            scenario.map_dp(&tag("deg"), d, |dp| dp.heading_offset = d.to_radians())
-        }
-        "control_delay" => {
-            let d = a.get("s");
-            scenario.map_dp(&tag("s"), d, |dp| dp.control_delay = d)
-        }
-        "observer_lf_noise" => {
-            let k = a.get("scale");
-            scenario.map_dp(&tag("scale"), k, |dp| {
-                for ax in &mut dp.observer {
-                    ax.lf_noise *= k;
-                }
-            })
-        }
-        "azimuth_rate" => {
-            let k = a.get("scale");
-            scenario.map_vessels(&tag("scale"), k, |ves| {
-                for t in &mut ves.thrusters {
-                    t.azimuth_rate *= k;
-                }
-            })
-        }
-        "inflow_loss" => {
-            let k = a.get("kt_slope");
-            scenario.map_dp(&tag("kt_slope"), k, |dp| {
-                dp.losses.retain(|l| !matches!(l, ThrustLoss::Inflow { .. }));
-                if k > 0.0 {
-                    dp.losses.push(ThrustLoss::Inflow { kt_slope: k });
-                }
-            })
-        }
-        other => unreachable!("effect {other} is in the library but has no implementation"),
-    }
+    let e = effect(&a.name).expect("an Applied is made by Applied::new from a library effect");
+    (e.apply)(scenario, a)
 }
 
 /// Apply several effects in order.
@@ -391,4 +286,154 @@ pub fn apply_all(scenario: &Scenario, effects: &[Applied]) -> Scenario {
 
 fn tagged(s: Scenario, name: &str, v: f64) -> Scenario {
     s.tagged(name, v)
+}
+
+// How each effect changes a scenario (the `apply` of its library entry).
+
+fn apply_drift_scale(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let v = a.get("value");
+    let axes = [a.get("surge") * v, a.get("sway") * v, a.get("yaw") * v];
+    // On top of the vessel file's own `hydro.drift_scale` (a calibration already made).
+    let mut s = scenario.map_vessels(&tag("value"), v, |ves| {
+        for (d, a) in ves.drift_scale.iter_mut().zip(axes) {
+            *d *= a;
+        }
+    });
+    for k in ["surge", "sway", "yaw"] {
+        s = tagged(s, &tag(k), a.get(k));
+    }
+    s
+}
+
+fn apply_wind_scale(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let v = a.get("value");
+    scenario.map_vessels(&tag("value"), v, |ves| {
+        ves.wind.frontal_area *= v;
+        ves.wind.lateral_area *= v;
+    })
+}
+
+fn apply_wave_direction_offset(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let d = a.get("deg");
+    let mut s = tagged(scenario.clone(), &tag("deg"), d);
+    for c in &mut s.cases {
+        if let Some(w) = c.condition.waves.as_mut() {
+            w.direction += d.to_radians();
+        }
+    }
+    s
+}
+
+fn apply_current(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let (v, d) = (a.get("speed_mps"), a.get("direction_deg"));
+    let mut s = tagged(tagged(scenario.clone(), &tag("speed_mps"), v), &tag("direction_deg"), d);
+    for c in &mut s.cases {
+        c.condition.current = (v > 0.0).then_some(Current {
+            speed: v,
+            direction: d.to_radians(),
+        });
+    }
+    s
+}
+
+fn apply_lf_damping(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let k = a.get("scale");
+    scenario.map_vessels(&tag("scale"), k, |ves| {
+        for b in &mut ves.linear_damping {
+            *b /= k;
+        }
+    })
+}
+
+fn apply_wave_drift_damping(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let k = a.get("scale");
+    let mut s = tagged(scenario.clone(), &tag("scale"), k);
+    for c in &mut s.cases {
+        if let Some(w) = c.condition.waves.as_mut() {
+            w.drift_damping = k;
+        }
+    }
+    s
+}
+
+fn apply_thrust_efficiency(scenario: &Scenario, a: &Applied) -> Scenario {
+    scenario.with_thrust_efficiency(a.get("value"))
+}
+
+fn apply_thruster_hull(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let v = a.get("value");
+    scenario.map_dp(&tag("value"), v, |dp| {
+        dp.losses.retain(|l| !matches!(l, ThrustLoss::ThrusterHull { .. }));
+        dp.losses.push(ThrustLoss::ThrusterHull { efficiency: v });
+    })
+}
+
+fn apply_thruster_interaction(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let base = a.get("base");
+    let mut s = scenario.clone();
+    for c in &mut s.cases {
+        let thrusters = s.vessels[c.vessel].thrusters.clone();
+        if let Holding::Dp(dp) = &mut c.condition.holding {
+            dp.losses
+                .retain(|l| !matches!(l, ThrustLoss::ThrusterInteraction { .. }));
+            if base > 0.0 {
+                dp.losses.push(ThrustLoss::ThrusterInteraction {
+                    pairs: InteractionPair::with_base(&thrusters, base),
+                });
+            }
+            set_param(&mut c.params, &tag("base"), base);
+        }
+    }
+    s
+}
+
+fn apply_heading_offset(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let d = a.get("deg");
+    scenario.map_dp(&tag("deg"), d, |dp| dp.heading_offset = d.to_radians())
+}
+
+fn apply_control_delay(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let d = a.get("s");
+    scenario.map_dp(&tag("s"), d, |dp| dp.control_delay = d)
+}
+
+fn apply_observer_lf_noise(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let k = a.get("scale");
+    scenario.map_dp(&tag("scale"), k, |dp| {
+        for ax in &mut dp.observer {
+            ax.lf_noise *= k;
+        }
+    })
+}
+
+fn apply_azimuth_rate(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let k = a.get("scale");
+    scenario.map_vessels(&tag("scale"), k, |ves| {
+        for t in &mut ves.thrusters {
+            t.azimuth_rate *= k;
+        }
+    })
+}
+
+fn apply_inflow_loss(scenario: &Scenario, a: &Applied) -> Scenario {
+    let tag = |p: &str| format!("{}.{p}", a.name);
+    let k = a.get("kt_slope");
+    scenario.map_dp(&tag("kt_slope"), k, |dp| {
+        dp.losses.retain(|l| !matches!(l, ThrustLoss::Inflow { .. }));
+        if k > 0.0 {
+            dp.losses.push(ThrustLoss::Inflow { kt_slope: k });
+        }
+    })
 }

@@ -266,73 +266,75 @@ pub fn condition(vessel: &Vessel, cond: &Condition, start: &Start, dt: f64) -> G
         Holding::Mooring { stiffness } => {
             c.stiffness = v4([stiffness[0], stiffness[1], stiffness[2], 0.0]);
         }
-        Holding::Dp(dp) => {
-            c.holding.dp = 1;
-            c.sensor.heading_offset = dp.heading_offset as f32;
-            c.sensor.delay_steps = crate::model::sim::delay_steps(dp.control_delay, dt) as f32;
-            c.holding.wind_feedforward = dp.wind_feedforward as u32;
-            c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
-            c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
-            c.gain_d = v4([dp.gains.d[0], dp.gains.d[1], dp.gains.d[2], 0.0]);
-            c.gain_i = v4([dp.gains.i[0], dp.gains.i[1], dp.gains.i[2], 0.0]);
-            let filters = start.filters.as_ref().expect("DP start has filters");
-            for (a, f) in filters.iter().enumerate() {
-                let (phi, gamma, gain) = f.matrices();
-                for i in 0..5 {
-                    for j in 0..5 {
-                        set_flat(&mut c.obs_phi, a * 25 + i * 5 + j, phi[i][j]);
-                    }
-                    set_flat(&mut c.obs_gamma, a * 5 + i, gamma[i]);
-                    set_flat(&mut c.obs_gain, a * 5 + i, gain[i]);
-                }
-            }
-            for (i, t) in vessel.thrusters.iter().enumerate() {
-                let zones: Vec<_> = dp.allocator.keepouts().iter().filter(|k| k.thruster == i).collect();
-                for (k, z) in zones.iter().enumerate() {
-                    c.zones[i * ZONES_PER_THRUSTER + k] = Zone {
-                        centre: z.centre as f32,
-                        half_width: z.half_width as f32,
-                        ..Default::default()
-                    };
-                }
-                let mut pairs = 0;
-                for loss in &dp.losses {
-                    match loss {
-                        ThrustLoss::UniformEfficiency { efficiency } => {
-                            c.losses.uniform_efficiency = *efficiency as f32
-                        }
-                        ThrustLoss::ThrusterHull { efficiency } => c.losses.hull_efficiency = *efficiency as f32,
-                        ThrustLoss::Inflow { kt_slope } => c.losses.inflow_kt_slope = *kt_slope as f32,
-                        ThrustLoss::ThrusterInteraction { pairs: ps } => {
-                            c.losses.interaction = 1.0;
-                            for p in ps.iter().filter(|p| p.downstream == i) {
-                                c.pairs[i * PAIRS_PER_THRUSTER + pairs] = Pair {
-                                    upstream: p.upstream as f32,
-                                    bearing: p.bearing as f32,
-                                    axial_factor: p.axial_factor as f32,
-                                    pad: 0.0,
-                                };
-                                pairs += 1;
-                            }
-                        }
-                    }
-                }
-                c.thrusters[i] = ThrusterParams {
-                    x: t.x as f32,
-                    y: t.y as f32,
-                    bollard_k: t.bollard_k as f32,
-                    max_thrust: t.max_thrust as f32,
-                    rpm_time_constant: t.rpm_time_constant as f32,
-                    azimuth_rate: t.azimuth_rate as f32,
-                    zones: zones.len() as f32,
-                    pairs: pairs as f32,
-                    diameter: t.diameter as f32,
-                    ..Default::default()
-                };
-            }
-        }
+        Holding::Dp(dp) => pack_dp(&mut c, vessel, dp, start, dt),
     }
     c
+}
+
+/// The DP part of a condition: sensor, gains, observer matrices, keep-out zones, losses and
+/// interaction pairs per downstream thruster, and the thrusters.
+fn pack_dp(c: &mut GpuCondition, vessel: &Vessel, dp: &crate::model::DpSystem, start: &Start, dt: f64) {
+    c.holding.dp = 1;
+    c.sensor.heading_offset = dp.heading_offset as f32;
+    c.sensor.delay_steps = crate::model::sim::delay_steps(dp.control_delay, dt) as f32;
+    c.holding.wind_feedforward = dp.wind_feedforward as u32;
+    c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
+    c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
+    c.gain_d = v4([dp.gains.d[0], dp.gains.d[1], dp.gains.d[2], 0.0]);
+    c.gain_i = v4([dp.gains.i[0], dp.gains.i[1], dp.gains.i[2], 0.0]);
+    let filters = start.filters.as_ref().expect("DP start has filters");
+    for (a, f) in filters.iter().enumerate() {
+        let (phi, gamma, gain) = f.matrices();
+        for i in 0..5 {
+            for j in 0..5 {
+                set_flat(&mut c.obs_phi, a * 25 + i * 5 + j, phi[i][j]);
+            }
+            set_flat(&mut c.obs_gamma, a * 5 + i, gamma[i]);
+            set_flat(&mut c.obs_gain, a * 5 + i, gain[i]);
+        }
+    }
+    for (i, t) in vessel.thrusters.iter().enumerate() {
+        let zones: Vec<_> = dp.allocator.keepouts().iter().filter(|k| k.thruster == i).collect();
+        for (k, z) in zones.iter().enumerate() {
+            c.zones[i * ZONES_PER_THRUSTER + k] = Zone {
+                centre: z.centre as f32,
+                half_width: z.half_width as f32,
+                ..Default::default()
+            };
+        }
+        let mut pairs = 0;
+        for loss in &dp.losses {
+            match loss {
+                ThrustLoss::UniformEfficiency { efficiency } => c.losses.uniform_efficiency = *efficiency as f32,
+                ThrustLoss::ThrusterHull { efficiency } => c.losses.hull_efficiency = *efficiency as f32,
+                ThrustLoss::Inflow { kt_slope } => c.losses.inflow_kt_slope = *kt_slope as f32,
+                ThrustLoss::ThrusterInteraction { pairs: ps } => {
+                    c.losses.interaction = 1.0;
+                    for p in ps.iter().filter(|p| p.downstream == i) {
+                        c.pairs[i * PAIRS_PER_THRUSTER + pairs] = Pair {
+                            upstream: p.upstream as f32,
+                            bearing: p.bearing as f32,
+                            axial_factor: p.axial_factor as f32,
+                            pad: 0.0,
+                        };
+                        pairs += 1;
+                    }
+                }
+            }
+        }
+        c.thrusters[i] = ThrusterParams {
+            x: t.x as f32,
+            y: t.y as f32,
+            bollard_k: t.bollard_k as f32,
+            max_thrust: t.max_thrust as f32,
+            rpm_time_constant: t.rpm_time_constant as f32,
+            azimuth_rate: t.azimuth_rate as f32,
+            zones: zones.len() as f32,
+            pairs: pairs as f32,
+            diameter: t.diameter as f32,
+            ..Default::default()
+        };
+    }
 }
 
 /// The initial state of one realisation.

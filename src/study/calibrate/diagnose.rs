@@ -539,215 +539,20 @@ pub fn diagnose(
         let start = ev.run(&fixed, &idx)?;
         ev.freeze(&idx, &start);
         let (s0, _) = start.sum_z2(|_| true);
-        gap_before_by_stage.insert(stage_name(stage).to_string(), start.sum_z2(|_| true).0 / n as f64);
+        gap_before_by_stage.insert(stage_name(stage).to_string(), s0 / n as f64);
+        let st = StageFit {
+            ev: &ev,
+            stage,
+            idx: idx.clone(),
+            opts,
+        };
         let mut current = s0;
         let mut fits: Vec<Fit> = Vec::new();
-        let mut signatures: Vec<(String, Vec<f64>)> = Vec::new();
         if significant(s0, n) {
-            for c in candidates(stage) {
-                ev.progress.message(&format!(
-                    "{} stage: fitting {} ({} evaluations so far)",
-                    stage_name(stage),
-                    c.label(),
-                    ev.evaluations.get()
-                ));
-                let (x, s) = fit_values(&ev, &c, &fixed, &idx, opts)?;
-                let k = c.free.len();
-                let gain = qaicc_gain(s0, 0, s, k, n);
-                let app = applied(&c, &x, &fixed).pop().unwrap();
-                let fitted = ev.run(&applied(&c, &x, &fixed), &idx)?;
-                signatures.push((
-                    c.label(),
-                    fitted
-                        .items
-                        .iter()
-                        .zip(&start.items)
-                        .map(|(a, b)| (a.simulated - b.simulated) / a.u)
-                        .collect(),
-                ));
-                fits.push(Fit {
-                    candidate: c.label(),
-                    stage,
-                    applied: app,
-                    chi2_before: s0,
-                    chi2_after: s,
-                    items: n,
-                    k,
-                    aicc_gain: gain,
-                    interval: Default::default(),
-                    loho_improved: 0,
-                    loho_tried: 0,
-                    supported: false,
-                });
-            }
-            // Best first; near-ties keep the library's order, so of two effects with
-            // the same signature the first listed is named (and the pair flagged confounded).
-            fits.sort_by(|a, b| {
-                if near_tie(a.aicc_gain, b.aicc_gain) {
-                    std::cmp::Ordering::Equal
-                } else {
-                    b.aicc_gain.total_cmp(&a.aicc_gain)
-                }
-            });
-            // Confounding among the candidates that help.
-            for i in 0..signatures.len() {
-                for j in i + 1..signatures.len() {
-                    let (a, b) = (&signatures[i].1, &signatures[j].1);
-                    let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-                    let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
-                    let nb = b.iter().map(|x| x * x).sum::<f64>().sqrt();
-                    let helps = |l: &str| {
-                        fits.iter()
-                            .any(|f| f.candidate == l && f.aicc_gain > opts.min_aicc_gain)
-                    };
-                    if na > 1.0
-                        && nb > 1.0
-                        && (dot / (na * nb)).abs() > 0.95
-                        && helps(&signatures[i].0)
-                        && helps(&signatures[j].0)
-                    {
-                        confounded.push((signatures[i].0.clone(), signatures[j].0.clone(), dot / (na * nb)));
-                    }
-                }
-            }
-            // Greedy: the best supported candidate, then at most one more refitted on top of it.
-            // A candidate that fails the leave-one-heading-out check is listed as partial and
-            // the next one is tried.
-            let cands = candidates(stage);
-            for round in 0..2 {
-                let mut pool: Vec<(usize, Vec<f64>, f64, f64)> = Vec::new();
-                let k_before = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>();
-                for (ci, c) in cands.iter().enumerate() {
-                    // One variant per effect (e.g. not drift_scale(value) on top of drift_scale(surge,sway)).
-                    if chosen.iter().any(|f| f.applied.name == c.effect.name) {
-                        continue;
-                    }
-                    let (x, s) = if round == 0 {
-                        let f = fits.iter().find(|f| f.candidate == c.label()).unwrap();
-                        (
-                            c.free.iter().map(|p| f.applied.parameters[*p]).collect::<Vec<_>>(),
-                            f.chi2_after,
-                        )
-                    } else {
-                        if !fits
-                            .iter()
-                            .any(|f| f.candidate == c.label() && f.aicc_gain > opts.min_aicc_gain)
-                        {
-                            continue;
-                        }
-                        ev.progress
-                            .message(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
-                        fit_values(&ev, c, &fixed, &idx, opts)?
-                    };
-                    let gain = qaicc_gain(current, k_before, s, k_before + c.free.len(), n);
-                    if gain > opts.min_aicc_gain {
-                        pool.push((ci, x, s, gain));
-                    }
-                }
-                // Best first; near-ties keep the library order.
-                pool.sort_by(|a, b| {
-                    if near_tie(a.3, b.3) {
-                        a.0.cmp(&b.0)
-                    } else {
-                        b.3.total_cmp(&a.3)
-                    }
-                });
-                let mut picked = false;
-                for (ci, x, s, gain) in pool {
-                    let c = &cands[ci];
-                    let mut fit = fits.iter().find(|f| f.candidate == c.label()).unwrap().clone();
-                    fit.applied = applied(c, &x, &fixed).pop().unwrap();
-                    fit.chi2_before = current;
-                    fit.chi2_after = s;
-                    fit.aicc_gain = gain;
-                    // Leave one heading out: fit without it, check its own gap falls.
-                    let headings: Vec<String> = {
-                        let mut h: Vec<String> = idx.iter().map(|&i| items[i].wave_heading.clone()).collect();
-                        h.sort();
-                        h.dedup();
-                        h
-                    };
-                    if headings.len() > 1 {
-                        for h in &headings {
-                            let train: Vec<usize> =
-                                idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
-                            let test: Vec<usize> =
-                                idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
-                            ev.progress.message(&format!(
-                                "{} stage: leave out {h} for {}",
-                                stage_name(stage),
-                                c.label()
-                            ));
-                            let (xh, _) = fit_values(
-                                &ev,
-                                c,
-                                &fixed,
-                                &train,
-                                &Options {
-                                    refine: opts.refine / 2,
-                                    ..opts.clone()
-                                },
-                            )?;
-                            let before_h = ev.run(&fixed, &test)?.sum_z2(|_| true).0;
-                            let after_h = ev.run(&applied(c, &xh, &fixed), &test)?.sum_z2(|_| true).0;
-                            fit.loho_tried += 1;
-                            if after_h < before_h {
-                                fit.loho_improved += 1;
-                            }
-                        }
-                    }
-                    fit.supported = fit.loho_tried == 0 || 2 * fit.loho_improved >= fit.loho_tried;
-                    if !fit.supported {
-                        partial.push(format!(
-                            "{} lowers the {} gap but fails the leave-one-heading-out check ({} of {} headings improved)",
-                            fit.candidate,
-                            stage_name(stage),
-                            fit.loho_improved,
-                            fit.loho_tried
-                        ));
-                        continue;
-                    }
-                    ev.progress
-                        .message(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
-                    for (p, iv) in c.free.iter().zip(sandwich_intervals(&ev, c, &fixed, &idx, &x, s)?) {
-                        fit.interval.insert(p.to_string(), iv);
-                    }
-                    // An effect whose every interval holds its no-effect value is not told
-                    // apart from its absence: never a name without support.
-                    let distinct = c.free.iter().any(|p| {
-                        let neutral = c
-                            .effect
-                            .params
-                            .iter()
-                            .find(|q| q.name == *p)
-                            .map_or(f64::NAN, |q| q.neutral);
-                        let [lo, hi] = fit.interval[*p];
-                        !(lo <= neutral && neutral <= hi)
-                    });
-                    if !distinct {
-                        fit.supported = false;
-                        partial.push(format!(
-                            "{} lowers the {} gap but its 95% interval holds the no-effect value ({})",
-                            fit.candidate,
-                            stage_name(stage),
-                            fit.interval
-                                .iter()
-                                .map(|(k, [a, b])| format!("{k} {a:.3} to {b:.3}"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ));
-                        continue;
-                    }
-                    current = s;
-                    fixed.push(fit.applied.clone());
-                    chosen.push(fit);
-                    picked = true;
-                    break;
-                }
-                if !picked {
-                    break;
-                }
-            }
+            let (ranked, signatures) = st.rank(&fixed, &start, s0)?;
+            fits = ranked;
+            confounded.extend(confounded_pairs(&fits, &signatures, opts));
+            st.greedy(&fits, &mut fixed, &mut chosen, &mut current, &mut partial)?;
         }
         let end = ev.run(&fixed, &idx)?;
         let (s_end, _) = end.sum_z2(|_| true);
@@ -794,6 +599,278 @@ pub fn diagnose(
         before,
         after,
     })
+}
+
+/// One stage of the diagnosis: its items, the effects already fixed and the options.
+struct StageFit<'e, 'a> {
+    ev: &'e Evaluator<'a>,
+    stage: Stage,
+    idx: Vec<usize>,
+    opts: &'e Options,
+}
+
+impl StageFit<'_, '_> {
+    /// Fit every candidate of the stage alone on top of `fixed`, from the stage's start
+    /// (`start`, sum z^2 `s0`): the ranking, best first (near-ties keep the library's order), and
+    /// each fit's signature (its change per item in units of u) for the confounding check.
+    fn rank(
+        &self,
+        fixed: &[Applied],
+        start: &Comparison,
+        s0: f64,
+    ) -> Result<(Vec<Fit>, Vec<(String, Vec<f64>)>), CompareError> {
+        let (ev, stage, idx, opts, n) = (self.ev, self.stage, &self.idx, self.opts, self.idx.len());
+        let mut fits: Vec<Fit> = Vec::new();
+        let mut signatures: Vec<(String, Vec<f64>)> = Vec::new();
+        for c in candidates(stage) {
+            ev.progress.message(&format!(
+                "{} stage: fitting {} ({} evaluations so far)",
+                stage_name(stage),
+                c.label(),
+                ev.evaluations.get()
+            ));
+            let (x, s) = fit_values(ev, &c, fixed, &idx, opts)?;
+            let k = c.free.len();
+            let gain = qaicc_gain(s0, 0, s, k, n);
+            let app = applied(&c, &x, fixed).pop().unwrap();
+            let fitted = ev.run(&applied(&c, &x, fixed), &idx)?;
+            signatures.push((
+                c.label(),
+                fitted
+                    .items
+                    .iter()
+                    .zip(&start.items)
+                    .map(|(a, b)| (a.simulated - b.simulated) / a.u)
+                    .collect(),
+            ));
+            fits.push(Fit {
+                candidate: c.label(),
+                stage,
+                applied: app,
+                chi2_before: s0,
+                chi2_after: s,
+                items: n,
+                k,
+                aicc_gain: gain,
+                interval: Default::default(),
+                loho_improved: 0,
+                loho_tried: 0,
+                supported: false,
+            });
+        }
+        // Best first; near-ties keep the library's order, so of two effects with
+        // the same signature the first listed is named (and the pair flagged confounded).
+        fits.sort_by(|a, b| {
+            if near_tie(a.aicc_gain, b.aicc_gain) {
+                std::cmp::Ordering::Equal
+            } else {
+                b.aicc_gain.total_cmp(&a.aicc_gain)
+            }
+        });
+        Ok((fits, signatures))
+    }
+
+    /// Leave one heading out: refit without each heading and count the headings whose own gap
+    /// falls; recorded in `fit`.
+    fn leave_one_heading_out(&self, c: &Candidate, fixed: &[Applied], fit: &mut Fit) -> Result<(), CompareError> {
+        let (ev, stage, idx, opts, items) = (self.ev, self.stage, &self.idx, self.opts, self.ev.items);
+        let headings: Vec<String> = {
+            let mut h: Vec<String> = idx.iter().map(|&i| items[i].wave_heading.clone()).collect();
+            h.sort();
+            h.dedup();
+            h
+        };
+        if headings.len() > 1 {
+            for h in &headings {
+                let train: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading != h).collect();
+                let test: Vec<usize> = idx.iter().copied().filter(|&i| &items[i].wave_heading == h).collect();
+                ev.progress
+                    .message(&format!("{} stage: leave out {h} for {}", stage_name(stage), c.label()));
+                let (xh, _) = fit_values(
+                    ev,
+                    c,
+                    fixed,
+                    &train,
+                    &Options {
+                        refine: opts.refine / 2,
+                        ..opts.clone()
+                    },
+                )?;
+                let before_h = ev.run(fixed, &test)?.sum_z2(|_| true).0;
+                let after_h = ev.run(&applied(c, &xh, fixed), &test)?.sum_z2(|_| true).0;
+                fit.loho_tried += 1;
+                if after_h < before_h {
+                    fit.loho_improved += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The intervals of a supported fit (sandwich), and whether the effect is told apart from its
+    /// absence: some interval excludes its no-effect value. A fit that is not is listed in
+    /// `partial` and loses its support.
+    fn distinct(
+        &self,
+        c: &Candidate,
+        fixed: &[Applied],
+        x: &[f64],
+        s: f64,
+        fit: &mut Fit,
+        partial: &mut Vec<String>,
+    ) -> Result<bool, CompareError> {
+        let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
+        ev.progress
+            .message(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
+        for (p, iv) in c.free.iter().zip(sandwich_intervals(ev, c, fixed, idx, x, s)?) {
+            fit.interval.insert(p.to_string(), iv);
+        }
+        // An effect whose every interval holds its no-effect value is not told
+        // apart from its absence: never a name without support.
+        let distinct = c.free.iter().any(|p| {
+            let neutral = c
+                .effect
+                .params
+                .iter()
+                .find(|q| q.name == *p)
+                .map_or(f64::NAN, |q| q.neutral);
+            let [lo, hi] = fit.interval[*p];
+            !(lo <= neutral && neutral <= hi)
+        });
+        if !distinct {
+            fit.supported = false;
+            partial.push(format!(
+                "{} lowers the {} gap but its 95% interval holds the no-effect value ({})",
+                fit.candidate,
+                stage_name(stage),
+                fit.interval
+                    .iter()
+                    .map(|(k, [a, b])| format!("{k} {a:.3} to {b:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            return Ok(false);
+        }
+        Ok(true)
+    }
+
+    /// Greedy: the best supported candidate of the ranking `fits`, then at most one more
+    /// refitted on top of it. A candidate that fails the leave-one-heading-out check, or whose
+    /// intervals hold its no-effect value, is listed in `partial` and the next one is tried. The
+    /// named fits go to `chosen` and their effects to `fixed`; `current` is the stage's sum z^2.
+    fn greedy(
+        &self,
+        fits: &[Fit],
+        fixed: &mut Vec<Applied>,
+        chosen: &mut Vec<Fit>,
+        current: &mut f64,
+        partial: &mut Vec<String>,
+    ) -> Result<(), CompareError> {
+        let (ev, stage, idx, opts, n) = (self.ev, self.stage, &self.idx, self.opts, self.idx.len());
+        // Greedy: the best supported candidate, then at most one more refitted on top of it.
+        // A candidate that fails the leave-one-heading-out check is listed as partial and
+        // the next one is tried.
+        let cands = candidates(stage);
+        for round in 0..2 {
+            let mut pool: Vec<(usize, Vec<f64>, f64, f64)> = Vec::new();
+            let k_before = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum::<usize>();
+            for (ci, c) in cands.iter().enumerate() {
+                // One variant per effect (e.g. not drift_scale(value) on top of drift_scale(surge,sway)).
+                if chosen.iter().any(|f| f.applied.name == c.effect.name) {
+                    continue;
+                }
+                let (x, s) = if round == 0 {
+                    let f = fits.iter().find(|f| f.candidate == c.label()).unwrap();
+                    (
+                        c.free.iter().map(|p| f.applied.parameters[*p]).collect::<Vec<_>>(),
+                        f.chi2_after,
+                    )
+                } else {
+                    if !fits
+                        .iter()
+                        .any(|f| f.candidate == c.label() && f.aicc_gain > opts.min_aicc_gain)
+                    {
+                        continue;
+                    }
+                    ev.progress
+                        .message(&format!("{} stage: refitting {} on top", stage_name(stage), c.label()));
+                    fit_values(ev, c, fixed, idx, opts)?
+                };
+                let gain = qaicc_gain(*current, k_before, s, k_before + c.free.len(), n);
+                if gain > opts.min_aicc_gain {
+                    pool.push((ci, x, s, gain));
+                }
+            }
+            // Best first; near-ties keep the library order.
+            pool.sort_by(|a, b| {
+                if near_tie(a.3, b.3) {
+                    a.0.cmp(&b.0)
+                } else {
+                    b.3.total_cmp(&a.3)
+                }
+            });
+            let mut picked = false;
+            for (ci, x, s, gain) in pool {
+                let c = &cands[ci];
+                let mut fit = fits.iter().find(|f| f.candidate == c.label()).unwrap().clone();
+                fit.applied = applied(c, &x, fixed).pop().unwrap();
+                fit.chi2_before = *current;
+                fit.chi2_after = s;
+                fit.aicc_gain = gain;
+                self.leave_one_heading_out(c, fixed, &mut fit)?;
+                fit.supported = fit.loho_tried == 0 || 2 * fit.loho_improved >= fit.loho_tried;
+                if !fit.supported {
+                    partial.push(format!(
+                        "{} lowers the {} gap but fails the leave-one-heading-out check ({} of {} headings improved)",
+                        fit.candidate,
+                        stage_name(stage),
+                        fit.loho_improved,
+                        fit.loho_tried
+                    ));
+                    continue;
+                }
+                if !self.distinct(c, fixed, &x, s, &mut fit, partial)? {
+                    continue;
+                }
+                *current = s;
+                fixed.push(fit.applied.clone());
+                chosen.push(fit);
+                picked = true;
+                break;
+            }
+            if !picked {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Pairs of candidates that help and change the items alike (|cos| > 0.95 of their
+/// signatures): the data cannot tell them apart.
+fn confounded_pairs(fits: &[Fit], signatures: &[(String, Vec<f64>)], opts: &Options) -> Vec<(String, String, f64)> {
+    let mut confounded = Vec::new();
+    for i in 0..signatures.len() {
+        for j in i + 1..signatures.len() {
+            let (a, b) = (&signatures[i].1, &signatures[j].1);
+            let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+            let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let nb = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let helps = |l: &str| {
+                fits.iter()
+                    .any(|f| f.candidate == l && f.aicc_gain > opts.min_aicc_gain)
+            };
+            if na > 1.0
+                && nb > 1.0
+                && (dot / (na * nb)).abs() > 0.95
+                && helps(&signatures[i].0)
+                && helps(&signatures[j].0)
+            {
+                confounded.push((signatures[i].0.clone(), signatures[j].0.clone(), dot / (na * nb)));
+            }
+        }
+    }
+    confounded
 }
 
 /// `diagnosis.md`: the verdict, the ranking table and the gap per stage.
