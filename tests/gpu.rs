@@ -10,7 +10,7 @@ mod common;
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::backend::gpu::layout;
 use dpmc::backend::gpu::layout::{GpuCondition, GpuGlobals, GpuState};
-use dpmc::backend::gpu::{self, AdapterChoice, GpuContext};
+use dpmc::backend::gpu::{self, GpuContext};
 use dpmc::backend::Backend;
 use dpmc::outcome::{columns_for, Outcome, Quantity};
 
@@ -253,30 +253,7 @@ fn accumulator_slots_match_their_names() {
 
 /// A device, or None with a clear message (a failure under CI, where lavapipe is installed).
 fn context() -> Option<GpuContext> {
-    let choice = match std::env::var("DPMC_ADAPTER") {
-        Ok(name) => AdapterChoice::Named(name),
-        Err(_) => {
-            let any_hw = gpu::adapters().iter().any(|a| gpu::is_hardware(&a.get_info()));
-            if any_hw {
-                AdapterChoice::Hardware
-            } else {
-                AdapterChoice::Named(String::new())
-            }
-        }
-    };
-    match GpuContext::new(&choice) {
-        Ok(c) => {
-            eprintln!("GPU tests on {}", c.describe());
-            Some(c)
-        }
-        Err(e) => {
-            if std::env::var_os("DPMC_CI").is_some() {
-                panic!("DPMC_CI is set but no wgpu adapter is usable: {e:#}");
-            }
-            eprintln!("SKIPPED (no wgpu adapter: {e:#}); install mesa-vulkan-drivers to run the GPU tests");
-            None
-        }
-    }
+    common::gpu_context()
 }
 
 #[test]
@@ -391,54 +368,6 @@ fn gpu_matches_cpu_over_a_full_length_record() {
     for (a, b) in cpu.iter().zip(&gpu) {
         compare(a, b, c.max_thrusters(), 30.0, 0.5);
     }
-}
-
-/// The analytic cases on the GPU: a steady current offset F / K (mooring) and F / P (DP), and the
-/// statistics of a free decay against the closed-form damped oscillation.
-#[test]
-fn analytic_cases_on_the_gpu() {
-    let Some(ctx) = context() else { return };
-    let (c, f) = common::steady_current_case();
-    let (out, _, _) = ctx.run_timed(&c, &c.realisations(1).unwrap()).unwrap();
-    for (o, k) in out.iter().zip(common::SWAY_STIFFNESS) {
-        assert!(
-            (o.mean_position[1] / (f / k) - 1.0).abs() < 0.01,
-            "offset {} vs {}",
-            o.mean_position[1],
-            f / k
-        );
-    }
-
-    let body = format!(
-        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
-        common::header(1, 0.01, 60.0, 0.0)
-    );
-    let mut c = common::campaign(&body).scenario;
-    c.settings.initial_offset = Some([0.1, 0.0, 0.0]);
-    let (out, _, _) = ctx.run_timed(&c, &c.realisations(1).unwrap()).unwrap();
-    let (m, d, k) = (c.vessels[0].mass_matrix()[0][0], c.vessels[0].linear_damping[0], 541.0);
-    let (wn, zeta) = ((k / m).sqrt(), d / (2.0 * (k * m).sqrt()));
-    let wd = wn * (1.0 - zeta * zeta).sqrt();
-    let n = (60.0f64 / 0.01).round() as usize;
-    let x: Vec<f64> = (0..n)
-        .map(|i| {
-            let t = i as f64 * 0.01;
-            0.1 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
-        })
-        .collect();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
-    let o = &out[0];
-    assert!(
-        (o.mean_position[0] - mean).abs() < 0.01 * 0.1,
-        "mean {} vs {mean}",
-        o.mean_position[0]
-    );
-    assert!(
-        (o.sd_position_xy[0] / sd - 1.0).abs() < 0.01,
-        "sd {} vs {sd}",
-        o.sd_position_xy[0]
-    );
 }
 
 /// One GPU batch holding cases of two vessels (the second with a different mass, damping and

@@ -64,30 +64,6 @@ fn mooring_decay_period_and_rate() {
     );
 }
 
-/// A steady beam current on a mooring gives offset F / K; on DP without integral action, F / P.
-/// F is the cross-flow drag 0.5 rho T C_D L V^2 plus the linear damping D V on the relative
-/// velocity, computed here from the vessel file's numbers.
-#[test]
-fn steady_current_offset_is_force_over_stiffness() {
-    let (c, f) = common::steady_current_case();
-    for (i, stiffness) in common::SWAY_STIFFNESS.into_iter().enumerate() {
-        let o = simulate(&c.vessels[0], &c.cases[i].condition, &c.settings, 0, None);
-        let expect = f / stiffness;
-        let y = o.mean_position[1];
-        assert!(
-            (y / expect - 1.0).abs() < 0.01,
-            "{}: offset {y:.5} m vs F/K {expect:.5} m",
-            c.cases[i].labels.method
-        );
-        // And the stationkeeping force reports the environmental load, F.
-        assert!(
-            (o.mean_force[1] / f - 1.0).abs() < 0.01,
-            "force {} vs {f}",
-            o.mean_force[1]
-        );
-    }
-}
-
 fn sea_case(cap: Option<usize>, duration: f64) -> dpmc::scenario::Scenario {
     let cap = cap.map_or(String::new(), |n| format!("components = {n}\n"));
     let body = format!(

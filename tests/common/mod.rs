@@ -166,3 +166,32 @@ pub fn capability_plan(c: &Campaign, spec: dpmc::scenario::plan::CapabilitySpec)
         sources: c.sources(),
     }
 }
+
+/// A device, or None with a clear message (a failure under CI, where lavapipe is installed).
+pub fn gpu_context() -> Option<dpmc::backend::gpu::GpuContext> {
+    use dpmc::backend::gpu::{self, AdapterChoice, GpuContext};
+    let choice = match std::env::var("DPMC_ADAPTER") {
+        Ok(name) => AdapterChoice::Named(name),
+        Err(_) => {
+            let any_hw = gpu::adapters().iter().any(|a| gpu::is_hardware(&a.get_info()));
+            if any_hw {
+                AdapterChoice::Hardware
+            } else {
+                AdapterChoice::Named(String::new())
+            }
+        }
+    };
+    match GpuContext::new(&choice) {
+        Ok(c) => {
+            eprintln!("GPU tests on {}", c.describe());
+            Some(c)
+        }
+        Err(e) => {
+            if std::env::var_os("DPMC_CI").is_some() {
+                panic!("DPMC_CI is set but no wgpu adapter is usable: {e:#}");
+            }
+            eprintln!("SKIPPED (no wgpu adapter: {e:#}); install mesa-vulkan-drivers to run the GPU tests");
+            None
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! One backend test suite: each analytic case is written once, as a function of `&dyn Backend`,
+//! and run on every backend there is: the CPU reference always, and the GPU path on a wgpu
+//! adapter (lavapipe in CI, where a missing adapter fails the suite; elsewhere the GPU half is
+//! skipped with the reason). A new physical term adds one case here.
+
+mod common;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::backend::gpu::GpuBackend;
+use dpmc::backend::Backend;
+use dpmc::model::Holding;
+use dpmc::outcome::Outcome;
+use dpmc::scenario::Scenario;
+
+/// Every backend to run the suite on, by name.
+fn backends() -> Vec<(&'static str, Box<dyn Backend>)> {
+    let mut out: Vec<(&'static str, Box<dyn Backend>)> = vec![("cpu", Box::new(CpuBackend::new(2).unwrap()))];
+    if let Some(ctx) = common::gpu_context() {
+        out.push(("gpu", Box::new(GpuBackend::new(ctx))));
+    }
+    out
+}
+
+/// One realisation (wave seed 0) of every case of `s`.
+fn run(b: &dyn Backend, s: &Scenario) -> Vec<Outcome> {
+    b.run(s, &s.realisations(1).unwrap(), &|_| {}).unwrap()
+}
+
+/// Run `case` on every backend, naming the backend when it fails.
+fn on_every_backend(case: fn(&dyn Backend) -> Result<(), String>) {
+    for (name, b) in backends() {
+        if let Err(e) = case(b.as_ref()) {
+            panic!("{name} ({}): {e}", b.describe());
+        }
+    }
+}
+
+fn near(what: &str, got: f64, want: f64, rel: f64) -> Result<(), String> {
+    if (got / want - 1.0).abs() < rel {
+        Ok(())
+    } else {
+        Err(format!("{what}: {got} against {want} (tolerance {rel})"))
+    }
+}
+
+/// A steady beam current on a mooring gives offset F / K; on DP without integral action, F / P.
+/// F is the cross-flow drag 0.5 rho T C_D L V^2 computed here from the vessel file's numbers (the
+/// linear LF damping acts on the motion over ground), and the stationkeeping force reports it.
+fn steady_current_offset(b: &dyn Backend) -> Result<(), String> {
+    let (c, f) = common::steady_current_case();
+    for ((o, k), case) in run(b, &c).iter().zip(common::SWAY_STIFFNESS).zip(&c.cases) {
+        let m = &case.labels.method;
+        near(&format!("{m} offset"), o.mean_position[1], f / k, 0.01)?;
+        near(&format!("{m} force"), o.mean_force[1], f, 0.01)?;
+    }
+    Ok(())
+}
+
+#[test]
+fn a_steady_current_offset_is_force_over_stiffness() {
+    on_every_backend(steady_current_offset);
+}
+
+/// A moored body released from 0.1 m in calm water: x(t) = x0 e^{-zeta wn t} (cos wd t + zeta
+/// wn / wd sin wd t), with M = m + A11, K the mooring stiffness and D the linear damping; the
+/// record's mean and SD of surge are those of this closed form (1%).
+fn mooring_decay(b: &dyn Backend) -> Result<(), String> {
+    let (dt, duration, x0) = (0.01, 60.0, 0.1);
+    let body = format!(
+        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"calm\"\n",
+        common::header(1, dt, duration, 0.0)
+    );
+    let mut c = common::campaign(&body).scenario;
+    c.settings.initial_offset = Some([x0, 0.0, 0.0]);
+    let Holding::Mooring { stiffness } = c.cases[0].condition.holding else {
+        return Err("not a mooring".into());
+    };
+    let (m, d, k) = (
+        c.vessels[0].mass_matrix()[0][0],
+        c.vessels[0].linear_damping[0],
+        stiffness[0],
+    );
+    let (wn, zeta) = ((k / m).sqrt(), d / (2.0 * (k * m).sqrt()));
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let n = (duration / dt).round() as usize;
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 * dt;
+            x0 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let o = &run(b, &c)[0];
+    if (o.mean_position[0] - mean).abs() >= 0.01 * x0 {
+        return Err(format!("mean surge {} against {mean}", o.mean_position[0]));
+    }
+    near("surge SD", o.sd_position_xy[0], sd, 0.01)
+}
+
+#[test]
+fn a_released_mooring_decays_as_the_damped_oscillator() {
+    on_every_backend(mooring_decay);
+}
+
+/// A steady load held by DP with integral action: the vessel returns to its set point (offset
+/// below 2% of the P-only offset F / P), and the stationkeeping force is the load.
+fn integral_action_removes_the_offset(b: &dyn Backend) -> Result<(), String> {
+    let (mut c, f) = common::steady_current_case();
+    c.cases.retain(|k| k.labels.method == "dp");
+    for case in &mut c.cases {
+        if let Holding::Dp(dp) = &mut case.condition.holding {
+            // An integral time of 40 s on the sway and surge loops (model scale).
+            for k in 0..2 {
+                dp.gains.i[k] = dp.gains.p[k] / 40.0;
+            }
+        }
+    }
+    c.settings.warmup *= 2.0;
+    let o = &run(b, &c)[0];
+    let p_only = f / common::SWAY_STIFFNESS[1];
+    if o.mean_position[1].abs() >= 0.02 * p_only.abs() {
+        return Err(format!(
+            "offset {} with integral action; F / P = {p_only}",
+            o.mean_position[1]
+        ));
+    }
+    near("force", o.mean_force[1], f, 0.01)
+}
+
+#[test]
+fn integral_action_holds_a_steady_load_at_the_set_point() {
+    on_every_backend(integral_action_removes_the_offset);
+}
+
+/// A uniform thrust efficiency eta changes nothing of the vessel's motion in a steady load but
+/// the command: commanded / delivered force = 1 / eta.
+fn thrust_efficiency_raises_the_command(b: &dyn Backend) -> Result<(), String> {
+    let (mut c, _) = common::steady_current_case();
+    c.cases.retain(|k| k.labels.method == "dp");
+    let eta = 0.8;
+    let lossy = c.with_thrust_efficiency(eta);
+    let o = &run(b, &lossy)[0];
+    near(
+        "commanded / delivered",
+        o.mean_force[1] / o.mean_delivered[1],
+        1.0 / eta,
+        0.01,
+    )
+}
+
+#[test]
+fn a_thrust_efficiency_raises_the_command_by_its_inverse() {
+    on_every_backend(thrust_efficiency_raises_the_command);
+}
