@@ -16,118 +16,379 @@ pub const WIND_TABLE: usize = 37;
 
 type V4 = [f32; 4];
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuGlobals {
-    pub steps_per_dispatch: u32,
-    pub total_steps: u32,
-    pub warm_steps: u32,
-    pub n_realisations: u32,
-    pub dt: f32,
-    /// Squared exceedance radius (m^2) for `time_outside_radius`.
-    pub exceedance_radius2: f32,
-    pub pad0: u32,
-    pub pad1: u32,
+/// The WGSL name of a field's type: `f32`, `u32`, `vec4<f32>` for `[f32; 4]`, `vec4<u32>` for
+/// `[u32; 4]`, `array<T, N>` for other arrays, and a struct's own name.
+pub trait Wgsl {
+    fn wgsl() -> String;
 }
 
-/// A struct of named f32 fields, mirrored by a WGSL struct of the same name and fields (units
-/// are documented there).
-macro_rules! named_f32s {
-    ($($(#[$m:meta])* $name:ident { $($field:ident),* })*) => {$(
-        $(#[$m])*
-        #[repr(C)]
-        #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-        pub struct $name { $(pub $field: f32),* }
-    )*};
+/// How an array of this element type is written in WGSL.
+pub trait WgslElement {
+    fn array_of(n: usize) -> String;
 }
 
-named_f32s! {
-    Body { mass, inertia_z, mp_x, mp_y }
-    WindGeometry { frontal_area, lateral_area, length_overall, lateral_centroid }
-    WindDrag { cd_transverse, cd_longitudinal_bow, cd_longitudinal_stern, delta }
-    WindCase { speed, direction, present, table_entries }
-    CurrentCase { speed, direction, present, pad }
-    HullDrag { rho, viscosity, length, draft, wetted_surface, form_factor, cross_flow_cd, pad }
-    ThrusterParams { x, y, bollard_k, max_thrust, rpm_time_constant, azimuth_rate, zones, pairs, diameter, pad0, pad1, pad2 }
-    Zone { centre, half_width, pad0, pad1 }
-    Pair { upstream, bearing, axial_factor, pad }
-    Losses { uniform_efficiency, hull_efficiency, interaction, inflow_kt_slope }
-    Air { rho, pad0, pad1, pad2 }
-    Sensor { heading_offset, delay_steps, pad1, pad2 }
+impl Wgsl for f32 {
+    fn wgsl() -> String {
+        "f32".into()
+    }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct HoldingCase {
-    /// 0 mooring, 1 DP.
-    pub dp: u32,
-    pub wind_feedforward: u32,
-    pub thrusters: u32,
-    /// 1: thrust x max(0, cos(azimuth error)) while slewing (`SlewPolicy::ReduceThrust`).
-    pub slew_reduce: u32,
+impl Wgsl for u32 {
+    fn wgsl() -> String {
+        "u32".into()
+    }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuCondition {
-    pub m_inv: [V4; 3],
-    pub added: [V4; 3],
-    pub body: Body,
-    /// Linear damping per axis.
-    pub damping: V4,
-    pub wind_geom: WindGeometry,
-    pub wind_cd: WindDrag,
-    pub wind: WindCase,
-    pub current: CurrentCase,
-    pub drag: HullDrag,
-    pub holding: HoldingCase,
-    /// Mooring stiffness or DP P gains, per axis; D and I gains.
-    pub stiffness: V4,
-    pub gain_d: V4,
-    pub gain_i: V4,
-    pub obs_phi: [V4; 19],
-    pub obs_gamma: [V4; 4],
-    pub obs_gain: [V4; 4],
-    pub thrusters: [ThrusterParams; MAX_THRUSTERS],
-    pub zones: [Zone; MAX_THRUSTERS * ZONES_PER_THRUSTER],
-    pub losses: Losses,
-    pub pairs: [Pair; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
-    pub wind_table: [V4; WIND_TABLE],
-    pub air: Air,
-    pub sensor: Sensor,
+impl WgslElement for f32 {
+    fn array_of(n: usize) -> String {
+        if n == 4 {
+            "vec4<f32>".into()
+        } else {
+            format!("array<f32, {n}>")
+        }
+    }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuState {
-    pub eta: V4,
-    pub nu: V4,
-    pub obs: [V4; 4],
-    pub integral: V4,
-    pub rps: [V4; 2],
-    pub azimuth: [V4; 2],
-    /// Per accumulated quantity (`slot::FORCE`...): sum, compensation, sum of squares,
-    /// compensation, of the value minus its shift.
-    pub acc: [V4; slot::QUANTITIES],
-    /// Per quantity, the value subtracted before accumulating (flat, 4 a slot).
-    pub shift: [V4; 3],
-    /// Running maxima, flat: `slot::MAX_FORCE`...
-    pub maxima: [V4; 2],
-    /// Per thruster i, flat: [2i] Kahan sum of commanded thrust / cap, [2i + 1] its compensation.
-    pub thruster_utilisation: [V4; 4],
-    /// Per thruster, flat: peak commanded thrust / cap over the record.
-    pub thruster_peak: [V4; 2],
-    pub rest: V4,
-    /// Steps done, case slot in `conditions`, recorded steps, recorded steps outside the
-    /// exceedance radius.
-    pub counters: [u32; 4],
-    /// x: per thruster bit i, the next exact reversal turns the negative way (as
-    /// `ThrusterState::reversal_negative`); y, z, w unused.
-    pub flags: [u32; 4],
-    /// Wave-drift damping, flat row-major [X, Y, N] x [u, v] (`Start::drift_damping`).
-    pub drift_damping: [V4; 2],
-    /// Ring buffer of the DP's measurements for a control delay (x, y, psi, -).
-    pub delay: [V4; MAX_DELAY_STEPS + 1],
+impl WgslElement for u32 {
+    fn array_of(n: usize) -> String {
+        if n == 4 {
+            "vec4<u32>".into()
+        } else {
+            format!("array<u32, {n}>")
+        }
+    }
+}
+
+impl<T: WgslElement, const N: usize> Wgsl for [T; N] {
+    fn wgsl() -> String {
+        T::array_of(N)
+    }
+}
+
+impl<T: WgslElement, const N: usize> WgslElement for [T; N] {
+    fn array_of(n: usize) -> String {
+        format!("array<{}, {n}>", <[T; N]>::wgsl())
+    }
+}
+
+/// A kernel struct's WGSL name: its Rust name, or the one after `as`.
+macro_rules! wgsl_name {
+    ($name:ident) => {
+        stringify!($name)
+    };
+    ($name:ident, $wgsl:ident) => {
+        stringify!($wgsl)
+    };
+}
+
+/// The kernel's structs, defined once: each is a `#[repr(C)]` bytemuck struct here and a WGSL
+/// struct of the same name, fields and field comments (units) in the header that
+/// [`wgsl_header`] generates and `gpu::sim_source` prepends to `shaders/sim.wgsl`. The naga
+/// tests check the generated layout's sizes and offsets against these structs.
+macro_rules! gpu_structs {
+    ($($(#[$m:meta])* pub struct $name:ident $(as $wgsl:ident)? { $($(#[doc = $doc:literal])* pub $field:ident: $ty:ty,)* })*) => {
+        $(
+            $(#[$m])*
+            #[repr(C)]
+            pub struct $name { $($(#[doc = $doc])* pub $field: $ty,)* }
+
+            impl Wgsl for $name {
+                fn wgsl() -> String {
+                    wgsl_name!($name $(, $wgsl)?).into()
+                }
+            }
+
+            impl WgslElement for $name {
+                fn array_of(n: usize) -> String {
+                    format!("array<{}, {n}>", wgsl_name!($name $(, $wgsl)?))
+                }
+            }
+        )*
+
+        /// The WGSL declarations of every kernel struct, in dependency order.
+        fn wgsl_structs() -> String {
+            let mut out = String::new();
+            $(
+                out += &format!("struct {} {{\n", wgsl_name!($name $(, $wgsl)?));
+                $(
+                    let doc: Vec<&str> = vec![$($doc.trim()),*];
+                    let decl = format!("    {}: {},", stringify!($field), <$ty as Wgsl>::wgsl());
+                    if doc.is_empty() {
+                        out += &format!("{decl}\n");
+                    } else {
+                        out += &format!("{decl:<36} // {}\n", doc.join(" "));
+                    }
+                )*
+                out += "}\n\n";
+            )*
+            out
+        }
+    };
+}
+
+gpu_structs! {
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuGlobals as Globals {
+        pub steps_per_dispatch: u32,
+        pub total_steps: u32,
+        pub warm_steps: u32,
+        pub n_realisations: u32,
+        /// time step (s)
+        pub dt: f32,
+        /// squared exceedance radius (m^2) for `time_outside_radius`
+        pub exceedance_radius2: f32,
+        pub pad0: u32,
+        pub pad1: u32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Body {
+        /// rigid-body mass (kg)
+        pub mass: f32,
+        /// yaw inertia about the CG (kg m^2)
+        pub inertia_z: f32,
+        /// measurement point relative to the CG (m)
+        pub mp_x: f32,
+        pub mp_y: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct WindGeometry {
+        /// A_F (m^2)
+        pub frontal_area: f32,
+        /// A_L (m^2)
+        pub lateral_area: f32,
+        /// L_oa (m)
+        pub length_overall: f32,
+        /// s_L (m)
+        pub lateral_centroid: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct WindDrag {
+        /// Blendermann CDt, CDl bow, CDl stern, delta (-)
+        pub cd_transverse: f32,
+        pub cd_longitudinal_bow: f32,
+        pub cd_longitudinal_stern: f32,
+        pub delta: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct WindCase {
+        /// mean speed (m/s)
+        pub speed: f32,
+        /// coming from (rad)
+        pub direction: f32,
+        /// 1: the case has wind
+        pub present: f32,
+        /// wind-table angles (0: Blendermann)
+        pub table_entries: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct CurrentCase {
+        /// (m/s)
+        pub speed: f32,
+        /// coming from (rad)
+        pub direction: f32,
+        /// 1: the case has current
+        pub present: f32,
+        pub pad: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct HullDrag {
+        /// water density (kg/m^3)
+        pub rho: f32,
+        /// kinematic viscosity (m^2/s)
+        pub viscosity: f32,
+        /// waterline length (m)
+        pub length: f32,
+        /// (m)
+        pub draft: f32,
+        /// (m^2)
+        pub wetted_surface: f32,
+        /// ITTC (1 + k) - 1
+        pub form_factor: f32,
+        /// cross-flow drag coefficient
+        pub cross_flow_cd: f32,
+        pub pad: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct HoldingCase {
+        /// 0 mooring, 1 DP
+        pub dp: u32,
+        pub wind_feedforward: u32,
+        /// number of thrusters
+        pub thrusters: u32,
+        /// 1: thrust x max(0, cos(azimuth error)) while slewing (`SlewPolicy::ReduceThrust`)
+        pub slew_reduce: u32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct ThrusterParams {
+        /// position relative to the CG (m)
+        pub x: f32,
+        pub y: f32,
+        /// T = k n^2 (N / rps^2)
+        pub bollard_k: f32,
+        /// cap (N)
+        pub max_thrust: f32,
+        /// (s)
+        pub rpm_time_constant: f32,
+        /// (rad/s)
+        pub azimuth_rate: f32,
+        /// keep-out zones of this thruster
+        pub zones: f32,
+        /// interaction pairs with this thruster downstream
+        pub pairs: f32,
+        /// propeller diameter D (m)
+        pub diameter: f32,
+        pub pad0: f32,
+        pub pad1: f32,
+        pub pad2: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Zone {
+        /// keep-out zone centre and half width (rad)
+        pub centre: f32,
+        pub half_width: f32,
+        pub pad0: f32,
+        pub pad1: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Pair {
+        /// index of the upstream thruster
+        pub upstream: f32,
+        /// bearing of this thruster from it (rad)
+        pub bearing: f32,
+        /// Dang & Laheij t on the race axis
+        pub axial_factor: f32,
+        pub pad: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Losses {
+        pub uniform_efficiency: f32,
+        pub hull_efficiency: f32,
+        /// 1: thruster-thruster interaction on
+        pub interaction: f32,
+        /// K_T ~ K_T0 (1 - kt_slope J); 0: no inflow loss
+        pub inflow_kt_slope: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Air {
+        /// air density (kg/m^3)
+        pub rho: f32,
+        pub pad0: f32,
+        pub pad1: f32,
+        pub pad2: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+    pub struct Sensor {
+        /// bias of the DP's heading sensor (rad)
+        pub heading_offset: f32,
+        /// measurement-to-thrust delay in steps (at most MAX_DELAY_STEPS)
+        pub delay_steps: f32,
+        pub pad1: f32,
+        pub pad2: f32,
+    }
+
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuCondition as Condition {
+        /// (M_RB + A)^-1 rows
+        pub m_inv: [V4; 3],
+        /// added mass rows
+        pub added: [V4; 3],
+        pub body: Body,
+        /// linear damping surge, sway, yaw
+        pub damping: V4,
+        pub wind_geom: WindGeometry,
+        pub wind_cd: WindDrag,
+        pub wind: WindCase,
+        pub current: CurrentCase,
+        pub drag: HullDrag,
+        pub holding: HoldingCase,
+        /// mooring K or DP P gains, per axis
+        pub stiffness: V4,
+        /// DP D and I gains, per axis
+        pub gain_d: V4,
+        pub gain_i: V4,
+        /// observer transition [axis][row][col] flat, 3 x 5 x 5
+        pub obs_phi: [V4; 19],
+        /// observer input and Kalman gain [axis][row] flat, 3 x 5
+        pub obs_gamma: [V4; 4],
+        pub obs_gain: [V4; 4],
+        pub thrusters: [ThrusterParams; MAX_THRUSTERS],
+        /// [thruster][k]
+        pub zones: [Zone; MAX_THRUSTERS * ZONES_PER_THRUSTER],
+        pub losses: Losses,
+        /// [downstream][k]
+        pub pairs: [Pair; MAX_THRUSTERS * PAIRS_PER_THRUSTER],
+        /// angle (rad), CX, CY, CN
+        pub wind_table: [V4; WIND_TABLE],
+        pub air: Air,
+        pub sensor: Sensor,
+    }
+
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuState as State {
+        /// CG position and heading (earth frame; m, m, rad)
+        pub eta: V4,
+        /// body velocities (m/s, m/s, rad/s)
+        pub nu: V4,
+        /// observer states [axis][state] flat, 3 x 5
+        pub obs: [V4; 4],
+        pub integral: V4,
+        pub rps: [V4; 2],
+        pub azimuth: [V4; 2],
+        /// per quantity Q_*: sum, compensation, sum of squares, compensation (of the value minus its shift)
+        pub acc: [V4; slot::QUANTITIES],
+        /// per quantity: value subtracted before accumulating (flat, 4 a slot)
+        pub shift: [V4; 3],
+        /// running maxima M_* (flat)
+        pub maxima: [V4; 2],
+        /// per thruster i, flat: [2i] Kahan sum of commanded thrust / cap, [2i + 1] its compensation
+        pub thruster_utilisation: [V4; 4],
+        /// per thruster, flat: peak commanded thrust / cap over the record
+        pub thruster_peak: [V4; 2],
+        /// rest position of the CG
+        pub rest: V4,
+        /// step, case slot in `conditions`, recorded steps, recorded steps outside the exceedance radius
+        pub counters: [u32; 4],
+        /// x: bit i set = thruster i's next exact reversal turns negative (ThrusterState::reversal_negative)
+        pub flags: [u32; 4],
+        /// wave-drift damping [X, Y, N] x [u, v], flat row-major (Start::drift_damping)
+        pub drift_damping: [V4; 2],
+        /// ring buffer of the DP's measurements for a control delay (x, y, psi, -)
+        pub delay: [V4; MAX_DELAY_STEPS + 1],
+    }
+}
+
+/// The WGSL header of the kernel, generated from this module: the array sizes, the accumulator
+/// and maximum slots (`outcome::slot`), and every kernel struct with its field comments.
+pub fn wgsl_header() -> String {
+    let mut out = String::from(
+        "// Generated by src/backend/gpu/layout.rs (wgsl_header): the kernel's constants and structs.\n\n",
+    );
+    for (name, value) in [
+        ("MAX_THRUSTERS", MAX_THRUSTERS),
+        ("ZONES_PER_THRUSTER", ZONES_PER_THRUSTER),
+        ("PAIRS_PER_THRUSTER", PAIRS_PER_THRUSTER),
+        ("MAX_DELAY_STEPS", MAX_DELAY_STEPS),
+    ]
+    .into_iter()
+    .chain(slot::WGSL_NAMES)
+    {
+        out += &format!("const {name}: u32 = {value}u;\n");
+    }
+    out += "\n";
+    out + &wgsl_structs()
 }
 
 /// The longest measurement-to-thrust delay the kernel holds, in steps.

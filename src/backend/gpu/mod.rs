@@ -22,13 +22,14 @@ use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 use layout::{GpuCondition, GpuGlobals, GpuState};
 
-/// WGSL sources, concatenated: the shared Philox first.
+/// WGSL sources, concatenated: the shared Philox first, then (for the simulation) the header
+/// generated from `layout`.
 pub const PHILOX_WGSL: &str = include_str!("../../../shaders/philox.wgsl");
 pub const SIM_WGSL: &str = include_str!("../../../shaders/sim.wgsl");
 pub const PHILOX_TEST_WGSL: &str = include_str!("../../../shaders/philox_test.wgsl");
 
 pub fn sim_source() -> String {
-    format!("{PHILOX_WGSL}\n{SIM_WGSL}")
+    format!("{PHILOX_WGSL}\n{}\n{SIM_WGSL}", layout::wgsl_header())
 }
 
 pub fn philox_test_source() -> String {
