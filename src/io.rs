@@ -2,7 +2,39 @@
 //! inputs, and atomic file writes (a crash never leaves a half-written output).
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// A file that could not be written (the OS error said once, in the message).
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {}: {cause}", .path.display())]
+pub struct WriteError {
+    pub path: PathBuf,
+    pub cause: std::io::Error,
+}
+
+/// A file that could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot read {}: {cause}", .path.display())]
+pub struct ReadError {
+    pub path: PathBuf,
+    pub cause: std::io::Error,
+}
+
+/// Read a file to text, naming it when that fails.
+pub fn read_text(path: &Path) -> Result<String, ReadError> {
+    std::fs::read_to_string(path).map_err(|cause| ReadError {
+        path: path.to_path_buf(),
+        cause,
+    })
+}
+
+/// Create a folder (and its parents), naming it when that fails.
+pub fn create_dir(path: &Path) -> Result<(), WriteError> {
+    std::fs::create_dir_all(path).map_err(|cause| WriteError {
+        path: path.to_path_buf(),
+        cause,
+    })
+}
 
 /// FNV-1a 64-bit: a stable fingerprint of what the results depend on.
 pub fn fingerprint(parts: &[&[u8]]) -> u64 {
@@ -16,15 +48,19 @@ pub fn fingerprint(parts: &[&[u8]]) -> u64 {
     h
 }
 
-/// Write a file atomically: to `<path>.tmp`, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// Write a file atomically: to `<path>.tmp`, fsync, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let tmp = path.with_extension("tmp");
-    {
+    let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-    }
-    std::fs::rename(tmp, path)
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|cause| WriteError {
+        path: path.to_path_buf(),
+        cause,
+    })
 }
 
 /// The fingerprint of one input's text.

@@ -15,6 +15,6 @@ fn main() -> ExitCode {
     }
     match cli::dispatch(cli::args::Cli::parse().command) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => ExitCode::from(cli::exit_code(&e)),
+        Err(failure) => ExitCode::from(failure.report()),
     }
 }

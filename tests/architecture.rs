@@ -3,7 +3,8 @@
 //! - no import circles between files (a folder's own files may refer to each other, as Rust's
 //!   parent and child modules do);
 //! - `src/main.rs` stays a thin front door, and no function (Rust or WGSL) is longer than
-//!   150 lines, except the declarative outcome column table.
+//!   150 lines, except the declarative outcome column table;
+//! - errors are typed below the front door (`anyhow` only in `src/cli` and `src/main.rs`).
 //!
 //! The source is read as text: every `crate::` path (in `use` trees and inline), `super::`,
 //! `self::` and child-module paths, and `dpmc::` in the binary, resolved to the file that
@@ -576,6 +577,24 @@ fn functions_are_short_and_main_is_thin() {
         long.is_empty(),
         "functions over {MAX_FUNCTION_LINES} lines (split them into named steps):\n{}",
         long.join("\n")
+    );
+}
+
+/// Errors are typed below the front door: `anyhow` only in the command line.
+#[test]
+fn anyhow_only_in_the_command_line() {
+    let mut files = Vec::new();
+    rust_files(&src(), &mut files);
+    let users: Vec<String> = files
+        .iter()
+        .filter(|f| !matches!(top(f).as_str(), "cli" | "main"))
+        .filter(|f| code_only(&std::fs::read_to_string(f).unwrap()).contains("anyhow"))
+        .map(|f| rel(f))
+        .collect();
+    assert!(
+        users.is_empty(),
+        "anyhow below the front door (use the module's error enum):\n{}",
+        users.join("\n")
     );
 }
 

@@ -300,18 +300,7 @@ fn twin_then_diagnose_on_the_command_line() {
     let campaign = common::repo().join("tests/data/twin-small.toml");
     let unc = common::repo().join("data/drillship-1to40/uncertainty.csv");
     let twin = dir.path().join("twin.csv");
-    let dpmc = |args: &[&str]| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        out
-    };
+    let dpmc = common::dpmc_ok;
     let c = campaign.to_str().unwrap();
     dpmc(&[
         "twin",
@@ -383,8 +372,8 @@ fn twin_then_diagnose_on_the_command_line() {
     let c = Campaign::load(&campaign).unwrap();
     let data = Data::load(&twin, Some(&unc), c.data_scale(), &[]).unwrap();
     let lib = dir.path().join("library");
-    let calibrate = |fx: &[_]| -> anyhow::Result<_> {
-        let (text, calibrated) = c.calibrated(fx)?;
+    let calibrate = |fx: &[_]| -> Result<_, String> {
+        let (text, calibrated) = c.calibrated(fx).map_err(|e| e.to_string())?;
         Ok((text, calibrated.scenario))
     };
     let title = format!("Diagnosis of {} against {}", campaign.display(), twin.display());
@@ -435,18 +424,7 @@ fn diagnose_runs_on_the_gpu_backend() {
         twin.to_str().unwrap(),
         unc.to_str().unwrap(),
     );
-    let dpmc = |args: &[&str]| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        out
-    };
+    let dpmc = common::dpmc_ok;
     dpmc(&[
         "twin",
         c,

@@ -217,7 +217,9 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     let out = dir.path().join("stopped");
     let stop = AtomicBool::new(false);
     let e = study(&spec, &out, &stop, 8).unwrap_err();
-    let i = e.downcast_ref::<dpmc::run::Interrupted>().expect("stopped");
+    let dpmc::run::RunError::Interrupted(i) = &e else {
+        panic!("stopped, not {e}")
+    };
     assert!(i.kept >= 1 && i.kept < 28, "{i}");
     let journal = std::fs::read_to_string(out.join(capability::JOURNAL)).unwrap();
     assert_eq!(journal.lines().filter(|l| !l.starts_with('#')).count(), i.kept);

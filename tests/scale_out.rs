@@ -307,9 +307,9 @@ fn a_stopped_run_keeps_its_work_and_a_changed_data_file_is_refused_on_resume() {
         ..RunOptions::new(&out)
     };
     let e = run(&c, &CpuBackend::new(1).unwrap(), &opts, &StopAfterFirst(stop.clone())).unwrap_err();
-    let stopped = e
-        .downcast_ref::<dpmc::run::Interrupted>()
-        .expect("an Interrupted error");
+    let dpmc::run::RunError::Interrupted(stopped) = &e else {
+        panic!("an Interrupted error, not {e}")
+    };
     assert!(stopped.kept >= 1 && stopped.kept < 48, "{stopped}");
     assert!(!out.join("manifest.toml").exists());
     let kept = read(out.join("realisations.partial.csv"))

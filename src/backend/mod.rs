@@ -143,8 +143,8 @@ pub fn select(
     adapter: Option<&str>,
     threads: usize,
     say: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
-) -> anyhow::Result<Box<dyn Backend>> {
-    let gpu = || -> anyhow::Result<Box<dyn Backend>> {
+) -> Result<Box<dyn Backend>, BackendError> {
+    let gpu = || -> Result<Box<dyn Backend>, BackendError> {
         let pick = match adapter {
             Some(name) => gpu::AdapterChoice::Named(name.to_string()),
             None => gpu::AdapterChoice::Hardware,

@@ -45,11 +45,11 @@ pub enum Command {
     /// List the library of named candidate effects (used by --effect, twin and diagnose).
     Effects,
     /// Compare a campaign with measured data item by item (S, D, E, u, z, chi2).
-    Validate(ValidateArgs),
+    Validate(DataRunArgs),
     /// Write twin data: simulated statistics in the measured format, optionally hiding effects.
     Twin(TwinArgs),
     /// The missing-effect workflow: find the gap, name the effect, add it, show the gap shrink.
-    Diagnose(DiagnoseArgs),
+    Diagnose(DataRunArgs),
     /// Validate a campaign file and print its matrix, without running it.
     Check(CheckArgs),
     /// List the GPU adapters wgpu sees and whether dpmc would use them.
@@ -158,9 +158,9 @@ pub struct CapabilityArgs {
     pub fresh: bool,
 }
 
-/// The arguments of `dpmc validate`.
+/// The arguments of `dpmc validate` and `dpmc diagnose`: a campaign against measured data.
 #[derive(clap::Args)]
-pub struct ValidateArgs {
+pub struct DataRunArgs {
     pub campaign: PathBuf,
     #[command(flatten)]
     pub data: DataArgs,
@@ -189,18 +189,6 @@ pub struct TwinArgs {
     /// `paper`: add Gaussian noise at each item's stated measurement uncertainty.
     #[arg(long, default_value = "none")]
     pub noise: String,
-    #[arg(long)]
-    pub out: PathBuf,
-    #[command(flatten)]
-    pub engine: EngineArgs,
-}
-
-/// The arguments of `dpmc diagnose`.
-#[derive(clap::Args)]
-pub struct DiagnoseArgs {
-    pub campaign: PathBuf,
-    #[command(flatten)]
-    pub data: DataArgs,
     #[arg(long)]
     pub out: PathBuf,
     #[command(flatten)]
@@ -257,7 +245,12 @@ impl EngineArgs {
             BackendChoice::Auto => Choice::Auto,
         };
         let say = Arc::new(|msg: &str| eprintln!("dpmc: {msg}"));
-        dpmc::backend::select(choice, self.adapter.as_deref(), self.threads, say)
+        Ok(dpmc::backend::select(
+            choice,
+            self.adapter.as_deref(),
+            self.threads,
+            say,
+        )?)
     }
 }
 

@@ -16,7 +16,7 @@ pub fn plan(c: &Campaign) -> anyhow::Result<Plan<'_>> {
     })
 }
 
-pub fn run(a: CapabilityArgs) -> anyhow::Result<()> {
+pub fn run(a: CapabilityArgs) -> super::Done {
     let c = Campaign::load(&a.campaign)?;
     let plan = plan(&c)?;
     let shard = super::shard(a.shard.as_deref())?;

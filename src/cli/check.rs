@@ -3,7 +3,7 @@
 use super::args::CheckArgs;
 use dpmc::campaign::Campaign;
 
-pub fn run(a: CheckArgs) -> anyhow::Result<()> {
+pub fn run(a: CheckArgs) -> super::Done {
     let c = Campaign::load(&a.campaign)?;
     let seeds = a.seeds.unwrap_or(c.scenario.seeds);
     let n = c.realisations(seeds)?.len();

@@ -3,13 +3,13 @@
 use std::path::Path;
 
 use super::args::CompareArgs;
-use super::Regressed;
+use super::Failure;
 
-pub fn run(a: CompareArgs) -> anyhow::Result<()> {
+pub fn run(a: CompareArgs) -> super::Done {
     check(&a.baseline, &a.new, &a.stats, a.rel_tol, &a.limits, a.out.as_deref())
 }
 
-/// Print the report of `base` against `new` (and write it to `out`); fail with [`Regressed`]
+/// Print the report of `base` against `new` (and write it to `out`); fail with [`Failure::Regressed`]
 /// when a check failed.
 pub fn check(
     base: &Path,
@@ -18,11 +18,11 @@ pub fn check(
     rel_tol: f64,
     limits: &[String],
     out: Option<&Path>,
-) -> anyhow::Result<()> {
+) -> super::Done {
     let (md, failed) = dpmc::study::regression::report(base, new, stats, rel_tol, limits, out)?;
     print!("{md}");
     if failed > 0 {
-        return Err(Regressed(failed).into());
+        return Err(Failure::Regressed(failed));
     }
     Ok(())
 }

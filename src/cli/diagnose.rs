@@ -1,10 +1,10 @@
 //! `dpmc diagnose CAMPAIGN --measured FILE --out DIR`: the missing-effect workflow.
 
-use super::args::DiagnoseArgs;
+use super::args::DataRunArgs;
 use super::progress::CliProgress;
 use dpmc::study::calibrate::workflow;
 
-pub fn run(a: DiagnoseArgs) -> anyhow::Result<()> {
+pub fn run(a: DataRunArgs) -> super::Done {
     let (c, data) = super::validate::load(&a.campaign, &a.data)?;
     let seeds: Vec<u32> = (0..a.data.seeds).collect();
     let title = format!(
@@ -13,8 +13,8 @@ pub fn run(a: DiagnoseArgs) -> anyhow::Result<()> {
         data.measured.display()
     );
     let backend = a.engine.backend()?;
-    let calibrate = |fx: &[_]| -> anyhow::Result<_> {
-        let (text, campaign) = c.calibrated(fx)?;
+    let calibrate = |fx: &[_]| -> Result<_, String> {
+        let (text, campaign) = c.calibrated(fx).map_err(|e| e.to_string())?;
         Ok((text, campaign.scenario))
     };
     let d = workflow::diagnose_to_disk(

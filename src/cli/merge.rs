@@ -18,7 +18,7 @@ fn recorded_campaign(shards: &[PathBuf]) -> anyhow::Result<PathBuf> {
     anyhow::bail!("no finished shard found to read the campaign from; pass --campaign FILE")
 }
 
-pub fn run(a: MergeArgs) -> anyhow::Result<()> {
+pub fn run(a: MergeArgs) -> super::Done {
     let path = match a.campaign {
         Some(p) => p,
         None => recorded_campaign(&a.shards)?,

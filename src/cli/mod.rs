@@ -1,5 +1,15 @@
 //! The command line: one file per subcommand, each parse -> one library call -> print.
 
+#[macro_use]
+mod macros {
+    /// Return a [`Failure::Error`] with a formatted message.
+    macro_rules! bail {
+    ($($t:tt)*) => {
+        return Err($crate::cli::Failure::Error(anyhow::anyhow!($($t)*)))
+    };
+}
+}
+
 pub mod args;
 mod bench;
 mod capability;
@@ -22,13 +32,8 @@ use dpmc::run::Shard;
 /// Exit status of work stopped by a signal (128 + SIGINT).
 pub const STOPPED: u8 = 130;
 
-/// A regression check failed: statistics moved (exit code 1, unlike other errors).
-#[derive(Debug, thiserror::Error)]
-#[error("{0} check(s) failed: statistics moved beyond their tolerance or limits exceeded")]
-pub struct Regressed(pub usize);
-
 /// Run one subcommand.
-pub fn dispatch(command: Command) -> anyhow::Result<()> {
+pub fn dispatch(command: Command) -> Done {
     match command {
         Command::Run(a) => run::run(a),
         Command::Compare(a) => compare::run(a),
@@ -50,36 +55,75 @@ pub fn dispatch(command: Command) -> anyhow::Result<()> {
     }
 }
 
-/// The exit code of an error: 1 for a regression, 130 for work stopped by a signal (with the
-/// command that resumes it), 2 for everything else; the message is printed once.
-pub fn exit_code(e: &anyhow::Error) -> u8 {
-    if e.downcast_ref::<Regressed>().is_some() {
-        eprintln!("dpmc: {e}");
-        1
-    } else if e.downcast_ref::<dpmc::run::Interrupted>().is_some() {
-        let cmd: Vec<String> = std::env::args().collect();
-        eprintln!("dpmc: {e}\ndpmc: resume with: {}", cmd.join(" "));
-        STOPPED
-    } else {
-        eprintln!("Error: {}", error_text(e));
-        2
+/// How a subcommand failed, as the exit code needs it: told by the error's type, never by its
+/// text.
+#[derive(Debug)]
+pub enum Failure {
+    /// A regression check failed: statistics moved or a limit was exceeded (exit 1).
+    Regressed(usize),
+    /// Stopped by SIGINT/SIGTERM with the finished work kept (exit 130).
+    Stopped(dpmc::run::Interrupted),
+    /// Anything else (exit 2); the library's messages say their cause once.
+    Error(anyhow::Error),
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Self::Error(e)
     }
 }
 
-/// An error and its causes, each said once: a cause whose text the message already contains
-/// (an I/O error quoted by the error that wraps it) is not repeated.
-fn error_text(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let c = cause.to_string();
-        if !text.contains(&c) {
-            if !text.is_empty() {
-                text += ": ";
-            }
-            text += &c;
+impl From<dpmc::run::RunError> for Failure {
+    fn from(e: dpmc::run::RunError) -> Self {
+        match e {
+            dpmc::run::RunError::Interrupted(i) => Self::Stopped(i),
+            e => Self::Error(e.into()),
         }
     }
-    text
+}
+
+/// The library's other error types: exit 2.
+macro_rules! failure_from {
+    ($($t:ty),*) => {$(
+        impl From<$t> for Failure {
+            fn from(e: $t) -> Self {
+                Self::Error(e.into())
+            }
+        }
+    )*};
+}
+failure_from!(
+    dpmc::campaign::CampaignError,
+    dpmc::backend::BackendError,
+    dpmc::report::ReportError,
+    dpmc::study::calibrate::workflow::WorkflowError,
+    dpmc::study::regression::RegressionError,
+    std::io::Error,
+    std::string::FromUtf8Error
+);
+
+/// What a subcommand returns.
+pub type Done = Result<(), Failure>;
+
+impl Failure {
+    /// Say what happened on stderr and give the exit code.
+    pub fn report(self) -> u8 {
+        match self {
+            Failure::Regressed(n) => {
+                eprintln!("dpmc: {n} check(s) failed: statistics moved beyond their tolerance or limits exceeded");
+                1
+            }
+            Failure::Stopped(i) => {
+                let cmd: Vec<String> = std::env::args().collect();
+                eprintln!("dpmc: {i}\ndpmc: resume with: {}", cmd.join(" "));
+                STOPPED
+            }
+            Failure::Error(e) => {
+                eprintln!("Error: {e}");
+                2
+            }
+        }
+    }
 }
 
 /// A campaign file with `--effect` flags applied.
@@ -89,7 +133,7 @@ fn load(path: &Path, effects: &[String]) -> anyhow::Result<Campaign> {
 
 /// `--shard I/N|auto`, reading the scheduler's variables for `auto`.
 fn shard(arg: Option<&str>) -> anyhow::Result<Option<Shard>> {
-    arg.map(|s| Shard::parse(s, &|k| std::env::var(k).ok())).transpose()
+    Ok(arg.map(|s| Shard::parse(s, &|k| std::env::var(k).ok())).transpose()?)
 }
 
 /// The source tree dpmc was built from, where it still exists (the shipped campaigns and data),

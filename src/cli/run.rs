@@ -18,13 +18,13 @@ fn default_campaign() -> PathBuf {
     }
 }
 
-pub fn run(a: RunArgs) -> anyhow::Result<()> {
+pub fn run(a: RunArgs) -> super::Done {
     let path = a.campaign.unwrap_or_else(default_campaign);
     let campaign = super::load(&path, &a.effects)?;
     let out = a.out.unwrap_or_else(|| runner::default_out(&campaign.scenario.name));
     let shard = super::shard(a.shard.as_deref())?;
     if shard.is_some() && a.baseline.is_some() {
-        anyhow::bail!("--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED");
+        bail!("--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED");
     }
     let start = a.seeds.unwrap_or(campaign.scenario.seeds);
     let cap = a.max_seeds.max(start);
@@ -45,7 +45,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         None => runner::run(scenario, &sources, backend.as_ref(), &opts, &progress)?,
         Some(rel) => {
             if !(rel > 0.0 && rel.is_finite()) {
-                anyhow::bail!("--target-ci {rel}: give a positive fraction, e.g. 0.05");
+                bail!("--target-ci {rel}: give a positive fraction, e.g. 0.05");
             }
             let target = Target {
                 rel,

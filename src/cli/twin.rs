@@ -3,7 +3,7 @@
 
 use super::args::{DataArgs, TwinArgs};
 
-pub fn run(a: TwinArgs) -> anyhow::Result<()> {
+pub fn run(a: TwinArgs) -> super::Done {
     let data_args = DataArgs {
         measured: a.items.clone(),
         uncertainty: a.uncertainty.clone(),
@@ -15,7 +15,7 @@ pub fn run(a: TwinArgs) -> anyhow::Result<()> {
     let all = data.items.len();
     data.keep_cases_of(&c.scenario);
     if data.items.is_empty() {
-        anyhow::bail!("no item of the measured file has a case in {}", a.campaign.display());
+        bail!("no item of the measured file has a case in {}", a.campaign.display());
     }
     if data.items.len() < all {
         eprintln!(
@@ -26,7 +26,7 @@ pub fn run(a: TwinArgs) -> anyhow::Result<()> {
     let noise = match a.noise.as_str() {
         "none" => None,
         "paper" => Some(a.seed_offset),
-        other => anyhow::bail!("--noise {other}: use `none` or `paper`"),
+        other => bail!("--noise {other}: use `none` or `paper`"),
     };
     let seeds: Vec<u32> = (a.seed_offset..a.seed_offset + a.seeds).collect();
     let backend = a.engine.backend()?;

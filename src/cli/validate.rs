@@ -1,7 +1,7 @@
 //! `dpmc validate CAMPAIGN --measured FILE --out DIR`: the campaign against measured data, item
 //! by item.
 
-use super::args::{DataArgs, ValidateArgs};
+use super::args::{DataArgs, DataRunArgs};
 use dpmc::campaign::Campaign;
 use dpmc::study::calibrate::workflow::{self, Data};
 
@@ -17,7 +17,7 @@ pub fn load(campaign: &std::path::Path, data: &DataArgs) -> anyhow::Result<(Camp
     Ok((c, d))
 }
 
-pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
+pub fn run(a: DataRunArgs) -> super::Done {
     let (c, data) = load(&a.campaign, &a.data)?;
     let seeds: Vec<u32> = (0..a.data.seeds).collect();
     eprintln!(

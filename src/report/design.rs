@@ -40,15 +40,15 @@ fn scale_statement(s: &Scenario) -> String {
 pub struct DesignReport;
 
 impl<'a> super::Exporter<super::RunResults<'a>> for DesignReport {
-    fn write(&self, run: &super::RunResults<'a>, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    fn write(&self, run: &super::RunResults<'a>, dir: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
         write(run.scenario, run.summary, dir)
     }
 }
 
 /// Write `report.md` and `plots/` into `out`; returns the files written.
-pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub fn write(scenario: &Scenario, summary: &Summary, out: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
     let plots_dir = out.join("plots");
-    std::fs::create_dir_all(&plots_dir)?;
+    crate::io::create_dir(&plots_dir)?;
     let fs = scenario.to_full_scale;
     let model = fs.length > 1.0;
     let unit_len = if model { "m, model scale" } else { "m" };
@@ -217,7 +217,12 @@ fn narrow_band_table(summary: &Summary) -> String {
 
 /// The polars per method (watch circle, force, DP utilisation), one series per environment and
 /// gain set; returns the files written.
-fn polars(summary: &Summary, plots_dir: &Path, model: bool, unit_len: &str) -> anyhow::Result<Vec<PathBuf>> {
+fn polars(
+    summary: &Summary,
+    plots_dir: &Path,
+    model: bool,
+    unit_len: &str,
+) -> Result<Vec<PathBuf>, crate::report::ReportError> {
     let mut files = Vec::new();
     let mut by_method: BTreeMap<String, BTreeMap<String, Vec<&CaseSummary>>> = BTreeMap::new();
     for c in &summary.cases {
@@ -279,7 +284,7 @@ fn polars(summary: &Summary, plots_dir: &Path, model: bool, unit_len: &str) -> a
 }
 
 /// The radius histograms of the first [`MAX_HISTOGRAMS`] cases; returns the files written.
-fn histograms(summary: &Summary, plots_dir: &Path, unit_len: &str) -> anyhow::Result<Vec<PathBuf>> {
+fn histograms(summary: &Summary, plots_dir: &Path, unit_len: &str) -> Result<Vec<PathBuf>, crate::report::ReportError> {
     let mut files = Vec::new();
     for (k, c) in summary.cases.iter().take(MAX_HISTOGRAMS).enumerate() {
         let h = &c

@@ -13,6 +13,40 @@ pub mod plot;
 pub mod rows;
 pub mod summary;
 
+/// Why results could not be exported. Each message says its cause once (no error chain to
+/// repeat it).
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Write(#[from] crate::io::WriteError),
+    #[error("cannot write CSV: {0}")]
+    Csv(String),
+    #[error("cannot write JSON: {0}")]
+    Json(String),
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    #[error("cannot remove {}: {cause}", .path.display())]
+    Remove { path: PathBuf, cause: std::io::Error },
+}
+
+impl From<csv::Error> for ReportError {
+    fn from(e: csv::Error) -> Self {
+        Self::Csv(e.to_string())
+    }
+}
+
+impl<W> From<csv::IntoInnerError<W>> for ReportError {
+    fn from(e: csv::IntoInnerError<W>) -> Self {
+        Self::Csv(e.error().to_string())
+    }
+}
+
+impl From<serde_json::Error> for ReportError {
+    fn from(e: serde_json::Error) -> Self {
+        Self::Json(e.to_string())
+    }
+}
+
 /// What a finished run gives its exporters: the scenario it ran and its statistics.
 #[derive(Clone, Copy)]
 pub struct RunResults<'a> {
@@ -22,7 +56,7 @@ pub struct RunResults<'a> {
 
 /// Writes its files for a result `T` into a folder (atomically) and returns their paths.
 pub trait Exporter<T: ?Sized>: Sync {
-    fn write(&self, value: &T, dir: &Path) -> anyhow::Result<Vec<PathBuf>>;
+    fn write(&self, value: &T, dir: &Path) -> Result<Vec<PathBuf>, ReportError>;
 }
 
 /// An exporter of run results.

@@ -59,7 +59,10 @@ pub fn realisation_record(scenario: &Scenario, r: &Realisation, o: &Outcome) -> 
 }
 
 /// The whole `realisations.csv`.
-pub fn realisations_csv(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> anyhow::Result<Vec<u8>> {
+pub fn realisations_csv(
+    scenario: &Scenario,
+    rows: &[(Realisation, Outcome)],
+) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(realisation_header(scenario))?;
     for (r, o) in rows {

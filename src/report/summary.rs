@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use super::rows::{label_fields, LABEL_COLUMNS};
-use super::{Exporter, RunResults};
+use super::{Exporter, ReportError, RunResults};
 use crate::io::write_atomic;
 use crate::stats::summary::*;
 
@@ -12,7 +12,7 @@ use crate::stats::summary::*;
 pub trait SummaryExporter {
     /// The file it writes in a run's output folder.
     fn file_name(&self) -> &'static str;
-    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>>;
+    fn export(&self, summary: &Summary) -> Result<Vec<u8>, crate::report::ReportError>;
 }
 
 /// The flat table: labels, parameters, seeds, then `<metric>` and `<metric>_ci95` per metric, the
@@ -118,7 +118,7 @@ impl SummaryExporter for CsvSummary {
     fn file_name(&self) -> &'static str {
         "summary.csv"
     }
-    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+    fn export(&self, summary: &Summary) -> Result<Vec<u8>, crate::report::ReportError> {
         let (header, rows) = table(summary);
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(&header)?;
@@ -136,7 +136,7 @@ impl SummaryExporter for JsonSummary {
     fn file_name(&self) -> &'static str {
         "summary.json"
     }
-    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+    fn export(&self, summary: &Summary) -> Result<Vec<u8>, crate::report::ReportError> {
         let mut v = serde_json::to_vec_pretty(summary)?;
         v.push(b'\n');
         Ok(v)
@@ -150,7 +150,7 @@ impl SummaryExporter for MarkdownSummary {
     fn file_name(&self) -> &'static str {
         "summary.md"
     }
-    fn export(&self, summary: &Summary) -> anyhow::Result<Vec<u8>> {
+    fn export(&self, summary: &Summary) -> Result<Vec<u8>, crate::report::ReportError> {
         let shown = [
             "mean_fx_n",
             "mean_fy_n",
@@ -212,7 +212,7 @@ pub fn diverged_note(summary: &Summary) -> String {
 }
 
 /// `diverged.csv`: index, seed, case and time of every diverged realisation.
-pub fn diverged_csv(summary: &Summary) -> anyhow::Result<Vec<u8>> {
+pub fn diverged_csv(summary: &Summary) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(["index", "seed", "case", "time_s"])?;
     for d in &summary.diverged {
@@ -248,7 +248,7 @@ pub fn sig_figs(v: f64, n: i32) -> String {
 pub struct SummaryFiles;
 
 impl<'a> Exporter<RunResults<'a>> for SummaryFiles {
-    fn write(&self, run: &RunResults<'a>, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    fn write(&self, run: &RunResults<'a>, dir: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
         let formats: [&dyn SummaryExporter; 3] = [&CsvSummary, &JsonSummary, &MarkdownSummary];
         let mut written = Vec::new();
         for e in formats {
@@ -261,7 +261,10 @@ impl<'a> Exporter<RunResults<'a>> for SummaryFiles {
             write_atomic(&diverged, &diverged_csv(run.summary)?)?;
             written.push(diverged);
         } else if diverged.exists() {
-            std::fs::remove_file(&diverged)?;
+            std::fs::remove_file(&diverged).map_err(|cause| ReportError::Remove {
+                path: diverged.clone(),
+                cause,
+            })?;
         }
         Ok(written)
     }

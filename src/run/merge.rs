@@ -7,9 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
-
-use super::{write_outputs, Manifest, Shard};
+use super::{write_outputs, Manifest, OrRefuse, RunError, Shard};
 use crate::io::Sources;
 use crate::report::RunExporter;
 use crate::scenario::Scenario;
@@ -23,7 +21,7 @@ pub trait MergeKind {
     /// The inputs the work depends on: checked against what the shards recorded.
     fn sources(&self) -> &Sources;
     /// Combine the checked shards into `out`; returns how many results were merged.
-    fn merge(&self, shards: &[ShardDir], out: &Path) -> anyhow::Result<usize>;
+    fn merge(&self, shards: &[ShardDir], out: &Path) -> Result<usize, RunError>;
 }
 
 /// The shards of a run of `scenario` from `sources`, merged into the single run's files with
@@ -52,11 +50,11 @@ pub struct ShardDir {
 
 /// The shard folders named by `args`: each is a shard's folder, or a run's `--out` holding
 /// `shard-I-of-N` folders.
-pub fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+pub fn shard_dirs(args: &[PathBuf]) -> Result<Vec<PathBuf>, RunError> {
     let mut dirs = Vec::new();
     for a in args {
         if !a.is_dir() {
-            bail!(
+            refuse!(
                 "{}: no such folder; give shard folders or the --out of a sharded run",
                 a.display()
             );
@@ -66,12 +64,12 @@ pub fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
             continue;
         }
         let mut inside: Vec<PathBuf> = std::fs::read_dir(a)
-            .with_context(|| format!("cannot list {}", a.display()))?
+            .or_refuse(|| format!("cannot list {}", a.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_dir() && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("shard-")))
             .collect();
         if inside.is_empty() {
-            bail!(
+            refuse!(
                 "{} holds no shard: neither a manifest.toml nor shard-I-of-N folders; give the --out of `dpmc run --shard`",
                 a.display()
             );
@@ -82,27 +80,26 @@ pub fn shard_dirs(args: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-fn read_shard(dir: &Path) -> anyhow::Result<ShardDir> {
+fn read_shard(dir: &Path) -> Result<ShardDir, RunError> {
     let Some(manifest) = Manifest::read(dir)? else {
         let partial = dir.join(super::store::PartialFile::NAME);
         let rows = std::fs::read_to_string(&partial)
             .map(|t| t.lines().filter(|l| !l.starts_with('#')).count().saturating_sub(1))
             .unwrap_or(0);
-        bail!(
+        refuse!(
             "{} has not finished (no manifest.toml; {rows} realisations in {}): rerun its `dpmc ... --shard` command to resume it, then merge",
             dir.display(),
             super::store::PartialFile::NAME
         );
     };
     let Some(text) = manifest.shard.clone() else {
-        bail!(
+        refuse!(
             "{} holds a whole run of `{}`, not a shard; merge the folders written with --shard",
             dir.display(),
             manifest.campaign_name
         );
     };
-    let shard =
-        Shard::parse(&text, &|_| None).with_context(|| format!("{}: manifest shard `{text}`", dir.display()))?;
+    let shard = Shard::parse(&text, &|_| None).or_refuse(|| format!("{}: manifest shard `{text}`", dir.display()))?;
     Ok(ShardDir {
         dir: dir.to_path_buf(),
         shard,
@@ -155,15 +152,15 @@ fn sources_mismatch(a: &BTreeMap<String, String>, b: &BTreeMap<String, String>) 
 }
 
 /// The shards in `args`, checked to be one piece of work from `sources`, in shard order.
-fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<ShardDir>> {
+fn checked_shards(args: &[PathBuf], sources: &Sources) -> Result<Vec<ShardDir>, RunError> {
     let shards = shard_dirs(args)?
         .iter()
         .map(|d| read_shard(d))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, RunError>>()?;
     let first = &shards[0];
     for s in &shards[1..] {
         if let Some(why) = mismatch(first, s) {
-            bail!("cannot merge: {why}");
+            refuse!("cannot merge: {why}");
         }
     }
     let n = first.shard.count;
@@ -171,7 +168,7 @@ fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<Sha
     for s in shards {
         let (index, dir) = (s.shard.index, s.dir.clone());
         if let Some(other) = by_index.insert(index, s) {
-            bail!(
+            refuse!(
                 "cannot merge: shard {index}/{n} is given twice ({} and {}); give each shard once",
                 other.dir.display(),
                 dir.display()
@@ -188,7 +185,7 @@ fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<Sha
             .parent()
             .unwrap_or(Path::new("."))
             .to_path_buf();
-        bail!(
+        refuse!(
             "cannot merge: shard(s) {} missing (expected e.g. {}); run them (or resubmit the failed array tasks), then merge",
             missing.iter().map(|i| format!("{i}/{n}")).collect::<Vec<_>>().join(", "),
             Shard::new(i, n)?.folder(&parent).display()
@@ -198,7 +195,7 @@ fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<Sha
     // The campaign given is the one the shards ran.
     let given: BTreeMap<String, String> = sources.texts.iter().cloned().collect();
     if let Some(key) = sources_mismatch(&given, &shards[0].manifest.sources) {
-        bail!(
+        refuse!(
             "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and --effect flags the shards ran with",
             sources.origin,
             shards[0].dir.join(Manifest::NAME).display()
@@ -208,7 +205,7 @@ fn checked_shards(args: &[PathBuf], sources: &Sources) -> anyhow::Result<Vec<Sha
 }
 
 /// The kind of work the first shard in `args` recorded (`None`: a run).
-pub fn kind_of(args: &[PathBuf]) -> anyhow::Result<Option<String>> {
+pub fn kind_of(args: &[PathBuf]) -> Result<Option<String>, RunError> {
     Ok(shard_dirs(args)?
         .first()
         .map(|d| read_shard(d))
@@ -219,16 +216,16 @@ pub fn kind_of(args: &[PathBuf]) -> anyhow::Result<Option<String>> {
 /// Merge the shards in `args` (shard folders, or the `--out` of a sharded run) into `out`, with
 /// the one of `kinds` that the shards' manifests name. Its sources must be the inputs the shards
 /// ran (the campaign with the same effects); they are checked against what the shards recorded.
-pub fn merge(args: &[PathBuf], kinds: &[&dyn MergeKind], out: &Path) -> anyhow::Result<Merged> {
+pub fn merge(args: &[PathBuf], kinds: &[&dyn MergeKind], out: &Path) -> Result<Merged, RunError> {
     let recorded = kind_of(args)?;
     let Some(kind) = kinds.iter().find(|k| k.kind() == recorded.as_deref()) else {
-        bail!(
+        refuse!(
             "cannot merge: the shards hold `{}` work, which this command does not merge",
             recorded.as_deref().unwrap_or("run")
         );
     };
     let shards = checked_shards(args, kind.sources())?;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    std::fs::create_dir_all(out).or_refuse(|| format!("cannot create output folder {}", out.display()))?;
     let merged = kind.merge(&shards, out)?;
     Ok(Merged {
         out: out.to_path_buf(),
@@ -277,17 +274,17 @@ impl MergeKind for RunShards<'_> {
         &self.sources
     }
 
-    fn merge(&self, shards: &[ShardDir], out: &Path) -> anyhow::Result<usize> {
+    fn merge(&self, shards: &[ShardDir], out: &Path) -> Result<usize, RunError> {
         let seeds = shards[0].manifest.seeds_per_condition;
         let matrix = self.scenario.realisations(seeds)?;
         let mut rows = Vec::with_capacity(matrix.len());
         for s in shards {
             let path = s.dir.join("realisations.csv");
-            let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-            let got = super::store::rows_of_csv(&text, &matrix).with_context(|| format!("{}", path.display()))?;
+            let text = std::fs::read_to_string(&path).or_refuse(|| format!("cannot read {}", path.display()))?;
+            let got = super::store::rows_of_csv(&text, &matrix).or_refuse(|| format!("{}", path.display()))?;
             let want = matrix.iter().filter(|r| s.shard.holds(r)).count();
             if let Some((r, _)) = got.iter().find(|(r, _)| !s.shard.holds(r)) {
-                bail!(
+                refuse!(
                     "cannot merge: {} holds realisation {} which belongs to another shard; rerun shard {} with --fresh",
                     path.display(),
                     r.index,
@@ -295,7 +292,7 @@ impl MergeKind for RunShards<'_> {
                 );
             }
             if got.len() != want {
-                bail!(
+                refuse!(
                     "cannot merge: {} holds {} of the {want} realisations of shard {}; rerun it with --fresh",
                     path.display(),
                     got.len(),

@@ -3,6 +3,16 @@
 //! stopped), then write `realisations.csv`, the summaries and `manifest.toml` atomically. Library
 //! code here never prints: what happens is reported to a [`Progress`].
 
+#[macro_use]
+mod macros {
+    /// Return `RunError::Refused` with a formatted message.
+    macro_rules! refuse {
+    ($($t:tt)*) => {
+        return Err($crate::run::RunError::Refused(format!($($t)*)))
+    };
+}
+}
+
 pub mod merge;
 pub mod shard;
 pub mod store;
@@ -15,14 +25,14 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::Backend;
-use crate::io::{fingerprint, write_atomic, Sources};
+use crate::backend::{Backend, BackendError};
+use crate::io::{fingerprint, write_atomic, ReadError, Sources, WriteError};
 use crate::outcome::Outcome;
 use crate::progress::{self, Progress};
 use crate::report::rows as report;
-use crate::report::{RunExporter, RunResults};
+use crate::report::{ReportError, RunExporter, RunResults};
 use crate::scenario::matrix::Realisation;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, ScenarioError};
 use crate::stats::summary::{summarise, Summary};
 pub use shard::Shard;
 use store::PartialFile;
@@ -66,6 +76,75 @@ impl RunOptions {
     /// The folder this run writes: `out`, or the shard's folder inside it.
     pub fn folder(&self) -> PathBuf {
         self.shard.map_or(self.out.clone(), |s| s.folder(&self.out))
+    }
+}
+
+/// Why a run, a resume or a merge could not go on. Every message says its cause once and what to
+/// do.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Refused before any work (the output folder, a resume of other inputs, shards that do not
+    /// belong together, bad flags): the message names the fix.
+    #[error("{0}")]
+    Refused(String),
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Interrupted(#[from] Interrupted),
+    /// The backend failed; the finished batches are kept.
+    #[error("{cause}; {done} of {total} realisations are finished and kept in {}: rerun the same command to resume (or with --backend cpu)", .partial.display())]
+    Backend {
+        cause: BackendError,
+        done: usize,
+        total: usize,
+        partial: PathBuf,
+    },
+    /// A study's own failure while its shards were merged.
+    #[error("{0}")]
+    Study(String),
+    /// The run store (partial file, journal, manifest) could not be read or written.
+    #[error("run store: {0}")]
+    Store(String),
+}
+
+macro_rules! store_error {
+    ($($t:ty),*) => {$(
+        impl From<$t> for RunError {
+            fn from(e: $t) -> Self {
+                Self::Store(e.to_string())
+            }
+        }
+    )*};
+}
+store_error!(std::io::Error, csv::Error, toml::ser::Error, serde_json::Error);
+
+impl<W> From<csv::IntoInnerError<W>> for RunError {
+    fn from(e: csv::IntoInnerError<W>) -> Self {
+        Self::Store(e.error().to_string())
+    }
+}
+
+/// Turn a failure (an error, or a missing value) into a [`RunError::Refused`] whose message
+/// `what()` names what was being done (and, for an error, its cause after a colon).
+pub trait OrRefuse<T> {
+    fn or_refuse(self, what: impl FnOnce() -> String) -> Result<T, RunError>;
+}
+
+impl<T, E: std::fmt::Display> OrRefuse<T> for Result<T, E> {
+    fn or_refuse(self, what: impl FnOnce() -> String) -> Result<T, RunError> {
+        self.map_err(|e| RunError::Refused(format!("{}: {e}", what())))
+    }
+}
+
+impl<T> OrRefuse<T> for Option<T> {
+    fn or_refuse(self, what: impl FnOnce() -> String) -> Result<T, RunError> {
+        self.ok_or_else(|| RunError::Refused(what()))
     }
 }
 
@@ -169,23 +248,23 @@ impl Manifest {
     }
 
     /// Write it into `dir` (atomically, stamped now).
-    pub fn write(mut self, dir: &Path) -> anyhow::Result<()> {
+    pub fn write(mut self, dir: &Path) -> Result<(), RunError> {
         self.finished_unix_s = unix_now();
         write_atomic(&dir.join(Self::NAME), toml::to_string(&self)?.as_bytes())?;
         Ok(())
     }
 
     /// The manifest in `dir`, if there is one.
-    pub fn read(dir: &Path) -> anyhow::Result<Option<Self>> {
+    pub fn read(dir: &Path) -> Result<Option<Self>, RunError> {
         let path = dir.join(Self::NAME);
         match std::fs::read_to_string(&path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", path.display())),
+            Err(cause) => Err(ReadError { path, cause }.into()),
             Ok(text) => toml::from_str(&text).map(Some).map_err(|e| {
-                anyhow::anyhow!(
+                RunError::Refused(format!(
                     "{}: not a dpmc manifest ({e}); remove the folder or choose another --out",
                     path.display()
-                )
+                ))
             }),
         }
     }
@@ -205,13 +284,13 @@ pub(crate) fn run_fingerprint(sources: &Sources, seeds: u32, shard: Option<Shard
 
 /// Refuse to write into a folder holding the finished results of another campaign (unless
 /// `fresh`): a second campaign run without `--out` must not overwrite the first one's results.
-pub(crate) fn check_out_folder(dir: &Path, name: &str, origin: &str, fresh: bool) -> anyhow::Result<()> {
+pub(crate) fn check_out_folder(dir: &Path, name: &str, origin: &str, fresh: bool) -> Result<(), RunError> {
     if fresh {
         return Ok(());
     }
     let Some(m) = Manifest::read(dir)? else { return Ok(()) };
     if m.campaign_name != name || m.campaign_path != origin {
-        anyhow::bail!(
+        refuse!(
             "{} holds the finished results of campaign `{}` ({}); this is campaign `{name}` ({origin}). Choose another --out (the default is results/<campaign name>), or rerun with --fresh to replace them",
             dir.display(),
             m.campaign_name,
@@ -244,7 +323,7 @@ pub fn run(
     backend: &dyn Backend,
     opts: &RunOptions,
     progress: &dyn Progress,
-) -> anyhow::Result<RunReport> {
+) -> Result<RunReport, RunError> {
     let seeds = opts.seeds.unwrap_or(scenario.seeds);
     let matrix = scenario.realisations(seeds)?;
     run_rounds(scenario, sources, &matrix, seeds, backend, opts, progress, None)
@@ -298,9 +377,9 @@ pub fn run_to_target(
     target: &Target,
     cap: u32,
     progress: &dyn Progress,
-) -> anyhow::Result<RunReport> {
+) -> Result<RunReport, RunError> {
     if let Some(n) = target.unknown_stat() {
-        anyhow::bail!(
+        refuse!(
             "--ci-stat {n}: not a summary statistic; use one of {} or radius_max_mean_m",
             crate::stats::summary::SUMMARY_METRICS
                 .iter()
@@ -310,7 +389,7 @@ pub fn run_to_target(
         );
     }
     if opts.shard.is_some() {
-        anyhow::bail!(
+        refuse!(
             "--target-ci cannot run as shards: the seeds a condition needs are decided over all of its seeds. Run the target once without --shard, then shard a run with that many --seeds"
         );
     }
@@ -338,7 +417,7 @@ fn run_rounds(
     opts: &RunOptions,
     progress: &dyn Progress,
     target: Option<&Target>,
-) -> anyhow::Result<RunReport> {
+) -> Result<RunReport, RunError> {
     let dir = opts.folder();
     check_out_folder(&dir, &scenario.name, &sources.origin, opts.fresh)?;
     let hash = run_fingerprint(sources, seeds, opts.shard);
@@ -405,14 +484,14 @@ fn run_rounds(
             }
             let batch = &todo[pos..(pos + size).min(todo.len())];
             let t0 = Instant::now();
-            let outcomes = backend.run(scenario, batch, &|n| progress.advanced(n)).map_err(|e| {
-                anyhow::anyhow!(
-                    "{e}; {} of {} realisations are finished and kept in {}: rerun the same command to resume (or with --backend cpu)",
-                    done.len(),
-                    mine.len(),
-                    partial.path.display()
-                )
-            })?;
+            let outcomes = backend
+                .run(scenario, batch, &|n| progress.advanced(n))
+                .map_err(|cause| RunError::Backend {
+                    cause,
+                    done: done.len(),
+                    total: mine.len(),
+                    partial: partial.path.clone(),
+                })?;
             let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
             for (r, _) in &rows {
                 finished[r.index as usize] = true;
@@ -485,7 +564,7 @@ pub fn write_outputs(
     dir: &Path,
     mut manifest: Manifest,
     exporters: &[Box<RunExporter>],
-) -> anyhow::Result<Summary> {
+) -> Result<Summary, RunError> {
     rows.sort_by_key(|(r, _)| r.index);
     write_atomic(
         &dir.join("realisations.csv"),

@@ -5,8 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
-
+use super::{OrRefuse, RunError};
 use crate::scenario::matrix::Realisation;
 
 /// Shard `index` (1-based) of `count`.
@@ -32,9 +31,9 @@ pub const K8S_INDEX: &str = "JOB_COMPLETION_INDEX";
 pub const SHARD_COUNT: &str = "DPMC_SHARDS";
 
 impl Shard {
-    pub fn new(index: u32, count: u32) -> anyhow::Result<Self> {
+    pub fn new(index: u32, count: u32) -> Result<Self, RunError> {
         if count == 0 || index == 0 || index > count {
-            bail!("--shard {index}/{count}: give I/N with 1 <= I <= N, e.g. --shard 2/8");
+            refuse!("--shard {index}/{count}: give I/N with 1 <= I <= N, e.g. --shard 2/8");
         }
         Ok(Self { index, count })
     }
@@ -42,47 +41,47 @@ impl Shard {
     /// `I/N`, or `auto`: from a Slurm job array (`SLURM_ARRAY_TASK_ID` - `SLURM_ARRAY_TASK_MIN`
     /// + 1 of `SLURM_ARRAY_TASK_COUNT`) or a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX` + 1 of
     /// `DPMC_SHARDS`). `env` looks a variable up (`std::env::var` in the command line).
-    pub fn parse(text: &str, env: &dyn Fn(&str) -> Option<String>) -> anyhow::Result<Self> {
+    pub fn parse(text: &str, env: &dyn Fn(&str) -> Option<String>) -> Result<Self, RunError> {
         if text != "auto" {
             let (i, n) = text
                 .split_once('/')
-                .with_context(|| format!("--shard {text}: give I/N (e.g. 2/8) or auto"))?;
+                .or_refuse(|| format!("--shard {text}: give I/N (e.g. 2/8) or auto"))?;
             let num = |s: &str| {
                 s.trim()
                     .parse::<u32>()
-                    .with_context(|| format!("--shard {text}: `{s}` is not a whole number; give I/N, e.g. 2/8"))
+                    .or_refuse(|| format!("--shard {text}: `{s}` is not a whole number; give I/N, e.g. 2/8"))
             };
             return Self::new(num(i)?, num(n)?);
         }
-        let read = |name: &str| -> anyhow::Result<Option<u32>> {
+        let read = |name: &str| -> Result<Option<u32>, RunError> {
             match env(name) {
                 None => Ok(None),
                 Some(v) => v
                     .trim()
                     .parse::<u32>()
                     .map(Some)
-                    .with_context(|| format!("--shard auto: {name}={v:?} is not a whole number")),
+                    .or_refuse(|| format!("--shard auto: {name}={v:?} is not a whole number")),
             }
         };
         if let Some(id) = read(SLURM_ID)? {
             let min = read(SLURM_MIN)?.unwrap_or(0);
-            let count = read(SLURM_COUNT)?.with_context(|| {
+            let count = read(SLURM_COUNT)?.or_refuse(|| {
                 format!("--shard auto: {SLURM_ID} is set but {SLURM_COUNT} is not; submit with sbatch --array")
             })?;
             if id < min {
-                bail!("--shard auto: {SLURM_ID}={id} is below {SLURM_MIN}={min}");
+                refuse!("--shard auto: {SLURM_ID}={id} is below {SLURM_MIN}={min}");
             }
-            return Self::new(id - min + 1, count).with_context(|| {
+            return Self::new(id - min + 1, count).or_refuse(|| {
                 format!("--shard auto from {SLURM_ID}={id}, {SLURM_MIN}={min}, {SLURM_COUNT}={count}: the array must be contiguous (e.g. --array=1-8)")
             });
         }
         if let Some(index) = read(K8S_INDEX)? {
-            let count = read(SHARD_COUNT)?.with_context(|| {
+            let count = read(SHARD_COUNT)?.or_refuse(|| {
                 format!("--shard auto: {K8S_INDEX} is set but {SHARD_COUNT} is not; set {SHARD_COUNT} to the Job's completions")
             })?;
             return Self::new(index + 1, count);
         }
-        bail!(
+        refuse!(
             "--shard auto: none of {SLURM_ID} (Slurm job array) or {K8S_INDEX} (Kubernetes Indexed Job) is set; give --shard I/N outside a scheduler"
         )
     }

@@ -9,8 +9,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
-
+use super::{OrRefuse, RunError};
 use crate::io::{fingerprint_of, write_atomic};
 use crate::outcome::Outcome;
 use crate::report::rows as report;
@@ -36,9 +35,9 @@ impl Journal {
         fingerprint: &str,
         inputs: &[(String, String)],
         fresh: bool,
-        parse: impl FnOnce(&str) -> anyhow::Result<(T, Vec<u8>)>,
-    ) -> anyhow::Result<(Self, T)> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        parse: impl FnOnce(&str) -> Result<(T, Vec<u8>), RunError>,
+    ) -> Result<(Self, T), RunError> {
+        std::fs::create_dir_all(dir).or_refuse(|| format!("cannot create output folder {}", dir.display()))?;
         let path = dir.join(name);
         let body = if path.exists() && !fresh {
             read_body(&path, fingerprint, inputs)?
@@ -86,7 +85,7 @@ impl PartialFile {
         scenario: &Scenario,
         matrix: &[Realisation],
         fresh: bool,
-    ) -> anyhow::Result<(Self, Vec<(Realisation, Outcome)>)> {
+    ) -> Result<(Self, Vec<(Realisation, Outcome)>), RunError> {
         let (journal, done) = Journal::open(dir, Self::NAME, fingerprint, inputs, fresh, |body| {
             let rows = if body.trim().is_empty() {
                 Vec::new()
@@ -106,7 +105,7 @@ impl PartialFile {
     }
 
     /// Append finished rows and flush them to disk.
-    pub fn append(&mut self, scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> anyhow::Result<()> {
+    pub fn append(&mut self, scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Result<(), RunError> {
         let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         for (r, o) in rows {
             w.write_record(report::realisation_record(scenario, r, o))?;
@@ -123,8 +122,8 @@ impl PartialFile {
 
 /// The body of an interrupted journal with the same fingerprint (its `#` header lines dropped,
 /// and a last line cut short by an interruption).
-fn read_body(path: &Path, fingerprint: &str, inputs: &[(String, String)]) -> anyhow::Result<String> {
-    let mut text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+fn read_body(path: &Path, fingerprint: &str, inputs: &[(String, String)]) -> Result<String, RunError> {
+    let mut text = std::fs::read_to_string(path).or_refuse(|| format!("cannot read {}", path.display()))?;
     if !text.ends_with('\n') {
         text.truncate(text.rfind('\n').map_or(0, |i| i + 1));
     }
@@ -151,7 +150,7 @@ fn read_body(path: &Path, fingerprint: &str, inputs: &[(String, String)]) -> any
         } else {
             format!("inputs that have changed since ({})", changed.join(", "))
         };
-        bail!(
+        refuse!(
             "{} holds partial results of {what}; resuming would mix old and new results. Rerun with --fresh to discard them, or choose another --out",
             path.display()
         );
@@ -166,7 +165,7 @@ fn read_body(path: &Path, fingerprint: &str, inputs: &[(String, String)]) -> any
 
 /// Rows of a realisations table (`realisations.csv` or a partial file; `#` lines skipped) whose
 /// index is in `matrix`, parsed back by column name. Rows cut short are skipped.
-pub fn rows_of_csv(text: &str, matrix: &[Realisation]) -> anyhow::Result<Vec<(Realisation, Outcome)>> {
+pub fn rows_of_csv(text: &str, matrix: &[Realisation]) -> Result<Vec<(Realisation, Outcome)>, RunError> {
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .flexible(true)

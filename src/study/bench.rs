@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::backend::Backend;
+use crate::backend::{Backend, BackendError};
 use crate::model::Synthesis;
 use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
@@ -106,7 +106,7 @@ pub fn time_backend(
     backend: &dyn Backend,
     realisations: u32,
     repeats: usize,
-) -> anyhow::Result<Timing> {
+) -> Result<Timing, BackendError> {
     let batch = reference_batch(realisations);
     let mut seconds = Vec::new();
     for _ in 0..repeats.max(1) {
@@ -127,7 +127,7 @@ pub fn time_gpu(
     ctx: &crate::backend::gpu::GpuContext,
     realisations: u32,
     repeats: usize,
-) -> anyhow::Result<(Timing, &'static str)> {
+) -> Result<(Timing, &'static str), BackendError> {
     let batch = reference_batch(realisations);
     let mut seconds = Vec::new();
     let mut how = "wall";
@@ -180,7 +180,7 @@ pub fn run(
     reference: &Scenario,
     opts: &Options,
     progress: &dyn crate::progress::Progress,
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>, BackendError> {
     let base = baseline(reference);
     let (comps, base_comps) = (components(reference), components(&base));
     let cpu = crate::backend::cpu::CpuBackend::new(opts.threads)?;

@@ -62,6 +62,8 @@ pub enum RegressionError {
     BadCheck(String),
     #[error("--max `{0}`: expected NAME=MAX, e.g. radius_max_p90_m=0.8 (campaign units)")]
     BadLimit(String),
+    #[error(transparent)]
+    Write(#[from] crate::io::WriteError),
 }
 
 /// An absolute acceptance limit on the new run: `stat` + its 95% half-width must not exceed `max`
@@ -375,7 +377,7 @@ pub fn report(
     rel_tol: f64,
     limits: &[String],
     out: Option<&Path>,
-) -> anyhow::Result<(String, usize)> {
+) -> Result<(String, usize), RegressionError> {
     let checks = checks
         .iter()
         .map(|s| parse_check(s, rel_tol))

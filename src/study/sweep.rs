@@ -20,7 +20,7 @@ pub type Points = Vec<(String, Vec<(String, f64)>)>;
 pub struct SweepTables;
 
 impl<'a> Exporter<RunResults<'a>> for SweepTables {
-    fn write(&self, run: &RunResults<'a>, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    fn write(&self, run: &RunResults<'a>, dir: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
         let points = points_of(run.scenario);
         if points.is_empty() {
             return Ok(Vec::new());
@@ -103,7 +103,7 @@ pub fn results(summary: &Summary, points: &Points) -> Vec<PointResult> {
 }
 
 /// `sweep.csv`, `sweep.md` and the front's plot in `out`.
-pub fn write(summary: &Summary, points: &Points, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub fn write(summary: &Summary, points: &Points, out: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
     use crate::report::plot::{Chart, Mark, Series};
     let res = results(summary, points);
     let mut w = csv::Writer::from_writer(Vec::new());

@@ -75,6 +75,17 @@ pub fn vessel_with_wind_table(dir: &Path) -> PathBuf {
     path
 }
 
+/// Run the `dpmc` binary with `args`; panics with its stderr unless it succeeds.
+pub fn dpmc_ok(args: &[&str]) -> std::process::Output {
+    let out = dpmc().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The `dpmc` binary built for the tests.
 pub fn dpmc() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))
@@ -116,7 +127,7 @@ pub fn run(
     backend: &dyn dpmc::backend::Backend,
     opts: &dpmc::run::RunOptions,
     progress: &dyn dpmc::progress::Progress,
-) -> anyhow::Result<dpmc::run::RunReport> {
+) -> Result<dpmc::run::RunReport, dpmc::run::RunError> {
     let opts = with_run_exporters(opts);
     dpmc::run::run(&c.scenario, &c.sources(), backend, &opts, progress)
 }
@@ -129,7 +140,7 @@ pub fn run_to_target(
     target: &dpmc::run::Target,
     cap: u32,
     progress: &dyn dpmc::progress::Progress,
-) -> anyhow::Result<dpmc::run::RunReport> {
+) -> Result<dpmc::run::RunReport, dpmc::run::RunError> {
     let opts = with_run_exporters(opts);
     dpmc::run::run_to_target(&c.scenario, &c.sources(), backend, &opts, target, cap, progress)
 }
@@ -148,7 +159,7 @@ fn with_run_exporters(opts: &dpmc::run::RunOptions) -> dpmc::run::RunOptions {
 }
 
 /// Merge a run's shards as `dpmc merge` does.
-pub fn merge(args: &[PathBuf], c: &Campaign, out: &Path) -> anyhow::Result<dpmc::run::merge::Merged> {
+pub fn merge(args: &[PathBuf], c: &Campaign, out: &Path) -> Result<dpmc::run::merge::Merged, dpmc::run::RunError> {
     let runs = dpmc::run::merge::RunShards {
         scenario: &c.scenario,
         sources: c.sources(),

@@ -11,11 +11,17 @@ pub mod signals;
 
 use std::time::Instant;
 
-use anyhow::{anyhow, bail, Context};
 use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
 use super::{Backend, BackendError};
+
+/// A [`BackendError::Device`] with a formatted message.
+macro_rules! gpu_error {
+    ($($t:tt)*) => {
+        BackendError::Device(format!($($t)*))
+    };
+}
 use crate::model::sim::{start, Start};
 use crate::outcome::{GpuSource, Outcome};
 use crate::scenario::matrix::Realisation;
@@ -80,7 +86,7 @@ pub struct GpuContext {
 }
 
 impl GpuContext {
-    pub fn new(choice: &AdapterChoice) -> anyhow::Result<Self> {
+    pub fn new(choice: &AdapterChoice) -> Result<Self, BackendError> {
         let all = adapters();
         let names: Vec<String> = all
             .iter()
@@ -96,20 +102,20 @@ impl GpuContext {
         let adapter = match choice {
             AdapterChoice::Hardware => all.into_iter().find(|a| is_hardware(&a.get_info())).ok_or_else(|| {
                 if names.is_empty() {
-                    anyhow!("no GPU adapter found: wgpu sees none (install a Vulkan driver: NVIDIA's ICD on a GPU server, or mesa-vulkan-drivers for the lavapipe software adapter)")
+                    gpu_error!("no GPU adapter found: wgpu sees none (install a Vulkan driver: NVIDIA's ICD on a GPU server, or mesa-vulkan-drivers for the lavapipe software adapter)")
                 } else {
-                    anyhow!("no hardware GPU: wgpu sees only {}; a software adapter is slower than the CPU path, so it is used only when named, e.g. --adapter llvmpipe", names.join(", "))
+                    gpu_error!("no hardware GPU: wgpu sees only {}; a software adapter is slower than the CPU path, so it is used only when named, e.g. --adapter llvmpipe", names.join(", "))
                 }
             })?,
             AdapterChoice::Named(n) => {
                 let needle = n.to_lowercase();
-                all.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&needle)).ok_or_else(|| anyhow!("no adapter named like `{n}`; wgpu sees: {}", if names.is_empty() { "none".to_string() } else { names.join(", ") }))?
+                all.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&needle)).ok_or_else(|| gpu_error!("no adapter named like `{n}`; wgpu sees: {}", if names.is_empty() { "none".to_string() } else { names.join(", ") }))?
             }
         };
         Self::from_adapter(adapter)
     }
 
-    pub fn from_adapter(adapter: wgpu::Adapter) -> anyhow::Result<Self> {
+    pub fn from_adapter(adapter: wgpu::Adapter) -> Result<Self, BackendError> {
         let info = adapter.get_info();
         let limits = adapter.limits();
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
@@ -124,7 +130,7 @@ impl GpuContext {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .with_context(|| format!("cannot open a device on {}", info.name))?;
+        .map_err(|e| gpu_error!("cannot open a device on {}: {e}", info.name))?;
         let pipeline = compile(&device, "sim.wgsl", &sim_source())?;
         let fft = signals::FftPipelines::new(&device)?;
         Ok(Self {
@@ -145,10 +151,10 @@ impl GpuContext {
         )
     }
 
-    fn wait(&self) -> anyhow::Result<()> {
+    fn wait(&self) -> Result<(), BackendError> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("GPU device lost or poll failed: {e}"))?;
+            .map_err(|e| gpu_error!("GPU device lost or poll failed: {e}"))?;
         Ok(())
     }
 
@@ -189,9 +195,7 @@ impl GpuContext {
         let mut seconds = 0.0;
         let mut how = "wall";
         for chunk in batch.chunks(limit) {
-            let (o, s, h) = self
-                .run_chunk(scenario, chunk)
-                .map_err(|e| BackendError::Device(format!("{e:#}")))?;
+            let (o, s, h) = self.run_chunk(scenario, chunk)?;
             out.extend(o);
             seconds += s;
             how = h;
@@ -205,7 +209,7 @@ impl GpuContext {
         &self,
         scenario: &Scenario,
         batch: &[Realisation],
-    ) -> anyhow::Result<(Vec<Outcome>, f64, &'static str)> {
+    ) -> Result<(Vec<Outcome>, f64, &'static str), BackendError> {
         self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let result = (|| {
@@ -242,13 +246,13 @@ impl GpuContext {
                 .iter()
                 .zip(&packed.starts)
                 .map(|(s, st)| decode(s, st, packed.globals.total_steps))
-                .collect::<anyhow::Result<Vec<_>>>()?;
+                .collect::<Result<Vec<_>, BackendError>>()?;
             Ok((outcomes, secs, how))
         })();
         let validation = pollster::block_on(self.device.pop_error_scope());
         let memory = pollster::block_on(self.device.pop_error_scope());
         if let Some(e) = memory.or(validation) {
-            bail!("GPU batch of {} realisations failed: {e}", batch.len());
+            return Err(gpu_error!("GPU batch of {} realisations failed: {e}", batch.len()));
         }
         result
     }
@@ -262,7 +266,7 @@ impl GpuContext {
         bind: &wgpu::BindGroup,
         buffers: &Buffers,
         timer: Option<&Timer>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), BackendError> {
         let dispatches = globals.total_steps.div_ceil(globals.steps_per_dispatch);
         let groups = globals.n_realisations.div_ceil(64);
         let per_submit = 16u32;
@@ -467,7 +471,7 @@ impl Timer {
 
 /// Compile a WGSL compute shader with entry point `main`; a rejected shader is an error naming it,
 /// not a panic.
-fn compile(device: &wgpu::Device, label: &str, source: &str) -> anyhow::Result<wgpu::ComputePipeline> {
+fn compile(device: &wgpu::Device, label: &str, source: &str) -> Result<wgpu::ComputePipeline, BackendError> {
     compile_with(device, label, source, "main", None)
 }
 
@@ -479,7 +483,7 @@ fn compile_with(
     source: &str,
     entry: &str,
     layout: Option<&wgpu::PipelineLayout>,
-) -> anyhow::Result<wgpu::ComputePipeline> {
+) -> Result<wgpu::ComputePipeline, BackendError> {
     device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
@@ -494,22 +498,22 @@ fn compile_with(
         cache: None,
     });
     if let Some(e) = pollster::block_on(device.pop_error_scope()) {
-        bail!("the GPU driver rejected {label}: {e}");
+        return Err(gpu_error!("the GPU driver rejected {label}: {e}"));
     }
     Ok(pipeline)
 }
 
-fn map_read<T>(dev: &wgpu::Device, buf: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> anyhow::Result<T> {
+fn map_read<T>(dev: &wgpu::Device, buf: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> Result<T, BackendError> {
     let slice = buf.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
     dev.poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| anyhow!("GPU poll failed: {e}"))?;
+        .map_err(|e| gpu_error!("GPU poll failed: {e}"))?;
     rx.recv()
-        .context("GPU readback never completed")?
-        .map_err(|e| anyhow!("GPU readback failed: {e}"))?;
+        .map_err(|_| gpu_error!("GPU readback never completed"))?
+        .map_err(|e| gpu_error!("GPU readback failed: {e}"))?;
     let v = f(&slice.get_mapped_range());
     buf.unmap();
     Ok(v)
@@ -517,12 +521,12 @@ fn map_read<T>(dev: &wgpu::Device, buf: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> 
 
 /// An outcome from the GPU's shifted, compensated sums, column by column as
 /// `outcome::columns` says where each one is kept.
-fn decode(s: &GpuState, st: &Start, total: u32) -> anyhow::Result<Outcome> {
+fn decode(s: &GpuState, st: &Start, total: u32) -> Result<Outcome, BackendError> {
     if s.counters[0] != total {
-        bail!(
+        return Err(gpu_error!(
             "GPU result incomplete: a realisation stopped at step {} of {total} (truncated loop or failed dispatch)",
             s.counters[0]
-        );
+        ));
     }
     let n = s.counters[2].max(1) as f64;
     let flat = |a: &[[f32; 4]], i: usize| a[i / 4][i % 4] as f64;
@@ -670,7 +674,7 @@ impl Backend for GpuBackend {
 }
 
 /// Run Philox on the GPU for a list of (counter, key) pairs (the bit-identity test).
-pub fn philox_on_gpu(ctx: &GpuContext, keys: &[([u32; 4], [u32; 2])]) -> anyhow::Result<Vec<[u32; 4]>> {
+pub fn philox_on_gpu(ctx: &GpuContext, keys: &[([u32; 4], [u32; 2])]) -> Result<Vec<[u32; 4]>, BackendError> {
     let dev = &ctx.device;
     let pipeline = compile(dev, "philox_test.wgsl", &philox_test_source())?;
     let packed: Vec<[u32; 8]> = keys

@@ -3,6 +3,7 @@
 //! a radix-2 Stockham FFT and combined into the per-step series the time-loop kernel reads. The
 //! CPU path computes the same with `model::synthesis` (docs/physics.md section 2).
 
+use crate::backend::BackendError;
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -60,7 +61,7 @@ pub struct FftPipelines {
 }
 
 impl FftPipelines {
-    pub fn new(device: &wgpu::Device) -> anyhow::Result<Self> {
+    pub fn new(device: &wgpu::Device) -> Result<Self, BackendError> {
         let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,

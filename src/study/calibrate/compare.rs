@@ -195,7 +195,7 @@ pub fn compare(items: &[Item], simulated: &[(f64, f64, usize)], unc: &Uncertaint
 }
 
 /// `validation.csv`.
-pub fn to_csv(c: &Comparison) -> anyhow::Result<Vec<u8>> {
+pub fn to_csv(c: &Comparison) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "method",

@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use super::measured::MeasuredError;
 use crate::model::sim::{simulate, Trace};
 use crate::model::Holding;
 use crate::scenario::Scenario;
@@ -24,22 +25,24 @@ pub struct DecayResult {
 }
 
 /// Read Table 25 rows (mooring surge, sway, yaw) and simulate each on the scenario's mooring case.
-pub fn decay_tests(scenario: &Scenario, file: &Path) -> anyhow::Result<Vec<DecayResult>> {
-    let text = std::fs::read_to_string(file).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", file.display()))?;
+pub fn decay_tests(scenario: &Scenario, file: &Path) -> Result<Vec<DecayResult>, MeasuredError> {
+    let text = std::fs::read_to_string(file).map_err(|e| MeasuredError::Io(file.to_path_buf(), e))?;
+    let bad = |message: String| MeasuredError::File {
+        file: file.to_path_buf(),
+        message,
+    };
     let mut rdr = csv::Reader::from_reader(text.as_bytes());
-    let header = rdr.headers()?.clone();
+    let header = rdr.headers().map_err(|e| bad(e.to_string()))?.clone();
     let col = |n: &str| {
-        header.iter().position(|h| h == n).ok_or_else(|| {
-            anyhow::anyhow!(
-                "{}: no column `{n}` (expected condition, mode, period_ms_s)",
-                file.display()
-            )
-        })
+        header
+            .iter()
+            .position(|h| h == n)
+            .ok_or_else(|| bad(format!("no column `{n}` (expected condition, mode, period_ms_s)")))
     };
     let (cc, cm, cp) = (col("condition")?, col("mode")?, col("period_ms_s")?);
     let mut out = Vec::new();
     for rec in rdr.records() {
-        let rec = rec?;
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
         let (method, mode) = (rec[cc].to_string(), rec[cm].to_string());
         let axis = match mode.as_str() {
             "surge" => 0,
@@ -50,7 +53,9 @@ pub fn decay_tests(scenario: &Scenario, file: &Path) -> anyhow::Result<Vec<Decay
         let Some(case) = scenario.cases.iter().position(|c| c.labels.method == method) else {
             continue;
         };
-        let measured: f64 = rec[cp].parse()?;
+        let measured: f64 = rec[cp]
+            .parse()
+            .map_err(|_| bad(format!("period_ms_s `{}` is not a number", &rec[cp])))?;
         let vessel = scenario.vessel_of(case);
         let mut cond = scenario.cases[case].condition.clone();
         cond.waves = None;

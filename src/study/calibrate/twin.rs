@@ -42,7 +42,7 @@ pub fn twin_values(
 /// Monte Carlo error and noise level) so a reader knows it is a mean of several records.
 /// `sea` names the seeds the values are means over: every item shares them, so `diagnose`
 /// treats their errors as correlated (column `sea`).
-pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> anyhow::Result<Vec<u8>> {
+pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "source_table",

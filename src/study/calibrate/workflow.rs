@@ -5,16 +5,48 @@
 
 use std::path::{Path, PathBuf};
 
-use super::compare::{self, Comparison};
+use super::compare::{self, CompareError, Comparison};
 use super::diagnose::{self, Diagnosis};
-use super::measured::{self, DataScale, Item, Quantity, Uncertainties};
+use super::measured::{self, DataScale, Item, MeasuredError, Quantity, Uncertainties};
 use super::{decay, twin};
 use crate::backend::Backend;
-use crate::io::write_atomic;
+use crate::io::{write_atomic, WriteError};
 use crate::progress::Progress;
 use crate::report::plot::markdown_links;
+use crate::report::ReportError;
 use crate::scenario::effects::Applied;
 use crate::scenario::Scenario;
+
+/// Why a calibration workflow could not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum WorkflowError {
+    #[error(transparent)]
+    Measured(#[from] MeasuredError),
+    #[error(transparent)]
+    Compare(#[from] CompareError),
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A bad argument: the message names it and the fix.
+    #[error("{0}")]
+    Invalid(String),
+    /// The calibrated campaign could not be made from the named effects.
+    #[error("cannot make the calibrated campaign: {0}")]
+    Calibrated(String),
+}
+
+impl From<serde_json::Error> for WorkflowError {
+    fn from(e: serde_json::Error) -> Self {
+        Self::Report(e.into())
+    }
+}
+
+impl From<crate::report::plot::PlotError> for WorkflowError {
+    fn from(e: crate::report::plot::PlotError) -> Self {
+        Self::Report(e.into())
+    }
+}
 
 /// First wave seed of the fresh-seed rerun after a diagnosis (disjoint from the fit's seeds).
 pub const FRESH_SEED_OFFSET: u32 = 50_000;
@@ -36,14 +68,16 @@ impl Data {
         uncertainty: Option<&Path>,
         scale: DataScale,
         quantities: &[String],
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, WorkflowError> {
         let unc_path = uncertainty
             .map(Path::to_path_buf)
             .unwrap_or_else(|| measured.parent().unwrap_or(Path::new(".")).join("uncertainty.csv"));
         let uncertainties = Uncertainties::load(&unc_path)?;
         let mut items = measured::load(measured, &uncertainties, scale, false)?;
         if let Some(q) = quantities.iter().find(|q| Quantity::parse(q).is_none()) {
-            anyhow::bail!("--quantity {q}: use mean_fx, mean_fy, mean_force or sd_position");
+            return Err(WorkflowError::Invalid(format!(
+                "--quantity {q}: use mean_fx, mean_fy, mean_force or sd_position"
+            )));
         }
         if !quantities.is_empty() {
             items.retain(|i| quantities.iter().any(|q| q == i.quantity.name()));
@@ -76,7 +110,7 @@ pub fn comparison(
     data: &Data,
     seeds: &[u32],
     backend: &dyn Backend,
-) -> anyhow::Result<Comparison> {
+) -> Result<Comparison, WorkflowError> {
     let sim = compare::simulate(scenario, &data.items, seeds, backend, &|_| {})?;
     Ok(compare::compare(&data.items, &sim, &data.uncertainties))
 }
@@ -91,9 +125,9 @@ pub fn validate_to_disk(
     backend: &dyn Backend,
     out: &Path,
     title: &str,
-) -> anyhow::Result<String> {
+) -> Result<String, WorkflowError> {
     let cmp = comparison(scenario, data, seeds, backend)?;
-    std::fs::create_dir_all(out)?;
+    crate::io::create_dir(out)?;
     write_atomic(&out.join("validation.csv"), &compare::to_csv(&cmp)?)?;
     let mut md = compare::to_markdown(&cmp, title);
     let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
@@ -116,7 +150,7 @@ pub fn twin_to_disk(
     noise_seed: Option<u32>,
     backend: &dyn Backend,
     path: &Path,
-) -> anyhow::Result<()> {
+) -> Result<(), WorkflowError> {
     let values = twin::twin_values(scenario, items, seeds, backend, noise_seed)?;
     let sea = format!(
         "campaign seed {} wave seeds {}-{}",
@@ -148,19 +182,19 @@ pub fn diagnose_to_disk(
     data: &Data,
     seeds: &[u32],
     backend: &dyn Backend,
-    calibrate: &dyn Fn(&[Applied]) -> anyhow::Result<(String, Scenario)>,
+    calibrate: &dyn Fn(&[Applied]) -> Result<(String, Scenario), String>,
     out: &Path,
     title: &str,
     progress: &dyn Progress,
-) -> anyhow::Result<Diagnosed> {
+) -> Result<Diagnosed, WorkflowError> {
     let opts = diagnose::Options {
         seeds: seeds.to_vec(),
         ..Default::default()
     };
     let d = diagnose::diagnose(scenario, &data.items, &data.uncertainties, backend, &opts, progress)?;
-    std::fs::create_dir_all(out)?;
+    crate::io::create_dir(out)?;
     let effects: Vec<Applied> = d.effects.iter().map(|f| f.applied.clone()).collect();
-    let (text, calibrated) = calibrate(&effects)?;
+    let (text, calibrated) = calibrate(&effects).map_err(WorkflowError::Calibrated)?;
     write_atomic(&out.join("calibrated.toml"), text.as_bytes())?;
     // Rerun with fresh seeds, base and calibrated, to show the gap shrink.
     let fresh: Vec<u32> = (FRESH_SEED_OFFSET..FRESH_SEED_OFFSET + seeds.len() as u32).collect();

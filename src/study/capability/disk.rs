@@ -3,15 +3,13 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-
 use super::{merge, run_resumable, write, Capability, CapabilityError, HeadingResult, Plan, Resume};
 use crate::backend::Backend;
-use crate::io::{write_atomic, Sources};
+use crate::io::{read_text, write_atomic, Sources};
 use crate::progress::Progress;
 use crate::run::merge::{merged_manifest, MergeKind, ShardDir};
 use crate::run::store::Journal;
-use crate::run::{Interrupted, Manifest, Shard};
+use crate::run::{Interrupted, Manifest, OrRefuse, RunError, Shard};
 
 /// The manifest `kind` of a capability study.
 pub const KIND: &str = "capability";
@@ -34,7 +32,7 @@ pub fn run_to_disk(
     out: &Path,
     fresh: bool,
     stop: Option<&std::sync::atomic::AtomicBool>,
-) -> anyhow::Result<Capability> {
+) -> Result<Capability, RunError> {
     let dir = shard.map_or(out.to_path_buf(), |s| s.folder(out));
     let sources = &plan.sources;
     crate::run::check_out_folder(&dir, &plan.origin.name, &sources.origin, fresh)?;
@@ -86,7 +84,7 @@ pub fn run_to_disk(
             }
             .into())
         }
-        Err(e) => return Err(e.into()),
+        Err(e) => return Err(RunError::Study(e.to_string())),
     };
     if shard.is_some() {
         write_atomic(&dir.join("capability.json"), &serde_json::to_vec_pretty(&study)?)?;
@@ -123,17 +121,17 @@ impl MergeKind for CapabilityShards<'_> {
         &self.plan.sources
     }
 
-    fn merge(&self, shards: &[ShardDir], out: &Path) -> anyhow::Result<usize> {
+    fn merge(&self, shards: &[ShardDir], out: &Path) -> Result<usize, RunError> {
         let parts = shards
             .iter()
             .map(|s| {
                 let path = s.dir.join("capability.json");
-                let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+                let text = read_text(&path)?;
                 serde_json::from_str::<Capability>(&text)
-                    .with_context(|| format!("{}: not a dpmc capability result", path.display()))
+                    .or_refuse(|| format!("{}: not a dpmc capability result", path.display()))
             })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        let study = merge(&parts, &self.plan.units()).map_err(|e| anyhow::anyhow!("cannot merge: {e}"))?;
+            .collect::<Result<Vec<_>, RunError>>()?;
+        let study = merge(&parts, &self.plan.units()).map_err(|e| RunError::Refused(format!("cannot merge: {e}")))?;
         write(&study, out, &self.plan.title())?;
         let mut manifest = merged_manifest(shards, &self.plan.sources, self.plan.origin);
         manifest.realisations = study.realisations as usize;

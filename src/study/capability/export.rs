@@ -14,8 +14,8 @@ pub struct CapabilityFiles {
 }
 
 impl Exporter<Capability> for CapabilityFiles {
-    fn write(&self, c: &Capability, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-        std::fs::create_dir_all(dir)?;
+    fn write(&self, c: &Capability, dir: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
+        crate::io::create_dir(dir)?;
         let (csv, json, md) = (
             dir.join("capability.csv"),
             dir.join("capability.json"),
@@ -34,12 +34,12 @@ impl Exporter<Capability> for CapabilityFiles {
 }
 
 /// Write a study's outputs into `dir` ([`CapabilityFiles`]); returns the files written.
-pub fn write(c: &Capability, dir: &Path, title: &str) -> anyhow::Result<Vec<PathBuf>> {
+pub fn write(c: &Capability, dir: &Path, title: &str) -> Result<Vec<PathBuf>, crate::report::ReportError> {
     CapabilityFiles { title: title.into() }.write(c, dir)
 }
 
 /// `capability.csv`: one row per configuration and heading.
-pub fn to_csv(c: &Capability) -> anyhow::Result<Vec<u8>> {
+pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "config",
