@@ -13,7 +13,7 @@ use thiserror::Error;
 
 use crate::model::MAX_THRUSTERS;
 use crate::scenario::matrix::{self, Realisation};
-use crate::scenario::{Case, CaseLabels, Scenario, ScenarioError};
+use crate::scenario::{Case, CaseLabels, Method, Scenario, ScenarioError};
 
 use crate::io::Sources;
 use crate::model::thrusters::ThrustLoss;
@@ -753,7 +753,8 @@ fn check_methods(
 ) -> Result<(), CampaignError> {
     for (mi, method) in spec.methods.iter().enumerate() {
         let key = format!("methods[{mi}]");
-        if method == "dp" {
+        let parsed = Method::parse(method);
+        if parsed == Some(Method::Dp) {
             if spec.gain_sets.is_empty() {
                 return Err(invalid(
                     file,
@@ -762,7 +763,7 @@ fn check_methods(
                     "list a gain set, e.g. `gain_sets = [\"dp\"]`",
                 ));
             }
-        } else if let Some(name) = method.strip_prefix("mooring_") {
+        } else if let Some(Method::Mooring(name)) = &parsed {
             if !vessel_file.mooring.contains_key(name) {
                 return Err(invalid(
                     file,
@@ -776,7 +777,7 @@ fn check_methods(
                         vessel_file
                             .mooring
                             .keys()
-                            .map(|k| format!("mooring_{k}"))
+                            .map(|k| Method::Mooring(k.clone()).label())
                             .collect::<Vec<_>>()
                             .join(", ")
                     ),
@@ -812,7 +813,7 @@ fn build_cases(spec: &CampaignFile, inp: &CaseInputs) -> Result<Vec<Case>, Campa
         spec.headings_deg.len(),
         spec.environments.len(),
         spec.gain_sets.len(),
-        |m| spec.methods[m] == "dp",
+        |m| Method::is_dp(&spec.methods[m]),
     );
     let mut cases = Vec::with_capacity(cells.len());
     for cell in cells {
@@ -831,7 +832,19 @@ fn build_cases(spec: &CampaignFile, inp: &CaseInputs) -> Result<Vec<Case>, Campa
                 env_peak(spec, ei),
             )?)),
             None => {
-                let m = &inp.vessel_file.mooring[method.strip_prefix("mooring_").unwrap()];
+                // check_methods has refused every other label.
+                let name = match Method::parse(method) {
+                    Some(Method::Mooring(name)) => name,
+                    _ => method.clone(),
+                };
+                let m = inp.vessel_file.mooring.get(&name).ok_or_else(|| {
+                    invalid(
+                        inp.file,
+                        "methods",
+                        format!("unknown method `{method}`"),
+                        "use \"dp\" or \"mooring_<name>\"",
+                    )
+                })?;
                 vessel::mooring_stiffness(m, inp.vessel_path, inp.vessel_file, &spec)?
             }
         };

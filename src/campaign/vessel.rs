@@ -262,11 +262,7 @@ pub(super) fn dp_system(
     let gains = gains(g, &f);
     let o = &v.observer;
     // Calm water: 0.65 rad/s full scale (a typical wave peak), at the campaign's scale.
-    let campaign_lambda = match spec.campaign.scale {
-        Scale::Model => spec.campaign.lambda,
-        Scale::Full => 1.0,
-    };
-    let calm_hf_omega = 0.65 * campaign_lambda.sqrt();
+    let calm_hf_omega = 0.65 * spec.campaign.to_full_scale().length.sqrt();
     let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(calm_hf_omega);
     let m = vessel.mass_matrix();
     let observer = std::array::from_fn(|k| {

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::report::plot::{Chart, Mark, Polar, Series};
-use crate::scenario::Scenario;
+use crate::scenario::{Method, Scenario};
 use crate::stats::summary::{CaseSummary, Summary};
 use crate::units::Froude;
 
@@ -270,7 +270,7 @@ fn polars(
             &force,
         );
         files.extend(p.save(&plots_dir.join(format!("force-{method}")))?);
-        if method == "dp" {
+        if Method::is_dp(method) {
             let util = |c: &CaseSummary| c.metric("max_thrust_utilisation_mean").map_or(f64::NAN, |e| e.mean);
             let p = polar(
                 format!("{method}: peak thrust utilisation per wave heading (mean over seeds)"),

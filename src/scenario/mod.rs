@@ -20,6 +20,45 @@ pub mod effects;
 pub mod matrix;
 pub mod plan;
 
+/// How a case holds station, as campaigns and measured data name it: `dp`, or `mooring_<name>`
+/// for a `[mooring.<name>]` of the vessel file. Parsed here, once.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Method {
+    Dp,
+    Mooring(String),
+}
+
+impl Method {
+    /// The method a label names, if any.
+    pub fn parse(label: &str) -> Option<Method> {
+        if label == "dp" {
+            return Some(Method::Dp);
+        }
+        label
+            .strip_prefix("mooring_")
+            .filter(|n| !n.is_empty())
+            .map(|n| Method::Mooring(n.to_string()))
+    }
+
+    /// Whether `label` names the DP.
+    pub fn is_dp(label: &str) -> bool {
+        Method::parse(label) == Some(Method::Dp)
+    }
+
+    /// Whether `label` names a mooring.
+    pub fn is_mooring(label: &str) -> bool {
+        matches!(Method::parse(label), Some(Method::Mooring(_)))
+    }
+
+    /// The label: `dp` or `mooring_<name>`.
+    pub fn label(&self) -> String {
+        match self {
+            Method::Dp => "dp".into(),
+            Method::Mooring(n) => format!("mooring_{n}"),
+        }
+    }
+}
+
 /// The labels of one case, as written to the outputs.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CaseLabels {
@@ -220,5 +259,23 @@ pub(crate) fn set_param(params: &mut Vec<(String, f64)>, name: &str, value: f64)
     match params.iter_mut().find(|(n, _)| n == name) {
         Some(p) => p.1 = value,
         None => params.push((name.to_string(), value)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Method;
+
+    #[test]
+    fn methods_parse_once_and_round_trip() {
+        assert_eq!(Method::parse("dp"), Some(Method::Dp));
+        assert_eq!(Method::parse("mooring_s2"), Some(Method::Mooring("s2".into())));
+        assert_eq!(Method::parse("mooring_"), None);
+        assert_eq!(Method::parse("DP"), None);
+        for label in ["dp", "mooring_s1"] {
+            assert_eq!(Method::parse(label).unwrap().label(), label);
+        }
+        assert!(Method::is_dp("dp") && !Method::is_dp("mooring_s1"));
+        assert!(Method::is_mooring("mooring_s1") && !Method::is_mooring("dp"));
     }
 }

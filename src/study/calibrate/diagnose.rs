@@ -6,7 +6,7 @@
 
 use crate::backend::Backend;
 use crate::progress::Progress;
-use crate::scenario::Scenario;
+use crate::scenario::{Method, Scenario};
 
 use super::compare::{compare, mean_sd_n, simulate_seeds, CompareError, Comparison};
 use super::measured::{Item, Uncertainties};
@@ -123,8 +123,8 @@ pub struct Diagnosis {
 /// Items a stage is judged on.
 fn stage_keep(stage: Stage) -> impl Fn(&str) -> bool {
     move |m: &str| match stage {
-        Stage::Environment => m.starts_with("mooring_"),
-        Stage::Dp => m == "dp",
+        Stage::Environment => Method::is_mooring(m),
+        Stage::Dp => Method::is_dp(m),
     }
 }
 
@@ -215,7 +215,7 @@ impl Evaluator<'_> {
         }
         if let Some(reference) = self.load_reference.borrow().as_ref() {
             for ((it, v), seeds) in subset.iter_mut().zip(sim.iter_mut()).zip(per_seed.iter_mut()) {
-                if it.method != "dp" || !it.quantity.is_force() {
+                if !Method::is_dp(&it.method) || !it.quantity.is_force() {
                     continue;
                 }
                 if let Some(&(r, u_rel)) =
@@ -513,7 +513,7 @@ pub fn diagnose(
         frozen_scatter: Default::default(),
     };
     let moorings: Vec<usize> = (0..items.len())
-        .filter(|&i| items[i].method.starts_with("mooring_"))
+        .filter(|&i| Method::is_mooring(&items[i].method))
         .collect();
     let all: Vec<usize> = (0..items.len()).collect();
     let before = ev.run(&[], &all)?;

@@ -177,7 +177,7 @@ impl Uncertainties {
 
     /// Load-cell percent for a method's force component (DP: the bollard load cells).
     fn load_cell(&self, method: &str, component: &str) -> f64 {
-        let meas = if method == "dp" { "dp_bollard" } else { method };
+        let meas = if Method::is_dp(method) { "dp_bollard" } else { method };
         self.percent
             .iter()
             .filter(|(m, c, _)| m == meas && (c == component || component == "both"))
@@ -210,6 +210,7 @@ fn resolution(text: &str) -> f64 {
     0.5 * 10f64.powi(-decimals) / 3f64.sqrt()
 }
 
+use crate::scenario::Method;
 pub use crate::units::DataScale;
 
 /// Read measured items. Numerical-code rows are skipped unless `numerical` is set.
