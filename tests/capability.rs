@@ -106,6 +106,29 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
     );
 }
 
+/// The static reference balances the environment's mean load, the losses applied once: with a
+/// uniform thrust efficiency of 0.75 the static number is the hand value for 0.75 x 120 N abeam
+/// (before, the commanded force, which already carries the loss, was divided by it again).
+#[test]
+fn the_static_reference_counts_a_thrust_loss_once() {
+    let (c, spec) = study_inputs(false);
+    let plan = dpmc::study::capability::Plan {
+        origin: &c.scenario,
+        scenario: c.capability_scenario(&spec).unwrap().with_thrust_efficiency(0.75),
+        spec,
+        sources: c.sources(),
+    };
+    struct Quiet;
+    impl dpmc::progress::Progress for Quiet {}
+    let r = capability::run(&plan, &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
+    // 90 N covers row 4; counted twice (0.75^2 x 120 N = 67.5 N) it would cover row 2 only.
+    assert_eq!((hand_number(0.75 * 120.0), hand_number(0.75 * 0.75 * 120.0)), (4, 2));
+    for h in r.results.iter().filter(|h| (h.heading_deg - 90.0).abs() < 1e-9) {
+        assert_eq!(h.static_number, hand_number(0.75 * 120.0), "{h:?}");
+    }
+    assert_eq!(r.static_realisations, 0, "the static reference runs no records");
+}
+
 /// `dpmc capability --shard I/N` splits the (configuration, heading) units; `dpmc merge` gives
 /// exactly the single study's capability.json and capability.csv, and refuses a missing shard.
 #[test]

@@ -392,6 +392,64 @@ fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) ->
     })
 }
 
+/// The mean wind (no gusts) and current loads on the vessel at rest at zero heading (body axes;
+/// N, N, N m), from the same wind and hull-load functions the time loop uses.
+fn steady_loads(vessel: &Vessel, cond: &Condition) -> [f64; 3] {
+    let env = Environment::with_signals(
+        vessel,
+        cond,
+        Signals::Record {
+            steps: Vec::new(),
+            next: 0,
+        },
+    );
+    let level = Rot::of(0.0);
+    let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), &level, [0.0; 3]);
+    let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]), [0.0; 3]);
+    std::array::from_fn(|k| wind[k] + hull[k])
+}
+
+/// Directions per component of a spread sea at which its expected drift is taken (stratified
+/// quantiles of the spreading function).
+const SPREAD_QUANTILES: usize = 64;
+
+/// The environment's expected mean load on the vessel held at rest at zero heading (body axes;
+/// N, N, N m): the mean wave drift sum 2 S(w_i) dw T(w_i, theta) over the record's frequency grid
+/// (E[a_i^2] = 2 S dw; spread seas averaged over the spreading function), plus the mean wind and
+/// current loads of [`steady_loads`]. No DP loop and no thrust losses: what a static
+/// (DNV-ST-0111 Level 1-style) capability calculation balances (docs/physics.md section 11).
+pub fn mean_environment_load(vessel: &Vessel, cond: &Condition, settings: &Settings) -> [f64; 3] {
+    let mut load = steady_loads(vessel, cond);
+    if let Some(w) = &cond.waves {
+        let grid = FrequencyGrid::new(
+            w.band[0],
+            w.band[1],
+            settings.dt,
+            settings.total_steps(),
+            w.components,
+            settings.campaign_seed,
+            GridUse::Waves,
+        );
+        let directions: Vec<f64> = match &w.spreading {
+            None => vec![w.direction],
+            Some(sp) => (0..SPREAD_QUANTILES)
+                .map(|k| w.direction + sp.sample((k as f64 + 0.5) / SPREAD_QUANTILES as f64))
+                .collect(),
+        };
+        for i in 0..grid.len() {
+            let omega = grid.omega(i);
+            let mean_square = 2.0 * w.spectrum.density(omega) * grid.bin_width;
+            for th in &directions {
+                let t = drift_coefficient(vessel, omega, *th);
+                for k in 0..3 {
+                    load[k] += mean_square * t[k] / directions.len() as f64;
+                }
+            }
+        }
+    }
+    load
+}
+
 /// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
 /// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
 pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
@@ -403,20 +461,10 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         drift_damping,
     } = draw_waves(vessel, cond, settings, seed, n_fft);
     let gust = draw_gusts(cond, settings, seed, n_fft);
-    let env = Environment::with_signals(
-        vessel,
-        cond,
-        Signals::Record {
-            steps: Vec::new(),
-            next: 0,
-        },
-    );
+    let steady = steady_loads(vessel, cond);
     let mut mean_env = mean_drift;
-    let level = Rot::of(0.0);
-    let wind = env.wind_load(cond.wind.as_ref().map_or(0.0, |w| w.speed), &level, [0.0; 3]);
-    let hull = env.hull_load(env.relative_velocity(&level, [0.0; 3]), [0.0; 3]);
     for k in 0..3 {
-        mean_env[k] += wind[k] + hull[k];
+        mean_env[k] += steady[k];
     }
     // Earth origin: the measurement point at rest; the CG rests at -r_mp.
     let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];

@@ -67,7 +67,8 @@ pub struct CapabilitySpec {
     pub seeds_step: u32,
     #[serde(default = "d_max_seeds")]
     pub max_seeds: u32,
-    /// Seeds of the mean loads of the static reference.
+    /// No longer used: the static reference is the environment's expected mean load, computed
+    /// without records (kept so that campaign files that set it still load).
     #[serde(default = "d_static_seeds")]
     pub static_seeds: u32,
     /// Run every single-thruster failure as well as the intact vessel.

@@ -298,10 +298,10 @@ pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability
     })
 }
 
-/// Whether the thrusters of case `ci` can meet the mean load `load` (N, N, N m; the
-/// stationkeeping force) statically: the command -load / (flat losses) is allocated and met
-/// within 1% with every thruster at or below its cap (interaction losses are not in this
-/// reference).
+/// Whether the thrusters of case `ci` can meet the environment's mean load `load` (N, N, N m,
+/// body axes; [`crate::model::sim::mean_environment_load`]) statically: the command -load /
+/// (flat losses), the losses applied once, is allocated by the DP's allocator and met within 1%
+/// with every thruster at or below its cap (interaction losses are not in this reference).
 pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
     let case = &s.cases[ci];
     let Holding::Dp(dp) = &case.condition.holding else {

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::Tally;
 use super::{fail_thruster, static_holds, Capability, CapabilityError, Config, Criteria, HeadingResult, Plan};
 use crate::backend::Backend;
+use crate::model::sim::mean_environment_load;
 use crate::progress::Progress;
 use crate::run::Shard;
 use crate::scenario::matrix::numbered;
@@ -90,23 +91,18 @@ impl<'p> Frame<'p> {
         }
     }
 
-    /// Static reference: mean loads of the intact vessel per case, and the realisations run.
-    fn mean_loads(&self, backend: &dyn Backend, progress: &dyn Progress) -> Result<Vec<[f64; 3]>, CapabilityError> {
-        let (base, seeds) = (&self.plan.scenario, self.plan.spec.static_seeds);
+    /// Static reference: the environment's expected mean load per case (wind, current, mean
+    /// wave drift: `model::sim::mean_environment_load`), without the DP loop.
+    fn mean_loads(&self, progress: &dyn Progress) -> Vec<[f64; 3]> {
+        let base = &self.plan.scenario;
         progress.message(&format!(
-            "static reference: mean loads of {} headings x {} numbers x {seeds} seeds",
+            "static reference: mean environmental loads of {} headings x {} numbers",
             self.headings.len(),
             self.numbers.len(),
         ));
-        let batch = numbered((0..base.cases.len()).flat_map(|ci| (0..seeds).map(move |s| (ci, s))));
-        let outcomes = backend.run(base, &batch, &|_| {})?;
-        let mut mean_load = vec![[0.0f64; 3]; base.cases.len()];
-        for (r, o) in batch.iter().zip(&outcomes) {
-            for k in 0..3 {
-                mean_load[r.case][k] += o.mean_force[k] / seeds as f64;
-            }
-        }
-        Ok(mean_load)
+        (0..base.cases.len())
+            .map(|ci| mean_environment_load(base.vessel_of(ci), &base.cases[ci].condition, &base.settings))
+            .collect()
     }
 
     /// The static number per heading for configuration scenario `s`: the highest number up to
@@ -265,9 +261,9 @@ pub fn run_resumable(
             fix,
         })?;
     let frame = Frame::new(plan);
-    let mean_load = frame.mean_loads(backend, progress)?;
-    let static_realisations = plan.scenario.cases.len() as u64 * spec.static_seeds as u64;
-    let mut realisations = static_realisations;
+    let mean_load = frame.mean_loads(progress);
+    let static_realisations = 0;
+    let mut realisations = 0;
     let configs = plan.configs();
     let n_head = frame.headings.len();
     let in_shard = |ci: usize, h: usize| shard.is_none_or(|s| s.holds_index((ci * n_head + h) as u64));
