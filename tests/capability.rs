@@ -91,6 +91,14 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
             .unwrap();
         assert!(r.number <= intact.number, "{r:?} above intact {}", intact.number);
         assert!(r.static_number <= intact.static_number);
+        assert!(
+            r.static_optimal_number <= intact.static_optimal_number,
+            "{r:?} vs intact {intact:?}"
+        );
+    }
+    // The capacity-optimal allocation never gives less than the DP's least-squares one.
+    for r in &c.results {
+        assert!(r.static_optimal_number >= r.static_number, "{r:?}");
     }
     for (h, n, _) in c.worst_failure() {
         if (h - 90.0).abs() < 1e-9 {

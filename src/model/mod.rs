@@ -2,6 +2,7 @@
 //! campaign's scale) and the time-domain model of one realisation (`sim`).
 
 pub mod allocation;
+pub mod capacity;
 pub mod environment;
 pub mod observer;
 pub mod phasor;

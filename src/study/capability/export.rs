@@ -54,6 +54,7 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
         "limiting_criterion",
         "uncertain",
         "static_number",
+        "static_optimal_number",
     ])?;
     for r in &c.results {
         let at = r.at_number.as_ref();
@@ -72,6 +73,7 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
             next.map_or("-", Tally::limiting).to_string(),
             r.uncertain.to_string(),
             r.static_number.to_string(),
+            r.static_optimal_number.to_string(),
         ])?;
     }
     Ok(w.into_inner()?)
@@ -80,10 +82,10 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
 /// `capability.md`: the polar as a table (intact, worst single failure and which, static).
 pub fn to_markdown(c: &Capability, title: &str) -> String {
     let mut s = format!(
-        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the mean loads against the thrusters (no dynamics).\n\n",
+        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation and with the capacity-optimal one.\n\n",
         c.criteria_radius_fs_m, c.criteria_heading_deg, c.probability, c.realisations
     );
-    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | static intact |\n|---|---|---|---|---|---|---|\n";
+    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
     for r in c.results.iter().filter(|r| r.config == Config::Intact) {
         let p = r.at_number.as_ref().map_or("-".into(), |t| {
@@ -92,7 +94,7 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         });
         let w = worst.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
         s += &format!(
-            "| {} | {}{} | {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
             r.number,
             if r.uncertain { " (uncertain)" } else { "" },
@@ -100,7 +102,8 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
             r.at_next.as_ref().map_or("-", Tally::limiting),
             w.map_or("-".into(), |w| w.1.to_string()),
             w.map_or("-".into(), |w| w.2.label()),
-            r.static_number
+            r.static_number,
+            r.static_optimal_number
         );
     }
     let intact: Vec<u32> = c
@@ -177,9 +180,16 @@ pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crat
         .filter(|r| r.config == Config::Intact)
         .map(|r| (r.heading_deg, r.static_number as f64))
         .collect();
+    let optimal: Vec<(f64, f64)> = c
+        .results
+        .iter()
+        .filter(|r| r.config == Config::Intact)
+        .map(|r| (r.heading_deg, r.static_optimal_number as f64))
+        .collect();
     let mut series = vec![
         Series::new(format!("intact, P(hold) >= {}", c.probability), intact, Mark::Line),
-        Series::new("static (mean loads), intact", stat, Mark::Line),
+        Series::new("static, least-squares allocation, intact", stat, Mark::Line),
+        Series::new("static, optimal allocation, intact", optimal, Mark::Line),
     ];
     let worst = c.worst_failure();
     if !worst.is_empty() {

@@ -219,8 +219,13 @@ pub struct HeadingResult {
     /// True where a decision was taken on the point estimate at `max_seeds` (the interval still
     /// straddled the requirement).
     pub uncertain: bool,
-    /// Static (Level 1-style) number from the mean loads.
+    /// Static (Level 1-style) number from the environment's mean load, with the DP's
+    /// least-squares allocation.
     pub static_number: u32,
+    /// The same with the capacity-optimal allocation (`model::capacity`): never below
+    /// `static_number` but for the 1% tolerance both checks share.
+    #[serde(default)]
+    pub static_optimal_number: u32,
 }
 
 /// The whole study (or one shard of it: the units `units(..)` assigns to the shard).
@@ -298,6 +303,33 @@ pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability
     })
 }
 
+/// Whether the thrusters of case `ci` can deliver the command for the environment's mean load
+/// `load` (as [`static_holds`]) with the capacity-optimal allocation: the largest multiple of the
+/// command the thrusters can meet within their caps and keep-out zones reaches 1 (within 1%).
+pub fn static_optimal_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
+    let case = &s.cases[ci];
+    let Holding::Dp(dp) = &case.condition.holding else {
+        return false;
+    };
+    let tau = static_demand(dp, load);
+    let vessel = &s.vessels[case.vessel];
+    crate::model::capacity::capacity_multiple(&vessel.thrusters, dp.allocator.keepouts(), tau, 2.0) >= 0.99
+}
+
+/// The command that delivers the environment's mean load `load` after the flat losses (the
+/// uniform and thruster-hull efficiencies), applied once.
+fn static_demand(dp: &crate::model::DpSystem, load: [f64; 3]) -> [f64; 3] {
+    let flat: f64 = dp
+        .losses
+        .iter()
+        .map(|l| match l {
+            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => *efficiency,
+            _ => 1.0,
+        })
+        .product();
+    [-load[0] / flat, -load[1] / flat, -load[2] / flat]
+}
+
 /// Whether the thrusters of case `ci` can meet the environment's mean load `load` (N, N, N m,
 /// body axes; [`crate::model::sim::mean_environment_load`]) statically: the command -load /
 /// (flat losses), the losses applied once, is allocated by the DP's allocator and met within 1%
@@ -308,16 +340,7 @@ pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
         return false;
     };
     let vessel = &s.vessels[case.vessel];
-    let flat: f64 = dp
-        .losses
-        .iter()
-        .map(|l| match l {
-            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => *efficiency,
-            _ => 1.0,
-        })
-        .product();
-    // The command that delivers the load after the flat losses.
-    let tau = [-load[0] / flat, -load[1] / flat, -load[2] / flat];
+    let tau = static_demand(dp, load);
     let mut alloc = Allocation::default();
     dp.allocator
         .allocate(tau, &vec![0.0; vessel.thrusters.len()], &mut alloc);

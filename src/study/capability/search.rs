@@ -7,7 +7,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::Tally;
-use super::{fail_thruster, static_holds, Capability, CapabilityError, Config, Criteria, HeadingResult, Plan};
+use super::{
+    fail_thruster, static_holds, static_optimal_holds, Capability, CapabilityError, Config, Criteria, HeadingResult,
+    Plan,
+};
 use crate::backend::Backend;
 use crate::model::sim::mean_environment_load;
 use crate::progress::Progress;
@@ -105,21 +108,26 @@ impl<'p> Frame<'p> {
             .collect()
     }
 
-    /// The static number per heading for configuration scenario `s`: the highest number up to
-    /// which every number holds statically.
-    fn static_numbers(&self, s: &Scenario, mean_load: &[[f64; 3]]) -> Vec<u32> {
-        (0..self.headings.len())
-            .map(|h| {
-                let mut best = 0;
-                for (k, &n) in self.numbers.iter().enumerate() {
-                    if !static_holds(s, self.case_of[h][k], mean_load[self.case_of[h][k]]) {
-                        break;
-                    }
-                    best = n;
+    /// The static numbers per heading for configuration scenario `s`, with the least-squares
+    /// and with the capacity-optimal allocation: the highest number up to which every number
+    /// holds statically.
+    fn static_numbers(&self, s: &Scenario, mean_load: &[[f64; 3]]) -> (Vec<u32>, Vec<u32>) {
+        let up_to = |holds: &dyn Fn(&Scenario, usize, [f64; 3]) -> bool, h: usize| {
+            let mut best = 0;
+            for (k, &n) in self.numbers.iter().enumerate() {
+                let ci = self.case_of[h][k];
+                if !holds(s, ci, mean_load[ci]) {
+                    break;
                 }
-                best
-            })
-            .collect()
+                best = n;
+            }
+            best
+        };
+        let n = self.headings.len();
+        (
+            (0..n).map(|h| up_to(&static_holds, h)).collect(),
+            (0..n).map(|h| up_to(&static_optimal_holds, h)).collect(),
+        )
     }
 }
 
@@ -153,7 +161,7 @@ impl Bisection {
     }
 
     /// The result of every heading that closed since the last call.
-    fn newly_closed(&mut self, cfg: Config, frame: &Frame, static_numbers: &[u32]) -> Vec<HeadingResult> {
+    fn newly_closed(&mut self, cfg: Config, frame: &Frame, statics: &(Vec<u32>, Vec<u32>)) -> Vec<HeadingResult> {
         let closed: Vec<usize> = (0..self.mine.len())
             .filter(|&h| self.mine[h] && !self.recorded[h] && !self.is_open(h))
             .collect();
@@ -169,7 +177,8 @@ impl Bisection {
                     at_number: (lo >= 0).then(|| self.tallies[h][&(lo as usize)].clone()),
                     at_next: self.tallies[h].get(&(hi as usize)).cloned(),
                     uncertain: self.uncertain[h],
-                    static_number: static_numbers[h],
+                    static_number: statics.0[h],
+                    static_optimal_number: statics.1[h],
                 }
             })
             .collect()
