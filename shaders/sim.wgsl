@@ -338,26 +338,40 @@ fn delayed(s: ptr<function, State>, meas: vec3<f32>, step: u32) -> vec3<f32> {
     return (*s).delay[(step + 1u) % cap].xyz;
 }
 
-// The control law: Kalman update per axis (yaw innovation wrapped), PD(+I) on the LF estimate in
-// body axes less the wind feedforward ff, and the observer's time update with the demand in the
-// earth frame (DpLoop::control). Returns the demand tau (body axes).
-fn control(s: ptr<function, State>, sensed: vec3<f32>, ff: vec3<f32>, dt: f32) -> vec3<f32> {
-    for (var a = 0u; a < 3u; a = a + 1u) {
-        let b = a * 5u;
-        var innov = sensed[a] - (ob(s, a, 1u) + ob(s, a, 2u));
-        if (a == 2u) {
-            innov = wrap(innov);
+// The control law: the LF state of the measurement point (Kalman update per axis, the yaw
+// innovation wrapped; or with sensor.ideal_observer the true LF state of the point `rmp` of a
+// vessel at `eta` with body velocities `nu`), PD(+I) on it in body axes less the wind
+// feedforward ff, and the observer's time update with the demand in the earth frame
+// (DpLoop::control). Returns the demand tau (body axes).
+fn control(s: ptr<function, State>, sensed: vec3<f32>, eta: vec3<f32>, nu: vec3<f32>, rmp: vec2<f32>, ff: vec3<f32>, dt: f32) -> vec3<f32> {
+    let ideal = conditions[cid].sensor.ideal_observer != 0.0;
+    var pos: vec3<f32>;
+    var vel: vec3<f32>;
+    if (ideal) {
+        let p = rot(eta.z, rmp);
+        let v = rot(eta.z, vec2<f32>(nu.x - nu.z * rmp.y, nu.y + nu.z * rmp.x));
+        pos = vec3<f32>(eta.x + p.x, eta.y + p.y, eta.z);
+        vel = vec3<f32>(v.x, v.y, nu.z);
+    } else {
+        for (var a = 0u; a < 3u; a = a + 1u) {
+            let b = a * 5u;
+            var innov = sensed[a] - (ob(s, a, 1u) + ob(s, a, 2u));
+            if (a == 2u) {
+                innov = wrap(innov);
+            }
+            for (var i = 0u; i < 5u; i = i + 1u) {
+                let j = b + i;
+                (*s).obs[j / 4u][j % 4u] = (*s).obs[j / 4u][j % 4u] + conditions[cid].obs_gain[j / 4u][j % 4u] * innov;
+            }
         }
-        for (var i = 0u; i < 5u; i = i + 1u) {
-            let j = b + i;
-            (*s).obs[j / 4u][j % 4u] = (*s).obs[j / 4u][j % 4u] + conditions[cid].obs_gain[j / 4u][j % 4u] * innov;
-        }
+        pos = vec3<f32>(ob(s, 0u, 2u), ob(s, 1u, 2u), ob(s, 2u, 2u));
+        vel = vec3<f32>(ob(s, 0u, 3u), ob(s, 1u, 3u), ob(s, 2u, 3u));
     }
-    let psi_hat = ob(s, 2u, 2u);
-    let e2 = rot(-psi_hat, vec2<f32>(-ob(s, 0u, 2u), -ob(s, 1u, 2u)));
+    let psi_hat = pos.z;
+    let e2 = rot(-psi_hat, vec2<f32>(-pos.x, -pos.y));
     let e = vec3<f32>(e2.x, e2.y, wrap(-psi_hat));
-    let v2 = rot(-psi_hat, vec2<f32>(ob(s, 0u, 3u), ob(s, 1u, 3u)));
-    let v = vec3<f32>(v2.x, v2.y, ob(s, 2u, 3u));
+    let v2 = rot(-psi_hat, vel.xy);
+    let v = vec3<f32>(v2.x, v2.y, vel.z);
     var tau = vec3<f32>(0.0);
     for (var k = 0u; k < 3u; k = k + 1u) {
         if (conditions[cid].gain_i[k] > 0.0) {
@@ -365,21 +379,23 @@ fn control(s: ptr<function, State>, sensed: vec3<f32>, ff: vec3<f32>, dt: f32) -
         }
         tau[k] = conditions[cid].stiffness[k] * e[k] - conditions[cid].gain_d[k] * v[k] + conditions[cid].gain_i[k] * (*s).integral[k] - ff[k];
     }
-    let te2 = rot(psi_hat, tau.xy);
-    let te = vec3<f32>(te2.x, te2.y, tau.z);
-    for (var a = 0u; a < 3u; a = a + 1u) {
-        let b = a * 5u;
-        var x: array<f32, 5>;
-        for (var i = 0u; i < 5u; i = i + 1u) {
-            x[i] = (*s).obs[(b + i) / 4u][(b + i) % 4u];
-        }
-        for (var i = 0u; i < 5u; i = i + 1u) {
-            var acc = 0.0;
-            for (var j = 0u; j < 5u; j = j + 1u) {
-                acc = acc + flat4(conditions[cid].obs_phi, a * 25u + i * 5u + j) * x[j];
+    if (!ideal) {
+        let te2 = rot(psi_hat, tau.xy);
+        let te = vec3<f32>(te2.x, te2.y, tau.z);
+        for (var a = 0u; a < 3u; a = a + 1u) {
+            let b = a * 5u;
+            var x: array<f32, 5>;
+            for (var i = 0u; i < 5u; i = i + 1u) {
+                x[i] = (*s).obs[(b + i) / 4u][(b + i) % 4u];
             }
-            let gi = b + i;
-            (*s).obs[gi / 4u][gi % 4u] = acc + conditions[cid].obs_gamma[gi / 4u][gi % 4u] * te[a];
+            for (var i = 0u; i < 5u; i = i + 1u) {
+                var acc = 0.0;
+                for (var j = 0u; j < 5u; j = j + 1u) {
+                    acc = acc + flat4(conditions[cid].obs_phi, a * 25u + i * 5u + j) * x[j];
+                }
+                let gi = b + i;
+                (*s).obs[gi / 4u][gi % 4u] = acc + conditions[cid].obs_gamma[gi / 4u][gi % 4u] * te[a];
+            }
         }
     }
     return tau;
@@ -581,7 +597,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (conditions[cid].holding.wind_feedforward != 0u) {
                 ff = wind_load(wind_speed, eta.z, nu);
             }
-            let tau = control(&s, sensed, ff, dt);
+            let tau = control(&s, sensed, eta, nu, rmp, ff, dt);
             let al = allocate(&s, tau, recording);
             // Inflow velocities (model::sim::thruster_velocities): LF relative to the water, and
             // the WF velocity of the measurement point by backward difference.

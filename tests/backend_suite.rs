@@ -153,3 +153,66 @@ fn thrust_efficiency_raises_the_command(b: &dyn Backend) -> Result<(), String> {
 fn a_thrust_efficiency_raises_the_command_by_its_inverse() {
     on_every_backend(thrust_efficiency_raises_the_command);
 }
+
+/// The ideal observer (`[dp] observer = "ideal"`): the controller acts on the true LF state, so a
+/// set-point step in calm water, released 0.05 m to starboard, is the PD closed loop on the true
+/// state M y'' + (D + K_d) y' + K_p y = 0 (the hull's linear damping set to M / 23.7 s so the loop
+/// is clearly underdamped): the record's sway SD is the closed form's within 8% (measured here
+/// 6%: the one-axis closed form leaves out the sway-yaw coupling of the added mass and the
+/// cross-flow drag), at least twice as close as with the Kalman filter (18% here: the filter's
+/// lag eats into the D action).
+fn ideal_observer_is_the_pd_loop_on_the_true_state(b: &dyn Backend) -> Result<(), String> {
+    let (dt, duration, y0) = (0.05, 60.0, 0.05);
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[dp]\nobserver = \"ideal\"\n[[environment]]\nname = \"calm\"\n",
+        common::header(1, dt, duration, 0.0)
+    );
+    let mut s = common::campaign(&body).scenario;
+    let v = std::sync::Arc::make_mut(&mut s.vessels[0]);
+    let mass = v.mass_matrix();
+    for k in 0..3 {
+        v.linear_damping[k] = mass[k][k] / 23.7;
+    }
+    s.settings.initial_offset = Some([0.0, y0, 0.0]);
+    let Holding::Dp(dp) = &s.cases[0].condition.holding else {
+        return Err("not a DP case".into());
+    };
+    if !dp.ideal_observer {
+        return Err("`observer = \"ideal\"` did not reach the DP system".into());
+    }
+    let (m, c, k) = (
+        s.vessels[0].mass_matrix()[1][1],
+        s.vessels[0].linear_damping[1] + dp.gains.d[1],
+        dp.gains.p[1],
+    );
+    let (wn, zeta) = ((k / m).sqrt(), c / (2.0 * (k * m).sqrt()));
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let n = (duration / dt).round() as usize;
+    let y: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 * dt;
+            y0 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
+        })
+        .collect();
+    let mean = y.iter().sum::<f64>() / n as f64;
+    let sd = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let ideal = &run(b, &s)[0];
+    near("sway SD, ideal observer", ideal.sd_position_xy[1], sd, 0.08)?;
+    let kalman_case = s.map_dp("kalman", 0.0, |d| d.ideal_observer = false);
+    let kalman = &run(b, &kalman_case)[0];
+    let (ei, ek) = (
+        (ideal.sd_position_xy[1] / sd - 1.0).abs(),
+        (kalman.sd_position_xy[1] / sd - 1.0).abs(),
+    );
+    if 2.0 * ei > ek {
+        return Err(format!(
+            "the ideal observer ({ei:.4}) is not clearly closer to the PD loop than the Kalman filter ({ek:.4})"
+        ));
+    }
+    Ok(())
+}
+
+#[test]
+fn an_ideal_observer_gives_the_pd_loop_on_the_true_state() {
+    on_every_backend(ideal_observer_is_the_pd_loop_on_the_true_state);
+}

@@ -119,7 +119,11 @@ fn parameter_layout_matches_wgsl() {
             obs_phi, obs_gamma, obs_gain, thrusters, zones, losses, pairs, wind_table, air, sensor
         ]
     );
-    check!(layout::Sensor, "Sensor", [heading_offset, delay_steps, pad1, pad2]);
+    check!(
+        layout::Sensor,
+        "Sensor",
+        [heading_offset, delay_steps, ideal_observer, pad2]
+    );
     check!(layout::Body, "Body", [mass, inertia_z, mp_x, mp_y]);
     check!(
         layout::WindGeometry,

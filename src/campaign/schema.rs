@@ -261,6 +261,19 @@ pub struct DpSpec {
     /// `full_thrust` (the commanded thrust throughout, as dpmc did before).
     #[serde(default)]
     pub slew_policy: SlewPolicy,
+    /// `observer = "ideal"`: the controller sees the true LF state (a reference, not a real DP);
+    /// `"kalman"` (the default): the Kalman filter's estimate of the measured position.
+    #[serde(default)]
+    pub observer: ObserverKind,
+}
+
+/// What the DP controller acts on.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverKind {
+    #[default]
+    Kalman,
+    Ideal,
 }
 
 pub use crate::model::thrusters::SlewPolicy;

@@ -311,6 +311,7 @@ pub(super) fn dp_system(
     Ok(DpSystem {
         gains,
         wind_feedforward: spec.dp.wind_feedforward,
+        ideal_observer: spec.dp.observer == super::schema::ObserverKind::Ideal,
         observer,
         allocator: Allocator::new(&vessel.thrusters, keepouts),
         slew_policy: spec.dp.slew_policy,

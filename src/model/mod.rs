@@ -84,6 +84,11 @@ pub struct DpSystem {
     /// Measurement-to-thrust delay (s): the DP acts on the measurement this long ago (0 by
     /// default; the calibration effect `control_delay`).
     pub control_delay: f64,
+    /// The controller sees the true LF state of the measurement point (position, heading and
+    /// their rates, no wave-frequency motion) instead of the Kalman filter's estimate: the PD(+I)
+    /// law on the true state, the reference the paper's numerical code is (section 4.5) and a
+    /// yardstick for an observer tuning. Not a real DP system. Off by default.
+    pub ideal_observer: bool,
 }
 
 impl Default for DpSystem {
@@ -100,6 +105,7 @@ impl Default for DpSystem {
             slew_policy: thrusters::SlewPolicy::default(),
             heading_offset: 0.0,
             control_delay: 0.0,
+            ideal_observer: false,
         }
     }
 }

@@ -705,6 +705,25 @@ struct DpLoop<'a> {
     inflow_on: bool,
 }
 
+/// The LF state of the measurement point, earth frame: position and heading (m, m, rad) and
+/// their rates (m/s, m/s, rad/s).
+#[derive(Clone, Copy)]
+struct LfState {
+    position: [f64; 3],
+    velocity: [f64; 3],
+}
+
+/// The true LF state of the measurement point `rmp` (body axes) of a vessel at `eta` moving
+/// with body velocities `nu`: what an ideal observer gives the controller.
+fn lf_truth(eta: [f64; 3], nu: [f64; 3], r_psi: &Rot, rmp: [f64; 2]) -> LfState {
+    let p = r_psi.apply(rmp);
+    let v = r_psi.apply([nu[0] - nu[2] * rmp[1], nu[1] + nu[2] * rmp[0]]);
+    LfState {
+        position: [eta[0] + p[0], eta[1] + p[1], eta[2]],
+        velocity: [v[0], v[1], nu[2]],
+    }
+}
+
 /// The measurement point, LF + WF (earth frame; m, m, rad): the CG position `eta` carried to
 /// the point `rmp` by the heading, plus its WF motion (body axes) rotated to the earth frame.
 fn sense(eta: [f64; 3], r_psi: &Rot, rmp: [f64; 2], wf_motion: [f64; 3]) -> [f64; 3] {
@@ -737,23 +756,32 @@ impl DpLoop<'_> {
         self.delay_ring[(step as usize + 1) % cap]
     }
 
-    /// The control law: the Kalman update on the sensed measurement, PD(+I) on the LF estimate
-    /// in body axes less the wind feedforward `ff`, and the observer's time update with the
-    /// demand (earth frame). Returns the demand tau (body axes).
-    fn control(&mut self, sensed: [f64; 3], ff: [f64; 3], dt: f64) -> [f64; 3] {
-        for k in 0..3 {
-            let mut innov = sensed[k] - self.obs[k].predicted_measurement();
-            if k == 2 {
-                innov = wrap(innov);
+    /// The control law: the LF state of the measurement point (the Kalman update on the sensed
+    /// measurement, or with `ideal_observer` the true LF state `truth`), PD(+I) on it in body
+    /// axes less the wind feedforward `ff`, and the observer's time update with the demand (earth
+    /// frame). Returns the demand tau (body axes).
+    fn control(&mut self, sensed: [f64; 3], truth: &LfState, ff: [f64; 3], dt: f64) -> [f64; 3] {
+        let state = if self.dp.ideal_observer {
+            *truth
+        } else {
+            for k in 0..3 {
+                let mut innov = sensed[k] - self.obs[k].predicted_measurement();
+                if k == 2 {
+                    innov = wrap(innov);
+                }
+                self.obs[k].update(&self.filters[k], innov);
             }
-            self.obs[k].update(&self.filters[k], innov);
-        }
-        let psi_hat = self.obs[2].lf_position();
+            LfState {
+                position: std::array::from_fn(|k| self.obs[k].lf_position()),
+                velocity: std::array::from_fn(|k| self.obs[k].lf_velocity()),
+            }
+        };
+        let psi_hat = state.position[2];
         let r_hat = Rot::of(psi_hat);
-        let e = r_hat.apply_t([-self.obs[0].lf_position(), -self.obs[1].lf_position()]);
+        let e = r_hat.apply_t([-state.position[0], -state.position[1]]);
         let e = [e[0], e[1], wrap(-psi_hat)];
-        let v = r_hat.apply_t([self.obs[0].lf_velocity(), self.obs[1].lf_velocity()]);
-        let v = [v[0], v[1], self.obs[2].lf_velocity()];
+        let v = r_hat.apply_t([state.velocity[0], state.velocity[1]]);
+        let v = [v[0], v[1], state.velocity[2]];
         let g = &self.dp.gains;
         let mut tau = [0.0; 3];
         for k in 0..3 {
@@ -762,11 +790,13 @@ impl DpLoop<'_> {
             }
             tau[k] = g.p[k] * e[k] - g.d[k] * v[k] + g.i[k] * self.integral[k] - ff[k];
         }
-        // The DP predicts with its own demand, rotated to the earth frame.
-        let te = r_hat.apply([tau[0], tau[1]]);
-        let te = [te[0], te[1], tau[2]];
-        for k in 0..3 {
-            self.obs[k].predict(&self.filters[k], te[k]);
+        if !self.dp.ideal_observer {
+            // The DP predicts with its own demand, rotated to the earth frame.
+            let te = r_hat.apply([tau[0], tau[1]]);
+            let te = [te[0], te[1], tau[2]];
+            for k in 0..3 {
+                self.obs[k].predict(&self.filters[k], te[k]);
+            }
         }
         tau
     }
@@ -998,7 +1028,7 @@ pub fn simulate(
                 } else {
                     [0.0; 3]
                 };
-                let tau = l.control(sensed, ff, dt);
+                let tau = l.control(sensed, &lf_truth(eta, nu, &r_psi, rmp), ff, dt);
                 l.allocate(tau, vessel, &mut rec);
                 if l.inflow_on {
                     let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);

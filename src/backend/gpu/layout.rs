@@ -295,7 +295,8 @@ gpu_structs! {
         pub heading_offset: f32,
         /// measurement-to-thrust delay in steps (at most MAX_DELAY_STEPS)
         pub delay_steps: f32,
-        pub pad1: f32,
+        /// 1: the controller sees the true LF state (DpSystem::ideal_observer)
+        pub ideal_observer: f32,
         pub pad2: f32,
     }
 
@@ -538,6 +539,7 @@ fn pack_dp(c: &mut GpuCondition, vessel: &Vessel, dp: &crate::model::DpSystem, s
     c.holding.dp = 1;
     c.sensor.heading_offset = dp.heading_offset as f32;
     c.sensor.delay_steps = crate::model::sim::delay_steps(dp.control_delay, dt) as f32;
+    c.sensor.ideal_observer = dp.ideal_observer as u32 as f32;
     c.holding.wind_feedforward = dp.wind_feedforward as u32;
     c.holding.slew_reduce = (dp.slew_policy == crate::model::thrusters::SlewPolicy::ReduceThrust) as u32;
     c.stiffness = v4([dp.gains.p[0], dp.gains.p[1], dp.gains.p[2], 0.0]);
