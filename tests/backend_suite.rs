@@ -61,9 +61,29 @@ fn a_steady_current_offset_is_force_over_stiffness() {
     on_every_backend(steady_current_offset);
 }
 
-/// A moored body released from 0.1 m in calm water: x(t) = x0 e^{-zeta wn t} (cos wd t + zeta
-/// wn / wd sin wd t), with M = m + A11, K the mooring stiffness and D the linear damping; the
-/// record's mean and SD of surge are those of this closed form (1%).
+/// Mean and SD over a record of `duration` s sampled every `dt` of the free decay of a damped
+/// oscillator m x'' + c x' + k x = 0 released from rest at x0: x(t) = x0 e^{-zeta wn t} (cos wd t
+/// + zeta wn / wd sin wd t).
+fn decay_mean_sd(m: f64, c: f64, k: f64, x0: f64, dt: f64, duration: f64) -> (f64, f64) {
+    let (wn, zeta) = ((k / m).sqrt(), c / (2.0 * (k * m).sqrt()));
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let n = (duration / dt).round() as usize;
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 * dt;
+            x0 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    (
+        mean,
+        (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt(),
+    )
+}
+
+/// A moored body released from 0.1 m in calm water decays as the damped oscillator with
+/// M = m + A11, K the mooring stiffness and D the linear damping: the record's mean and SD of
+/// surge are those of the closed form (1%).
 fn mooring_decay(b: &dyn Backend) -> Result<(), String> {
     let (dt, duration, x0) = (0.01, 60.0, 0.1);
     let body = format!(
@@ -185,17 +205,7 @@ fn ideal_observer_is_the_pd_loop_on_the_true_state(b: &dyn Backend) -> Result<()
         s.vessels[0].linear_damping[1] + dp.gains.d[1],
         dp.gains.p[1],
     );
-    let (wn, zeta) = ((k / m).sqrt(), c / (2.0 * (k * m).sqrt()));
-    let wd = wn * (1.0 - zeta * zeta).sqrt();
-    let n = (duration / dt).round() as usize;
-    let y: Vec<f64> = (0..n)
-        .map(|i| {
-            let t = i as f64 * dt;
-            y0 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
-        })
-        .collect();
-    let mean = y.iter().sum::<f64>() / n as f64;
-    let sd = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let (_, sd) = decay_mean_sd(m, c, k, y0, dt, duration);
     let ideal = &run(b, &s)[0];
     near("sway SD, ideal observer", ideal.sd_position_xy[1], sd, 0.08)?;
     let kalman_case = s.map_dp("kalman", 0.0, |d| d.ideal_observer = false);
