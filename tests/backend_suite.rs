@@ -100,17 +100,7 @@ fn mooring_decay(b: &dyn Backend) -> Result<(), String> {
         c.vessels[0].linear_damping[0],
         stiffness[0],
     );
-    let (wn, zeta) = ((k / m).sqrt(), d / (2.0 * (k * m).sqrt()));
-    let wd = wn * (1.0 - zeta * zeta).sqrt();
-    let n = (duration / dt).round() as usize;
-    let x: Vec<f64> = (0..n)
-        .map(|i| {
-            let t = i as f64 * dt;
-            x0 * (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin())
-        })
-        .collect();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let (mean, sd) = decay_mean_sd(m, d, k, x0, dt, duration);
     let o = &run(b, &c)[0];
     if (o.mean_position[0] - mean).abs() >= 0.01 * x0 {
         return Err(format!("mean surge {} against {mean}", o.mean_position[0]));
@@ -123,11 +113,17 @@ fn a_released_mooring_decays_as_the_damped_oscillator() {
     on_every_backend(mooring_decay);
 }
 
+/// The DP case of the steady beam current, and its load F (N).
+fn dp_in_a_steady_current() -> (Scenario, f64) {
+    let (mut c, f) = common::steady_current_case();
+    c.cases.retain(|k| k.labels.method == "dp");
+    (c, f)
+}
+
 /// A steady load held by DP with integral action: the vessel returns to its set point (offset
 /// below 2% of the P-only offset F / P), and the stationkeeping force is the load.
 fn integral_action_removes_the_offset(b: &dyn Backend) -> Result<(), String> {
-    let (mut c, f) = common::steady_current_case();
-    c.cases.retain(|k| k.labels.method == "dp");
+    let (mut c, f) = dp_in_a_steady_current();
     for case in &mut c.cases {
         if let Holding::Dp(dp) = &mut case.condition.holding {
             // An integral time of 40 s on the sway and surge loops (model scale).
@@ -156,8 +152,7 @@ fn integral_action_holds_a_steady_load_at_the_set_point() {
 /// A uniform thrust efficiency eta changes nothing of the vessel's motion in a steady load but
 /// the command: commanded / delivered force = 1 / eta.
 fn thrust_efficiency_raises_the_command(b: &dyn Backend) -> Result<(), String> {
-    let (mut c, _) = common::steady_current_case();
-    c.cases.retain(|k| k.labels.method == "dp");
+    let (c, _) = dp_in_a_steady_current();
     let eta = 0.8;
     let lossy = c.with_thrust_efficiency(eta);
     let o = &run(b, &lossy)[0];
