@@ -174,8 +174,9 @@ fn a_thrust_efficiency_raises_the_command_by_its_inverse() {
 /// state M y'' + (D + K_d) y' + K_p y = 0 (the hull's linear damping set to M / 23.7 s so the loop
 /// is clearly underdamped): the record's sway SD is the closed form's within 8% (measured here
 /// 6%: the one-axis closed form leaves out the sway-yaw coupling of the added mass and the
-/// cross-flow drag), at least twice as close as with the Kalman filter (18% here: the filter's
-/// lag eats into the D action).
+/// cross-flow drag), at least twice as close as with a narrow-band Kalman filter (LF noise a
+/// hundredth of the wave-filtering rule's and the former bias noise, the former ESTIMATE's
+/// band: the filter's lag eats into the D action).
 fn ideal_observer_is_the_pd_loop_on_the_true_state(b: &dyn Backend) -> Result<(), String> {
     let (dt, duration, y0) = (0.05, 60.0, 0.05);
     let body = format!(
@@ -203,7 +204,13 @@ fn ideal_observer_is_the_pd_loop_on_the_true_state(b: &dyn Backend) -> Result<()
     let (_, sd) = decay_mean_sd(m, c, k, y0, dt, duration);
     let ideal = &run(b, &s)[0];
     near("sway SD, ideal observer", ideal.sd_position_xy[1], sd, 0.08)?;
-    let kalman_case = s.map_dp("kalman", 0.0, |d| d.ideal_observer = false);
+    let kalman_case = s.map_dp("kalman", 0.0, |d| {
+        d.ideal_observer = false;
+        for a in &mut d.observer {
+            a.lf_noise *= 0.01;
+            a.bias_noise /= 30.0;
+        }
+    });
     let kalman = &run(b, &kalman_case)[0];
     let (ei, ek) = (
         (ideal.sd_position_xy[1] / sd - 1.0).abs(),

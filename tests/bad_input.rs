@@ -221,6 +221,23 @@ fn bad_vessel_and_wamit_files_are_refused_with_the_file_and_the_fix() {
     )
     .unwrap();
     refused(&campaign, &["time.dt_s", "rpm time constant", "Fix"]);
+    // The observer: an explicit LF noise beside the wave-filtering rule's bound, a bound that
+    // is not an amplitude ratio.
+    std::fs::write(
+        &vessel,
+        v.replacen(
+            "wave_leakage = 0.1",
+            "wave_leakage = 0.1\nlf_noise = [0.1, 0.1, 0.01]",
+            1,
+        ),
+    )
+    .unwrap();
+    refused(
+        &campaign,
+        &["drillship.toml", "observer.wave_leakage", "remove lf_noise"],
+    );
+    std::fs::write(&vessel, v.replacen("wave_leakage = 0.1", "wave_leakage = 1.5", 1)).unwrap();
+    refused(&campaign, &["observer.wave_leakage", "amplitude ratio"]);
     std::fs::write(&vessel, &v).unwrap();
 }
 

@@ -26,17 +26,37 @@ fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
     (c, items, unc)
 }
 
-/// Twin items: the campaign with `hidden` applied, seeds 10,000.., as a file would give them
-/// (values with their twin uncertainty as u_abs).
+/// Twin items: the campaign with `hidden` applied, as the paper's data are: each record (method,
+/// wind, heading) its own sea, four seeds from 10,000 + 100 k for the k-th record, disjoint from
+/// the diagnosis's; values with their twin uncertainty as u_abs (at least the stated
+/// measurement uncertainty, facility floor included).
 fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item> {
+    twin_from(c, items, hidden, noise, 10_000)
+}
+
+fn twin_from(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool, first_seed: u32) -> Vec<Item> {
     let fx = parse(&hidden.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
     let truth = apply_all(&c.scenario, &fx);
-    let seeds: Vec<u32> = (10_000..10_004).collect();
-    let v = twin_values(&truth, items, &seeds, &CpuBackend::new(2).unwrap(), noise.then_some(7)).unwrap();
-    items
-        .iter()
-        .zip(v)
-        .map(|(it, (value, u))| Item {
+    let mut records: Vec<(String, String, String)> = Vec::new();
+    let mut out = Vec::new();
+    let backend = CpuBackend::new(2).unwrap();
+    for it in items {
+        let key = (it.method.clone(), it.wind.clone(), it.wave_heading.clone());
+        let k = records.iter().position(|r| *r == key).unwrap_or_else(|| {
+            records.push(key.clone());
+            records.len() - 1
+        });
+        let first = first_seed + 100 * k as u32;
+        let seeds: Vec<u32> = (first..first + 4).collect();
+        let (value, u) = twin_values(
+            &truth,
+            std::slice::from_ref(it),
+            &seeds,
+            &backend,
+            noise.then_some(7 + k as u32),
+        )
+        .unwrap()[0];
+        out.push(Item {
             value: value * it.to_model,
             u_measurement: if noise {
                 u * it.to_model
@@ -44,10 +64,10 @@ fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item>
                 (u * it.to_model).max(it.u_measurement)
             },
             single_record: false,
-            sea: "twin seeds 10000-10003".into(),
             ..it.clone()
-        })
-        .collect()
+        });
+    }
+    out
 }
 
 fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {
@@ -66,32 +86,72 @@ fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {
     .unwrap()
 }
 
-/// The effect named for a hidden one: itself, or one flagged confounded with it.
+/// The smallest detectable size of a one-parameter candidate, as the diagnosis reports it.
+fn detectable(d: &Diagnosis, candidate: &str) -> f64 {
+    d.detectability
+        .iter()
+        .find(|r| r.candidate == candidate)
+        .and_then(|r| r.smallest)
+        .unwrap_or(f64::NAN)
+}
+
+/// The effect named for a hidden one: itself, one flagged confounded with it, or a family
+/// named with it.
 fn names_or_confounds(d: &Diagnosis, hidden: &str) -> bool {
+    let base = |l: &str| l.split('(').next().unwrap().to_string();
     d.effects.iter().any(|f| {
         f.applied.name == hidden
             || d.confounded.iter().any(|(a, b, _)| {
-                let (a, b) = (a.split('(').next().unwrap(), b.split('(').next().unwrap());
+                let (a, b) = (base(a), base(b));
                 (a == f.applied.name && b == hidden) || (b == f.applied.name && a == hidden)
+            })
+            || d.families.iter().any(|fam| {
+                fam.members.iter().any(|m| base(m) == f.applied.name) && fam.members.iter().any(|m| base(m) == hidden)
             })
     })
 }
 
+/// A hidden flat thrust loss of 15% moves the 18 DP force items by about one u each (their
+/// facility floor and load-cell uncertainty), too little for the propulsion stage's omnibus
+/// test: the diagnosis screens every candidate anyway and names it, or its family.
 #[test]
 fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
     let (c, items, unc) = setup();
     let data = twin(&c, &items, &["thrust_efficiency=0.85"], false);
     let d = run(&c, &data, &unc);
     eprintln!("{}", dpmc::study::calibrate::diagnose::to_markdown(&d, "thrust loss"));
+    // The flat losses change the items identically: named, they come as a family.
+    assert!(
+        d.families.iter().any(|f| {
+            f.members.iter().any(|m| m == "thrust_efficiency") && f.members.iter().any(|m| m == "thruster_hull")
+        }),
+        "thrust_efficiency and thruster_hull not named as a family"
+    );
+    let propulsion = d.gap_before_by_stage["propulsion"];
+    assert!(
+        !dpmc::study::calibrate::diagnose::significant(propulsion * 18.0, 18),
+        "the omnibus test is significant (mean z^2 {propulsion}): this test no longer checks the screening"
+    );
     assert_eq!(d.verdict, "named");
     assert!(names_or_confounds(&d, "thrust_efficiency"));
-    let f = d
-        .effects
-        .iter()
-        .find(|f| f.applied.name == "thrust_efficiency")
-        .expect("thrust_efficiency named");
-    let [lo, hi] = f.interval["value"];
-    assert!(lo <= 0.85 && 0.85 <= hi, "interval {lo}-{hi}");
+    // Named alone, its interval covers the truth; named in a family (the flat losses and the
+    // interaction change the DP forces alike), the family's common size covers the truth's: the
+    // commanded force rises by 1 / 0.85 - 1 = 17.6%.
+    match d.effects.iter().find(|f| f.applied.name == "thrust_efficiency") {
+        Some(f) => {
+            let [lo, hi] = f.interval["value"];
+            assert!(lo <= 0.85 && 0.85 <= hi, "interval {lo}-{hi}");
+        }
+        None => {
+            let fam = d
+                .families
+                .iter()
+                .find(|fam| fam.members.iter().any(|m| m == "thrust_efficiency"))
+                .expect("thrust_efficiency in a family");
+            let [lo, hi] = fam.size_interval_percent;
+            assert!(lo <= 17.6 && 17.6 <= hi, "family size {lo}-{hi}%");
+        }
+    }
     assert!(
         d.gap_after < 0.5 * d.gap_before,
         "gap {} -> {}",
@@ -99,7 +159,9 @@ fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
         d.gap_after
     );
     assert!(
-        d.effects.iter().all(|f| f.stage == dpmc::scenario::effects::Stage::Dp),
+        d.effects
+            .iter()
+            .all(|f| f.stage == dpmc::scenario::effects::Stage::Propulsion),
         "no environment effect invented"
     );
 }
@@ -122,6 +184,28 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
         assert!(*lo <= 1.6 && 1.6 <= *hi, "{p}: interval {lo}-{hi}");
     }
     assert!(d.gap_after < 0.5 * d.gap_before);
+}
+
+/// The false-positive rate: 20 twins with nothing hidden, each from its own seeds (offsets
+/// 20,000 + 1,000 k), diagnosed as any data: at most 2 of 20 (10%) may name an effect. The rate
+/// measured when written is stated in docs/physics.md section 10.
+#[test]
+fn nothing_hidden_names_nothing_in_at_least_90_percent_of_20_null_twins() {
+    let (c, items, unc) = setup();
+    let mut named = Vec::new();
+    for k in 0..20u32 {
+        let data = twin_from(&c, &items, &[], false, 20_000 + 1_000 * k);
+        let d = run(&c, &data, &unc);
+        if !d.effects.is_empty() {
+            named.push((k, d.effects.iter().map(|f| f.candidate.clone()).collect::<Vec<_>>()));
+        }
+    }
+    eprintln!("null twins naming an effect: {} of 20: {named:?}", named.len());
+    assert!(
+        named.len() <= 2,
+        "{} of 20 null twins named an effect: {named:?}",
+        named.len()
+    );
 }
 
 #[test]
@@ -164,11 +248,15 @@ fn an_effect_outside_the_library_is_not_confidently_misnamed() {
     );
 }
 
+/// With the paper's measurement noise drawn into the twin, a thrust loss above the items'
+/// detectability (25%; the diagnosis reports what it could detect) is still named.
 #[test]
 fn paper_level_measurement_noise_keeps_the_result() {
     let (c, items, unc) = setup();
-    let data = twin(&c, &items, &["thrust_efficiency=0.85"], true);
+    let data = twin(&c, &items, &["thrust_efficiency=0.75"], true);
     let d = run(&c, &data, &unc);
+    let limit = detectable(&d, "thrust_efficiency");
+    assert!(limit > 0.75, "a 25% loss is below what these items detect ({limit})");
     assert_eq!(
         d.verdict,
         "named",
@@ -179,7 +267,8 @@ fn paper_level_measurement_noise_keeps_the_result() {
 }
 
 /// An inflow loss hidden in a current the model knows (0.1 m/s from 30 deg off the bow): the
-/// thrusters work into the inflow, so the thrust loss shows in the DP force. Named, or flagged
+/// thrusters work into the inflow, so the thrust loss shows in the DP force. Its slope, 2.5, is
+/// above what these items detect (about 1.7 here; 1.5 is not, and gives `none`). Named, or flagged
 /// as confounded with the flat losses it resembles; the interval of `kt_slope` covers the truth
 /// when it is the one named.
 #[test]
@@ -191,19 +280,22 @@ fn a_hidden_inflow_loss_in_a_current_is_named() {
     ])
     .unwrap();
     c.scenario = apply_all(&c.scenario, &current);
-    let data = twin(&c, &items, &["inflow_loss=1.5"], false);
+    let data = twin(&c, &items, &["inflow_loss=2.5"], false);
     let d = run(&c, &data, &unc);
+    assert!(detectable(&d, "inflow_loss") < 2.5);
     let md = dpmc::study::calibrate::diagnose::to_markdown(&d, "inflow");
     eprintln!("{md}");
     assert_eq!(d.verdict, "named", "{md}");
     assert!(names_or_confounds(&d, "inflow_loss"), "{md}");
     assert!(
-        d.effects.iter().all(|f| f.stage == dpmc::scenario::effects::Stage::Dp),
+        d.effects
+            .iter()
+            .all(|f| f.stage == dpmc::scenario::effects::Stage::Propulsion),
         "{md}"
     );
     if let Some(f) = d.effects.iter().find(|f| f.applied.name == "inflow_loss") {
         let [lo, hi] = f.interval["kt_slope"];
-        assert!(lo <= 1.5 && 1.5 <= hi, "interval {lo}-{hi}");
+        assert!(lo <= 2.5 && 2.5 <= hi, "interval {lo}-{hi}");
     }
     assert!(d.gap_after < 0.5 * d.gap_before, "{md}");
 }
@@ -291,7 +383,9 @@ fn bad_measured_rows_name_the_file_and_line() {
         .contains("outside"));
 }
 
-/// The command line end to end: `twin` hides an effect, `diagnose` names it and writes
+/// The command line end to end: `twin` hides an effect (a 30% thrust loss: the CLI twin's items
+/// share four short seas, so smaller losses sit inside what they can tell from the sea's own
+/// variation), `diagnose` names it and writes
 /// diagnosis.json (verdict, effects with parameters, intervals and stage, gaps), diagnosis.md
 /// and a calibrated.toml that runs; `validate` writes its table.
 #[test]
@@ -306,7 +400,7 @@ fn twin_then_diagnose_on_the_command_line() {
         "twin",
         c,
         "--effect",
-        "thrust_efficiency=0.85",
+        "thrust_efficiency=0.7",
         "--seeds",
         "4",
         "--out",
@@ -330,10 +424,10 @@ fn twin_then_diagnose_on_the_command_line() {
     assert_eq!(d["verdict"], "named");
     let e = &d["effects"][0];
     assert_eq!(e["name"], "thrust_efficiency");
-    assert_eq!(e["stage"], "dp");
+    assert_eq!(e["stage"], "propulsion");
     let iv = e["interval"]["value"].as_array().unwrap();
     assert!(
-        iv[0].as_f64().unwrap() <= 0.85 && 0.85 <= iv[1].as_f64().unwrap(),
+        iv[0].as_f64().unwrap() <= 0.7 && 0.7 <= iv[1].as_f64().unwrap(),
         "{iv:?}"
     );
     assert!(d["gap_after"].as_f64().unwrap() < d["gap_before"].as_f64().unwrap());
@@ -479,4 +573,78 @@ fn decay_periods_are_compared_and_the_inconsistency_is_stated() {
         assert!(s1.inconsistent, "{s1:?}");
     }
     assert!(dpmc::study::calibrate::decay::to_markdown(&rows).contains("less inertia than the dry mass"));
+}
+
+/// The decay damping ratios: without the drag, the simulated decay's logarithmic decrement is the
+/// linear closed form zeta = D / (2 sqrt(K M)) (mooring S2, each axis, M with added mass; within
+/// 5%: the sway-yaw coupling of the added mass is left out); the drag only adds to it; Table 25
+/// publishes no horizontal ratio, and the report says so.
+#[test]
+fn decay_damping_ratios_match_the_linear_closed_form_and_say_what_is_unpublished() {
+    let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
+    let rows =
+        dpmc::study::calibrate::decay::decay_tests(&c.scenario, &common::repo().join("data/drillship-1to40/decay.csv"))
+            .unwrap();
+    let v = &c.scenario.vessels[0];
+    let m = v.mass_matrix();
+    let k_s2 = [541.0, 619.0, 68.9f64.to_degrees()];
+    for (axis, mode) in ["surge", "sway", "yaw"].into_iter().enumerate() {
+        let r = rows
+            .iter()
+            .find(|r| r.method == "mooring_s2" && r.mode == mode)
+            .unwrap();
+        let zeta = v.linear_damping[axis] / (2.0 * (k_s2[axis] * m[axis][axis]).sqrt());
+        assert!(
+            (r.linear_damping_ratio / zeta - 1.0).abs() < 0.05,
+            "{mode}: {} vs {zeta}",
+            r.linear_damping_ratio
+        );
+        assert!(r.simulated_damping_ratio >= r.linear_damping_ratio - 1e-6, "{r:?}");
+        assert!(r.measured_damping_ratio.is_none());
+    }
+    assert!(dpmc::study::calibrate::decay::to_markdown(&rows).contains("not published"));
+}
+
+/// The LF damping budget: the drag's equivalent damping vanishes on motion it cannot see
+/// (head-sea sway on the moorings) and is a real share in beam seas; with the linear term set to
+/// the residual fixed point, linear plus drag equals the total it was solved for (within 3%, a
+/// conservation check of the budget on a fresh simulation).
+#[test]
+fn the_lf_damping_budget_counts_the_drag_once() {
+    use dpmc::study::calibrate::damping::{damping_budget, residual_time_constants};
+    let body = format!(
+        "methods = [\"mooring_s2\"]\nheadings_deg = [0.0, 90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ngamma = 3.3\n[[environment]]\nname = \"none\"\n",
+        common::header(1, 0.05, 1707.6, 120.0)
+    );
+    let s = common::campaign(&body).scenario;
+    let rows = damping_budget(&s, 0);
+    let share = |heading: f64, axis: &str| {
+        rows.iter()
+            .find(|r| r.wave_heading_deg == heading && r.axis == axis)
+            .unwrap()
+            .drag_share
+    };
+    assert!(
+        share(0.0, "sway") < 0.01 && share(90.0, "sway") > 0.1 && share(90.0, "yaw") > 0.1,
+        "{rows:#?}"
+    );
+    let total = [23.7, 23.7, 23.7];
+    let residual = residual_time_constants(&s, total, 0).unwrap();
+    let m = s.vessels[0].mass_matrix();
+    let fitted = s.map_vessels("linear_damping", 0.0, |v| {
+        v.linear_damping = std::array::from_fn(|k| m[k][k] / residual[k])
+    });
+    for r in damping_budget(&fitted, 0)
+        .iter()
+        .filter(|r| r.wave_heading_deg == 90.0 && r.axis != "surge")
+    {
+        let k = if r.axis == "sway" { 1 } else { 2 };
+        let got = r.linear + r.drag_equivalent;
+        assert!(
+            (got / (m[k][k] / total[k]) - 1.0).abs() < 0.03,
+            "{}: {got} vs {}",
+            r.axis,
+            m[k][k] / total[k]
+        );
+    }
 }

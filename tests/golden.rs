@@ -27,6 +27,15 @@
 //! - d2bbd2b9...: the LF damping back to the 23.7 s ESTIMATE: with the stricter support rule
 //!   (an effect whose interval holds its no-effect value is not named) the paper diagnosis no
 //!   longer supports lf_damping; the drift factors stay.
+//! - ff295cf9...: the observer's LF noise is set by the wave-filtering rule (the widest LF band
+//!   that passes at most 10% of wave-frequency motion at the peak; 0.18 m s^-1.5 at 1:40 instead
+//!   of the 0.002 ESTIMATE, whose velocity estimate lagged 63-81 deg at the controller's natural
+//!   frequency and cancelled the D action), the bias noise ESTIMATE 30x (a calm-water step then
+//!   returns as with the ideal observer), and the stationary Kalman gain by the doubling
+//!   algorithm (the plain recursion stopped before the slow bias mode converged).
+//! - 272163ae...: damping counted once: the linear LF damping is the part the cross-flow drag
+//!   does not give (docs/physics.md section 4), 23.7 / 33.7 / 44.2 s at 1:40 instead of 23.7 s
+//!   on every axis, where the drag added 24-30% to sway and 39-47% to yaw damping in beam seas.
 
 mod common;
 
@@ -70,7 +79,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "d2bbd2b963e961307d22b2ab994c3b6ee238836d8820e8b8652c00c0f824db44";
+const GOLDEN_SHA256: &str = "272163aea65b63ce2b9aa342e0d67602fb9fa2356dbcfd7776b538fe1836d565";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

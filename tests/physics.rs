@@ -230,11 +230,12 @@ fn simulated_crossing(s: &dpmc::scenario::Scenario) -> (f64, dpmc::outcome::Outc
 }
 
 /// A set-point step in calm water (the paper's Figs 8-10 kind of run): released 0.05 m to
-/// starboard, the DP brings the vessel back like the PD closed loop on the true state,
-/// M y'' + (D + K_d) y' + K_p y = 0, whose first zero crossing is at (pi - atan(sqrt(1 - z^2) / z))
-/// / w_d. The calm-water observer filters at 0.65 rad/s full scale (4.1 rad/s at 1:40), well above
-/// the LF band; at 0.65 rad/s model scale (the old fallback) it filtered inside it and the return
-/// took 46% longer.
+/// starboard, the DP with its Kalman filter brings the vessel back as the same controller on the
+/// true state does (the ideal observer; within 3%, measured 0.2%), and that is the PD closed loop
+/// M y'' + (D + K_d) y' + K_p y = 0, whose first zero crossing is at (pi - atan(sqrt(1 - z^2) /
+/// z)) / w_d, within 8% (measured 6.6% later: the one-axis form leaves out the cross-flow drag and
+/// the sway-yaw coupling). The calm-water observer filters at 0.65 rad/s full scale (4.1 rad/s at
+/// 1:40), well above the LF band.
 #[test]
 fn calm_water_set_point_step_follows_the_pd_closed_loop() {
     let (s, [m, damping, kp, kd]) = set_point_step();
@@ -244,15 +245,20 @@ fn calm_water_set_point_step_follows_the_pd_closed_loop() {
     assert!((d.observer[1].hf_omega - 0.65 * 40f64.sqrt()).abs() < 1e-12);
     let crossing = first_crossing(m, damping + kd, kp);
     let (t, _) = simulated_crossing(&s);
+    let (ideal, _) = simulated_crossing(&s.map_dp("ideal_observer", 1.0, |d| d.ideal_observer = true));
     assert!(
-        (t / crossing - 1.0).abs() < 0.05,
-        "zero crossing at {t:.2} s, PD closed loop {crossing:.2} s"
+        (ideal / crossing - 1.0).abs() < 0.08,
+        "ideal observer: zero crossing at {ideal:.2} s, PD closed loop {crossing:.2} s"
+    );
+    assert!(
+        (t / ideal - 1.0).abs() < 0.03,
+        "zero crossing at {t:.2} s, with the ideal observer {ideal:.2} s"
     );
 }
 
 /// The observer's bias state (on by default) lets the DP hold a steady load at the offset F / P;
 /// switched off (`dp.observer_bias = false`, as in the paper's filter) the LF estimate lags the
-/// true position and the vessel sits well off F / P.
+/// true position and the vessel sits well off F / P (33% with the wave-filtering rule's LF band).
 #[test]
 fn observer_bias_switch_changes_the_steady_offset() {
     let (s, f) = common::steady_current_case();
@@ -277,7 +283,7 @@ fn observer_bias_switch_changes_the_steady_offset() {
         on.mean_position[1]
     );
     assert!(
-        (off.mean_position[1] / expected - 1.0).abs() > 0.5,
+        (off.mean_position[1] / expected - 1.0).abs() > 0.25,
         "{} vs {expected}",
         off.mean_position[1]
     );
@@ -379,12 +385,13 @@ fn a_heading_sensor_bias_turns_the_vessel_by_minus_the_bias() {
 }
 
 /// A measurement-to-thrust delay tau in the PD loop: to first order e^{-s tau} ~ 1 - s tau, so
-/// (M - K_d tau) y'' + (D + K_d - K_p tau) y' + K_p y = 0: less inertia and less damping, and
-/// the set-point response crosses zero earlier. The simulated crossing follows that closed form
-/// (within 5%, the observer's own lag included) for delays of 0, 0.25 and 0.5 s (longer ones
-/// leave the first-order range); a zero delay is the undelayed loop exactly.
+/// (M - K_d tau) y'' + (D + K_d - K_p tau) y' + K_p y = 0: less inertia and less damping. For this
+/// well-damped loop the closed form puts the set-point response's first zero crossing 1.6% later
+/// at 0.25 s and 6.1% later at 0.5 s; the simulated crossing, relative to the undelayed one,
+/// follows that ratio within 3% (longer delays leave the first-order range; the ratio cancels the
+/// drag and coupling the one-axis form lacks); a zero delay is the undelayed loop exactly.
 #[test]
-fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
+fn a_control_delay_moves_the_set_point_response_as_the_first_order_closed_form() {
     let (s, [m, damping, kp, kd]) = set_point_step();
     let analytic = |tau: f64| first_crossing(m - kd * tau, damping + kd - kp * tau, kp);
     let crossing = |delay: f64| {
@@ -394,16 +401,14 @@ fn a_control_delay_speeds_up_and_underdamps_the_set_point_response() {
     let (t0, base) = crossing(0.0);
     let plain = simulate(&s.vessels[0], &s.cases[0].condition, &s.settings, 0, None);
     assert_eq!(base, plain, "zero delay is the undelayed loop");
-    let mut last = t0;
-    for tau in [0.0, 0.25, 0.5] {
+    for tau in [0.25, 0.5] {
         let (t, _) = crossing(tau);
+        let expected = analytic(tau) / analytic(0.0);
         assert!(
-            (t / analytic(tau) - 1.0).abs() < 0.05,
-            "delay {tau}: crossing {t:.2} s, closed form {:.2} s",
-            analytic(tau)
+            (t / t0 / expected - 1.0).abs() < 0.03,
+            "delay {tau}: crossing {t:.2} s = {:.3} of the undelayed, closed form {expected:.3}",
+            t / t0
         );
-        assert!(t <= last + 1e-9, "crossing {t} after {last}");
-        last = t;
     }
 }
 
@@ -452,4 +457,32 @@ fn inflow_loss_in_a_steady_current_matches_the_advance_ratio_law() {
         "predicted delivered {predicted} vs simulated {} (commanded {commanded})",
         on.mean_delivered[1]
     );
+}
+
+/// The default observer keeps the D action: with the vessel file's wave-filtering rule, the DP
+/// position SD in quartering and beam seas (the paper's waves, no wind, 3 h full scale) is within
+/// 40% of the same controller acting on the true LF state (`observer = "ideal"`), and above it
+/// (a real filter cannot beat the true state by more than the Monte Carlo noise).
+#[test]
+fn default_observer_is_within_40_percent_of_the_ideal_observer() {
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [45.0, 90.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\ngamma = 3.3\n[[environment]]\nname = \"none\"\n",
+        common::header(8, 0.05, 1707.6, 120.0)
+    );
+    let s = common::campaign(&body).scenario;
+    let ideal = s.map_dp("ideal_observer", 1.0, |d| d.ideal_observer = true);
+    let sd = |s: &dpmc::scenario::Scenario, case: usize| {
+        let o: Vec<f64> = (0..8)
+            .map(|k| simulate(&s.vessels[0], &s.cases[case].condition, &s.settings, k, None).sd_position)
+            .collect();
+        dpmc::stats::mean_sd(&o).0
+    };
+    for (case, heading) in [(0, "quartering"), (1, "beam")] {
+        let (kalman, truth) = (sd(&s, case), sd(&ideal, case));
+        let ratio = kalman / truth;
+        assert!(
+            (0.95..1.4).contains(&ratio),
+            "{heading}: Kalman {kalman:.4} m vs ideal {truth:.4} m"
+        );
+    }
 }

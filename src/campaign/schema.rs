@@ -495,8 +495,14 @@ pub struct KeepOutSpec {
 #[serde(deny_unknown_fields)]
 pub struct ObserverSpec {
     pub hf_damping: f64,
-    /// LF acceleration noise intensity (m s^-1.5; yaw rad s^-1.5).
-    pub lf_noise: [f64; 3],
+    /// LF acceleration noise intensity (m s^-1.5; yaw rad s^-1.5). Absent: set per axis by the
+    /// wave-filtering rule from `wave_leakage` (`docs/physics.md` section 6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lf_noise: Option<[f64; 3]>,
+    /// The design rule's bound on the wave-frequency motion the LF estimate passes, as an
+    /// amplitude ratio at the wave peak (-); default 0.1. Only without `lf_noise`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wave_leakage: Option<f64>,
     /// HF noise intensity (m s^-1.5; yaw rad s^-1.5).
     pub hf_noise: [f64; 3],
     /// Measurement noise standard deviation (m; yaw rad).

@@ -4,12 +4,12 @@ use std::f64::consts::PI;
 use std::path::Path;
 use std::sync::Arc;
 
-use super::schema::{CampaignFile, GainSpec, MooringSpec, Scale, VesselFile};
+use super::schema::{CampaignFile, GainSpec, MooringSpec, ObserverSpec, Scale, VesselFile};
 use super::{invalid, losses, positive, read_toml, CampaignError};
 use crate::hydro::{Hydro, WamitDatabase};
 use crate::model::allocation::{Allocator, KeepOut};
 use crate::model::environment::{CurrentDrag, WindCoefficients, WindTable};
-use crate::model::observer::AxisTuning;
+use crate::model::observer::{lf_noise_for_wave_leakage, AxisTuning};
 use crate::model::thrusters::Thruster;
 use crate::model::{DpSystem, Gains, Holding, Vessel};
 use crate::units::Froude;
@@ -265,19 +265,25 @@ pub(super) fn dp_system(
     let calm_hf_omega = 0.65 * spec.campaign.to_full_scale().length.sqrt();
     let hf_omega = spec.dp.observer_hf_omega.or(peak).unwrap_or(calm_hf_omega);
     let m = vessel.mass_matrix();
+    let leakage = wave_leakage(o, vessel_path)?;
     let observer = std::array::from_fn(|k| {
         // m s^-1.5 ~ L^0.25, m s^-2.5 ~ L^-0.25; yaw (rad) one power of L less.
         let (noise_pow, meas_pow) = if k == 2 { (-0.75, 0.0) } else { (0.25, 1.0) };
-        AxisTuning {
+        let tuning = AxisTuning {
             mass: m[k][k],
             hf_omega,
             hf_damping: o.hf_damping,
-            lf_noise: f.scale(o.lf_noise[k], noise_pow, 0.0),
+            lf_noise: 0.0,
             hf_noise: f.scale(o.hf_noise[k], noise_pow, 0.0),
             measurement_noise: f.scale(o.measurement_noise[k], meas_pow, 0.0),
             bias_noise: f.scale(o.bias_noise[k], noise_pow - 0.5, 0.0),
             bias: spec.dp.observer_bias.unwrap_or(true),
-        }
+        };
+        let lf_noise = match (o.lf_noise, leakage) {
+            (Some(lf), _) => f.scale(lf[k], noise_pow, 0.0),
+            (None, leakage) => lf_noise_for_wave_leakage(&tuning, spec.time.dt_s, leakage),
+        };
+        AxisTuning { lf_noise, ..tuning }
     });
     let keepouts = if spec.dp.keepout {
         let ko = v.keepout.as_ref().ok_or_else(|| {
@@ -339,3 +345,26 @@ pub(super) fn mooring_stiffness(
         ],
     })
 }
+
+/// The observer's wave-leakage bound: `[observer] wave_leakage` (default 0.1), refused beside an
+/// explicit `lf_noise` (the two would disagree) or outside (0, 1).
+fn wave_leakage(o: &ObserverSpec, vessel_path: &Path) -> Result<f64, CampaignError> {
+    match (o.lf_noise, o.wave_leakage) {
+        (Some(_), Some(_)) => Err(invalid(
+            vessel_path,
+            "observer.wave_leakage",
+            "both lf_noise and wave_leakage are set",
+            "remove lf_noise to tune by the wave-filtering rule, or wave_leakage to keep lf_noise",
+        )),
+        (_, Some(l)) if !(l > 0.0 && l < 1.0) => Err(invalid(
+            vessel_path,
+            "observer.wave_leakage",
+            format!("{l} is not an amplitude ratio in (0, 1)"),
+            "use e.g. 0.1 (the LF estimate passes 10% of wave-frequency motion at the peak)",
+        )),
+        (_, l) => Ok(l.unwrap_or(DEFAULT_WAVE_LEAKAGE)),
+    }
+}
+
+/// Default bound of the wave-filtering rule: 10% of wave-frequency motion at the peak.
+pub const DEFAULT_WAVE_LEAKAGE: f64 = 0.1;

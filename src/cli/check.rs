@@ -32,6 +32,17 @@ pub fn run(a: CheckArgs) -> super::Done {
     for (name, hash) in c.sources().texts.iter().filter(|(n, _)| n.starts_with("data:")) {
         println!("  input {name}: {hash}");
     }
+    print_observers(&c, dt);
+    if c.scenario
+        .cases
+        .iter()
+        .any(|k| k.condition.waves.as_ref().is_some_and(|w| w.drift_damping > 0.0))
+    {
+        println!(
+            "  note: drift_damping is on and the vessel's linear LF damping stands for wave-drift damping too (docs/physics.md \
+             section 4): wave-drift damping is counted twice unless hydro.damping_time_constants_s holds only the still-water part"
+        );
+    }
     for (i, e) in c.scenario.cases.iter().enumerate() {
         let l = &e.labels;
         println!(
@@ -40,4 +51,45 @@ pub fn run(a: CheckArgs) -> super::Done {
         );
     }
     Ok(())
+}
+
+/// One line per distinct DP observer: its LF noise, wave leakage and velocity lag per axis.
+fn print_observers(c: &Campaign, dt: f64) {
+    let mut seen = Vec::new();
+    for e in &c.scenario.cases {
+        let dpmc::model::Holding::Dp(dp) = &e.condition.holding else {
+            continue;
+        };
+        let key = (
+            e.labels.gain_set.clone(),
+            dp.observer[0].hf_omega.to_bits(),
+            dp.ideal_observer,
+        );
+        if seen.contains(&key) {
+            continue;
+        }
+        seen.push(key);
+        if dp.ideal_observer {
+            println!("  observer, gains {}: ideal (the true LF state)", e.labels.gain_set);
+            continue;
+        }
+        let axes: Vec<String> = (0..3)
+            .map(|k| {
+                let t = &dp.observer[k];
+                let (leak, lag) = dpmc::model::observer::filter_quality(t, dt, dp.gains.p[k]);
+                format!(
+                    "{} lf_noise {:.3e}, passes {:.1}%, lag {lag:.1} deg",
+                    ["surge", "sway", "yaw"][k],
+                    t.lf_noise,
+                    100.0 * leak
+                )
+            })
+            .collect();
+        println!(
+            "  observer, gains {}, w0 {:.2} rad/s: {} (wave-frequency share passed at w0; velocity lag at sqrt(P/M))",
+            e.labels.gain_set,
+            dp.observer[0].hf_omega,
+            axes.join("; ")
+        );
+    }
 }

@@ -9,13 +9,31 @@ use crate::model::thrusters::{InteractionPair, ThrustLoss};
 use crate::model::{Current, Holding};
 use crate::scenario::{set_param, Scenario};
 
-/// Which measurements judge an effect: environment effects act on every method and are
-/// calibrated on the moorings (which measure the load directly); DP effects act on DP cases only.
+/// Which measurements judge an effect (docs/physics.md section 10); the stages never mix.
+/// Environment effects act on every method and are calibrated on the moorings' items (which
+/// measure the load directly). Propulsion effects act on DP cases and are judged on the DP force
+/// items against the moorings' load (thrust losses; a heading-sensor offset, which rotates the
+/// load the DP counters; the azimuth slew rate, which loses thrust while turning). Control effects
+/// act on DP cases and are judged on the DP position-SD items (observer, delay).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
     Environment,
-    Dp,
+    Propulsion,
+    Control,
+}
+
+impl Stage {
+    /// The stages in the order the diagnosis takes them.
+    pub const ALL: [Stage; 3] = [Stage::Environment, Stage::Propulsion, Stage::Control];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Environment => "environment",
+            Stage::Propulsion => "propulsion",
+            Stage::Control => "control",
+        }
+    }
 }
 
 /// One parameter of an effect: its name, the neutral value (no effect), bounds, and whether it
@@ -104,56 +122,56 @@ pub const LIBRARY: &[Effect] = &[
     },
     Effect {
         name: "thrust_efficiency",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("value", 1.0, 0.5, 1.0, false, "-")],
         doc: "a uniform thrust efficiency on every thruster ([dp.losses] uniform_efficiency; the measured bollard output was 93%)",
         apply: apply_thrust_efficiency,
     },
     Effect {
         name: "thruster_interaction",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("base", 0.0, 0.0, 0.95, false, "-")],
         doc: "Dang & Laheij thruster-thruster interaction, t = 1 - base^(x/D), with Lehn's angle recovery (their constant: 0.8; 0: no interaction, the default model)",
         apply: apply_thruster_interaction,
     },
     Effect {
         name: "thruster_hull",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("value", 1.0, 0.7, 1.0, false, "-")],
         doc: "a flat thruster-hull interaction factor (ABS: about 0.97)",
         apply: apply_thruster_hull,
     },
     Effect {
         name: "heading_offset",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("deg", 0.0, -5.0, 5.0, false, "deg")],
         doc: "a bias of the DP's heading sensor: the DP holds the heading it believes, the vessel turns by the offset",
         apply: apply_heading_offset,
     },
     Effect {
         name: "control_delay",
-        stage: Stage::Dp,
+        stage: Stage::Control,
         params: &[p("s", 0.0, 0.0, 1.0, false, "s")],
         doc: "a measurement-to-thrust delay (campaign scale): the DP acts on the position this long ago",
         apply: apply_control_delay,
     },
     Effect {
         name: "observer_lf_noise",
-        stage: Stage::Dp,
+        stage: Stage::Control,
         params: &[p("scale", 1.0, 0.1, 1000.0, true, "-")],
         doc: "factor on the observer's LF noise intensity (an ESTIMATE: larger follows the LF motion more closely)",
         apply: apply_observer_lf_noise,
     },
     Effect {
         name: "azimuth_rate",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("scale", 1.0, 0.1, 3.0, true, "-")],
         doc: "factor on the thrusters' azimuth slew rate (an ESTIMATE); slower slews lose more thrust while turning",
         apply: apply_azimuth_rate,
     },
     Effect {
         name: "inflow_loss",
-        stage: Stage::Dp,
+        stage: Stage::Propulsion,
         params: &[p("kt_slope", 0.0, 0.0, 3.0, false, "-")],
         doc: "thrust falls with the axial inflow the vessel's LF + WF motion gives each thruster: K_T ~ K_T0 (1 - kt_slope J), J = V_a / (n D) (open-water curves: 1-1.5)",
         apply: apply_inflow_loss,

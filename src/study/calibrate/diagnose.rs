@@ -1,8 +1,11 @@
 //! The missing-effect workflow (docs/physics.md section 10): find where simulation and
 //! measurement disagree, name the effect from the library that explains it, add it, and show the
-//! gap shrink. Stages in order: the environment on the methods that measure the load directly
-//! (the moorings), then thrust and control effects on DP, with the environment as calibrated.
-//! Every candidate is judged on the same seeds (common random numbers).
+//! gap shrink. Three stages that never mix, in order: the environment on the methods that measure
+//! the load directly (the moorings' items), propulsion on the DP force items against the
+//! moorings' load, control on the DP position-SD items, each with the stages before it as
+//! calibrated. Every stage screens every candidate whatever its omnibus test says; the support
+//! rules (QAICc gain, leave-one-heading-out, an interval excluding the no-effect value) are the
+//! guard. Every candidate is judged on the same seeds (common random numbers).
 
 use crate::backend::Backend;
 use crate::progress::Progress;
@@ -94,6 +97,9 @@ pub struct Fit {
     pub aicc_gain: f64,
     /// 95% intervals per fitted parameter (sandwich covariance with the items' shared seas).
     pub interval: std::collections::BTreeMap<String, [f64; 2]>,
+    /// 95% profile-likelihood intervals (one-parameter candidates): where the misfit, divided by
+    /// the fit's overdispersion, rises 3.84 above its minimum.
+    pub profile_interval: std::collections::BTreeMap<String, [f64; 2]>,
     /// Held-out headings whose gap the fit (made without them) lowered, of those tried.
     pub loho_improved: usize,
     pub loho_tried: usize,
@@ -110,6 +116,12 @@ pub struct Diagnosis {
     pub ranking: Vec<Fit>,
     /// Pairs of candidates whose signatures on the items are nearly parallel (|cos| > 0.95).
     pub confounded: Vec<(String, String, f64)>,
+    /// Candidates that fit about equally with correlated signatures: named together.
+    pub families: Vec<Family>,
+    /// Per candidate parameter, the smallest size the stage's items could detect.
+    pub detectability: Vec<Detectability>,
+    /// The uncertainty file's facility floor: forces (N) and positions (m), model scale.
+    pub facility_floor: [f64; 2],
     pub gap_before: f64,
     pub gap_after: f64,
     pub gap_before_by_stage: std::collections::BTreeMap<String, f64>,
@@ -120,19 +132,58 @@ pub struct Diagnosis {
     pub after: Comparison,
 }
 
+/// A family: candidates of one stage that fit about equally (QAICc within
+/// [`FAMILY_AICC`] of the best) and change the items alike (signature |cos| > [`FAMILY_COS`]).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Family {
+    pub stage: Stage,
+    /// Best first.
+    pub members: Vec<String>,
+    /// The common size: the relative change of the stage's simulated items' magnitudes (percent,
+    /// weighted least squares) at the best member's fit, and at the ends of its 95% interval.
+    pub size_percent: f64,
+    pub size_interval_percent: [f64; 2],
+    /// The item where the best and the most different member differ most, and by how much (u).
+    pub separating_item: String,
+    pub separation_u: f64,
+}
+
+/// The smallest size of one candidate parameter the stage's items could detect: the distance
+/// from the no-effect value at which the change it makes, d_i = (S_i - S_i,0) / u_i, moves the
+/// least-squares score along itself by d'd / sqrt(d'Cd) = 1.96 + 0.84 standard deviations (a 5%
+/// two-sided test with 80% power; C the residuals' correlation with shared seas, so a change
+/// common to items that share a sea counts once), searched toward `toward`.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Detectability {
+    pub stage: Stage,
+    pub candidate: String,
+    pub parameter: String,
+    pub neutral: f64,
+    pub toward: f64,
+    /// None: not detectable anywhere in the parameter's range.
+    pub smallest: Option<f64>,
+    pub unit: String,
+}
+
+/// QAICc difference within which two candidates fit about equally: the same margin a candidate
+/// needs over no effect at all (`Options::min_aicc_gain`), so a correlated rival that close
+/// cannot be set aside by the standard that named the best (Burnham & Anderson 2002, section
+/// 2.6: differences below 4 leave real support for both).
+pub const FAMILY_AICC: f64 = 4.0;
+/// Signature correlation above which two candidates change the items alike.
+pub const FAMILY_COS: f64 = 0.9;
+
 /// Items a stage is judged on.
-fn stage_keep(stage: Stage) -> impl Fn(&str) -> bool {
-    move |m: &str| match stage {
-        Stage::Environment => Method::is_mooring(m),
-        Stage::Dp => Method::is_dp(m),
+fn stage_keep(stage: Stage) -> impl Fn(&Item) -> bool {
+    move |it: &Item| match stage {
+        Stage::Environment => Method::is_mooring(&it.method),
+        Stage::Propulsion => Method::is_dp(&it.method) && it.quantity.is_force(),
+        Stage::Control => Method::is_dp(&it.method) && !it.quantity.is_force(),
     }
 }
 
 fn stage_name(stage: Stage) -> &'static str {
-    match stage {
-        Stage::Environment => "environment",
-        Stage::Dp => "dp",
-    }
+    stage.name()
 }
 
 /// Whether mean(z^2) over n items is significantly above 1 (chi-square 95% quantile, Wilson-Hilferty).
@@ -448,7 +499,7 @@ fn sandwich_intervals(
     idx: &[usize],
     x: &[f64],
     best: f64,
-) -> Result<Vec<[f64; 2]>, CompareError> {
+) -> Result<Sandwich, CompareError> {
     let params: Vec<&crate::scenario::effects::Param> = c
         .free
         .iter()
@@ -480,16 +531,91 @@ fn sandwich_intervals(
     let cov = residual_covariance(ev, idx, &cmp, &per_seed);
     let jtj = jac.transpose() * &jac;
     let Some(inv) = jtj.clone().try_inverse().filter(|_| jtj.determinant().abs() > 1e-12) else {
-        return Ok(params.iter().map(|p| [p.lo, p.hi]).collect());
+        return Ok(Sandwich {
+            intervals: params.iter().map(|p| [p.lo, p.hi]).collect(),
+            design_effect: vec![1.0; k],
+        });
     };
     let birge = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
-    let v = &inv * jac.transpose() * cov * &jac * &inv * birge;
-    Ok((0..k)
-        .map(|j| {
-            let half = 1.96 * v[(j, j)].max(0.0).sqrt();
-            [from_unit(params[j], t0[j] - half), from_unit(params[j], t0[j] + half)]
-        })
-        .collect())
+    let meat = jac.transpose() * cov * &jac;
+    let v = &inv * &meat * &inv * birge;
+    Ok(Sandwich {
+        intervals: (0..k)
+            .map(|j| {
+                let half = 1.96 * v[(j, j)].max(0.0).sqrt();
+                [from_unit(params[j], t0[j] - half), from_unit(params[j], t0[j] + half)]
+            })
+            .collect(),
+        design_effect: (0..k)
+            .map(|j| (meat[(j, j)] / jtj[(j, j)].max(1e-300)).max(1e-6))
+            .collect(),
+    })
+}
+
+/// Sandwich intervals per parameter, and each parameter's design effect J'CJ / J'J: how much
+/// the items' shared seas widen the interval over independent items (it calibrates the profile).
+struct Sandwich {
+    intervals: Vec<[f64; 2]>,
+    design_effect: Vec<f64>,
+}
+
+/// 95% profile-likelihood interval of a one-parameter candidate fitted at `x` with misfit
+/// `best` on `idx`: the parameter values where sum z^2 / c rises 3.84 kappa above its minimum,
+/// c = max(1, best / (n - 1)) the fit's overdispersion and kappa the design effect of the items'
+/// shared seas (the independence likelihood's magnitude adjustment, Chandler & Bate 2007,
+/// Biometrika 94; it matches the sandwich interval where the response is linear and follows the
+/// response's bend where it is not; Venzon & Moolgavkar 1988 for the profile search). Each side
+/// steps out in the search scale until the misfit passes the threshold (or the bound is reached,
+/// which then is the end) and bisects the crossing.
+fn profile_interval(
+    ev: &Evaluator,
+    c: &Candidate,
+    fixed: &[Applied],
+    idx: &[usize],
+    x: f64,
+    best: f64,
+    kappa: f64,
+) -> Result<[f64; 2], CompareError> {
+    let p = c.effect.params.iter().find(|q| q.name == c.free[0]).unwrap();
+    let n = idx.len();
+    let od = (best / (n.saturating_sub(1)).max(1) as f64).max(1.0);
+    let target = best / od + 3.84 * kappa;
+    let q = |t: f64| -> Result<f64, CompareError> {
+        Ok(ev.run(&applied(c, &[from_unit(p, t)], fixed), idx)?.sum_z2(|_| true).0 / od)
+    };
+    let t0 = to_unit(p, x);
+    let mut ends = [0.0; 2];
+    for (side, dir) in [(0, -1.0), (1, 1.0)] {
+        let bound = if dir < 0.0 { 0.0 } else { 1.0 };
+        let (mut inside, mut outside) = (t0, None);
+        for step in [0.02, 0.05, 0.1, 0.2, 0.4, 1.0] {
+            let t = (t0 + dir * step).clamp(0.0, 1.0);
+            if q(t)? > target {
+                outside = Some(t);
+                break;
+            }
+            inside = t;
+            if t == bound {
+                break;
+            }
+        }
+        ends[side] = match outside {
+            None => bound,
+            Some(mut out) => {
+                for _ in 0..4 {
+                    let mid = 0.5 * (inside + out);
+                    if q(mid)? > target {
+                        out = mid;
+                    } else {
+                        inside = mid;
+                    }
+                }
+                0.5 * (inside + out)
+            }
+        };
+    }
+    let (a, b) = (from_unit(p, ends[0]), from_unit(p, ends[1]));
+    Ok([a.min(b), a.max(b)])
 }
 
 /// Run the workflow. `progress` is told what is being fitted.
@@ -524,19 +650,21 @@ pub fn diagnose(
     let mut partial = Vec::new();
     let mut gap_before_by_stage = std::collections::BTreeMap::new();
     let mut gap_after_by_stage = std::collections::BTreeMap::new();
+    let mut families = Vec::new();
+    let mut detectability = Vec::new();
     let mut significant_left = false;
-    for stage in [Stage::Environment, Stage::Dp] {
+    for stage in Stage::ALL {
         let keep = stage_keep(stage);
-        let idx: Vec<usize> = all.iter().copied().filter(|&i| keep(&items[i].method)).collect();
+        let idx: Vec<usize> = all.iter().copied().filter(|&i| keep(&items[i])).collect();
         if idx.is_empty() {
             continue;
         }
         let n = idx.len();
-        if stage == Stage::Dp {
+        if stage == Stage::Propulsion {
             ev.set_load_reference(&fixed, &moorings)?;
         }
         ev.frozen_scatter.borrow_mut().clear();
-        let start = ev.run(&fixed, &idx)?;
+        let (start, start_seeds) = ev.run_seeds(&fixed, &idx)?;
         ev.freeze(&idx, &start);
         let (s0, _) = start.sum_z2(|_| true);
         gap_before_by_stage.insert(stage_name(stage).to_string(), s0 / n as f64);
@@ -547,13 +675,13 @@ pub fn diagnose(
             opts,
         };
         let mut current = s0;
-        let mut fits: Vec<Fit> = Vec::new();
-        if significant(s0, n) {
-            let (ranked, signatures) = st.rank(&fixed, &start, s0)?;
-            fits = ranked;
-            confounded.extend(confounded_pairs(&fits, &signatures, opts));
-            st.greedy(&fits, &mut fixed, &mut chosen, &mut current, &mut partial)?;
-        }
+        // Every stage screens every candidate, whatever the omnibus test says.
+        let stage_fixed = fixed.clone();
+        let ranked = st.rank(&fixed, &start, s0)?;
+        confounded.extend(confounded_pairs(&ranked.fits, &ranked.signatures, opts));
+        detectability.extend(st.detectability(&stage_fixed, &start, &start_seeds)?);
+        st.greedy(&ranked.fits, &mut fixed, &mut chosen, &mut current, &mut partial)?;
+        families.extend(st.families(&ranked, &stage_fixed, &chosen, &start)?);
         let end = ev.run(&fixed, &idx)?;
         let (s_end, _) = end.sum_z2(|_| true);
         gap_after_by_stage.insert(stage_name(stage).to_string(), s_end / n as f64);
@@ -573,7 +701,7 @@ pub fn diagnose(
                 ));
             }
         }
-        ranking.extend(fits);
+        ranking.extend(ranked.fits);
     }
     *ev.load_reference.borrow_mut() = None;
     ev.frozen_scatter.borrow_mut().clear();
@@ -591,6 +719,9 @@ pub fn diagnose(
         effects: chosen,
         ranking,
         confounded,
+        families,
+        detectability,
+        facility_floor: [unc.facility_force_n, unc.facility_position_m],
         gap_before: before.chi2,
         gap_after: after.chi2,
         gap_before_by_stage,
@@ -599,6 +730,42 @@ pub fn diagnose(
         before,
         after,
     })
+}
+
+/// A stage's ranking: the fits best first, and per candidate its signature and size.
+struct Ranked {
+    fits: Vec<Fit>,
+    signatures: Vec<(String, Vec<f64>)>,
+    sizes: Vec<(String, f64)>,
+}
+
+/// The common relative change (percent) of the items' magnitudes from `start` to `fitted`: the
+/// weighted least-squares factor a of |S_fit| - |S_start| = a |S_start| over the items, weights
+/// 1 / u^2, so the well-measured large items set it (for a flat thrust loss e it is 1 / e - 1 on
+/// the DP forces). NaN when every start value is zero.
+fn relative_change(start: &Comparison, fitted: &Comparison) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (a, b) in fitted.items.iter().zip(&start.items) {
+        let w = 1.0 / (b.u * b.u);
+        num += w * (a.simulated.abs() - b.simulated.abs()) * b.simulated.abs();
+        den += w * b.simulated * b.simulated;
+    }
+    if den > 0.0 {
+        100.0 * num / den
+    } else {
+        f64::NAN
+    }
+}
+
+fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let nb = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if na > 0.0 && nb > 0.0 {
+        dot / (na * nb)
+    } else {
+        0.0
+    }
 }
 
 /// One stage of the diagnosis: its items, the effects already fixed and the options.
@@ -612,16 +779,13 @@ struct StageFit<'e, 'a> {
 impl StageFit<'_, '_> {
     /// Fit every candidate of the stage alone on top of `fixed`, from the stage's start
     /// (`start`, sum z^2 `s0`): the ranking, best first (near-ties keep the library's order), and
-    /// each fit's signature (its change per item in units of u) for the confounding check.
-    fn rank(
-        &self,
-        fixed: &[Applied],
-        start: &Comparison,
-        s0: f64,
-    ) -> Result<(Vec<Fit>, Vec<(String, Vec<f64>)>), CompareError> {
+    /// each fit's signature (its change per item in units of u) and size (median relative change
+    /// of the items, percent) for the confounding and family checks.
+    fn rank(&self, fixed: &[Applied], start: &Comparison, s0: f64) -> Result<Ranked, CompareError> {
         let (ev, stage, idx, opts, n) = (self.ev, self.stage, &self.idx, self.opts, self.idx.len());
         let mut fits: Vec<Fit> = Vec::new();
         let mut signatures: Vec<(String, Vec<f64>)> = Vec::new();
+        let mut sizes = Vec::new();
         for c in candidates(stage) {
             ev.progress.message(&format!(
                 "{} stage: fitting {} ({} evaluations so far)",
@@ -629,11 +793,11 @@ impl StageFit<'_, '_> {
                 c.label(),
                 ev.evaluations.get()
             ));
-            let (x, s) = fit_values(ev, &c, fixed, &idx, opts)?;
+            let (x, s) = fit_values(ev, &c, fixed, idx, opts)?;
             let k = c.free.len();
             let gain = qaicc_gain(s0, 0, s, k, n);
             let app = applied(&c, &x, fixed).pop().unwrap();
-            let fitted = ev.run(&applied(&c, &x, fixed), &idx)?;
+            let fitted = ev.run(&applied(&c, &x, fixed), idx)?;
             signatures.push((
                 c.label(),
                 fitted
@@ -643,6 +807,7 @@ impl StageFit<'_, '_> {
                     .map(|(a, b)| (a.simulated - b.simulated) / a.u)
                     .collect(),
             ));
+            sizes.push((c.label(), relative_change(start, &fitted)));
             fits.push(Fit {
                 candidate: c.label(),
                 stage,
@@ -653,6 +818,7 @@ impl StageFit<'_, '_> {
                 k,
                 aicc_gain: gain,
                 interval: Default::default(),
+                profile_interval: Default::default(),
                 loho_improved: 0,
                 loho_tried: 0,
                 supported: false,
@@ -667,7 +833,161 @@ impl StageFit<'_, '_> {
                 b.aicc_gain.total_cmp(&a.aicc_gain)
             }
         });
-        Ok((fits, signatures))
+        Ok(Ranked {
+            fits,
+            signatures,
+            sizes,
+        })
+    }
+
+    /// The detectability of every candidate parameter of the stage from its start (`start`,
+    /// with per-seed values `start_seeds`): see [`Detectability`]. The change is evaluated at a
+    /// few distances toward the far bound (5, 15, 40 and 100% of the way) and the threshold
+    /// crossing interpolated linearly in the root noncentrality.
+    fn detectability(
+        &self,
+        fixed: &[Applied],
+        start: &Comparison,
+        start_seeds: &[Vec<f64>],
+    ) -> Result<Vec<Detectability>, CompareError> {
+        let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
+        let corr = residual_covariance(ev, idx, start, start_seeds);
+        let threshold = 1.96 + 0.84;
+        let mut out = Vec::new();
+        for c in candidates(stage) {
+            for name in &c.free {
+                let p = c.effect.params.iter().find(|q| q.name == *name).unwrap();
+                let t0 = to_unit(p, p.neutral);
+                let far = if t0 < 0.5 { 1.0 } else { 0.0 };
+                ev.progress.message(&format!(
+                    "{} stage: detectability of {}.{name}",
+                    stage_name(stage),
+                    c.effect.name
+                ));
+                let mut prev = (0.0, 0.0);
+                let mut smallest = None;
+                for frac in [0.05, 0.15, 0.4, 1.0] {
+                    let t = t0 + frac * (far - t0);
+                    let mut values: Vec<f64> = c
+                        .free
+                        .iter()
+                        .map(|q| c.effect.params.iter().find(|r| r.name == *q).unwrap().neutral)
+                        .collect();
+                    let j = c.free.iter().position(|q| q == name).unwrap();
+                    values[j] = from_unit(p, t);
+                    let cmp = ev.run(&applied(&c, &values, fixed), idx)?;
+                    let d = nalgebra::DVector::from_iterator(
+                        idx.len(),
+                        cmp.items
+                            .iter()
+                            .zip(&start.items)
+                            .map(|(a, b)| (a.simulated - b.simulated) / b.u),
+                    );
+                    // The least-squares fit's score along the signature d: d'z / sqrt(d'Cd),
+                    // whose mean under the effect is d'd / sqrt(d'Cd).
+                    let dcd = (d.transpose() * &corr * &d)[(0, 0)];
+                    let root = if dcd > 0.0 { d.norm_squared() / dcd.sqrt() } else { 0.0 };
+                    if root >= threshold {
+                        let w = (threshold - prev.1) / (root - prev.1).max(1e-12);
+                        let t_cross = t0 + (prev.0 + w * (frac - prev.0)) * (far - t0);
+                        smallest = Some(from_unit(p, t_cross));
+                        break;
+                    }
+                    prev = (frac, root);
+                }
+                out.push(Detectability {
+                    stage,
+                    candidate: c.label(),
+                    parameter: name.to_string(),
+                    neutral: p.neutral,
+                    toward: from_unit(p, far),
+                    smallest,
+                    unit: p.unit.to_string(),
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// The families of the stage: for each effect named in it, the candidates whose QAICc is
+    /// within [`FAMILY_AICC`] of the named one's and whose signature correlates with it above
+    /// [`FAMILY_COS`]; with the common size and the item that separates them best. A family of
+    /// one is not reported.
+    fn families(
+        &self,
+        ranked: &Ranked,
+        fixed: &[Applied],
+        chosen: &[Fit],
+        start: &Comparison,
+    ) -> Result<Vec<Family>, CompareError> {
+        let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
+        let sig = |l: &str| ranked.signatures.iter().find(|s| s.0 == l).map(|s| &s.1);
+        let mut out = Vec::new();
+        for best in chosen.iter().filter(|f| f.stage == stage) {
+            let Some(rank_best) = ranked.fits.iter().find(|f| f.candidate == best.candidate) else {
+                continue;
+            };
+            let Some(b) = sig(&best.candidate) else { continue };
+            let mut members = vec![(best.candidate.clone(), 0.0)];
+            for f in &ranked.fits {
+                if f.candidate == best.candidate
+                    || f.aicc_gain < rank_best.aicc_gain - FAMILY_AICC
+                    || f.aicc_gain <= self.opts.min_aicc_gain
+                {
+                    continue;
+                }
+                let Some(a) = sig(&f.candidate) else { continue };
+                if cosine(a, b) > FAMILY_COS {
+                    let sep = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                    members.push((f.candidate.clone(), sep));
+                }
+            }
+            if members.len() < 2 {
+                continue;
+            }
+            // The member most different from the best, and the item where they differ most.
+            let (far, _) = members.iter().skip(1).max_by(|x, y| x.1.total_cmp(&y.1)).unwrap();
+            let a = sig(far).unwrap();
+            let (item, separation) = a
+                .iter()
+                .zip(b)
+                .enumerate()
+                .map(|(i, (x, y))| (i, (x - y).abs()))
+                .max_by(|x, y| x.1.total_cmp(&y.1))
+                .unwrap();
+            let r = &start.items[item];
+            let size = ranked
+                .sizes
+                .iter()
+                .find(|s| s.0 == best.candidate)
+                .map_or(f64::NAN, |s| s.1);
+            let c = candidates(stage)
+                .into_iter()
+                .find(|c| c.label() == best.candidate)
+                .unwrap();
+            let mut ends = Vec::new();
+            for end in 0..2 {
+                let values: Vec<f64> = c
+                    .free
+                    .iter()
+                    .map(|p| best.interval.get(*p).map_or(f64::NAN, |iv| iv[end]))
+                    .collect();
+                if values.iter().any(|v| !v.is_finite()) {
+                    ends.push(f64::NAN);
+                    continue;
+                }
+                ends.push(relative_change(start, &ev.run(&applied(&c, &values, fixed), idx)?));
+            }
+            out.push(Family {
+                stage,
+                members: members.into_iter().map(|m| m.0).collect(),
+                size_percent: size,
+                size_interval_percent: [ends[0].min(ends[1]), ends[0].max(ends[1])],
+                separating_item: format!("{} {} wind, {} seas, {}", r.method, r.wind, r.wave_heading, r.quantity),
+                separation_u: separation,
+            });
+        }
+        Ok(out)
     }
 
     /// Leave one heading out: refit without each heading and count the headings whose own gap
@@ -722,11 +1042,23 @@ impl StageFit<'_, '_> {
         let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
         ev.progress
             .message(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
-        for (p, iv) in c.free.iter().zip(sandwich_intervals(ev, c, fixed, idx, x, s)?) {
-            fit.interval.insert(p.to_string(), iv);
+        let sandwich = sandwich_intervals(ev, c, fixed, idx, x, s)?;
+        for (p, iv) in c.free.iter().zip(&sandwich.intervals) {
+            fit.interval.insert(p.to_string(), *iv);
         }
-        // An effect whose every interval holds its no-effect value is not told
-        // apart from its absence: never a name without support.
+        if c.free.len() == 1 {
+            ev.progress.message(&format!(
+                "{} stage: profile likelihood of {}",
+                stage_name(stage),
+                c.label()
+            ));
+            let iv = profile_interval(ev, c, fixed, idx, x[0], s, sandwich.design_effect[0])?;
+            fit.profile_interval.insert(c.free[0].to_string(), iv);
+        }
+        // An effect whose every interval holds its no-effect value is not told apart from its
+        // absence: never a name without support. Where a profile interval exists it must exclude
+        // the no-effect value too (Wald intervals mislead where the response bends).
+        let excludes = |iv: &[f64; 2], neutral: f64| !(iv[0] <= neutral && neutral <= iv[1]);
         let distinct = c.free.iter().any(|p| {
             let neutral = c
                 .effect
@@ -734,8 +1066,7 @@ impl StageFit<'_, '_> {
                 .iter()
                 .find(|q| q.name == *p)
                 .map_or(f64::NAN, |q| q.neutral);
-            let [lo, hi] = fit.interval[*p];
-            !(lo <= neutral && neutral <= hi)
+            excludes(&fit.interval[*p], neutral) && fit.profile_interval.get(*p).is_none_or(|iv| excludes(iv, neutral))
         });
         if !distinct {
             fit.supported = false;
@@ -745,7 +1076,10 @@ impl StageFit<'_, '_> {
                 stage_name(stage),
                 fit.interval
                     .iter()
-                    .map(|(k, [a, b])| format!("{k} {a:.3} to {b:.3}"))
+                    .map(|(k, [a, b])| match fit.profile_interval.get(k) {
+                        Some([pa, pb]) => format!("{k} {a:.3} to {b:.3}, profile {pa:.3} to {pb:.3}"),
+                        None => format!("{k} {a:.3} to {b:.3}"),
+                    })
                     .collect::<Vec<_>>()
                     .join(", ")
             ));
@@ -853,20 +1187,14 @@ fn confounded_pairs(fits: &[Fit], signatures: &[(String, Vec<f64>)], opts: &Opti
     for i in 0..signatures.len() {
         for j in i + 1..signatures.len() {
             let (a, b) = (&signatures[i].1, &signatures[j].1);
-            let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-            let na = a.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let nb = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
             let helps = |l: &str| {
                 fits.iter()
                     .any(|f| f.candidate == l && f.aicc_gain > opts.min_aicc_gain)
             };
-            if na > 1.0
-                && nb > 1.0
-                && (dot / (na * nb)).abs() > 0.95
-                && helps(&signatures[i].0)
-                && helps(&signatures[j].0)
-            {
-                confounded.push((signatures[i].0.clone(), signatures[j].0.clone(), dot / (na * nb)));
+            let c = cosine(a, b);
+            if norm(a) > 1.0 && norm(b) > 1.0 && c.abs() > 0.95 && helps(&signatures[i].0) && helps(&signatures[j].0) {
+                confounded.push((signatures[i].0.clone(), signatures[j].0.clone(), c));
             }
         }
     }
@@ -880,7 +1208,13 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
         let iv: Vec<String> = f
             .interval
             .iter()
-            .map(|(k, [lo, hi])| format!("{k} = {:.4} (95% {lo:.4} to {hi:.4})", f.applied.parameters[k]))
+            .map(|(k, [lo, hi])| {
+                let profile = f
+                    .profile_interval
+                    .get(k)
+                    .map_or(String::new(), |[a, b]| format!("; profile {a:.4} to {b:.4}"));
+                format!("{k} = {:.4} (95% {lo:.4} to {hi:.4}{profile})", f.applied.parameters[k])
+            })
             .collect();
         s += &format!(
             "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, QAICc gain {:.1}, leave-one-heading-out {}/{}\n",
@@ -898,6 +1232,24 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
     for p in &d.partial {
         s += &format!("- partial: {p}\n");
     }
+    for fam in &d.families {
+        let names: Vec<String> = fam.members.iter().map(|m| format!("`{m}`")).collect();
+        let list = match names.len() {
+            0 | 1 => names.join(""),
+            k => format!("{} or {}", names[..k - 1].join(", "), names[k - 1]),
+        };
+        s += &format!(
+            "- family ({} stage): the items change by about {:+.1}% (95% {:+.1}% to {:+.1}%) under {list}; these data \
+             cannot tell them apart. They differ most at {} ({:.1} u apart): a measurement there, or where their mechanisms \
+             part, would separate them\n",
+            fam.stage.name(),
+            fam.size_percent,
+            fam.size_interval_percent[0],
+            fam.size_interval_percent[1],
+            fam.separating_item,
+            fam.separation_u
+        );
+    }
     for (a, b, c) in &d.confounded {
         s += &format!("- confounded: `{a}` and `{b}` change the items almost alike (cos {c:.3}); the data cannot tell them apart\n");
     }
@@ -914,6 +1266,28 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    s += &format!(
+        "Uncertainty model: each item's u combines the stated measurement uncertainty, the facility's repeatability \
+         floor ({} N on forces, {} m on positions, model scale, from the uncertainty file), the one-record scatter, the \
+         Monte Carlo error and the input (Hs, wind) uncertainty.\n\n",
+        d.facility_floor[0], d.facility_floor[1]
+    );
+    s += "## Detectability: the smallest size these items could detect\n\n| stage | candidate | parameter | no effect | smallest detectable | searched toward |\n|---|---|---|---|---|---|\n";
+    for r in &d.detectability {
+        let smallest = r
+            .smallest
+            .map_or("not in range".to_string(), |v| format!("{v:.4} {}", r.unit));
+        s += &format!(
+            "| {} | {} | {} | {:.4} | {smallest} | {:.4} |\n",
+            r.stage.name(),
+            r.candidate,
+            r.parameter,
+            r.neutral,
+            r.toward
+        );
+    }
+    s += "\n(A 5% two-sided test with 80% power: the change the parameter makes, in units of u and with the shared seas' \
+          correlations, reaches a noncentrality of 2.8^2.)\n\n";
     s += "## Candidates, best first per stage\n\n| stage | candidate | parameters | sum z^2 before | after | QAICc gain |\n|---|---|---|---|---|---|\n";
     for f in &d.ranking {
         let p: Vec<String> = f

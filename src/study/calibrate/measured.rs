@@ -74,8 +74,10 @@ pub struct Item {
     /// Measured value, converted to the campaign's units (model scale, N or m).
     pub value: f64,
     /// Stated measurement uncertainty (campaign units): from `u_abs`/`u_rel` on the line, else
-    /// Table 23 and the reporting resolution.
+    /// Table 23 and the reporting resolution; with the facility floor in quadrature.
     pub u_measurement: f64,
+    /// The facility floor included in `u_measurement` (campaign units).
+    pub u_facility: f64,
     /// The row as written: value, unit, scale, table.
     pub as_published: String,
     pub line: usize,
@@ -128,6 +130,11 @@ pub struct Uncertainties {
     /// Wave height and wind speed, percent (input uncertainties).
     pub wave_hs_percent: f64,
     pub wind_speed_percent: f64,
+    /// The facility's repeatability floor (Type A), absolute at model scale: forces (N) and
+    /// positions (m). Rows `facility,force,A,VALUE,N_model` and `facility,position,A,VALUE,m_model`;
+    /// 0 when absent. Added in quadrature to every item's measurement uncertainty.
+    pub facility_force_n: f64,
+    pub facility_position_m: f64,
 }
 
 impl Uncertainties {
@@ -161,6 +168,16 @@ impl Uncertainties {
                 ("wind", "speed", "percent") => out.wind_speed_percent = value,
                 ("qualisys", "translation", "mm_model") => out.tracking_m = value / 1000.0,
                 ("qualisys", _, _) => {}
+                ("facility", "force", "N_model") => out.facility_force_n = value,
+                ("facility", "position", "m_model") => out.facility_position_m = value,
+                ("facility", comp, unit) => {
+                    return Err(MeasuredError::Line {
+                        file: path.into(),
+                        line,
+                        message: format!("facility floor `{comp}` in `{unit}`"),
+                        fix: "use facility,force,A,VALUE,N_model or facility,position,A,VALUE,m_model (absolute, model scale)".into(),
+                    })
+                }
                 (meas, comp, "percent") => out.percent.push((meas.to_string(), comp.to_string(), value)),
                 (_, _, unit) => {
                     return Err(MeasuredError::Line {
@@ -173,6 +190,15 @@ impl Uncertainties {
             }
         }
         Ok(out)
+    }
+
+    /// The facility floor of a quantity (campaign units at model scale).
+    pub fn facility(&self, quantity: Quantity) -> f64 {
+        if quantity.is_force() {
+            self.facility_force_n
+        } else {
+            self.facility_position_m
+        }
     }
 
     /// Load-cell percent for a method's force component (DP: the bollard load cells).
@@ -326,6 +352,10 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             };
             (res * res + instrument * instrument).sqrt()
         });
+        // The floor is absolute at model scale; model-scale campaigns only (DataScale converts
+        // the values, the floor is stated where the paper measured).
+        let u_facility = unc.facility(quantity);
+        let u_measurement = (u_measurement.powi(2) + u_facility.powi(2)).sqrt();
         items.push(Item {
             method,
             wind: rec[cw].to_string(),
@@ -334,6 +364,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             quantity,
             value,
             u_measurement,
+            u_facility,
             as_published: format!(
                 "{text_value} {unit} ({sc} scale{})",
                 c_table

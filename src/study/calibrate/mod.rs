@@ -4,6 +4,7 @@
 //! twin data that hide a known effect (`twin`, `dpmc twin`). docs/physics.md section 10.
 
 pub mod compare;
+pub mod damping;
 pub mod decay;
 pub mod diagnose;
 pub mod measured;

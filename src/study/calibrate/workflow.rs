@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use super::compare::{self, CompareError, Comparison};
 use super::diagnose::{self, Diagnosis};
 use super::measured::{self, DataScale, Item, MeasuredError, Quantity, Uncertainties};
-use super::{decay, twin};
+use super::{damping, decay, twin};
 use crate::backend::Backend;
 use crate::io::{write_atomic, WriteError};
 use crate::progress::Progress;
@@ -133,6 +133,7 @@ pub fn validate_to_disk(
     let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
     if decay_file.exists() {
         md += &decay::to_markdown(&decay::decay_tests(scenario, &decay_file)?);
+        md += &damping::to_markdown(scenario, &damping::damping_budget(scenario, 0));
     }
     let plots = compare::plots(&cmp, out, "validation", scale_label(scenario))?;
     md += &markdown_links(&plots, out);
