@@ -13,6 +13,13 @@ fn main() -> ExitCode {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
         std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
     }
+    // A closed pipe (`dpmc check X | head`) ends the process quietly, as for any Unix filter,
+    // instead of panicking in println!: restore the default SIGPIPE action Rust overrides.
+    #[cfg(unix)]
+    // SAFETY: called once at start, before any thread, with a valid signal and the default action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match cli::dispatch(cli::args::Cli::parse().command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure) => ExitCode::from(failure.report()),

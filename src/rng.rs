@@ -27,6 +27,8 @@ pub enum Stream {
     Bootstrap = 5,
     /// Latin-hypercube points of a gain sweep.
     Sweep = 6,
+    /// Draws of the diagnosis recovery benchmark (hidden effects, sizes, seed offsets).
+    Benchmark = 7,
 }
 
 #[inline]

@@ -467,3 +467,25 @@ fn error_chains_say_each_thing_once() {
     let text = format!("{e:#}");
     assert_eq!(text.matches("holds no rows").count(), 1, "{text}");
 }
+
+/// A closed pipe ends `dpmc` quietly (SIGPIPE, as any Unix filter), with no panic message: the
+/// reader of `dpmc check X | head -1` goes away before the matrix is printed.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_quietly() {
+    use std::process::Stdio;
+    let mut child = dpmc()
+        .args([
+            "check",
+            common::repo().join("campaigns/drillship-1to40.toml").to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+}

@@ -9,7 +9,7 @@ use dpmc::campaign::Campaign;
 use dpmc::scenario::effects::{apply_all, parse};
 use dpmc::study::calibrate::diagnose::{diagnose, Diagnosis, Options};
 use dpmc::study::calibrate::measured::{self, DataScale, Item, Uncertainties};
-use dpmc::study::calibrate::twin::twin_values;
+use dpmc::study::calibrate::twin::independent_records;
 
 fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
     let c = Campaign::load(&common::repo().join("tests/data/twin-small.toml")).unwrap();
@@ -28,8 +28,8 @@ fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
 
 /// Twin items: the campaign with `hidden` applied, as the paper's data are: each record (method,
 /// wind, heading) its own sea, four seeds from 10,000 + 100 k for the k-th record, disjoint from
-/// the diagnosis's; values with their twin uncertainty as u_abs (at least the stated
-/// measurement uncertainty, facility floor included).
+/// the diagnosis's; values with their twin uncertainty as u_abs (the stated measurement
+/// uncertainty and the twin's Monte Carlo error) and the facility floor, as a twin file reads.
 fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item> {
     twin_from(c, items, hidden, noise, 10_000)
 }
@@ -37,37 +37,7 @@ fn twin(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool) -> Vec<Item>
 fn twin_from(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool, first_seed: u32) -> Vec<Item> {
     let fx = parse(&hidden.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap();
     let truth = apply_all(&c.scenario, &fx);
-    let mut records: Vec<(String, String, String)> = Vec::new();
-    let mut out = Vec::new();
-    let backend = CpuBackend::new(2).unwrap();
-    for it in items {
-        let key = (it.method.clone(), it.wind.clone(), it.wave_heading.clone());
-        let k = records.iter().position(|r| *r == key).unwrap_or_else(|| {
-            records.push(key.clone());
-            records.len() - 1
-        });
-        let first = first_seed + 100 * k as u32;
-        let seeds: Vec<u32> = (first..first + 4).collect();
-        let (value, u) = twin_values(
-            &truth,
-            std::slice::from_ref(it),
-            &seeds,
-            &backend,
-            noise.then_some(7 + k as u32),
-        )
-        .unwrap()[0];
-        out.push(Item {
-            value: value * it.to_model,
-            u_measurement: if noise {
-                u * it.to_model
-            } else {
-                (u * it.to_model).max(it.u_measurement)
-            },
-            single_record: false,
-            ..it.clone()
-        });
-    }
-    out
+    independent_records(&truth, items, first_seed, 4, noise, &CpuBackend::new(2).unwrap()).unwrap()
 }
 
 fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {

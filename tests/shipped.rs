@@ -112,3 +112,42 @@ fn the_gain_sweep_campaign_expands_and_runs() {
     assert_eq!(sweep.lines().count(), 41);
     assert!(sweep.lines().skip(1).any(|l| l.ends_with("true")), "a Pareto front");
 }
+
+/// The README cannot go stale: its worked example (`dpmc run --seeds 4`) is run as printed and
+/// every number of its table is the output's at the precision printed (3 significant figures).
+#[test]
+fn the_readme_worked_example_matches_a_fresh_run() {
+    let readme = std::fs::read_to_string(common::repo().join("README.md")).unwrap();
+    assert!(readme.contains("$ cargo run --release -- run --seeds 4 --out results/example"));
+    let header = "| method | wave_heading_deg | wind | seeds |";
+    let start = readme.find(header).expect("the README's example table");
+    let lines: Vec<&str> = readme[start..].lines().take_while(|l| l.starts_with('|')).collect();
+    let cols: Vec<&str> = lines[0].trim_matches('|').split('|').map(str::trim).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("example");
+    common::dpmc_ok(&["run", "--seeds", "4", "--out", out.to_str().unwrap()]);
+    let mut rdr = csv::Reader::from_path(out.join("summary.csv")).unwrap();
+    let head = rdr.headers().unwrap().clone();
+    let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    let get = |r: &csv::StringRecord, c: &str| r[head.iter().position(|h| h == c).unwrap()].to_string();
+    for line in &lines[2..] {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        let row = rows
+            .iter()
+            .find(|r| {
+                get(r, "method") == cells[0]
+                    && get(r, "wave_heading_deg").parse::<f64>().unwrap() == cells[1].parse::<f64>().unwrap()
+                    && get(r, "wind") == cells[2]
+            })
+            .unwrap_or_else(|| panic!("no summary row for {line}"));
+        for (c, cell) in cols.iter().zip(&cells).skip(3) {
+            let printed: f64 = cell.parse().unwrap();
+            let actual: f64 = get(row, c).parse().unwrap();
+            let three = |v: f64| format!("{:.2e}", v).parse::<f64>().unwrap();
+            assert!(
+                (three(actual) - printed).abs() <= 1e-9 * printed.abs().max(1e-12),
+                "README {line}: `{c}` printed {printed}, a fresh run gives {actual}"
+            );
+        }
+    }
+}

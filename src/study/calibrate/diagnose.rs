@@ -100,6 +100,10 @@ pub struct Fit {
     /// 95% profile-likelihood intervals (one-parameter candidates): where the misfit, divided by
     /// the fit's overdispersion, rises 3.84 above its minimum.
     pub profile_interval: std::collections::BTreeMap<String, [f64; 2]>,
+    /// A second optimum of a multi-parameter fit that fits alike (its sum z^2 / c within 2 of
+    /// the best's) elsewhere in the parameter space, with its sum z^2; empty when there is none.
+    pub alternative: std::collections::BTreeMap<String, f64>,
+    pub alternative_chi2: f64,
     /// Held-out headings whose gap the fit (made without them) lowered, of those tried.
     pub loho_improved: usize,
     pub loho_tried: usize,
@@ -329,7 +333,8 @@ impl Evaluator<'_> {
     }
 }
 
-fn to_unit(p: &crate::scenario::effects::Param, x: f64) -> f64 {
+/// The search-scale position (0 to 1) of `x` in `p`'s range (log for scale factors).
+pub(crate) fn to_unit(p: &crate::scenario::effects::Param, x: f64) -> f64 {
     if p.log {
         (x.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
     } else {
@@ -337,7 +342,8 @@ fn to_unit(p: &crate::scenario::effects::Param, x: f64) -> f64 {
     }
 }
 
-fn from_unit(p: &crate::scenario::effects::Param, t: f64) -> f64 {
+/// The value at search-scale position `t` (clamped to the range).
+pub(crate) fn from_unit(p: &crate::scenario::effects::Param, t: f64) -> f64 {
     let t = t.clamp(0.0, 1.0);
     let x = if p.log {
         (p.lo.ln() + t * (p.hi.ln() - p.lo.ln())).exp()
@@ -353,7 +359,17 @@ fn minimise_1d(f: &mut dyn FnMut(f64) -> f64, grid: usize, refine: usize) -> (f6
     let vals: Vec<f64> = pts.iter().map(|&t| f(t)).collect();
     let (ib, _) = vals.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap();
     let h = 1.0 / (grid - 1).max(1) as f64;
-    let (mut a, mut b) = ((pts[ib] - h).max(0.0), (pts[ib] + h).min(1.0));
+    let (t, v) = golden(f, (pts[ib] - h).max(0.0), (pts[ib] + h).min(1.0), refine);
+    if v < vals[ib] {
+        (t, v)
+    } else {
+        (pts[ib], vals[ib])
+    }
+}
+
+/// Golden-section search of `f` on [a, b] for `refine` iterations: the better of its last two
+/// points.
+fn golden(f: &mut dyn FnMut(f64) -> f64, mut a: f64, mut b: f64, refine: usize) -> (f64, f64) {
     let g = 0.618_033_988_75;
     let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
     let (mut fc, mut fd) = (f(c), f(d));
@@ -372,13 +388,11 @@ fn minimise_1d(f: &mut dyn FnMut(f64) -> f64, grid: usize, refine: usize) -> (f6
             fd = f(d);
         }
     }
-    let mut best = (pts[ib], vals[ib]);
-    for (t, v) in [(c, fc), (d, fd)] {
-        if v < best.1 {
-            best = (t, v);
-        }
+    if fc < fd {
+        (c, fc)
+    } else {
+        (d, fd)
     }
-    best
 }
 
 fn applied(c: &Candidate, values: &[f64], fixed: &[Applied]) -> Vec<Applied> {
@@ -388,8 +402,9 @@ fn applied(c: &Candidate, values: &[f64], fixed: &[Applied]) -> Vec<Applied> {
     v
 }
 
-/// Fit a candidate's free parameters (coordinate descent of 1-D searches) on `items`; returns the
-/// values and the sum of z^2.
+/// Fit a candidate's free parameters on `items`; returns the values and the sum of z^2. One
+/// parameter: a coarse grid, then golden-section search. Several: a global fit (see
+/// [`fit_global`]), keeping its best optimum.
 fn fit_values(
     ev: &Evaluator,
     c: &Candidate,
@@ -397,37 +412,101 @@ fn fit_values(
     items: &[usize],
     opts: &Options,
 ) -> Result<(Vec<f64>, f64), CompareError> {
+    let optima = fit_global(ev, c, fixed, items, opts)?;
+    Ok(optima.into_iter().next().expect("at least one optimum"))
+}
+
+/// The optima of a candidate's fit on `items`, best first. One parameter: the grid-and-golden
+/// search. Several: a coarse grid over the parameters' search box (`opts.grid` points per axis,
+/// at most 5), then coordinate descent of local golden-section searches from each of the two
+/// best grid minima that are local (no grid neighbour lower), so a fit that has two basins (a
+/// current's speed against its direction, per-axis factors) finds both.
+fn fit_global(
+    ev: &Evaluator,
+    c: &Candidate,
+    fixed: &[Applied],
+    items: &[usize],
+    opts: &Options,
+) -> Result<Vec<(Vec<f64>, f64)>, CompareError> {
     let params: Vec<&crate::scenario::effects::Param> = c
         .free
         .iter()
         .map(|n| c.effect.params.iter().find(|p| p.name == *n).unwrap())
         .collect();
-    let mut x: Vec<f64> = params.iter().map(|p| p.neutral.clamp(p.lo, p.hi)).collect();
-    let mut best = f64::INFINITY;
-    let rounds = if params.len() > 1 { 2 } else { 1 };
-    let mut err = None;
-    for _ in 0..rounds {
-        for j in 0..params.len() {
-            let mut f = |t: f64| {
-                let mut xv = x.clone();
-                xv[j] = from_unit(params[j], t);
-                match ev.run(&applied(c, &xv, fixed), items) {
-                    Ok(cmp) => cmp.sum_z2(|_| true).0,
-                    Err(e) => {
-                        err = Some(e);
-                        f64::INFINITY
-                    }
-                }
-            };
-            let (t, v) = minimise_1d(&mut f, opts.grid, opts.refine);
-            if let Some(e) = err.take() {
-                return Err(e);
+    let err: std::cell::RefCell<Option<CompareError>> = Default::default();
+    let misfit = |t: &[f64]| -> f64 {
+        let xv: Vec<f64> = params.iter().zip(t).map(|(p, &ti)| from_unit(p, ti)).collect();
+        match ev.run(&applied(c, &xv, fixed), items) {
+            Ok(cmp) => cmp.sum_z2(|_| true).0,
+            Err(e) => {
+                *err.borrow_mut() = Some(e);
+                f64::INFINITY
             }
-            x[j] = from_unit(params[j], t);
-            best = v;
         }
+    };
+    if params.len() == 1 {
+        let (t, v) = minimise_1d(&mut |t| misfit(&[t]), opts.grid, opts.refine);
+        if let Some(e) = err.take() {
+            return Err(e);
+        }
+        return Ok(vec![(vec![from_unit(params[0], t)], v)]);
     }
-    Ok((x, best))
+    let k = params.len();
+    let g = opts.grid.clamp(3, 5);
+    let h = 1.0 / (g - 1) as f64;
+    let cells: Vec<Vec<usize>> = (0..g.pow(k as u32))
+        .map(|mut i| {
+            (0..k)
+                .map(|_| {
+                    let d = i % g;
+                    i /= g;
+                    d
+                })
+                .collect()
+        })
+        .collect();
+    let grid: Vec<f64> = cells
+        .iter()
+        .map(|cell| misfit(&cell.iter().map(|&d| d as f64 * h).collect::<Vec<_>>()))
+        .collect();
+    if let Some(e) = err.take() {
+        return Err(e);
+    }
+    let is_local = |i: usize| {
+        cells.iter().enumerate().all(|(j, other)| {
+            let near = other.iter().zip(&cells[i]).all(|(a, b)| a.abs_diff(*b) <= 1);
+            j == i || !near || grid[j] >= grid[i]
+        })
+    };
+    let mut starts: Vec<usize> = (0..cells.len()).filter(|&i| is_local(i)).collect();
+    starts.sort_by(|&a, &b| grid[a].total_cmp(&grid[b]));
+    starts.truncate(2);
+    let mut optima = Vec::new();
+    for s in starts {
+        let mut t: Vec<f64> = cells[s].iter().map(|&d| d as f64 * h).collect();
+        let mut best = grid[s];
+        for _ in 0..2 {
+            for j in 0..k {
+                let (lo, hi) = ((t[j] - h).max(0.0), (t[j] + h).min(1.0));
+                let mut f = |tj: f64| {
+                    let mut tv = t.clone();
+                    tv[j] = tj;
+                    misfit(&tv)
+                };
+                let (tj, v) = golden(&mut f, lo, hi, opts.refine);
+                if v < best {
+                    t[j] = tj;
+                    best = v;
+                }
+            }
+        }
+        if let Some(e) = err.take() {
+            return Err(e);
+        }
+        optima.push((params.iter().zip(&t).map(|(p, &ti)| from_unit(p, ti)).collect(), best));
+    }
+    optima.sort_by(|a: &(Vec<f64>, f64), b| a.1.total_cmp(&b.1));
+    Ok(optima)
 }
 
 /// Covariance of the standardised residuals z_i = (S_i - D_i) / u_i of `cmp` (items `idx`),
@@ -793,9 +872,25 @@ impl StageFit<'_, '_> {
                 c.label(),
                 ev.evaluations.get()
             ));
-            let (x, s) = fit_values(ev, &c, fixed, idx, opts)?;
+            let optima = fit_global(ev, &c, fixed, idx, opts)?;
+            let (x, s) = optima[0].clone();
             let k = c.free.len();
             let gain = qaicc_gain(s0, 0, s, k, n);
+            let od = (s / (n.saturating_sub(k)).max(1) as f64).max(1.0);
+            let (alternative, alternative_chi2) = match optima.get(1) {
+                // Only for a candidate that helps, and an optimum that is an effect at all.
+                Some((x2, s2))
+                    if (s2 - s) / od < 2.0
+                        && gain > opts.min_aicc_gain
+                        && qaicc_gain(s0, 0, *s2, k, n) > opts.min_aicc_gain =>
+                {
+                    (
+                        c.free.iter().map(|p| p.to_string()).zip(x2.iter().copied()).collect(),
+                        *s2,
+                    )
+                }
+                _ => (Default::default(), f64::NAN),
+            };
             let app = applied(&c, &x, fixed).pop().unwrap();
             let fitted = ev.run(&applied(&c, &x, fixed), idx)?;
             signatures.push((
@@ -819,6 +914,8 @@ impl StageFit<'_, '_> {
                 aicc_gain: gain,
                 interval: Default::default(),
                 profile_interval: Default::default(),
+                alternative,
+                alternative_chi2,
                 loho_improved: 0,
                 loho_tried: 0,
                 supported: false,
@@ -1227,6 +1324,16 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             f.aicc_gain,
             f.loho_improved,
             f.loho_tried
+        );
+    }
+    for f in d.ranking.iter().filter(|f| !f.alternative.is_empty()) {
+        let alt: Vec<String> = f.alternative.iter().map(|(k, v)| format!("{k}={v:.4}")).collect();
+        s += &format!(
+            "- two optima: `{}` fits alike at {} (sum z^2 {:.1} against {:.1}); these data cannot choose between them\n",
+            f.candidate,
+            alt.join(" "),
+            f.alternative_chi2,
+            f.chi2_after
         );
     }
     for p in &d.partial {

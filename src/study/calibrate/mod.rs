@@ -3,6 +3,7 @@
 //! `dpmc effects`, `--effect`), the missing-effect workflow (`diagnose`, `dpmc diagnose`) and
 //! twin data that hide a known effect (`twin`, `dpmc twin`). docs/physics.md section 10.
 
+pub mod benchmark;
 pub mod compare;
 pub mod damping;
 pub mod decay;

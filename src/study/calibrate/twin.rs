@@ -10,9 +10,11 @@ use crate::scenario::Scenario;
 use super::compare::{simulate, CompareError};
 use super::measured::Item;
 
-/// Simulated values of `items` (published units) and their standard uncertainties (the twin's
-/// own Monte Carlo error, and the noise when added), with Gaussian noise of each item's stated
-/// measurement uncertainty when `noise` is set (keyed by the campaign seed and `noise_seed`).
+/// Simulated values of `items` (published units) and their standard uncertainties (the item's
+/// stated measurement uncertainty and the twin's own Monte Carlo error, in quadrature; the
+/// facility floor is left to the uncertainty file `diagnose` reads), with Gaussian noise of each
+/// item's stated measurement uncertainty when `noise` is set (keyed by the campaign seed and
+/// `noise_seed`).
 pub fn twin_values(
     scenario: &Scenario,
     items: &[Item],
@@ -32,14 +34,19 @@ pub fn twin_values(
                 (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos() * it.u_measurement
             });
             let se = sd / (n.max(1) as f64).sqrt();
-            let u = (se * se + if noise.is_some() { it.u_measurement.powi(2) } else { 0.0 }).sqrt();
+            // The stated measurement uncertainty (without the facility floor, which `diagnose`
+            // adds from its uncertainty file) and the twin's own Monte Carlo error: a twin item
+            // is judged as the measured item it stands for.
+            let stated = (it.u_measurement.powi(2) - it.u_facility.powi(2)).max(0.0);
+            let u = (se * se + stated).sqrt();
             ((s + e) / it.to_model, u / it.to_model)
         })
         .collect())
 }
 
-/// The twin file: the long format with the items' own units and scales, and `u_abs` (the twin's
-/// Monte Carlo error and noise level) so a reader knows it is a mean of several records.
+/// The twin file: the long format with the items' own units and scales, and `u_abs` (the stated
+/// measurement uncertainty and the twin's Monte Carlo error) so a reader knows it is a mean of
+/// several records.
 /// `sea` names the seeds the values are means over: every item shares them, so `diagnose`
 /// treats their errors as correlated (column `sea`).
 pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> Result<Vec<u8>, crate::report::ReportError> {
@@ -71,4 +78,39 @@ pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> Result<Vec<u8
         ])?;
     }
     Ok(w.into_inner()?)
+}
+
+/// Twin items as a basin's data are: each record (method, wind, heading) its own sea,
+/// `seeds_per_record` seeds from `first_seed + 100 k` for the k-th record, with measurement noise
+/// when `noise` is set; each item's value and u_measurement (its twin u_abs and the facility
+/// floor, as `measured::load` reads a twin file) replaced.
+pub fn independent_records(
+    scenario: &Scenario,
+    items: &[Item],
+    first_seed: u32,
+    seeds_per_record: u32,
+    noise: bool,
+    backend: &dyn Backend,
+) -> Result<Vec<Item>, CompareError> {
+    let mut records: Vec<(String, String, String)> = Vec::new();
+    let mut out = Vec::new();
+    for it in items {
+        let key = (it.method.clone(), it.wind.clone(), it.wave_heading.clone());
+        let k = records.iter().position(|r| *r == key).unwrap_or_else(|| {
+            records.push(key.clone());
+            records.len() - 1
+        });
+        let first = first_seed + 100 * k as u32;
+        let seeds: Vec<u32> = (first..first + seeds_per_record).collect();
+        let noise_seed = noise.then_some(first_seed.wrapping_add(k as u32));
+        let (value, u) = twin_values(scenario, std::slice::from_ref(it), &seeds, backend, noise_seed)?[0];
+        out.push(Item {
+            value: value * it.to_model,
+            u_measurement: (u * it.to_model).hypot(it.u_facility),
+            single_record: false,
+            sea: String::new(),
+            ..it.clone()
+        });
+    }
+    Ok(out)
 }

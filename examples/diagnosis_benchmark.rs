@@ -1,0 +1,94 @@
+//! The diagnosis recovery benchmark (`docs/diagnosis-benchmark.md`): twins with effects hidden
+//! at random (`study::calibrate::benchmark`), diagnosed and scored.
+//!
+//!   cargo run --release --example diagnosis_benchmark -- [TWINS] [OUT] [FIRST]
+//!
+//! TWINS (default 100) twins from index FIRST (default 0) on `tests/data/twin-small.toml` (the
+//! paper's items on DP and mooring S2, short records), 4 diagnosis seeds. Every finished twin is
+//! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) and a rerun skips the
+//! indices already there, so an interrupted benchmark resumes; `benchmark.md` and
+//! `benchmark.csv` are rewritten from all finished twins.
+use std::io::Write;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::campaign::Campaign;
+use dpmc::study::calibrate::benchmark::{run_twin, to_csv, to_markdown, TwinScore};
+use dpmc::study::calibrate::diagnose::Options;
+use dpmc::study::calibrate::measured::{self, DataScale, Uncertainties};
+
+/// The benchmark's draws are keyed by this seed.
+const SEED: u64 = 2026;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let twins: u32 = args.first().map_or(Ok(100), |s| s.parse())?;
+    let out = std::path::PathBuf::from(args.get(1).map_or("results/diagnosis-benchmark", |s| s.as_str()));
+    let first: u32 = args.get(2).map_or(Ok(0), |s| s.parse())?;
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = Campaign::load(&repo.join("tests/data/twin-small.toml"))?;
+    let data = repo.join("data/drillship-1to40");
+    let unc = Uncertainties::load(&data.join("uncertainty.csv"))?;
+    let scale = DataScale {
+        lambda: 40.0,
+        g: 9.808,
+        density_ratio: 1.025,
+    };
+    let mut items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false)?;
+    items.retain(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok());
+    std::fs::create_dir_all(&out)?;
+    let journal = out.join("twins.jsonl");
+    let mut scores: Vec<TwinScore> = Vec::new();
+    let mut done = std::collections::BTreeSet::new();
+    if let Ok(text) = std::fs::read_to_string(&journal) {
+        for line in text.lines().filter(|l| !l.trim().is_empty()) {
+            let v: serde_json::Value = serde_json::from_str(line)?;
+            done.insert(v["index"].as_u64().unwrap_or(u64::MAX) as u32);
+        }
+    }
+    let backend = CpuBackend::new(0)?;
+    let opts = Options {
+        seeds: (0..4).collect(),
+        ..Default::default()
+    };
+    let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&journal)?;
+    let start = std::time::Instant::now();
+    for index in first..first + twins {
+        if done.contains(&index) {
+            continue;
+        }
+        let t = run_twin(
+            &c.scenario,
+            &items,
+            &unc,
+            &backend,
+            &opts,
+            SEED,
+            index,
+            &dpmc::progress::Silent,
+        )?;
+        writeln!(file, "{}", serde_json::to_string(&t)?)?;
+        file.flush()?;
+        eprintln!(
+            "twin {index} ({:?}): hidden {:?} named {:?} ({:.0} s)",
+            t.kind,
+            t.hidden.iter().map(|h| &h.candidate).collect::<Vec<_>>(),
+            t.named,
+            start.elapsed().as_secs_f64()
+        );
+        scores.push(t);
+    }
+    // Every finished twin, from the journal (this run's and earlier runs').
+    let all: Vec<TwinScore> = std::fs::read_to_string(&journal)?
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(serde_json::from_str)
+        .collect::<Result<_, _>>()?;
+    let command = format!(
+        "cargo run --release --example diagnosis_benchmark -- {twins} {} {first}",
+        out.display()
+    );
+    std::fs::write(out.join("benchmark.md"), to_markdown(&all, &command))?;
+    std::fs::write(out.join("benchmark.csv"), to_csv(&all)?)?;
+    println!("{}", to_markdown(&all, &command));
+    Ok(())
+}

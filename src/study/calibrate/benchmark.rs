@@ -1,0 +1,472 @@
+//! The recovery benchmark of the diagnosis (`docs/diagnosis-benchmark.md`): many twins with
+//! effects hidden at random, diagnosed as any data, and scored. Each twin draws, from the
+//! Philox stream `Benchmark` keyed by its index (so a run reproduces and any subset is the same
+//! twins): its kind (nothing hidden, one library effect, a pair from different stages, or an
+//! effect outside the library), the hidden candidates and their sizes (a fraction
+//! 10^U(-1.3, 0) of the way from the no-effect value to a bound, so sizes near the
+//! detectability limit are common), its seed offset and whether the paper's measurement noise
+//! is drawn in. The data are `twin::independent_records` (each record its own sea, as the
+//! basin's). Scored per twin: what was named, whether the hidden candidate (or a family or
+//! confounded partner of it) was, whether each 95% interval of a hidden parameter that was
+//! named covers the truth, and the hidden size against the diagnosis's own detectability.
+
+use crate::backend::Backend;
+use crate::progress::Progress;
+use crate::rng::{draw, uniform_open, Stream};
+use crate::scenario::effects::{apply_all, Applied, Stage};
+use crate::scenario::Scenario;
+
+use super::compare::CompareError;
+use super::diagnose::{candidates, diagnose, from_unit, to_unit as unit, Candidate, Diagnosis, Options};
+use super::measured::{Item, Uncertainties};
+use super::twin::independent_records;
+
+/// What a twin hides.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    Null,
+    Single,
+    Pair,
+    OutsideLibrary,
+}
+
+/// One hidden candidate with its drawn values.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Hidden {
+    pub candidate: String,
+    pub values: Vec<(String, f64)>,
+    /// Fraction of the way from the no-effect value to the bound (search scale), first parameter.
+    pub fraction: f64,
+}
+
+/// The score of one twin.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TwinScore {
+    pub index: u32,
+    pub kind: Kind,
+    pub hidden: Vec<Hidden>,
+    /// The effect outside the library, for that kind.
+    pub outside: String,
+    pub noise: bool,
+    pub verdict: String,
+    pub named: Vec<String>,
+    /// Per hidden candidate: named itself, or in a family or confounded pair with a named one.
+    pub right: Vec<bool>,
+    /// Per hidden parameter whose candidate was named itself: (covered by the sandwich interval,
+    /// covered by the profile interval where there is one).
+    pub covered: Vec<(bool, Option<bool>)>,
+    /// Per hidden candidate: its first parameter's distance from no effect over the diagnosis's
+    /// detectability distance (search scale); None where not detectable in range.
+    pub size_over_detectable: Vec<Option<f64>>,
+    /// Out-of-library twins: a clean `named` verdict (no partial, family or confounded flag).
+    pub confident: bool,
+}
+
+/// Draws of twin `index`: uniforms on (0, 1).
+fn uniforms(seed: u64, index: u32) -> impl FnMut() -> f64 {
+    let mut k = 0u32;
+    let mut buf = [0u32; 4];
+    move || {
+        if k % 4 == 0 {
+            buf = draw(seed, index, Stream::Benchmark, k / 4);
+        }
+        let u = uniform_open(buf[(k % 4) as usize]);
+        k += 1;
+        u
+    }
+}
+
+/// Draw the hidden values of `c`: each free parameter a fraction 10^U(-1.3, 0) of the way from
+/// its no-effect value toward a bound (the farther one, or either at random when the no-effect
+/// value is inside); a current's direction uniformly.
+fn draw_hidden(c: &Candidate, u: &mut dyn FnMut() -> f64) -> Hidden {
+    let mut values = Vec::new();
+    let mut fraction = f64::NAN;
+    for name in &c.free {
+        let p = c.effect.params.iter().find(|q| q.name == *name).unwrap();
+        if c.effect.name == "current" && *name == "direction_deg" {
+            values.push((name.to_string(), p.lo + u() * (p.hi - p.lo)));
+            continue;
+        }
+        let t0 = unit(p, p.neutral);
+        let far = if t0 <= 1e-9 {
+            1.0
+        } else if t0 >= 1.0 - 1e-9 {
+            0.0
+        } else if u() < 0.5 {
+            0.0
+        } else {
+            1.0
+        };
+        let f = 10f64.powf(-1.3 * u());
+        if fraction.is_nan() {
+            fraction = f;
+        }
+        values.push((name.to_string(), from_unit(p, t0 + f * (far - t0))));
+    }
+    Hidden {
+        candidate: c.label(),
+        values,
+        fraction,
+    }
+}
+
+/// An effect outside the library, by its draw: the beam wind x 1.6 only; the head seas arriving
+/// 12 deg off only; or the drift x 1.5 in quartering seas only.
+fn outside_library(s: &Scenario, which: usize) -> (Scenario, &'static str) {
+    let mut s = s.clone();
+    let name = match which {
+        0 => {
+            for case in &mut s.cases {
+                if case.labels.wind == "beam" {
+                    if let Some(w) = case.condition.wind.as_mut() {
+                        w.speed *= 1.6;
+                    }
+                }
+            }
+            "beam wind x1.6 only"
+        }
+        1 => {
+            for case in &mut s.cases {
+                if case.labels.wave_heading_deg == 0.0 {
+                    if let Some(w) = case.condition.waves.as_mut() {
+                        w.direction += 12f64.to_radians();
+                    }
+                }
+            }
+            "head seas 12 deg off only"
+        }
+        _ => {
+            for case in &mut s.cases {
+                if case.labels.wave_heading_deg == 45.0 {
+                    if let Some(w) = case.condition.waves.as_mut() {
+                        let j = &w.spectrum;
+                        w.spectrum = crate::model::waves::Jonswap::new(j.hs * 1.5f64.sqrt(), j.tp, j.gamma);
+                    }
+                }
+            }
+            "quartering-sea drift x1.5 only (Hs x sqrt 1.5)"
+        }
+    };
+    (s, name)
+}
+
+fn applied_of(h: &Hidden, c: &Candidate) -> Applied {
+    let pairs: Vec<(&str, f64)> = h.values.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    Applied::new(c.effect.name, &pairs).expect("drawn values are within bounds")
+}
+
+/// Whether the diagnosis names `label`: itself, or a member of a family or confounded pair with
+/// a named candidate.
+fn names(d: &Diagnosis, label: &str) -> bool {
+    let named: Vec<&str> = d.effects.iter().map(|f| f.candidate.as_str()).collect();
+    named.contains(&label)
+        || d.families
+            .iter()
+            .any(|f| f.members.iter().any(|m| m == label) && f.members.iter().any(|m| named.contains(&m.as_str())))
+        || d.confounded
+            .iter()
+            .any(|(a, b, _)| (a == label && named.contains(&b.as_str())) || (b == label && named.contains(&a.as_str())))
+}
+
+/// Run twin `index` of the benchmark.
+#[allow(clippy::too_many_arguments)]
+pub fn run_twin(
+    base: &Scenario,
+    items: &[Item],
+    unc: &Uncertainties,
+    backend: &dyn Backend,
+    opts: &Options,
+    seed: u64,
+    index: u32,
+    progress: &dyn Progress,
+) -> Result<TwinScore, CompareError> {
+    let mut u = uniforms(seed, index);
+    let r = u();
+    let kind = if r < 0.2 {
+        Kind::Null
+    } else if r < 0.7 {
+        Kind::Single
+    } else if r < 0.85 {
+        Kind::Pair
+    } else {
+        Kind::OutsideLibrary
+    };
+    let noise = u() < 0.5;
+    let first_seed = 100_000 + (u() * 1e6) as u32 * 10;
+    let pick = |stage: Option<Stage>, u: &mut dyn FnMut() -> f64| {
+        let pool: Vec<Candidate> = Stage::ALL
+            .iter()
+            .filter(|s| stage.is_none_or(|x| x == **s))
+            .flat_map(|s| candidates(*s))
+            .collect();
+        let i = ((u() * pool.len() as f64) as usize).min(pool.len() - 1);
+        pool.into_iter().nth(i).unwrap()
+    };
+    let mut hidden_c = Vec::new();
+    match kind {
+        Kind::Single => hidden_c.push(pick(None, &mut u)),
+        Kind::Pair => {
+            let a = pick(None, &mut u);
+            let others: Vec<Stage> = Stage::ALL.into_iter().filter(|s| *s != a.effect.stage).collect();
+            let b = pick(Some(others[((u() * 2.0) as usize).min(1)]), &mut u);
+            hidden_c.push(a);
+            hidden_c.push(b);
+        }
+        _ => {}
+    }
+    let hidden: Vec<Hidden> = hidden_c.iter().map(|c| draw_hidden(c, &mut u)).collect();
+    let (truth, outside) = if kind == Kind::OutsideLibrary {
+        let (s, n) = outside_library(base, ((u() * 3.0) as usize).min(2));
+        (s, n.to_string())
+    } else {
+        let applied: Vec<Applied> = hidden.iter().zip(&hidden_c).map(|(h, c)| applied_of(h, c)).collect();
+        (apply_all(base, &applied), String::new())
+    };
+    let data = independent_records(&truth, items, first_seed, 4, noise, backend)?;
+    let d = diagnose(base, &data, unc, backend, opts, progress)?;
+    let mut covered = Vec::new();
+    let mut size_over_detectable = Vec::new();
+    for (h, c) in hidden.iter().zip(&hidden_c) {
+        if let Some(f) = d.effects.iter().find(|f| f.candidate == h.candidate) {
+            for (k, v) in &h.values {
+                let inside = |iv: &[f64; 2]| iv[0] <= *v && *v <= iv[1];
+                covered.push((
+                    f.interval.get(k).is_some_and(inside),
+                    f.profile_interval.get(k).map(inside),
+                ));
+            }
+        }
+        let first = &h.values[0];
+        let p = c.effect.params.iter().find(|q| q.name == first.0).unwrap();
+        let det = d
+            .detectability
+            .iter()
+            .find(|r| r.candidate == h.candidate && r.parameter == first.0)
+            .and_then(|r| r.smallest);
+        size_over_detectable.push(det.map(|x| {
+            (unit(p, first.1) - unit(p, p.neutral)).abs() / (unit(p, x) - unit(p, p.neutral)).abs().max(1e-12)
+        }));
+    }
+    Ok(TwinScore {
+        index,
+        right: hidden.iter().map(|h| names(&d, &h.candidate)).collect(),
+        kind,
+        hidden,
+        outside,
+        noise,
+        verdict: d.verdict.clone(),
+        named: d.effects.iter().map(|f| f.candidate.clone()).collect(),
+        covered,
+        size_over_detectable,
+        confident: d.verdict == "named" && d.partial.is_empty() && d.families.is_empty() && d.confounded.is_empty(),
+    })
+}
+
+/// The benchmark's summary numbers.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Summary {
+    pub twins: usize,
+    pub null_twins: usize,
+    pub false_positives: usize,
+    pub outside_twins: usize,
+    pub confident_wrong: usize,
+    pub hidden: usize,
+    pub detected: usize,
+    pub right: usize,
+    pub intervals: usize,
+    pub covered: usize,
+    pub profile_intervals: usize,
+    pub profile_covered: usize,
+}
+
+impl Summary {
+    pub fn of(scores: &[TwinScore]) -> Self {
+        let mut s = Summary {
+            twins: scores.len(),
+            ..Default::default()
+        };
+        for t in scores {
+            match t.kind {
+                Kind::Null => {
+                    s.null_twins += 1;
+                    s.false_positives += usize::from(!t.named.is_empty());
+                }
+                Kind::OutsideLibrary => {
+                    s.outside_twins += 1;
+                    s.confident_wrong += usize::from(t.confident);
+                }
+                _ => {
+                    s.hidden += t.hidden.len();
+                    s.detected += t.hidden.len() * usize::from(!t.named.is_empty());
+                    s.right += t.right.iter().filter(|r| **r).count();
+                }
+            }
+            for (sw, pr) in &t.covered {
+                s.intervals += 1;
+                s.covered += usize::from(*sw);
+                if let Some(p) = pr {
+                    s.profile_intervals += 1;
+                    s.profile_covered += usize::from(*p);
+                }
+            }
+        }
+        s
+    }
+}
+
+/// `benchmark.md`: the summary, the power table (detection and right naming against the hidden
+/// size over the detectability limit, per hidden candidate) and the confusion matrix.
+pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
+    let s = Summary::of(scores);
+    let pct = |a: usize, b: usize| if b == 0 { f64::NAN } else { 100.0 * a as f64 / b as f64 };
+    let mut md = format!(
+        "# Diagnosis recovery benchmark\n\n```\n{command}\n```\n\n| measure | value |\n|---|---|\n\
+         | twins | {} |\n| false positives on null twins | {} of {} ({:.0}%) |\n\
+         | confident single wrong names on out-of-library twins | {} of {} |\n\
+         | hidden effects named (itself, or its family or confounded partner) | {} of {} ({:.0}%) |\n\
+         | hidden effects in twins where anything was named | {} of {} |\n\
+         | 95% sandwich intervals covering the truth (named hidden parameters) | {} of {} ({:.0}%) |\n\
+         | 95% profile intervals covering the truth | {} of {} ({:.0}%) |\n\n",
+        s.twins,
+        s.false_positives,
+        s.null_twins,
+        pct(s.false_positives, s.null_twins),
+        s.confident_wrong,
+        s.outside_twins,
+        s.right,
+        s.hidden,
+        pct(s.right, s.hidden),
+        s.detected,
+        s.hidden,
+        s.covered,
+        s.intervals,
+        pct(s.covered, s.intervals),
+        s.profile_covered,
+        s.profile_intervals,
+        pct(s.profile_covered, s.profile_intervals),
+    );
+    let bins = [(0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, f64::INFINITY)];
+    md += "## Power: hidden effects named, by size over the diagnosis's detectability limit\n\n| hidden | < 0.5 | 0.5-1 | 1-2 | > 2 | not detectable in range |\n|---|---|---|---|---|---|\n";
+    let mut labels: Vec<String> = scores
+        .iter()
+        .flat_map(|t| t.hidden.iter().map(|h| h.candidate.clone()))
+        .collect();
+    labels.sort();
+    labels.dedup();
+    for l in &labels {
+        let cells: Vec<(bool, f64)> = scores
+            .iter()
+            .flat_map(|t| {
+                t.hidden
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, h)| &h.candidate == l)
+                    .map(|(i, _)| (t.right[i], t.size_over_detectable[i].unwrap_or(f64::NAN)))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let cell = |f: &dyn Fn(f64) -> bool| {
+            let sel: Vec<&(bool, f64)> = cells.iter().filter(|c| f(c.1)).collect();
+            if sel.is_empty() {
+                "-".to_string()
+            } else {
+                format!("{}/{}", sel.iter().filter(|c| c.0).count(), sel.len())
+            }
+        };
+        let row: Vec<String> = bins.iter().map(|(a, b)| cell(&|r: f64| r >= *a && r < *b)).collect();
+        md += &format!("| {l} | {} | {} |\n", row.join(" | "), cell(&|r: f64| r.is_nan()));
+    }
+    md += "\n## Confusion: hidden (rows) against named (columns), single-effect twins\n\n";
+    let mut named: Vec<String> = scores.iter().flat_map(|t| t.named.clone()).collect();
+    named.push("(none)".into());
+    named.sort();
+    named.dedup();
+    md += &format!(
+        "| hidden | {} |\n|---|{}\n",
+        named.join(" | "),
+        "---|".repeat(named.len())
+    );
+    for l in &labels {
+        let row: Vec<String> = named
+            .iter()
+            .map(|n| {
+                let k = scores
+                    .iter()
+                    .filter(|t| t.kind == Kind::Single && &t.hidden[0].candidate == l)
+                    .filter(|t| {
+                        if n == "(none)" {
+                            t.named.is_empty()
+                        } else {
+                            t.named.contains(n)
+                        }
+                    })
+                    .count();
+                if k == 0 {
+                    String::new()
+                } else {
+                    k.to_string()
+                }
+            })
+            .collect();
+        md += &format!("| {l} | {} |\n", row.join(" | "));
+    }
+    md
+}
+
+/// `benchmark.csv`: one row per twin.
+pub fn to_csv(scores: &[TwinScore]) -> Result<Vec<u8>, crate::report::ReportError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "index",
+        "kind",
+        "hidden",
+        "values",
+        "outside",
+        "noise",
+        "verdict",
+        "named",
+        "right",
+        "covered",
+        "size_over_detectable",
+    ])?;
+    for t in scores {
+        let join = |v: Vec<String>| v.join(";");
+        w.write_record([
+            t.index.to_string(),
+            format!("{:?}", t.kind),
+            join(t.hidden.iter().map(|h| h.candidate.clone()).collect()),
+            join(
+                t.hidden
+                    .iter()
+                    .map(|h| {
+                        h.values
+                            .iter()
+                            .map(|(k, v)| format!("{k}={v:.4}"))
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    })
+                    .collect(),
+            ),
+            t.outside.clone(),
+            t.noise.to_string(),
+            t.verdict.clone(),
+            join(t.named.clone()),
+            join(t.right.iter().map(|r| r.to_string()).collect()),
+            join(
+                t.covered
+                    .iter()
+                    .map(|(a, b)| format!("{a}/{}", b.map_or("-".into(), |x| x.to_string())))
+                    .collect(),
+            ),
+            join(
+                t.size_over_detectable
+                    .iter()
+                    .map(|r| r.map_or("-".into(), |r| format!("{r:.3}")))
+                    .collect(),
+            ),
+        ])?;
+    }
+    Ok(w.into_inner()?)
+}
