@@ -16,5 +16,8 @@ COPY --from=build /src/target/release/dpmc /usr/local/bin/dpmc
 COPY data /opt/dpmc/data
 COPY campaigns /opt/dpmc/campaigns
 ENV XDG_RUNTIME_DIR=/tmp
+# Run as an unprivileged user (uid 10001); results go to a mounted, writable --out.
+RUN useradd --system --uid 10001 --no-create-home dpmc
+USER 10001
 WORKDIR /opt/dpmc
 ENTRYPOINT ["dpmc"]

@@ -618,3 +618,54 @@ fn the_lf_damping_budget_counts_the_drag_once() {
         );
     }
 }
+
+/// The recovery benchmark, reduced (the full one: `examples/diagnosis_benchmark.rs`,
+/// docs/diagnosis-benchmark.md): its first 6 twins, drawn as the full run draws them. No twin
+/// with nothing hidden names an effect, no out-of-library twin gets a confident single name,
+/// and at least 3 of 4 of the 95% intervals of hidden parameters that were named cover the
+/// truth.
+#[test]
+fn the_reduced_recovery_benchmark_keeps_its_bounds() {
+    use dpmc::study::calibrate::benchmark::{run_twin, Kind, Summary};
+    let (c, items, unc) = setup();
+    let opts = Options {
+        seeds: (0..4).collect(),
+        ..Default::default()
+    };
+    let backend = CpuBackend::new(2).unwrap();
+    let scores: Vec<_> = (0..6)
+        .map(|i| {
+            run_twin(
+                &c.scenario,
+                &items,
+                &unc,
+                &backend,
+                &opts,
+                2026,
+                i,
+                &dpmc::progress::Silent,
+            )
+            .unwrap()
+        })
+        .collect();
+    for t in &scores {
+        eprintln!("{:?} {:?} -> {:?} covered {:?}", t.kind, t.hidden, t.named, t.covered);
+        if t.kind == Kind::Null {
+            assert!(t.named.is_empty(), "null twin {} named {:?}", t.index, t.named);
+        }
+        if t.kind == Kind::OutsideLibrary {
+            assert!(
+                !t.confident,
+                "out-of-library twin {} confidently named {:?}",
+                t.index, t.named
+            );
+        }
+    }
+    let s = Summary::of(&scores);
+    assert!(
+        4 * s.covered >= 3 * s.intervals,
+        "{} of {} intervals cover",
+        s.covered,
+        s.intervals
+    );
+}
