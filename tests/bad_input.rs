@@ -489,3 +489,31 @@ fn a_closed_pipe_ends_quietly() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_ne!(out.status.code(), Some(101), "{stderr}");
 }
+
+/// `run --baseline` with a folder that holds no run is refused before anything is simulated or
+/// written (it used to run the whole campaign first).
+#[test]
+fn a_missing_baseline_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = dir.path().join("c.toml");
+    std::fs::write(&campaign, good(&common::vessel_path())).unwrap();
+    let out = dir.path().join("out");
+    let o = dpmc()
+        .args([
+            "run",
+            campaign.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--baseline",
+        ])
+        .arg(dir.path().join("nonexistent"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--baseline") && stderr.contains("summary.csv") && stderr.contains("Fix"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "the run wrote {} before refusing", out.display());
+}

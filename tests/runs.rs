@@ -242,6 +242,19 @@ fn target_ci_adds_seeds_where_needed_and_stays_reproducible() {
     assert!(used.iter().any(|&n| n > 4), "seeds were added: {used:?}");
     let manifest = std::fs::read_to_string(out.path().join("manifest.toml")).unwrap();
     assert!(manifest.contains("seeds_by_condition"), "{manifest}");
+    // Whether each condition met the target is recorded: met exactly where the half-width is
+    // within 2% of the mean.
+    let m: toml::Value = toml::from_str(&manifest).unwrap();
+    let met: Vec<bool> = m["target_met_by_condition"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_bool().unwrap())
+        .collect();
+    for (case, met) in report.summary.cases.iter().zip(&met) {
+        let e = case.metric("mean_force_n").unwrap();
+        assert_eq!(*met, e.ci95 <= 0.02 * e.mean.abs(), "{:?}", case.labels.method);
+    }
     // The same rows as a plain run of that many seeds, condition by condition.
     let plain = tempfile::tempdir().unwrap();
     let most = report.summary.cases.iter().map(|c| c.seeds).max().unwrap() as u32;

@@ -26,6 +26,17 @@ pub fn run(a: RunArgs) -> super::Done {
     if shard.is_some() && a.baseline.is_some() {
         bail!("--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED");
     }
+    // Every input path is checked before any simulation: a run must not finish to fail on it.
+    if let Some(base) = &a.baseline {
+        let summary = base.join("summary.csv");
+        if std::fs::File::open(&summary).is_err() {
+            bail!(
+                "--baseline {}: cannot read {}. Fix: give a finished run's output folder (it has summary.csv)",
+                base.display(),
+                summary.display()
+            );
+        }
+    }
     let start = a.seeds.unwrap_or(campaign.scenario.seeds);
     let cap = a.max_seeds.max(start);
     // The matrix is checked against the campaign's guard first (the error names its key).

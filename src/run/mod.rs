@@ -187,6 +187,10 @@ pub struct Manifest {
     /// With `--target-ci`: the seeds each condition used (in matrix order), and the target.
     pub seeds_by_condition: Option<Vec<u32>>,
     pub target_ci: Option<(f64, Vec<String>)>,
+    /// With `--target-ci`: whether each condition met the target (false: it stopped at the seed
+    /// cap short of it).
+    #[serde(default)]
+    pub target_met_by_condition: Option<Vec<bool>>,
     /// `I/N` for a shard; absent for a whole run.
     #[serde(default)]
     pub shard: Option<String>,
@@ -232,6 +236,7 @@ impl Manifest {
             seeds_per_condition: seeds,
             seeds_by_condition: None,
             target_ci: None,
+            target_met_by_condition: None,
             shard: shard.map(|s| s.to_string()),
             conditions: scenario.cases.len(),
             realisations: 0,
@@ -522,11 +527,35 @@ fn run_rounds(
     }
     // Only the seeds in use count (a resumed target run may hold more of some case).
     done.retain(|(r, _)| r.seed < active[r.case]);
+    let target_met = target.map(|t| {
+        let summary = summarise(scenario, &done);
+        let met: Vec<bool> = summary.cases.iter().map(|c| t.met(c)).collect();
+        let short: Vec<String> = summary
+            .cases
+            .iter()
+            .zip(&met)
+            .filter(|(_, m)| !**m)
+            .map(|(c, _)| format!("{} ({} seeds)", c.case, active[c.case]))
+            .collect();
+        progress.message(&if short.is_empty() {
+            format!("--target-ci {}: met in all {} conditions", t.rel, met.len())
+        } else {
+            format!(
+                "--target-ci {}: met in {} of {} conditions; not met at the seed cap {seeds} in conditions {} (raise --max-seeds)",
+                t.rel,
+                met.len() - short.len(),
+                met.len(),
+                short.join(", ")
+            )
+        });
+        met
+    });
     let wall = start.elapsed().as_secs_f64();
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
     let manifest = Manifest {
         seeds_by_condition: target.map(|_| active.clone()),
+        target_met_by_condition: target_met,
         target_ci: target.map(|t| (t.rel, t.stats.clone())),
         realisations: done.len(),
         matrix_realisations: matrix.len(),
