@@ -527,29 +527,7 @@ fn run_rounds(
     }
     // Only the seeds in use count (a resumed target run may hold more of some case).
     done.retain(|(r, _)| r.seed < active[r.case]);
-    let target_met = target.map(|t| {
-        let summary = summarise(scenario, &done);
-        let met: Vec<bool> = summary.cases.iter().map(|c| t.met(c)).collect();
-        let short: Vec<String> = summary
-            .cases
-            .iter()
-            .zip(&met)
-            .filter(|(_, m)| !**m)
-            .map(|(c, _)| format!("{} ({} seeds)", c.case, active[c.case]))
-            .collect();
-        progress.message(&if short.is_empty() {
-            format!("--target-ci {}: met in all {} conditions", t.rel, met.len())
-        } else {
-            format!(
-                "--target-ci {}: met in {} of {} conditions; not met at the seed cap {seeds} in conditions {} (raise --max-seeds)",
-                t.rel,
-                met.len() - short.len(),
-                met.len(),
-                short.join(", ")
-            )
-        });
-        met
-    });
+    let target_met = target.map(|t| target_met(scenario, &done, &active, t, seeds, progress));
     let wall = start.elapsed().as_secs_f64();
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
@@ -582,6 +560,39 @@ fn run_rounds(
         diverged: report.summary.diverged.len(),
     });
     Ok(report)
+}
+
+/// Whether each condition met `target` with its `active` seeds (false: it stopped at the cap
+/// `seeds` short of it), told to `progress` in one line.
+fn target_met(
+    scenario: &Scenario,
+    done: &[(Realisation, Outcome)],
+    active: &[u32],
+    t: &Target,
+    seeds: u32,
+    progress: &dyn Progress,
+) -> Vec<bool> {
+    let summary = summarise(scenario, done);
+    let met: Vec<bool> = summary.cases.iter().map(|c| t.met(c)).collect();
+    let short: Vec<String> = summary
+        .cases
+        .iter()
+        .zip(&met)
+        .filter(|(_, m)| !**m)
+        .map(|(c, _)| format!("{} ({} seeds)", c.case, active[c.case]))
+        .collect();
+    progress.message(&if short.is_empty() {
+        format!("--target-ci {}: met in all {} conditions", t.rel, met.len())
+    } else {
+        format!(
+            "--target-ci {}: met in {} of {} conditions; not met at the seed cap {seeds} in conditions {} (raise --max-seeds)",
+            t.rel,
+            met.len() - short.len(),
+            met.len(),
+            short.join(", ")
+        )
+    });
+    met
 }
 
 /// Write a finished run's outputs into `dir`: `realisations.csv` (every row, in matrix order),
