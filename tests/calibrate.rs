@@ -471,12 +471,15 @@ fn twin_then_diagnose_on_the_command_line() {
 #[test]
 fn diagnose_runs_on_the_gpu_backend() {
     let adapter = std::env::var("DPMC_ADAPTER").unwrap_or_else(|_| "llvmpipe".into());
+    common::quiet_vulkan();
     let usable = dpmc::backend::gpu::GpuContext::new(&dpmc::backend::gpu::AdapterChoice::Named(adapter.clone()));
     if let Err(e) = usable {
         if std::env::var_os("DPMC_CI").is_some() {
             panic!("DPMC_CI is set but the adapter `{adapter}` is not usable: {e:#}");
         }
-        eprintln!("SKIPPED (no wgpu adapter `{adapter}`: {e:#}); install mesa-vulkan-drivers to run it");
+        common::say_uncaptured(&format!(
+            "SKIPPED (no wgpu adapter `{adapter}`: {e:#}); install mesa-vulkan-drivers to run it"
+        ));
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -28,7 +28,7 @@ fn tools_present(tools: &[&str], why: &str) -> bool {
     if std::env::var_os("DPMC_CI").is_some() {
         panic!("{msg} (DPMC_CI is set: .ci/run must install them)");
     }
-    eprintln!("SKIPPED: {msg}");
+    common::say_uncaptured(&format!("SKIPPED: {msg}"));
     false
 }
 
@@ -52,7 +52,7 @@ fn slurm_job_array_and_merge_job_reproduce_a_single_run() {
             std::env::var_os("DPMC_CI").is_none(),
             "the Slurm test runs as root in CI"
         );
-        eprintln!("SKIPPED: the one-node Slurm cluster needs root");
+        common::say_uncaptured("SKIPPED: the one-node Slurm cluster needs root");
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -179,8 +179,26 @@ pub fn capability_plan(c: &Campaign, spec: dpmc::scenario::plan::CapabilitySpec)
 }
 
 /// A device, or None with a clear message (a failure under CI, where lavapipe is installed).
+/// Mesa's Vulkan loader warns on every adapter query when XDG_RUNTIME_DIR is unset (headless
+/// machines); it needs only a writable folder. Set once, before the first query, as `dpmc` does.
+pub fn quiet_vulkan() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+            std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+        }
+    });
+}
+
+/// A line the test harness does not capture: a skip must show in the normal output.
+pub fn say_uncaptured(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
 pub fn gpu_context() -> Option<dpmc::backend::gpu::GpuContext> {
     use dpmc::backend::gpu::{self, AdapterChoice, GpuContext};
+    quiet_vulkan();
     let choice = match std::env::var("DPMC_ADAPTER") {
         Ok(name) => AdapterChoice::Named(name),
         Err(_) => {
@@ -201,7 +219,9 @@ pub fn gpu_context() -> Option<dpmc::backend::gpu::GpuContext> {
             if std::env::var_os("DPMC_CI").is_some() {
                 panic!("DPMC_CI is set but no wgpu adapter is usable: {e:#}");
             }
-            eprintln!("SKIPPED (no wgpu adapter: {e:#}); install mesa-vulkan-drivers to run the GPU tests");
+            say_uncaptured(&format!(
+                "SKIPPED (no wgpu adapter: {e:#}); install mesa-vulkan-drivers to run the GPU tests"
+            ));
             None
         }
     }
