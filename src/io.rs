@@ -1,7 +1,6 @@
 //! Small I/O helpers shared by the input layer and the run store: a stable content hash of
 //! inputs, and atomic file writes (a crash never leaves a half-written output).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// A file that could not be written (the OS error said once, in the message).
@@ -109,6 +108,14 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// beside it (`O_EXCL`, so a planted file or symlink of that name is never followed), fsync, then
 /// renamed over `path` (a symlink at `path` is replaced, not written through).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomic_with(path, |w| w.write_all(bytes))
+}
+
+/// [`write_atomic`] of what `fill` writes (buffered), for a file too large to build in memory.
+pub fn write_atomic_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
     static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let name = path
         .file_name()
@@ -116,7 +123,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
         .unwrap_or_default();
     let write = || -> std::io::Result<()> {
         let mut attempt = 0;
-        let (tmp, mut f) = loop {
+        let (tmp, f) = loop {
             let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             let tmp = path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()));
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
@@ -125,9 +132,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
                 Err(e) => return Err(e),
             }
         };
-        let done = f
-            .write_all(bytes)
-            .and_then(|_| f.sync_all())
+        let mut w = std::io::BufWriter::new(f);
+        let done = fill(&mut w)
+            .and_then(|_| w.into_inner().map_err(|e| e.into_error()))
+            .and_then(|f| f.sync_all())
             .and_then(|_| std::fs::rename(&tmp, path));
         if done.is_err() {
             let _ = std::fs::remove_file(&tmp);

@@ -33,7 +33,7 @@ use crate::report::rows as report;
 use crate::report::{ReportError, RunExporter, RunResults};
 use crate::scenario::matrix::Realisation;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::stats::summary::{summarise, Summary};
+use crate::stats::summary::{summarise, Summary, SummaryStore};
 pub use shard::Shard;
 use store::PartialFile;
 
@@ -481,24 +481,32 @@ fn run_rounds(
         Some(s) => matrix.iter().filter(|r| s.holds(r)).copied().collect(),
         None => matrix.to_vec(),
     };
-    let (mut partial, mut done) = PartialFile::open(&dir, &hash, &sources.texts, scenario, matrix, opts.fresh)?;
+    let (mut partial, resumed_rows) = PartialFile::open(&dir, &hash, &sources.texts, scenario, matrix, opts.fresh)?;
+    // What the summary needs of every finished row; the rows themselves stay on disk.
+    let mut store = SummaryStore::new(scenario);
+    let mut finished = vec![false; matrix.len()];
+    fn keep(store: &mut SummaryStore, finished: &mut [bool], rows: &[(Realisation, Outcome)]) -> usize {
+        for (r, o) in rows {
+            finished[r.index as usize] = true;
+            store.push(r, o);
+        }
+        rows.len()
+    }
+    let mut resumed = keep(&mut store, &mut finished, &resumed_rows);
+    drop(resumed_rows);
     // A finished run of the same inputs (a resubmitted shard, a repeated command) is reused, not
     // recomputed: its rows are taken as done.
-    if done.is_empty() && !opts.fresh {
+    if resumed == 0 && !opts.fresh {
         if let Some(m) = Manifest::read(&dir)?.filter(|m| m.campaign_hash == hash) {
             let text = std::fs::read_to_string(dir.join("realisations.csv")).unwrap_or_default();
             let rows = store::rows_of_csv(&text, matrix)?;
             if rows.len() == m.realisations {
                 partial.append(scenario, &rows)?;
-                done = rows;
+                resumed = keep(&mut store, &mut finished, &rows);
             }
         }
     }
-    let resumed = done.len();
-    let mut finished = vec![false; matrix.len()];
-    for (r, _) in &done {
-        finished[r.index as usize] = true;
-    }
+    let mut done = resumed;
     // Seeds in use per case: all of them, or a target's first look (grown round by round).
     let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
     let todo_of = |active: &[u32], finished: &[bool]| -> Vec<Realisation> {
@@ -531,7 +539,7 @@ fn run_rounds(
         while pos < todo.len() {
             if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst)) {
                 return Err(Interrupted {
-                    kept: done.len(),
+                    kept: done,
                     total: mine.len(),
                     what: "realisations",
                     partial: partial.path.clone(),
@@ -544,26 +552,22 @@ fn run_rounds(
                 .run(scenario, batch, &|n| progress.advanced(n))
                 .map_err(|cause| RunError::Backend {
                     cause,
-                    done: done.len(),
+                    done,
                     total: mine.len(),
                     partial: partial.path.clone(),
                 })?;
             let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
-            for (r, _) in &rows {
-                finished[r.index as usize] = true;
-            }
             partial.append(scenario, &rows)?;
-            computed += rows.len();
-            done.extend(rows);
+            let n = keep(&mut store, &mut finished, &rows);
+            computed += n;
+            done += n;
             pos += batch.len();
             let per_second = batch.len() as f64 / t0.elapsed().as_secs_f64().max(1e-6);
             size = ((per_second * opts.commit_seconds) as usize).clamp(1, most);
         }
         let Some(t) = target else { break };
         // Judged on the seeds in use only, so a resumed run decides as a clean one.
-        let in_use: Vec<(Realisation, Outcome)> =
-            done.iter().filter(|(r, _)| r.seed < active[r.case]).cloned().collect();
-        let summary = summarise(scenario, &in_use);
+        let summary = store.summary(scenario, &|c, s| s < active[c]);
         let mut grew = false;
         for c in &summary.cases {
             if !t.met(c) && active[c.case] < seeds {
@@ -577,23 +581,28 @@ fn run_rounds(
         todo = todo_of(&active, &finished);
     }
     // Only the seeds in use count (a resumed target run may hold more of some case).
-    done.retain(|(r, _)| r.seed < active[r.case]);
-    let target_met = target.map(|t| target_met(scenario, &done, &active, t, seeds, progress));
+    let in_use = |r: &Realisation| finished[r.index as usize] && r.seed < active[r.case];
+    let summary = store.summary(scenario, &|c, s| s < active[c]);
+    drop(store);
+    let target_met = target.map(|t| target_met(&summary, &active, t, seeds, progress));
     let wall = start.elapsed().as_secs_f64();
     let steps = scenario.settings.warmup_steps() + scenario.settings.record_steps();
     let rate = computed as f64 * steps as f64 / wall.max(1e-9);
-    let manifest = Manifest {
+    let mut manifest = Manifest {
         seeds_by_condition: target.map(|_| active.clone()),
         target_met_by_condition: target_met,
         target_ci: target.map(|t| (t.rel, t.stats.clone())),
-        realisations: done.len(),
+        realisations: matrix.iter().filter(|r| in_use(r)).count(),
         matrix_realisations: matrix.len(),
         resumed_realisations: resumed,
         realisation_steps_per_second: rate,
         backend_events: backend.events(),
         ..Manifest::new(scenario, sources, seeds, opts.shard, backend.describe(), wall)
     };
-    let summary = write_outputs(scenario, &mut done, &dir, manifest, &opts.exporters)?;
+    manifest
+        .seals
+        .push(partial.write_sorted(&dir.join("realisations.csv"), matrix, &in_use)?);
+    finish_outputs(scenario, &summary, &dir, manifest, &opts.exporters)?;
     partial.remove()?;
     let report = RunReport {
         out: dir,
@@ -615,15 +624,7 @@ fn run_rounds(
 
 /// Whether each condition met `target` with its `active` seeds (false: it stopped at the cap
 /// `seeds` short of it), told to `progress` in one line.
-fn target_met(
-    scenario: &Scenario,
-    done: &[(Realisation, Outcome)],
-    active: &[u32],
-    t: &Target,
-    seeds: u32,
-    progress: &dyn Progress,
-) -> Vec<bool> {
-    let summary = summarise(scenario, done);
+fn target_met(summary: &Summary, active: &[u32], t: &Target, seeds: u32, progress: &dyn Progress) -> Vec<bool> {
     let met: Vec<bool> = summary.cases.iter().map(|c| t.met(c)).collect();
     let short: Vec<String> = summary
         .cases
@@ -661,18 +662,27 @@ pub fn write_outputs(
     write_atomic(&dir.join("realisations.csv"), &table)?;
     manifest.seals.push(store::Seal::of("realisations.csv", &table));
     let summary = summarise(scenario, rows);
+    finish_outputs(scenario, &summary, dir, manifest, exporters)?;
+    Ok(summary)
+}
+
+/// The rest of a finished run's outputs, after `realisations.csv`: for a whole run (not a
+/// shard), what `exporters` write from `summary`; `manifest.toml` last.
+fn finish_outputs(
+    scenario: &Scenario,
+    summary: &Summary,
+    dir: &Path,
+    mut manifest: Manifest,
+    exporters: &[Box<RunExporter>],
+) -> Result<(), RunError> {
     if manifest.shard.is_none() {
-        let results = RunResults {
-            scenario,
-            summary: &summary,
-        };
+        let results = RunResults { scenario, summary };
         for e in exporters {
             e.write(&results, dir)?;
         }
     }
     manifest.diverged_realisations = summary.diverged.len();
-    manifest.write(dir)?;
-    Ok(summary)
+    manifest.write(dir)
 }
 
 fn unix_now() -> u64 {

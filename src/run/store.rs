@@ -118,6 +118,61 @@ impl PartialFile {
         Ok(())
     }
 
+    /// Write `dest` (`realisations.csv`) from this file: its header, then the rows whose
+    /// realisation `keep` accepts, in index order, streamed from disk (a run never holds its
+    /// table in memory); returns the seal of what was written.
+    pub fn write_sorted(
+        &self,
+        dest: &Path,
+        matrix: &[Realisation],
+        keep: &dyn Fn(&Realisation) -> bool,
+    ) -> Result<Seal, RunError> {
+        use std::io::{BufRead, Read, Seek};
+        let file = std::fs::File::open(&self.path)?;
+        let mut reader = std::io::BufReader::new(&file);
+        let mut header = Vec::new();
+        // (index, offset, length) of every row line.
+        let mut rows: Vec<(u64, u64, u32)> = Vec::new();
+        let (mut offset, mut line) = (0u64, Vec::new());
+        loop {
+            line.clear();
+            let n = reader.read_until(b'\n', &mut line)?;
+            if n == 0 {
+                break;
+            }
+            if !line.starts_with(b"#") {
+                if header.is_empty() {
+                    header = line.clone();
+                } else {
+                    let field = line.split(|&c| c == b',').next().unwrap_or_default();
+                    let index = std::str::from_utf8(field).ok().and_then(|f| f.parse::<u64>().ok());
+                    if let Some(r) = index.and_then(|i| matrix.get(i as usize)).filter(|r| keep(r)) {
+                        rows.push((r.index, offset, n as u32));
+                    }
+                }
+            }
+            offset += n as u64;
+        }
+        drop(reader);
+        rows.sort_unstable_by_key(|r| r.0);
+        rows.dedup_by_key(|r| r.0);
+        let mut seal = SealBuilder::default();
+        crate::io::write_atomic_with(dest, |w| {
+            w.write_all(&header)?;
+            seal.line(&header);
+            let mut buf = Vec::new();
+            for &(_, at, len) in &rows {
+                buf.resize(len as usize, 0);
+                (&file).seek(std::io::SeekFrom::Start(at))?;
+                (&file).read_exact(&mut buf)?;
+                w.write_all(&buf)?;
+                seal.line(&buf);
+            }
+            Ok(())
+        })?;
+        Ok(seal.finish(&dest.file_name().unwrap_or_default().to_string_lossy()))
+    }
+
     /// Remove the partial file once the final outputs are written.
     pub fn remove(self) -> std::io::Result<()> {
         self.journal.remove()
@@ -141,21 +196,15 @@ impl Seal {
 
     /// The seal of `bytes`, the content of the file `file` (a name inside the shard's folder).
     pub fn of(file: &str, bytes: &[u8]) -> Self {
-        Self {
-            file: file.to_string(),
-            lines: bytes.iter().filter(|&&b| b == b'\n').count(),
-            sha256: crate::io::sha256_hex(bytes),
-            blocks: Self::block_hashes(bytes),
+        let mut b = SealBuilder::default();
+        for line in bytes.split_inclusive(|&c| c == b'\n') {
+            b.line(line);
         }
+        b.finish(file)
     }
 
     fn block_hashes(bytes: &[u8]) -> Vec<String> {
-        let text = String::from_utf8_lossy(bytes);
-        let lines: Vec<&str> = text.split_inclusive('\n').skip(1).collect();
-        lines
-            .chunks(Self::BLOCK_LINES)
-            .map(|c| crate::io::sha256_hex(c.concat().as_bytes()))
-            .collect()
+        Self::of("", bytes).blocks
     }
 
     /// Check `bytes`, read from `path`, against the seal: refused, naming the file and the lines
@@ -182,6 +231,56 @@ impl Seal {
             "{}: {where_} differ from what the shard wrote (SHA-256 in its manifest.toml): the results were altered or damaged after they were written. Restore the file, or rerun that shard with --fresh, then merge",
             path.display()
         )
+    }
+}
+
+/// A [`Seal`] built line by line, as a file too large to hold is written.
+#[derive(Default)]
+pub struct SealBuilder {
+    whole: sha2::Sha256,
+    block: sha2::Sha256,
+    /// Lines fed (the header included) and lines in the open block.
+    fed: usize,
+    newlines: usize,
+    in_block: usize,
+    blocks: Vec<String>,
+}
+
+impl SealBuilder {
+    /// Feed the file's next line (with its `\n`; the last may lack it).
+    pub fn line(&mut self, line: &[u8]) {
+        use sha2::Digest;
+        self.whole.update(line);
+        self.newlines += line.iter().filter(|&&c| c == b'\n').count();
+        self.fed += 1;
+        if self.fed == 1 {
+            return;
+        }
+        self.block.update(line);
+        self.in_block += 1;
+        if self.in_block == Seal::BLOCK_LINES {
+            self.close_block();
+        }
+    }
+
+    fn close_block(&mut self) {
+        use sha2::Digest;
+        let done = std::mem::take(&mut self.block).finalize();
+        self.blocks.push(done.iter().map(|b| format!("{b:02x}")).collect());
+        self.in_block = 0;
+    }
+
+    pub fn finish(mut self, file: &str) -> Seal {
+        use sha2::Digest;
+        if self.in_block > 0 {
+            self.close_block();
+        }
+        Seal {
+            file: file.to_string(),
+            lines: self.newlines,
+            sha256: self.whole.finalize().iter().map(|b| format!("{b:02x}")).collect(),
+            blocks: self.blocks,
+        }
     }
 }
 

@@ -154,93 +154,175 @@ pub struct Diverged {
     pub time_s: Option<f64>,
 }
 
-/// Summarise finished rows per case.
+/// Summarise finished rows per case (in index order, whatever order `rows` are in).
 pub fn summarise(scenario: &Scenario, rows: &[(Realisation, Outcome)]) -> Summary {
+    let mut store = SummaryStore::new(scenario);
+    for (r, o) in rows {
+        store.push(r, o);
+    }
+    store.summary(scenario, &|_, _| true)
+}
+
+/// The outcome columns a summary reads, besides `SUMMARY_METRICS` and `DISTRIBUTION_COLUMNS`:
+/// the watch circle and the per-axis narrow-band check.
+const EXTRA_COLUMNS: [&str; 7] = [
+    "radius_max_m",
+    "sd_x_m",
+    "sd_y_m",
+    "mean_x_m",
+    "mean_y_m",
+    "max_abs_x_m",
+    "max_abs_y_m",
+];
+
+/// What a summary needs of finished rows, kept as they finish: per case, each realisation's
+/// index and seed and the few outcome columns the statistics read (25 numbers, not the whole
+/// outcome); diverged realisations by their index alone. A run of a million realisations holds
+/// this, not its outcomes.
+#[derive(Clone)]
+pub struct SummaryStore {
+    columns: Vec<&'static crate::outcome::Column>,
+    cases: Vec<CaseStore>,
+    diverged: Vec<Diverged>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct CaseStore {
+    index: Vec<u64>,
+    seed: Vec<u32>,
+    /// Row-major: `columns.len()` values a realisation.
+    values: Vec<f64>,
+}
+
+impl SummaryStore {
+    pub fn new(scenario: &Scenario) -> Self {
+        let mut names: Vec<&str> = SUMMARY_METRICS.iter().map(|(_, c)| *c).collect();
+        names.extend(DISTRIBUTION_COLUMNS.iter().chain(&EXTRA_COLUMNS));
+        names.sort_unstable();
+        names.dedup();
+        Self {
+            columns: names
+                .iter()
+                .map(|n| column(n).unwrap_or_else(|| panic!("summary names unknown column {n}")))
+                .collect(),
+            cases: vec![CaseStore::default(); scenario.cases.len()],
+            diverged: Vec::new(),
+        }
+    }
+
+    /// Keep what the summary needs of one finished realisation.
+    pub fn push(&mut self, r: &Realisation, o: &Outcome) {
+        if !o.is_finite() {
+            self.diverged.push(Diverged {
+                index: r.index,
+                seed: r.seed,
+                case: r.case,
+                time_s: o.diverged_at_s,
+            });
+            return;
+        }
+        let c = &mut self.cases[r.case];
+        c.index.push(r.index);
+        c.seed.push(r.seed);
+        c.values.extend(self.columns.iter().map(|col| col.get(o)));
+    }
+
+    /// The summary of the kept realisations for which `keep(case, seed)` holds, in index order.
+    pub fn summary(&self, scenario: &Scenario, keep: &dyn Fn(usize, u32) -> bool) -> Summary {
+        let mut diverged: Vec<Diverged> = self.diverged.iter().filter(|d| keep(d.case, d.seed)).cloned().collect();
+        diverged.sort_by_key(|d| d.index);
+        let cases =
+            self.cases
+                .iter()
+                .enumerate()
+                .filter_map(|(ci, store)| {
+                    let mut rows: Vec<usize> = (0..store.index.len()).filter(|&i| keep(ci, store.seed[i])).collect();
+                    rows.sort_by_key(|&i| store.index[i]);
+                    let width = self.columns.len();
+                    let values = |name: &str| -> Vec<f64> {
+                        let k =
+                            self.columns.iter().position(|c| c.name == name).unwrap_or_else(|| {
+                                panic!("summary reads column {name}, which SummaryStore does not keep")
+                            });
+                        rows.iter().map(|&i| store.values[i * width + k]).collect()
+                    };
+                    let n_diverged = diverged.iter().filter(|d| d.case == ci).count();
+                    (!rows.is_empty()).then(|| case_summary(scenario, ci, rows.len(), n_diverged, &values))
+                })
+                .collect();
+        Summary {
+            scenario: scenario.name.clone(),
+            cases,
+            diverged,
+        }
+    }
+}
+
+/// The summary of case `ci` over its `seeds` finished realisations, whose outcome columns
+/// `values` gives by name (in index order).
+fn case_summary(
+    scenario: &Scenario,
+    ci: usize,
+    seeds: usize,
+    diverged: usize,
+    values: &dyn Fn(&str) -> Vec<f64>,
+) -> CaseSummary {
+    let case = &scenario.cases[ci];
     let model_scale = scenario.to_full_scale != crate::units::Froude::IDENTITY;
     let fs = scenario.to_full_scale;
-    let mut cases = Vec::new();
-    let diverged: Vec<Diverged> = rows
+    let metrics = SUMMARY_METRICS
         .iter()
-        .filter(|(_, o)| !o.is_finite())
-        .map(|(r, o)| Diverged {
-            index: r.index,
-            seed: r.seed,
-            case: r.case,
-            time_s: o.diverged_at_s,
+        .map(|(name, col)| {
+            let (mean, ci95) = mean_ci95(&values(col));
+            Estimate {
+                name: name.to_string(),
+                unit: column(col).map_or("", |c| c.unit).to_string(),
+                mean,
+                ci95,
+            }
+        })
+        .collect::<Vec<_>>();
+    let radius = values("radius_max_m");
+    let (rm, rh) = mean_ci95(&radius);
+    let extremes = extremes(scenario, ci, &radius, values);
+    let (mpm, p90) = (extremes.mpm_m, extremes.p90_m);
+    let distributions = DISTRIBUTION_COLUMNS
+        .iter()
+        .map(|col| ColumnDistribution {
+            name: col.to_string(),
+            unit: column(col).map_or("", |c| c.unit).to_string(),
+            distribution: distribution(&values(col)),
         })
         .collect();
-    for (ci, case) in scenario.cases.iter().enumerate() {
-        let outcomes: Vec<&Outcome> = rows
-            .iter()
-            .filter(|(r, o)| r.case == ci && o.is_finite())
-            .map(|(_, o)| o)
-            .collect();
-        if outcomes.is_empty() {
-            continue;
+    let watch_circle = WatchCircle {
+        mean_m: rm,
+        mean_ci95_m: rh,
+        mpm_m: mpm,
+        p90_m: p90,
+        max_m: radius.iter().cloned().fold(f64::MIN, f64::max),
+    };
+    let full_scale = model_scale.then(|| {
+        let (fm, fh) = mean_ci95(&values("mean_force_n"));
+        let (sp, _) = mean_ci95(&values("sd_position_m"));
+        FullScale {
+            mean_force_kn: fs.force(fm) / 1000.0,
+            mean_force_kn_ci95: fs.force(fh) / 1000.0,
+            sd_position_m: fs.length(sp),
+            radius_max_mean_m: fs.length(rm),
+            radius_max_p90_m: fs.length(p90),
         }
-        let values = |col: &str| -> Vec<f64> {
-            let c = column(col).unwrap_or_else(|| panic!("summary names unknown column {col}"));
-            outcomes.iter().map(|o| c.get(o)).collect()
-        };
-        let metrics = SUMMARY_METRICS
-            .iter()
-            .map(|(name, col)| {
-                let (mean, ci95) = mean_ci95(&values(col));
-                Estimate {
-                    name: name.to_string(),
-                    unit: column(col).map_or("", |c| c.unit).to_string(),
-                    mean,
-                    ci95,
-                }
-            })
-            .collect::<Vec<_>>();
-        let radius = values("radius_max_m");
-        let (rm, rh) = mean_ci95(&radius);
-        let extremes = extremes(scenario, ci, &radius, &values);
-        let (mpm, p90) = (extremes.mpm_m, extremes.p90_m);
-        let distributions = DISTRIBUTION_COLUMNS
-            .iter()
-            .map(|col| ColumnDistribution {
-                name: col.to_string(),
-                unit: column(col).map_or("", |c| c.unit).to_string(),
-                distribution: distribution(&values(col)),
-            })
-            .collect();
-        let watch_circle = WatchCircle {
-            mean_m: rm,
-            mean_ci95_m: rh,
-            mpm_m: mpm,
-            p90_m: p90,
-            max_m: radius.iter().cloned().fold(f64::MIN, f64::max),
-        };
-        let full_scale = model_scale.then(|| {
-            let (fm, fh) = mean_ci95(&values("mean_force_n"));
-            let (sp, _) = mean_ci95(&values("sd_position_m"));
-            FullScale {
-                mean_force_kn: fs.force(fm) / 1000.0,
-                mean_force_kn_ci95: fs.force(fh) / 1000.0,
-                sd_position_m: fs.length(sp),
-                radius_max_mean_m: fs.length(rm),
-                radius_max_p90_m: fs.length(p90),
-            }
-        });
-        cases.push(CaseSummary {
-            case: ci,
-            labels: case.labels.clone(),
-            params: case.params.clone(),
-            seeds: outcomes.len(),
-            diverged: diverged.iter().filter(|d| d.case == ci).count(),
-            metrics,
-            watch_circle,
-            distributions,
-            extremes,
-            full_scale,
-        });
-    }
-    Summary {
-        scenario: scenario.name.clone(),
-        cases,
+    });
+    CaseSummary {
+        case: ci,
+        labels: case.labels.clone(),
+        params: case.params.clone(),
+        seeds,
         diverged,
+        metrics,
+        watch_circle,
+        distributions,
+        extremes,
+        full_scale,
     }
 }
 
