@@ -221,13 +221,15 @@ fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<functi
     }
 }
 
-fn solve_allocation(tau: vec3<f32>, previous: array<f32, 8>) -> Alloc {
+// The allocation over every thruster but `excluded` (a failed thruster the DP knows of; none:
+// 0xffffffff), Allocator::allocate_without.
+fn solve_allocation(tau: vec3<f32>, previous: array<f32, 8>, excluded: u32) -> Alloc {
     let n = conditions[cid].holding.thrusters;
     var f: array<vec2<f32>, 8>;
     var free: array<bool, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
         f[i] = vec2<f32>(0.0);
-        free[i] = true;
+        free[i] = i != excluded;
     }
     var residual = tau;
     for (var sweep = 0u; sweep < 3u; sweep = sweep + 1u) {
@@ -402,14 +404,19 @@ fn control(s: ptr<function, State>, sensed: vec3<f32>, eta: vec3<f32>, nu: vec3<
     return tau;
 }
 
-// Allocate the demand over the thrusters from their present azimuths and record the commanded
-// utilisations (DpLoop::allocate).
-fn allocate(s: ptr<function, State>, tau: vec3<f32>, recording: bool) -> Alloc {
+// Allocate the demand over the thrusters from their present azimuths (without a failed thruster
+// once the DP has detected its loss: flags.z the step, flags.w the thruster) and record the
+// commanded utilisations (DpLoop::allocate).
+fn allocate(s: ptr<function, State>, tau: vec3<f32>, step: u32, recording: bool) -> Alloc {
     var prev: array<f32, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
         prev[i] = (*s).azimuth[i / 4u][i % 4u];
     }
-    let al = solve_allocation(tau, prev);
+    var excluded = 0xffffffffu;
+    if (step >= (*s).flags.z) {
+        excluded = (*s).flags.w;
+    }
+    let al = solve_allocation(tau, prev, excluded);
     for (var i = 0u; i < conditions[cid].holding.thrusters; i = i + 1u) {
         let u = al.thrust[i] / conditions[cid].thrusters[i].max_thrust;
         keep_max(s, M_UTILISATION, u);
@@ -454,14 +461,20 @@ fn thrust_factor(i: u32, az: array<f32, 8>, rps: f32, bollard: array<f32, 8>, nu
 
 // Step the thrusters toward the allocation (azimuth slew with the reversal rule, rpm lag) and
 // record the azimuth travel and power proxy; then the delivered force after the losses, body
-// axes (DpLoop::thrusters). nu_w and wf_vel are the inflow velocities (thrust_factor).
-fn thrusters(s: ptr<function, State>, al: Alloc, recording: bool, nu_w: vec3<f32>, wf_vel: vec3<f32>, rmp: vec2<f32>, dt: f32) -> vec3<f32> {
+// axes (DpLoop::thrusters). nu_w and wf_vel are the inflow velocities (thrust_factor). From
+// the failure step (flags.y) on, the failed thruster (flags.w) is stopped: no rpm, no thrust.
+fn thrusters(s: ptr<function, State>, al_in: Alloc, step: u32, recording: bool, nu_w: vec3<f32>, wf_vel: vec3<f32>, rmp: vec2<f32>, dt: f32) -> vec3<f32> {
     let n_thr = conditions[cid].holding.thrusters;
+    var al = al_in;
     var az: array<f32, 8>;
     var rps: array<f32, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
         az[i] = (*s).azimuth[i / 4u][i % 4u];
         rps[i] = (*s).rps[i / 4u][i % 4u];
+    }
+    if (step >= (*s).flags.y) {
+        rps[(*s).flags.w] = 0.0;
+        al.thrust[(*s).flags.w] = 0.0;
     }
     var bollard: array<f32, 8>;
     var travel = 0.0;
@@ -562,6 +575,19 @@ fn record(s: ptr<function, State>, station: vec3<f32>, delivered: vec3<f32>, mea
     (*s).counters.z = (*s).counters.z + 1u;
 }
 
+// The transient after a thruster failure (flags.y the failure step), a recorded step: the
+// largest radius from the failure on and the recovery time (Record::after_failure).
+fn after_failure(s: ptr<function, State>, step: u32, meas: vec3<f32>, dt: f32) {
+    if (step < (*s).flags.y) {
+        return;
+    }
+    let r2 = dot(meas.xy, meas.xy);
+    keep_max(s, M_AFTER_FAILURE, sqrt(r2));
+    if (r2 > g.exceedance_radius2) {
+        keep_max(s, M_RECOVERY, f32(step + 1u - (*s).flags.y) * dt);
+    }
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let r = gid.x;
@@ -599,7 +625,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 ff = wind_load(wind_speed, eta.z, nu);
             }
             let tau = control(&s, sensed, eta, nu, rmp, ff, dt);
-            let al = allocate(&s, tau, recording);
+            let al = allocate(&s, tau, step, recording);
             // Inflow velocities (model::sim::thruster_velocities): LF relative to the water, and
             // the WF velocity of the measurement point by backward difference.
             var wf_vel = vec3<f32>(0.0);
@@ -610,13 +636,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
                 nu_w = relative_velocity(eta.z, nu);
             }
-            delivered = thrusters(&s, al, recording, nu_w, wf_vel, rmp, dt);
+            delivered = thrusters(&s, al, step, recording, nu_w, wf_vel, rmp, dt);
             hold = delivered;
             station = tau;
         }
         integrate(&s, loads(&s, sa.xyz, wind_speed, eta.z, nu, hold), dt);
         if (recording) {
             record(&s, station, delivered, meas, sa.w);
+            after_failure(&s, step, meas, dt);
         }
     }
     s.counters.x = end;

@@ -59,6 +59,13 @@ pub struct Outcome {
     /// statistic is NaN. `None` for a realisation that ran through, and where the time is not
     /// tracked (GPU path, rows read back from disk): [`Outcome::is_finite`] is the test.
     pub diverged_at_s: Option<f64>,
+    /// A thruster failure during the record (`model::ThrusterFailure`): its time (s from the
+    /// start; 0 without one), the largest radius of the measurement point from then on (m), and
+    /// the recovery time, from the failure to the end of the last step outside the exceedance
+    /// radius (s; 0 if it never leaves, the rest of the record if it never returns).
+    pub failure_time_s: f64,
+    pub radius_max_after_failure: f64,
+    pub recovery_time_s: f64,
 }
 
 /// A low-frequency position beyond this from the origin means the simulation has diverged (m;
@@ -93,6 +100,8 @@ pub enum Quantity {
     Fraction,
     Power,
     Wave,
+    /// A time (s).
+    Time,
 }
 
 /// How a column's value is read from (and, unless derived, written to) an [`Outcome`].
@@ -141,6 +150,9 @@ pub struct Column {
     pub gpu: GpuSource,
     /// The thruster a per-thruster column belongs to (written only for vessels that have it).
     pub thruster: Option<usize>,
+    /// A column of the transient after a thruster failure (written only for scenarios that
+    /// have one).
+    pub failure: bool,
 }
 
 impl Column {
@@ -189,6 +201,7 @@ fn scalar(name: &str, unit: &'static str, meaning: &str, quantity: Quantity, acc
         access,
         gpu,
         thruster: None,
+        failure: false,
     }
 }
 
@@ -441,6 +454,7 @@ fn build_table() -> Vec<Column> {
             access: Access::ThrusterMean(i),
             gpu: ThrusterMean(i),
             thruster: Some(i),
+            failure: false,
         });
         t.push(Column {
             name: format!("thruster{}_peak_utilisation", i + 1),
@@ -450,12 +464,41 @@ fn build_table() -> Vec<Column> {
             access: Access::ThrusterPeak(i),
             gpu: ThrusterPeak(i),
             thruster: Some(i),
+            failure: false,
         });
     }
+    let transient = [
+        scalar(
+            "failure_time_s",
+            "s",
+            "time of the thruster failure from the start of the simulation (0: none)",
+            Time,
+            field!(failure_time_s),
+            Host,
+        ),
+        scalar(
+            "radius_max_after_failure_m",
+            "m",
+            "largest horizontal distance of the measurement point from the set point after the failure",
+            Position,
+            field!(radius_max_after_failure),
+            Max(slot::MAX_AFTER_FAILURE),
+        ),
+        scalar(
+            "recovery_time_s",
+            "s",
+            "from the failure to the end of the last step outside the exceedance radius (0: never outside)",
+            Time,
+            field!(recovery_time_s),
+            Max(slot::MAX_RECOVERY),
+        ),
+    ];
+    t.extend(transient.into_iter().map(|c| Column { failure: true, ..c }));
     t
 }
 
-/// The columns written for vessels with at most `thrusters` thrusters.
+/// The columns written for vessels with at most `thrusters` thrusters (the failure transient's
+/// included).
 pub fn columns_for(thrusters: usize) -> impl Iterator<Item = &'static Column> {
     columns()
         .iter()
@@ -507,9 +550,12 @@ pub mod slot {
     pub const MAX_UTILISATION: usize = 3;
     pub const MAX_X: usize = 4;
     pub const MAX_Y: usize = 5;
+    /// The largest radius after a thruster failure, and the recovery time (s).
+    pub const MAX_AFTER_FAILURE: usize = 6;
+    pub const MAX_RECOVERY: usize = 7;
 
     /// (WGSL constant, value) for the naga check.
-    pub const WGSL_NAMES: [(&str, usize); 15] = [
+    pub const WGSL_NAMES: [(&str, usize); 17] = [
         ("Q_FORCE", FORCE),
         ("Q_DELIVERED", DELIVERED),
         ("Q_POSITION_X", POSITION_X),
@@ -525,5 +571,7 @@ pub mod slot {
         ("M_UTILISATION", MAX_UTILISATION),
         ("M_X", MAX_X),
         ("M_Y", MAX_Y),
+        ("M_AFTER_FAILURE", MAX_AFTER_FAILURE),
+        ("M_RECOVERY", MAX_RECOVERY),
     ];
 }

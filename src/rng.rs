@@ -29,6 +29,8 @@ pub enum Stream {
     Sweep = 6,
     /// Draws of the diagnosis recovery benchmark (hidden effects, sizes, seed offsets).
     Benchmark = 7,
+    /// The time of a thruster failure during the record (capability transients).
+    Failure = 8,
 }
 
 #[inline]

@@ -228,3 +228,135 @@ fn ideal_observer_is_the_pd_loop_on_the_true_state(b: &dyn Backend) -> Result<()
 fn an_ideal_observer_gives_the_pd_loop_on_the_true_state() {
     on_every_backend(ideal_observer_is_the_pd_loop_on_the_true_state);
 }
+
+/// The transient after a thruster failure, against the linear closed loop. Three thrusters on
+/// the centreline (x = -L, 0, +L) hold a steady beam current (load F, to port) by PD on the true
+/// state: least squares gives each F / 3 and no yaw. At t_f the middle one trips; the DP keeps
+/// allocating to it for T_d, then the two others share F / 2 each. The sway response is linear:
+/// while the dead thruster is still allocated, the thrusters deliver only 2/3 of the demand
+/// (holding force and PD correction alike), so the deviation y from the equilibrium obeys
+/// M y'' + (D + D_c) y' + g (K y + K_d y') = (1 - g) F with g = 2/3 for T_d and 1 after (D_c the
+/// current drag's linearised damping rho T C_D L V_c), integrated here by RK4:
+/// the largest radius after the failure is the equilibrium F / K plus the peak of y (within
+/// 2%; measured 0.1%), the recovery time (from t_f to the last step outside a radius halfway up
+/// the peak) is the linear model's (within 2%; 13.00 s against 13.04 s, a step is 0.05 s), the
+/// record's mean offset is the model's (within 0.2%: back at F / K), and the remaining thrusters' peak command is the model's largest demand over the
+/// thrusters allocated (within 2%).
+fn thruster_failure_transient(b: &dyn Backend) -> Result<(), String> {
+    let (mut c, f) = dp_in_a_steady_current();
+    let (t_f, t_d, settle) = (60.0, 4.0, 120.0);
+    c.settings.warmup = 60.0;
+    c.settings.duration = t_f - c.settings.warmup + settle;
+    c.settings.initial_offset = None;
+    let lever = 2.0;
+    let v = std::sync::Arc::make_mut(&mut c.vessels[0]);
+    let template = v.thrusters[0].clone();
+    v.thrusters = [-lever, 0.0, lever]
+        .iter()
+        .map(|&x| dpmc::model::thrusters::Thruster {
+            x,
+            y: 0.0,
+            rpm_time_constant: 1e-4,
+            ..template.clone()
+        })
+        .collect();
+    let thrusters = v.thrusters.clone();
+    let (m, d_lin) = (
+        1.0 / dpmc::model::sim::inverse3(v.mass_matrix())[1][1],
+        v.linear_damping[1],
+    );
+    let Holding::Dp(dp) = &mut c.cases[0].condition.holding else {
+        return Err("not a DP case".into());
+    };
+    dp.ideal_observer = true;
+    dp.allocator = dpmc::model::allocation::Allocator::new(&thrusters, Vec::new());
+    dp.failure = Some(dpmc::model::ThrusterFailure {
+        thruster: 1,
+        window: [t_f, t_f],
+        detection_delay: t_d,
+    });
+    let (k, c_d) = (dp.gains.p[1], dp.gains.d[1]);
+    let (rho, draft, cd, length, vc) = (1000.0, 0.3, 0.65, 5.053, 0.05);
+    let damping = d_lin + rho * draft * cd * length * vc;
+    // The share of the demand delivered: 2/3 while the dead thruster is still allocated.
+    let share = |t: f64| if t >= t_f && t < t_f + t_d { 2.0 / 3.0 } else { 1.0 };
+    let h = c.settings.dt / 20.0;
+    let (mut y, mut yd, mut t, mut path) = (0.0f64, 0.0f64, t_f - 1.0, Vec::new());
+    let acc = |t: f64, y: f64, yd: f64| {
+        let g = share(t);
+        ((1.0 - g) * f.abs() - damping * yd - g * (k * y + c_d * yd)) / m
+    };
+    while t < t_f + settle {
+        let (k1y, k1v) = (yd, acc(t, y, yd));
+        let (k2y, k2v) = (
+            yd + 0.5 * h * k1v,
+            acc(t + 0.5 * h, y + 0.5 * h * k1y, yd + 0.5 * h * k1v),
+        );
+        let (k3y, k3v) = (
+            yd + 0.5 * h * k2v,
+            acc(t + 0.5 * h, y + 0.5 * h * k2y, yd + 0.5 * h * k2v),
+        );
+        let (k4y, k4v) = (yd + h * k3v, acc(t + h, y + h * k3y, yd + h * k3v));
+        y += h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
+        yd += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        t += h;
+        path.push((t, y, yd));
+    }
+    let peak = path.iter().map(|p| p.1).fold(0.0, f64::max);
+    let equilibrium = (f / k).abs();
+    let radius = equilibrium + 0.5 * peak;
+    let last_outside = path
+        .iter()
+        .filter(|p| equilibrium + p.1 > radius)
+        .map(|p| p.0)
+        .fold(f64::NAN, f64::max);
+    c.settings.exceedance_radius = radius;
+    let recorded: Vec<_> = path.iter().filter(|p| p.0 >= t_f).collect();
+    let mean_y = recorded.iter().map(|p| p.1).sum::<f64>() / recorded.len() as f64;
+
+    let o = &run(b, &c)[0];
+    near("failure time", o.failure_time_s, t_f, 1e-9)?;
+    near(
+        "excursion beyond the equilibrium",
+        o.radius_max_after_failure - equilibrium,
+        peak,
+        0.02,
+    )?;
+    near("recovery time", o.recovery_time_s, last_outside - t_f, 0.02)?;
+    near("mean offset", o.mean_position[1].abs(), equilibrium + mean_y, 0.002)?;
+    let cap = thrusters[0].max_thrust;
+    let peak_command = recorded
+        .iter()
+        .map(|p| (f.abs() + k * p.1 + c_d * p.2) / if share(p.0) < 1.0 { 3.0 } else { 2.0 })
+        .fold(0.0, f64::max);
+    for i in [0, 2] {
+        near(
+            &format!("thruster {} peak utilisation", i + 1),
+            o.thruster_peak_utilisation[i],
+            peak_command / cap,
+            0.02,
+        )?;
+    }
+    let no_failure = {
+        let mut c = c.clone();
+        if let Holding::Dp(dp) = &mut c.cases[0].condition.holding {
+            dp.failure = None;
+        }
+        run(b, &c)[0].clone()
+    };
+    near(
+        "intact utilisation",
+        no_failure.thruster_peak_utilisation[1],
+        f.abs() / 3.0 / cap,
+        0.02,
+    )?;
+    if no_failure.recovery_time_s != 0.0 || no_failure.radius_max_after_failure != 0.0 {
+        return Err("an intact record reports a transient".into());
+    }
+    Ok(())
+}
+
+#[test]
+fn a_thruster_failure_is_the_pulse_response_of_the_closed_loop() {
+    on_every_backend(thruster_failure_transient);
+}

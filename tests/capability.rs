@@ -39,6 +39,9 @@ fn study_inputs(single_failures: bool) -> (Campaign, CapabilitySpec) {
         max_seeds: 2,
         static_seeds: 1,
         single_failures,
+        transients: single_failures,
+        transient_window_fs_s: 600.0,
+        failure_detection_fs_s: 0.0,
         gusts: false,
         table: CURRENTS
             .iter()
@@ -83,7 +86,7 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
     }
     // A failed thruster never raises capability, and abeam five thrusters can give at most
     // 100 N: the worst single failure is at or below the hand value for that capacity.
-    for r in c.results.iter().filter(|r| r.config != Config::Intact) {
+    for r in c.results.iter().filter(|r| matches!(r.config, Config::Failed(_))) {
         let intact = c
             .results
             .iter()
@@ -105,12 +108,39 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
             assert!(n <= hand_number(100.0), "worst failure abeam {n}");
         }
     }
-    eprintln!("{}", capability::to_markdown(&c, "steady current"));
+    // The transient of a steady current with an immediate reallocation: from the intact
+    // equilibrium the five thrusters left hold exactly where they hold steadily (the excursion
+    // is millimetres against a 1 m criterion), so through its transient each failure gives its
+    // steady number, and every transient record has its excursion and recovery.
+    let (worst, transient) = (c.worst_failure(), c.worst_transient());
+    assert_eq!(worst.len(), 4);
+    for ((h, steady, _), (h2, through, _)) in worst.iter().zip(&transient) {
+        assert_eq!(h, h2);
+        assert!(
+            through <= steady,
+            "at {h} deg the transient number {through} is above the steady {steady}"
+        );
+    }
+    for r in c.results.iter().filter(|r| matches!(r.config, Config::Transient(_))) {
+        let Config::Transient(i) = r.config else { unreachable!() };
+        let steady = c
+            .results
+            .iter()
+            .find(|s| s.config == Config::Failed(i) && s.heading_deg == r.heading_deg)
+            .unwrap();
+        assert_eq!(r.number, steady.number, "{r:?} against {steady:?}");
+        let t = r.at_number.as_ref().or(r.at_next.as_ref()).unwrap();
+        assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
+        assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
+    }
+    let md = capability::to_markdown(&c, "steady current");
+    assert!(md.contains("## The transient after a thruster failure"), "{md}");
+    eprintln!("{md}");
     let csv = String::from_utf8(capability::to_csv(&c).unwrap()).unwrap();
     assert_eq!(
         csv.lines().count(),
-        1 + 4 * 7,
-        "header + 4 headings x (intact + 6 failures)"
+        1 + 4 * 13,
+        "header + 4 headings x (intact + 6 failures + 6 transients)"
     );
 }
 
@@ -204,10 +234,10 @@ fn capability_shards_merge_into_the_single_study() {
         let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
         assert_eq!(read(&merged), read(&single), "{f}");
     }
-    // Intact + 6 failures, 4 headings: 28 units, spread over the shards.
+    // Intact + 6 failures + 6 transients, 4 headings: 52 units, spread over the shards.
     let part: dpmc::study::capability::Capability =
         serde_json::from_str(&std::fs::read_to_string(shards.join("shard-2-of-3/capability.json")).unwrap()).unwrap();
-    assert_eq!(part.results.len(), 9);
+    assert_eq!(part.results.len(), 17);
     assert!(std::fs::read_to_string(merged.join("manifest.toml"))
         .unwrap()
         .contains("kind = \"capability\""));
@@ -251,7 +281,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     let dpmc::run::RunError::Interrupted(i) = &e else {
         panic!("stopped, not {e}")
     };
-    assert!(i.kept >= 1 && i.kept < 28, "{i}");
+    assert!(i.kept >= 1 && i.kept < 52, "{i}");
     let journal = std::fs::read_to_string(out.join(capability::JOURNAL)).unwrap();
     assert_eq!(journal.lines().filter(|l| !l.starts_with('#')).count(), i.kept);
     assert!(!out.join("capability.json").exists());
@@ -266,7 +296,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     assert!(e.contains("--fresh"), "{e}");
 
     let resumed = study(&spec, &out, &never, usize::MAX).unwrap();
-    assert_eq!(resumed.results.len(), 28);
+    assert_eq!(resumed.results.len(), 52);
     let json = |d: &std::path::Path| std::fs::read_to_string(d.join("capability.json")).unwrap();
     let (a, b): (capability::Capability, capability::Capability) = (
         serde_json::from_str(&json(&single)).unwrap(),

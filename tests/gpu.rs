@@ -326,6 +326,9 @@ fn compare(c: &Outcome, g: &Outcome, thrusters: usize, scale_force: f64, scale_p
             Quantity::Fraction => (5e-3, 1e-4),
             Quantity::Power => (2e-3, 1e-3),
             Quantity::Wave => (1e-3, 1e-5),
+            // The failure time is the host's; the recovery time ends at a step's end, so one step
+            // of the radius criterion resolved the other way by f32 moves it by dt.
+            Quantity::Time => (1e-3, 0.051),
         };
         close(&col.name, a, b, rel, abs);
         n += 1;
@@ -407,6 +410,33 @@ fn gpu_matches_cpu_with_the_integral_at_its_anti_windup_bound() {
         );
         compare(a, b, c.max_thrusters(), 30.0, 0.5);
     }
+}
+
+/// A thruster failing during the record (the capability transient) with every DP feature on:
+/// keep-out zones and interaction pairs still name the lost thruster, the allocator leaves it
+/// out after the detection delay, and the failure time is drawn per realisation.
+#[test]
+fn gpu_matches_cpu_through_a_thruster_failure() {
+    let Some(ctx) = context() else { return };
+    let base = common::campaign(&every_feature(60.0, 60)).scenario;
+    let c = dpmc::study::capability::fail_during_record(&base, 1, 20.0, 0.5);
+    assert!(c.has_failure());
+    let batch = c.realisations(2).unwrap();
+    let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let dp_rows = batch.iter().filter(|r| c.cases[r.case].labels.method == "dp").count();
+    let times: std::collections::BTreeSet<u64> = cpu.iter().map(|o| (o.failure_time_s * 1e3) as u64).collect();
+    assert!(times.len() > 2, "the failure time is drawn per realisation: {times:?}");
+    for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+        if c.cases[batch[i].case].labels.method == "dp" {
+            assert!(
+                a.failure_time_s >= 5.0 && a.failure_time_s <= 25.0 && a.radius_max_after_failure > 0.0,
+                "{a:?}"
+            );
+        }
+        compare(a, b, c.max_thrusters(), 30.0, 0.5);
+    }
+    assert!(dp_rows >= 4);
 }
 
 /// A full 3-hour model-scale record (34,152 + warm-up steps): a truncated loop or a drifting

@@ -135,6 +135,18 @@ impl Allocator {
 
     /// Allocate `tau`; `previous_azimuth` is kept for thrusters given no thrust.
     pub fn allocate(&self, tau: [f64; 3], previous_azimuth: &[f64], out: &mut Allocation) {
+        self.allocate_without(tau, previous_azimuth, None, out);
+    }
+
+    /// [`Allocator::allocate`] over every thruster but `excluded` (a failed thruster the DP
+    /// knows of), which is given no thrust.
+    pub fn allocate_without(
+        &self,
+        tau: [f64; 3],
+        previous_azimuth: &[f64],
+        excluded: Option<usize>,
+        out: &mut Allocation,
+    ) {
         let n = self.lever.len();
         let mut f = std::mem::take(&mut out.force);
         let mut free = std::mem::take(&mut out.free);
@@ -142,6 +154,9 @@ impl Allocator {
         f.resize(n, (0.0, 0.0));
         free.clear();
         free.resize(n, true);
+        if let Some(e) = excluded.filter(|&e| e < n) {
+            free[e] = false;
+        }
         let mut residual = tau;
         for _pass in 0..3 {
             self.solve(residual, &free, &mut f);

@@ -93,6 +93,23 @@ pub struct DpSystem {
     /// on each axis, the most the thrusters can give there (clamping; Astrom & Hagglund 2006,
     /// "Advanced PID Control", section 3.5). Infinite by default.
     pub integral_limit: [f64; 3],
+    /// A thruster lost during the record (the transient after a failure; none by default).
+    pub failure: Option<ThrusterFailure>,
+}
+
+/// A thruster that fails during the record: the worst case of a single failure, its thrust
+/// lost at once (the drive trips; docs/physics.md section 11). The DP keeps allocating to it
+/// until it detects the loss `detection_delay` later, then allocates over the others.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThrusterFailure {
+    /// The thruster that fails (0-based).
+    pub thruster: usize,
+    /// The failure time is drawn uniformly in this window (s from the start of the simulation,
+    /// after the warm-up), once per realisation (keyed to its wave seed), so the vessel's state
+    /// at the failure is sampled from the intact record.
+    pub window: [f64; 2],
+    /// From the failure to the allocator's reconfiguration (s).
+    pub detection_delay: f64,
 }
 
 impl DpSystem {
@@ -123,6 +140,7 @@ impl Default for DpSystem {
             control_delay: 0.0,
             ideal_observer: false,
             integral_limit: [f64::INFINITY; 3],
+            failure: None,
         }
     }
 }

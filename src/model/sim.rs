@@ -203,6 +203,37 @@ pub struct Start {
     pub filters: Option<[AxisFilter; 3]>,
     pub integral: [f64; 3],
     pub thrusters: ThrusterState,
+    /// The thruster failure of this realisation, in steps, if the DP has one.
+    pub failure: Option<FailureSteps>,
+}
+
+/// When a realisation's thruster fails and when the DP knows (steps from the start).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FailureSteps {
+    pub thruster: usize,
+    /// The first step without the thruster's thrust.
+    pub step: u64,
+    /// The first step the allocator leaves it out.
+    pub detected: u64,
+    /// The failure time, `step` dt (s from the start).
+    pub time_s: f64,
+}
+
+impl FailureSteps {
+    /// The failure of `dp` in realisation `seed`: its time drawn uniformly in the window
+    /// (`rng::Stream::Failure`, keyed to the campaign and wave seeds as every other draw).
+    pub fn draw(dp: &DpSystem, settings: &Settings, seed: u32) -> Option<Self> {
+        let f = dp.failure?;
+        let u = uniform_open(draw(settings.campaign_seed, seed, Stream::Failure, 0)[0]);
+        let t = f.window[0] + u * (f.window[1] - f.window[0]);
+        let step = (t / settings.dt).round() as u64;
+        Some(Self {
+            thruster: f.thruster,
+            step,
+            detected: step + delay_steps(f.detection_delay, settings.dt) as u64,
+            time_s: step as f64 * settings.dt,
+        })
+    }
 }
 
 /// Drift coefficient (N/m^2 per axis) and measurement-point RAOs of each wave component
@@ -520,6 +551,10 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         );
         thrusters.settle(&vessel.thrusters, &alloc.thrust, &alloc.azimuth);
     }
+    let failure = match &cond.holding {
+        Holding::Dp(d) => FailureSteps::draw(d, settings, seed),
+        Holding::Mooring { .. } => None,
+    };
     Start {
         sea,
         waves,
@@ -533,6 +568,7 @@ pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) 
         filters,
         integral,
         thrusters,
+        failure,
     }
 }
 
@@ -704,6 +740,7 @@ struct DpLoop<'a> {
     alloc: Allocation,
     thr: ThrusterState,
     inflow_on: bool,
+    failure: Option<FailureSteps>,
 }
 
 /// The LF state of the measurement point, earth frame: position and heading (m, m, rad) and
@@ -803,10 +840,14 @@ impl DpLoop<'_> {
         tau
     }
 
-    /// Allocate the demand over the thrusters (from their present azimuths) and record the
-    /// commanded utilisations.
-    fn allocate(&mut self, tau: [f64; 3], vessel: &Vessel, rec: &mut Record) {
-        self.dp.allocator.allocate(tau, &self.thr.azimuth, &mut self.alloc);
+    /// Allocate the demand over the thrusters (from their present azimuths; without a failed
+    /// thruster once the DP has detected its loss at `step`) and record the commanded
+    /// utilisations.
+    fn allocate(&mut self, tau: [f64; 3], vessel: &Vessel, step: u64, rec: &mut Record) {
+        let excluded = self.failure.filter(|f| step >= f.detected).map(|f| f.thruster);
+        self.dp
+            .allocator
+            .allocate_without(tau, &self.thr.azimuth, excluded, &mut self.alloc);
         for (i, t) in vessel.thrusters.iter().enumerate() {
             rec.utilisation(i, self.alloc.thrust[i] / t.max_thrust);
         }
@@ -815,7 +856,12 @@ impl DpLoop<'_> {
     /// Step the thrusters toward the allocation (azimuth slew, rpm lag, losses with each
     /// thruster's inflow velocity in `thr.inflow`) and record the power proxy and azimuth travel; returns the
     /// delivered force (body axes).
-    fn thrusters(&mut self, vessel: &Vessel, dt: f64, rec: &mut Record) -> [f64; 3] {
+    /// From the failure `step` on, the failed thruster is stopped: no rpm, no thrust.
+    fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, rec: &mut Record) -> [f64; 3] {
+        if let Some(f) = self.failure.filter(|f| step >= f.step) {
+            self.thr.rps[f.thruster] = 0.0;
+            self.alloc.thrust[f.thruster] = 0.0;
+        }
         let n_thr = vessel.thrusters.len();
         let mut before = [0.0; super::MAX_THRUSTERS];
         before[..n_thr].copy_from_slice(&self.thr.azimuth);
@@ -846,6 +892,8 @@ struct Record {
     util_sum: [f64; super::MAX_THRUSTERS],
     outside: u64,
     r_out: f64,
+    /// The failure step and dt, for the transient statistics.
+    failure: Option<(u64, f64)>,
     out: Outcome,
 }
 
@@ -862,6 +910,7 @@ impl Record {
             util_sum: [0.0; super::MAX_THRUSTERS],
             outside: 0,
             r_out,
+            failure: None,
             out: Outcome::default(),
         }
     }
@@ -914,6 +963,21 @@ impl Record {
         out.max_excursion[1] = out.max_excursion[1].max(meas[1].abs());
         if meas[0] * meas[0] + meas[1] * meas[1] > self.r_out * self.r_out {
             self.outside += 1;
+        }
+    }
+
+    /// The transient after a thruster failure, from the failure step on: the largest radius, and
+    /// the recovery time (from the failure to the end of the last step outside the exceedance
+    /// radius; 0 if it never leaves). A recorded step only, like every statistic.
+    fn after_failure(&mut self, step: u64, meas: [f64; 3]) {
+        let Some((at, dt)) = self.failure.filter(|&(at, _)| self.recording && step >= at) else {
+            return;
+        };
+        let r2 = meas[0] * meas[0] + meas[1] * meas[1];
+        let out = &mut self.out;
+        out.radius_max_after_failure = out.radius_max_after_failure.max(r2.sqrt());
+        if r2 > self.r_out * self.r_out {
+            out.recovery_time_s = out.recovery_time_s.max((step + 1 - at) as f64 * dt);
         }
     }
 
@@ -1004,12 +1068,14 @@ pub fn simulate(
             alloc: Allocation::default(),
             thr: st.thrusters.clone(),
             inflow_on: dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })),
+            failure: st.failure,
         }),
         _ => None,
     };
     let warm = settings.warmup_steps();
     let total = warm + settings.record_steps();
     let mut rec = Record::new(settings.exceedance_radius);
+    rec.failure = st.failure.map(|f| (f.step, dt));
     let mut prev_motion = [0.0f64; 3];
     for step in 0..total {
         let t = step as f64 * dt;
@@ -1031,13 +1097,13 @@ pub fn simulate(
                     [0.0; 3]
                 };
                 let tau = l.control(sensed, &lf_truth(eta, nu, &r_psi, rmp), ff, dt);
-                l.allocate(tau, vessel, &mut rec);
+                l.allocate(tau, vessel, step, &mut rec);
                 if l.inflow_on {
                     let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);
                     let nu_r = env.relative_velocity(&r_psi, nu);
                     thruster_velocities(&vessel.thrusters, nu_r, wf_velocity, rmp, &mut l.thr.inflow);
                 }
-                let delivered = l.thrusters(vessel, dt, &mut rec);
+                let delivered = l.thrusters(vessel, dt, step, &mut rec);
                 (delivered, tau, delivered)
             }
             _ => unreachable!("DP holding always has filters"),
@@ -1057,7 +1123,10 @@ pub fn simulate(
             tr.push(t, eta, meas, estimate, station_force, delivered);
         }
         rec.step(station_force, delivered, meas, w.elevation);
+        rec.after_failure(step, meas);
     }
     let hs_components = st.sea.as_ref().map_or(0.0, |s| 4.0 * s.m0().sqrt());
-    rec.finish(vessel.thrusters.len(), hs_components)
+    let mut out = rec.finish(vessel.thrusters.len(), hs_components);
+    out.failure_time_s = st.failure.map_or(0.0, |f| f.time_s);
+    out
 }

@@ -27,9 +27,13 @@ pub fn label_fields(l: &CaseLabels) -> Vec<String> {
     ]
 }
 
-/// The outcome columns written for this scenario.
+/// The outcome columns written for this scenario (the failure transient's only where a case
+/// has a thruster failure).
 pub fn outcome_columns(scenario: &Scenario) -> Vec<&'static Column> {
-    columns_for(scenario.max_thrusters()).collect()
+    let failure = scenario.has_failure();
+    columns_for(scenario.max_thrusters())
+        .filter(|c| failure || !c.failure)
+        .collect()
 }
 
 pub fn realisation_header(scenario: &Scenario) -> Vec<String> {

@@ -165,6 +165,13 @@ impl Scenario {
         self.vessels.iter().map(|v| v.thrusters.len()).max().unwrap_or(0)
     }
 
+    /// Whether a case's DP loses a thruster during the record (`model::ThrusterFailure`).
+    pub fn has_failure(&self) -> bool {
+        self.cases
+            .iter()
+            .any(|c| matches!(&c.condition.holding, crate::model::Holding::Dp(d) if d.failure.is_some()))
+    }
+
     /// The names of every case parameter, in first-seen order.
     pub fn param_names(&self) -> Vec<String> {
         param_names(self.cases.iter().map(|c| c.params.as_slice()))

@@ -74,6 +74,17 @@ pub struct CapabilitySpec {
     /// Run every single-thruster failure as well as the intact vessel.
     #[serde(default = "d_true")]
     pub single_failures: bool,
+    /// Run each single failure also as a transient: the intact vessel past its warm-up, the
+    /// thruster lost at a time drawn per realisation in the first `transient_window_fs_s` of
+    /// the record, then a whole record after it.
+    #[serde(default = "d_true")]
+    pub transients: bool,
+    /// The window of failure times, full scale (s); the transient's record is this much longer.
+    #[serde(default = "d_window")]
+    pub transient_window_fs_s: f64,
+    /// From the failure to the DP's reallocation without the thruster, full scale (s).
+    #[serde(default)]
+    pub failure_detection_fs_s: f64,
     /// NPD gusts on the wind (DNV-ST-0111 Level 3 asks for wind dynamics).
     #[serde(default = "d_true")]
     pub gusts: bool,
@@ -105,6 +116,9 @@ fn d_static_seeds() -> u32 {
 }
 fn d_true() -> bool {
     true
+}
+fn d_window() -> f64 {
+    600.0
 }
 
 impl Default for CapabilitySpec {
@@ -143,6 +157,20 @@ impl CapabilitySpec {
                 "probability",
                 format!("{} is not in (0, 1)", self.probability),
                 "e.g. 0.9",
+            ));
+        }
+        if !(self.transient_window_fs_s > 0.0 && self.transient_window_fs_s.is_finite()) {
+            return Err((
+                "transient_window_fs_s",
+                format!("{} is not a positive time", self.transient_window_fs_s),
+                "e.g. 600 (s, full scale)",
+            ));
+        }
+        if !(self.failure_detection_fs_s >= 0.0 && self.failure_detection_fs_s.is_finite()) {
+            return Err((
+                "failure_detection_fs_s",
+                format!("{} is not a time >= 0", self.failure_detection_fs_s),
+                "e.g. 0 (an immediate trip signal) or 2 (s, full scale)",
             ));
         }
         if self.seeds == 0 || self.max_seeds < self.seeds || self.seeds_step == 0 {

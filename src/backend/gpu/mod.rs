@@ -570,6 +570,7 @@ fn decode(s: &GpuState, st: &Start, total: u32) -> Result<Outcome, BackendError>
 fn host_value(name: &str, st: &Start) -> f64 {
     match name {
         "hs_components_m" => st.sea.as_ref().map_or(0.0, |x| 4.0 * x.m0().sqrt()),
+        "failure_time_s" => st.failure.map_or(0.0, |f| f.time_s),
         other => unreachable!("no host value for column {other}"),
     }
 }

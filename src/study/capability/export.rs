@@ -85,16 +85,18 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation and with the capacity-optimal one.\n\n",
         c.criteria_radius_fs_m, c.criteria_heading_deg, c.probability, c.realisations
     );
-    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|\n";
+    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
+    let transient = c.worst_transient();
     for r in c.results.iter().filter(|r| r.config == Config::Intact) {
         let p = r.at_number.as_ref().map_or("-".into(), |t| {
             let [a, b] = t.interval();
             format!("{:.2} [{a:.2}, {b:.2}] of {}", t.probability(), t.seeds)
         });
         let w = worst.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
+        let t = transient.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
         s += &format!(
-            "| {} | {}{} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
             r.number,
             if r.uncertain { " (uncertain)" } else { "" },
@@ -102,6 +104,8 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
             r.at_next.as_ref().map_or("-", Tally::limiting),
             w.map_or("-".into(), |w| w.1.to_string()),
             w.map_or("-".into(), |w| w.2.label()),
+            t.map_or("-".into(), |w| w.1.to_string()),
+            t.map_or("-".into(), |w| w.2.label()),
             r.static_number,
             r.static_optimal_number
         );
@@ -112,12 +116,65 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         .filter(|r| r.config == Config::Intact)
         .map(|r| r.number)
         .collect();
+    let lowest = |v: &[(f64, u32, Config)]| v.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string());
     s += &format!(
-        "\nLowest over headings: intact {}, worst single failure {}.\n",
+        "\nLowest over headings: intact {}, worst single failure {}, through its transient {}.\n",
         intact.iter().min().copied().unwrap_or(0),
-        worst.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string())
+        lowest(&worst),
+        lowest(&transient)
     );
+    s + &transient_markdown(c)
+}
+
+/// The transient after each heading's worst failure: P(hold through it) at its number, and the
+/// distributions over seeds of the largest excursion after the failure and of the recovery time.
+fn transient_markdown(c: &Capability) -> String {
+    let worst = worst_transient_results(c);
+    if worst.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n## The transient after a thruster failure\n\nEach single failure also run as a transient: the intact vessel past its warm-up, the thruster lost at once at a time drawn per realisation (so the vessel's state at the failure is sampled), then a whole record after it. The number \"through its transient\" is the lower of the transient's and the steady failure's: the vessel must hold through the failure and after it. Per heading, the failure with the lowest transient number, at that number (or, where none holds, at the lowest number tried): P(hold through the failure) with its Wilson 95% interval, the largest excursion after the failure and the recovery time (from the failure to the last step outside the exceedance radius), full scale, over seeds.\n\n| heading (deg) | failure | transient number | P(hold through) [95%] | excursion P50 / P90 / max (m) | recovery P50 / P90 / max (s) |\n|---|---|---|---|---|---|\n",
+    );
+    for (h, worst) in worst {
+        let Some(t) = worst.at_number.as_ref().or(worst.at_next.as_ref()) else {
+            continue;
+        };
+        let [a, b] = t.interval();
+        let q = |v: &[f64]| {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            format!(
+                "{:.1} / {:.1} / {:.1}",
+                crate::stats::quantile(&v, 0.5),
+                crate::stats::quantile(&v, 0.9),
+                v.last().copied().unwrap_or(f64::NAN)
+            )
+        };
+        s += &format!(
+            "| {h} | {} | {} | {:.2} [{a:.2}, {b:.2}] of {} | {} | {} |\n",
+            worst.config.label(),
+            worst.number,
+            t.probability(),
+            t.seeds,
+            q(&t.excursion_fs_m),
+            q(&t.recovery_fs_s)
+        );
+    }
     s
+}
+
+/// Per heading, the transient result with the lowest number (the first failure where several tie).
+fn worst_transient_results(c: &Capability) -> Vec<(f64, &HeadingResult)> {
+    let mut by: std::collections::BTreeMap<i64, &HeadingResult> = std::collections::BTreeMap::new();
+    for r in c.results.iter().filter(|r| matches!(r.config, Config::Transient(_))) {
+        let key = (r.heading_deg * 1000.0).round() as i64;
+        let e = by.entry(key).or_insert(r);
+        if r.number < e.number {
+            *e = r;
+        }
+    }
+    by.into_values().map(|r| (r.heading_deg, r)).collect()
 }
 
 /// Polars at each heading's intact capability number: the watch circle (P50 and P90 of the
@@ -162,6 +219,90 @@ pub fn plot_at_capability(
         }
         .save(&dir.join("utilisation-at-capability"))?,
     );
+    files.extend(plot_transient(c, dir)?);
+    Ok(files)
+}
+
+/// The transient after each heading's worst failure (as in `capability.md`): a polar of the
+/// P50 and P90 largest excursion after the failure, and the histogram of the excursion at the
+/// heading whose transient number is lowest.
+fn plot_transient(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
+    use crate::report::plot::{Chart, Mark, Polar, Series};
+    let worst = worst_transient_results(c);
+    let tally = |r: &HeadingResult| r.at_number.clone().or_else(|| r.at_next.clone());
+    let quantile = |t: &Tally, p: f64| {
+        let mut v = t.excursion_fs_m.clone();
+        v.sort_by(f64::total_cmp);
+        crate::stats::quantile(&v, p)
+    };
+    let series = |p: f64| -> Vec<(f64, f64)> {
+        worst
+            .iter()
+            .filter_map(|(h, r)| {
+                tally(r)
+                    .filter(|t| !t.excursion_fs_m.is_empty())
+                    .map(|t| (*h, quantile(&t, p)))
+            })
+            .collect()
+    };
+    if worst.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut files = Polar {
+        title: "Largest excursion after the worst failure, at its transient number".into(),
+        radial_label: "largest radius after the failure (m, full scale)".into(),
+        series: vec![
+            Series::new("P50", series(0.5), Mark::Line),
+            Series::new("P90", series(0.9), Mark::Line),
+            Series::new(
+                format!("criterion {} m", c.criteria_radius_fs_m),
+                worst.iter().map(|(h, _)| (*h, c.criteria_radius_fs_m)).collect(),
+                Mark::Dashed,
+            ),
+        ],
+        max_radius: None,
+    }
+    .save(&dir.join("transient-excursion"))?;
+    let Some((h, r)) = worst.iter().min_by_key(|(_, r)| r.number) else {
+        return Ok(files);
+    };
+    let Some(t) = tally(r).filter(|t| !t.excursion_fs_m.is_empty()) else {
+        return Ok(files);
+    };
+    let d = crate::stats::distribution(&t.excursion_fs_m);
+    let width = d
+        .histogram
+        .edges
+        .get(1)
+        .zip(d.histogram.edges.first())
+        .map_or(1.0, |(b, a)| b - a);
+    let bars = d
+        .histogram
+        .counts
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| (d.histogram.edges[k] + width / 2.0, n as f64))
+        .collect();
+    files.extend(
+        Chart {
+            title: format!(
+                "Excursion after {} at {h} deg, number {} ({} seeds)",
+                r.config.label(),
+                if r.at_number.is_some() { r.number } else { 0 },
+                t.seeds
+            ),
+            x_label: "largest radius after the failure (m, full scale)".into(),
+            y_label: "seeds".into(),
+            series: vec![Series::new("seeds", bars, Mark::Bars { width })],
+            diagonal: false,
+            marks: vec![(
+                format!("criterion {} m", c.criteria_radius_fs_m),
+                c.criteria_radius_fs_m,
+            )],
+            counts: true,
+        }
+        .save(&dir.join("transient-excursion-histogram"))?,
+    );
     Ok(files)
 }
 
@@ -172,7 +313,7 @@ fn worst_failure_label(c: &Capability) -> String {
     let failures: std::collections::BTreeSet<String> = c
         .results
         .iter()
-        .filter(|r| r.config != Config::Intact)
+        .filter(|r| matches!(r.config, Config::Failed(_)))
         .map(|r| r.config.label())
         .collect();
     let tied = worst
@@ -180,7 +321,7 @@ fn worst_failure_label(c: &Capability) -> String {
         .filter(|(h, n, _)| {
             c.results
                 .iter()
-                .filter(|r| r.config != Config::Intact && (r.heading_deg - h).abs() < 1e-6 && r.number == *n)
+                .filter(|r| matches!(r.config, Config::Failed(_)) && (r.heading_deg - h).abs() < 1e-6 && r.number == *n)
                 .count()
                 > 1
         })
@@ -188,7 +329,7 @@ fn worst_failure_label(c: &Capability) -> String {
     let all_tie = worst.iter().all(|(h, n, _)| {
         c.results
             .iter()
-            .filter(|r| r.config != Config::Intact && (r.heading_deg - h).abs() < 1e-6)
+            .filter(|r| matches!(r.config, Config::Failed(_)) && (r.heading_deg - h).abs() < 1e-6)
             .all(|r| r.number == *n)
     });
     if all_tie {
@@ -237,6 +378,14 @@ pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crat
         series.push(Series::new(
             worst_failure_label(c),
             worst.iter().map(|w| (w.0, w.1 as f64)).collect(),
+            Mark::Line,
+        ));
+    }
+    let transient = c.worst_transient();
+    if !transient.is_empty() {
+        series.push(Series::new(
+            "worst failure, through its transient",
+            transient.iter().map(|w| (w.0, w.1 as f64)).collect(),
             Mark::Line,
         ));
     }

@@ -57,13 +57,35 @@ impl Plan<'_> {
             .collect()
     }
 
-    /// Intact, then (with `single_failures`) each thruster failed.
+    /// Intact, then (with `single_failures`) each thruster failed, then (with `transients`
+    /// too) each thruster failing during the record.
     fn configs(&self) -> Vec<Config> {
         let mut configs = vec![Config::Intact];
+        let n = self.scenario.vessels[0].thrusters.len();
         if self.spec.single_failures {
-            configs.extend((0..self.scenario.vessels[0].thrusters.len()).map(Config::Failed));
+            configs.extend((0..n).map(Config::Failed));
+            if self.spec.transients {
+                configs.extend((0..n).map(Config::Transient));
+            }
         }
         configs
+    }
+
+    /// The scenario a configuration runs on.
+    pub fn scenario_of(&self, cfg: Config) -> Scenario {
+        match cfg {
+            Config::Intact => self.scenario.clone(),
+            Config::Failed(i) => fail_thruster(&self.scenario, i),
+            Config::Transient(i) => {
+                let fs = self.scenario.to_full_scale;
+                let window = self.spec.transient_window_fs_s / fs.time(1.0);
+                let detection = self.spec.failure_detection_fs_s / fs.time(1.0);
+                let mut s = fail_during_record(&self.scenario, i, window, detection);
+                // The recovery time is judged against the study's own radius.
+                s.settings.exceedance_radius = self.spec.max_offset_fs_m / fs.length;
+                s
+            }
+        }
     }
 
     /// The title of the study's report.
@@ -104,11 +126,13 @@ pub fn wilson95(k: u32, n: u32) -> [f64; 2] {
     [(c - h).max(0.0), (c + h).min(1.0)]
 }
 
-/// A thruster configuration: intact, or one thruster (0-based) failed.
+/// A thruster configuration: intact, one thruster (0-based) failed throughout, or one thruster
+/// failing during the record (the transient).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Config {
     Intact,
     Failed(usize),
+    Transient(usize),
 }
 
 impl Config {
@@ -116,8 +140,30 @@ impl Config {
         match self {
             Config::Intact => "intact".into(),
             Config::Failed(i) => format!("thruster {} failed", i + 1),
+            Config::Transient(i) => format!("thruster {} fails (transient)", i + 1),
         }
     }
+}
+
+/// The scenario whose DP loses thruster `failed` during the record: at a time drawn per
+/// realisation in the first `window` seconds after the warm-up (campaign scale), the record
+/// lengthened by `window` so a whole record follows every failure; the DP reallocates without
+/// it `detection` seconds after the failure (`model::ThrusterFailure`).
+pub fn fail_during_record(s: &Scenario, failed: usize, window: f64, detection: f64) -> Scenario {
+    let mut out = s.clone();
+    let start = out.settings.warmup;
+    out.settings.duration += window;
+    for c in &mut out.cases {
+        if let Holding::Dp(dp) = &mut c.condition.holding {
+            dp.failure = Some(crate::model::ThrusterFailure {
+                thruster: failed,
+                window: [start, start + window],
+                detection_delay: detection,
+            });
+        }
+        crate::scenario::set_param(&mut c.params, "failing_thruster", (failed + 1) as f64);
+    }
+    out
 }
 
 /// The scenario with thruster `failed` removed: the vessel loses it, the allocator works over
@@ -185,6 +231,13 @@ pub struct Tally {
     /// Per seed: the record's largest radius (full scale, m) and largest thrust utilisation.
     pub radius_fs_m: Vec<f64>,
     pub utilisation: Vec<f64>,
+    /// Per seed of a transient: the largest radius after the failure (full scale, m) and the
+    /// recovery time (full scale, s: from the failure to the end of the last step outside the
+    /// exceedance radius).
+    #[serde(default)]
+    pub excursion_fs_m: Vec<f64>,
+    #[serde(default)]
+    pub recovery_fs_s: Vec<f64>,
 }
 
 impl Tally {
@@ -244,12 +297,34 @@ pub struct Capability {
 impl Capability {
     /// Per heading, the worst single failure: the lowest number over failure cases, and which.
     pub fn worst_failure(&self) -> Vec<(f64, u32, Config)> {
+        self.lowest(|r| matches!(r.config, Config::Failed(_)).then_some(r.number))
+    }
+
+    /// Per heading, the worst failure through its transient: over the thrusters, the lowest
+    /// number at which the vessel holds through the failure and after it (the lower of the
+    /// transient's and the steady failure's numbers), and which thruster. Never above
+    /// [`Capability::worst_failure`].
+    pub fn worst_transient(&self) -> Vec<(f64, u32, Config)> {
+        self.lowest(|r| {
+            let Config::Transient(i) = r.config else { return None };
+            let steady = self
+                .results
+                .iter()
+                .find(|s| s.config == Config::Failed(i) && (s.heading_deg - r.heading_deg).abs() < 1e-9);
+            Some(steady.map_or(r.number, |s| s.number.min(r.number)))
+        })
+    }
+
+    /// Per heading, the lowest `number_of(result)` over the results it gives one for, and the
+    /// configuration that gives it.
+    fn lowest(&self, number_of: impl Fn(&HeadingResult) -> Option<u32>) -> Vec<(f64, u32, Config)> {
         let mut by: BTreeMap<i64, (f64, u32, Config)> = BTreeMap::new();
-        for r in self.results.iter().filter(|r| r.config != Config::Intact) {
+        for r in &self.results {
+            let Some(n) = number_of(r) else { continue };
             let key = (r.heading_deg * 1000.0).round() as i64;
             let e = by.entry(key).or_insert((r.heading_deg, u32::MAX, r.config));
-            if r.number < e.1 {
-                *e = (r.heading_deg, r.number, r.config);
+            if n < e.1 {
+                *e = (r.heading_deg, n, r.config);
             }
         }
         by.into_values().collect()

@@ -7,10 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::Tally;
-use super::{
-    fail_thruster, static_holds, static_optimal_holds, Capability, CapabilityError, Config, Criteria, HeadingResult,
-    Plan,
-};
+use super::{static_holds, static_optimal_holds, Capability, CapabilityError, Config, Criteria, HeadingResult, Plan};
 use crate::backend::Backend;
 use crate::model::sim::mean_environment_load;
 use crate::progress::Progress;
@@ -216,6 +213,11 @@ impl Bisection {
                 t.seeds += 1;
                 t.radius_fs_m.push(s.to_full_scale.length(o.radius_max));
                 t.utilisation.push(o.max_thrust_utilisation);
+                if o.failure_time_s > 0.0 {
+                    t.excursion_fs_m
+                        .push(s.to_full_scale.length(o.radius_max_after_failure));
+                    t.recovery_fs_s.push(s.to_full_scale.time(o.recovery_time_s));
+                }
                 if frame.criteria.holds(o) {
                     t.held += 1;
                 } else {
@@ -301,10 +303,7 @@ pub fn run_resumable(
         if !mine.iter().any(|&m| m) {
             continue;
         }
-        let s = match cfg {
-            Config::Intact => plan.scenario.clone(),
-            Config::Failed(i) => fail_thruster(&plan.scenario, i),
-        };
+        let s = plan.scenario_of(cfg);
         let static_numbers = frame.static_numbers(&s, &mean_load);
         let mut b = Bisection::new(frame.numbers.len(), mine);
         loop {
