@@ -308,3 +308,52 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     );
     assert!(!out.join(capability::JOURNAL).exists());
 }
+
+/// `capability --dry-run`'s budget brackets what the study then runs: the realisations of the
+/// hand-value study lie between the budget's fewest and most, and the dry run writes nothing.
+#[test]
+fn the_dry_run_budget_brackets_the_study() {
+    let (c, spec) = study_inputs(true);
+    let plan = common::capability_plan(&c, spec);
+    let cpu = CpuBackend::new(2).unwrap();
+    let b = capability::budget(&plan, &cpu, 2).unwrap();
+    struct Quiet;
+    impl dpmc::progress::Progress for Quiet {}
+    let study = capability::run(&plan, &cpu, &Quiet).unwrap();
+    assert_eq!(b.units, 4 * 13);
+    assert_eq!(b.visits, [2, 3], "log2(6 + 1) = 2.8");
+    assert!(
+        b.realisations[0] <= study.realisations && study.realisations <= b.realisations[1],
+        "{} realisations outside the budget {:?}",
+        study.realisations,
+        b.realisations
+    );
+    assert!(b.steps_per_second > 0.0 && b.wall_seconds()[0] <= b.wall_seconds()[1]);
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = dir.path().join("cap.toml");
+    std::fs::write(
+        &campaign,
+        std::fs::read_to_string(common::repo().join("campaigns/drillship-capability-tuned.toml"))
+            .unwrap()
+            .replace("../data/", &format!("{}/data/", common::repo().display())),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = common::dpmc_ok(&[
+        "capability",
+        campaign.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--dry-run",
+        "--pilot",
+        "2",
+        "--backend",
+        "cpu",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("468 (configuration, heading) units") && text.contains("min"),
+        "{text}"
+    );
+    assert!(!out.exists(), "a dry run writes nothing");
+}

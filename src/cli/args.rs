@@ -192,6 +192,13 @@ pub struct CapabilityArgs {
     /// Discard the journal of an interrupted study in --out instead of resuming it.
     #[arg(long)]
     pub fresh: bool,
+    /// Run nothing but a short pilot: print the study's size (units, realisations and steps,
+    /// fewest and most) and the wall time it will take on the chosen backend.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Realisations in the --dry-run pilot.
+    #[arg(long, default_value_t = 4)]
+    pub pilot: usize,
 }
 
 /// The arguments of `dpmc validate` and `dpmc diagnose`: a campaign against measured data.

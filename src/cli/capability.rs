@@ -21,6 +21,9 @@ pub fn run(a: CapabilityArgs) -> super::Done {
     let plan = plan(&c)?;
     let shard = super::shard(a.shard.as_deref())?;
     let backend = a.engine.backend()?;
+    if a.dry_run {
+        return dry_run(&plan, backend.as_ref(), a.pilot);
+    }
     let stop = stop_flag()?;
     let progress = CliProgress::new();
     let study = capability::run_to_disk(&plan, backend.as_ref(), &progress, shard, &a.out, a.fresh, Some(&stop))?;
@@ -31,5 +34,34 @@ pub fn run(a: CapabilityArgs) -> super::Done {
         ),
         None => print!("{}", capability::to_markdown(&study, &plan.title())),
     }
+    Ok(())
+}
+
+/// `--dry-run`: the study's size and wall time from a short pilot; nothing written.
+fn dry_run(plan: &Plan, backend: &dyn dpmc::backend::Backend, pilot: usize) -> super::Done {
+    let b = capability::budget(plan, backend, pilot)?;
+    let [lo, hi] = b.wall_seconds();
+    println!(
+        "{}: {} (configuration, heading) units; the bisection visits {}-{} of {} numbers per unit, {}-{} seeds each",
+        plan.title(),
+        b.units,
+        b.visits[0],
+        b.visits[1],
+        b.numbers,
+        b.seeds[0],
+        b.seeds[1]
+    );
+    println!(
+        "  {}-{} realisations, {:.3e}-{:.3e} realisation-steps",
+        b.realisations[0], b.realisations[1], b.steps[0] as f64, b.steps[1] as f64
+    );
+    println!(
+        "  pilot: {} realisations on {} at {:.3e} realisation-steps/s: about {:.1}-{:.1} min",
+        b.pilot_realisations,
+        backend.describe(),
+        b.steps_per_second,
+        lo / 60.0,
+        hi / 60.0
+    );
     Ok(())
 }

@@ -9,6 +9,7 @@
 //! number), every heading in step so one backend batch runs them all; seeds are added, in their
 //! fixed order, only while the Wilson interval straddles the requirement.
 
+mod budget;
 mod disk;
 mod export;
 mod search;
@@ -27,6 +28,7 @@ use crate::run::Shard;
 use crate::scenario::Scenario;
 
 pub use crate::scenario::plan::{dnv_table, CapabilitySpec, EnvironmentRow};
+pub use budget::{budget, Budget};
 pub use disk::{run_to_disk, CapabilityShards, JOURNAL, KIND};
 pub use export::{plot, plot_at_capability, to_csv, to_markdown, write};
 pub use search::{run, run_resumable, run_shard, Resume};
