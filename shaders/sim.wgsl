@@ -575,10 +575,11 @@ fn record(s: ptr<function, State>, station: vec3<f32>, delivered: vec3<f32>, mea
     (*s).counters.z = (*s).counters.z + 1u;
 }
 
-// The transient after a thruster failure (flags.y the failure step), a recorded step: the
-// largest radius from the failure on and the recovery time (Record::after_failure).
+// The transient after a thruster failure (flags.y the failure step, rest.w the steps observed
+// after it), a recorded step: the largest radius and the recovery time over the observed steps
+// (Record::after_failure).
 fn after_failure(s: ptr<function, State>, step: u32, meas: vec3<f32>, dt: f32) {
-    if (step < (*s).flags.y) {
+    if (step < (*s).flags.y || step - (*s).flags.y >= u32((*s).rest.w)) {
         return;
     }
     let r2 = dot(meas.xy, meas.xy);

@@ -60,9 +60,10 @@ pub struct Outcome {
     /// tracked (GPU path, rows read back from disk): [`Outcome::is_finite`] is the test.
     pub diverged_at_s: Option<f64>,
     /// A thruster failure during the record (`model::ThrusterFailure`): its time (s from the
-    /// start; 0 without one), the largest radius of the measurement point from then on (m), and
-    /// the recovery time, from the failure to the end of the last step outside the exceedance
-    /// radius (s; 0 if it never leaves, the rest of the record if it never returns).
+    /// start; 0 without one), and over the observed time after it (`ThrusterFailure::observe`)
+    /// the largest radius of the measurement point (m) and the recovery time, from the failure to
+    /// the end of the last observed step outside the exceedance radius (s; 0 if it never leaves,
+    /// the whole observed time if it never returns).
     pub failure_time_s: f64,
     pub radius_max_after_failure: f64,
     pub recovery_time_s: f64,
@@ -479,7 +480,7 @@ fn build_table() -> Vec<Column> {
         scalar(
             "radius_max_after_failure_m",
             "m",
-            "largest horizontal distance of the measurement point from the set point after the failure",
+            "largest horizontal distance of the measurement point from the set point in the observed time after the failure",
             Position,
             field!(radius_max_after_failure),
             Max(slot::MAX_AFTER_FAILURE),
@@ -487,7 +488,7 @@ fn build_table() -> Vec<Column> {
         scalar(
             "recovery_time_s",
             "s",
-            "from the failure to the end of the last step outside the exceedance radius (0: never outside)",
+            "from the failure to the end of the last observed step outside the exceedance radius (0: never outside)",
             Time,
             field!(recovery_time_s),
             Max(slot::MAX_RECOVERY),

@@ -274,6 +274,7 @@ fn thruster_failure_transient(b: &dyn Backend) -> Result<(), String> {
         thruster: 1,
         window: [t_f, t_f],
         detection_delay: t_d,
+        observe: settle,
     });
     let (k, c_d) = (dp.gains.p[1], dp.gains.d[1]);
     let (rho, draft, cd, length, vc) = (1000.0, 0.3, 0.65, 5.053, 0.05);

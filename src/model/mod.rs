@@ -110,6 +110,9 @@ pub struct ThrusterFailure {
     pub window: [f64; 2],
     /// From the failure to the allocator's reconfiguration (s).
     pub detection_delay: f64,
+    /// The transient is measured over this long after the failure (s): its largest excursion
+    /// and its recovery time (`Outcome::radius_max_after_failure`, `recovery_time_s`).
+    pub observe: f64,
 }
 
 impl DpSystem {

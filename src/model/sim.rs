@@ -217,6 +217,8 @@ pub struct FailureSteps {
     pub detected: u64,
     /// The failure time, `step` dt (s from the start).
     pub time_s: f64,
+    /// The steps after `step` over which the transient is measured.
+    pub observed: u64,
 }
 
 impl FailureSteps {
@@ -232,6 +234,7 @@ impl FailureSteps {
             step,
             detected: step + delay_steps(f.detection_delay, settings.dt) as u64,
             time_s: step as f64 * settings.dt,
+            observed: (f.observe / settings.dt).round() as u64,
         })
     }
 }
@@ -892,8 +895,8 @@ struct Record {
     util_sum: [f64; super::MAX_THRUSTERS],
     outside: u64,
     r_out: f64,
-    /// The failure step and dt, for the transient statistics.
-    failure: Option<(u64, f64)>,
+    /// The failure step, the steps observed after it, and dt, for the transient statistics.
+    failure: Option<(u64, u64, f64)>,
     out: Outcome,
 }
 
@@ -966,11 +969,15 @@ impl Record {
         }
     }
 
-    /// The transient after a thruster failure, from the failure step on: the largest radius, and
-    /// the recovery time (from the failure to the end of the last step outside the exceedance
-    /// radius; 0 if it never leaves). A recorded step only, like every statistic.
+    /// The transient after a thruster failure, over the observed steps from the failure on: the
+    /// largest radius, and the recovery time (from the failure to the end of the last observed
+    /// step outside the exceedance radius; 0 if it never leaves). A recorded step only, like
+    /// every statistic.
     fn after_failure(&mut self, step: u64, meas: [f64; 3]) {
-        let Some((at, dt)) = self.failure.filter(|&(at, _)| self.recording && step >= at) else {
+        let Some((at, _, dt)) = self
+            .failure
+            .filter(|&(at, observed, _)| self.recording && step >= at && step < at + observed)
+        else {
             return;
         };
         let r2 = meas[0] * meas[0] + meas[1] * meas[1];
@@ -1075,7 +1082,7 @@ pub fn simulate(
     let warm = settings.warmup_steps();
     let total = warm + settings.record_steps();
     let mut rec = Record::new(settings.exceedance_radius);
-    rec.failure = st.failure.map(|f| (f.step, dt));
+    rec.failure = st.failure.map(|f| (f.step, f.observed, dt));
     let mut prev_motion = [0.0f64; 3];
     for step in 0..total {
         let t = step as f64 * dt;

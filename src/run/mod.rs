@@ -481,31 +481,12 @@ fn run_rounds(
         Some(s) => matrix.iter().filter(|r| s.holds(r)).copied().collect(),
         None => matrix.to_vec(),
     };
-    let (mut partial, resumed_rows) = PartialFile::open(&dir, &hash, &sources.texts, scenario, matrix, opts.fresh)?;
-    // What the summary needs of every finished row; the rows themselves stay on disk.
-    let mut store = SummaryStore::new(scenario);
-    let mut finished = vec![false; matrix.len()];
-    fn keep(store: &mut SummaryStore, finished: &mut [bool], rows: &[(Realisation, Outcome)]) -> usize {
-        for (r, o) in rows {
-            finished[r.index as usize] = true;
-            store.push(r, o);
-        }
-        rows.len()
-    }
-    let mut resumed = keep(&mut store, &mut finished, &resumed_rows);
-    drop(resumed_rows);
-    // A finished run of the same inputs (a resubmitted shard, a repeated command) is reused, not
-    // recomputed: its rows are taken as done.
-    if resumed == 0 && !opts.fresh {
-        if let Some(m) = Manifest::read(&dir)?.filter(|m| m.campaign_hash == hash) {
-            let text = std::fs::read_to_string(dir.join("realisations.csv")).unwrap_or_default();
-            let rows = store::rows_of_csv(&text, matrix)?;
-            if rows.len() == m.realisations {
-                partial.append(scenario, &rows)?;
-                resumed = keep(&mut store, &mut finished, &rows);
-            }
-        }
-    }
+    let Resumed {
+        mut partial,
+        mut store,
+        mut finished,
+        rows: resumed,
+    } = resume(scenario, sources, matrix, &dir, &hash, opts.fresh)?;
     let mut done = resumed;
     // Seeds in use per case: all of them, or a target's first look (grown round by round).
     let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
@@ -558,7 +539,7 @@ fn run_rounds(
                 })?;
             let rows: Vec<(Realisation, Outcome)> = batch.iter().copied().zip(outcomes).collect();
             partial.append(scenario, &rows)?;
-            let n = keep(&mut store, &mut finished, &rows);
+            let n = Resumed::keep(&mut store, &mut finished, &rows);
             computed += n;
             done += n;
             pos += batch.len();
@@ -620,6 +601,60 @@ fn run_rounds(
         diverged: report.summary.diverged.len(),
     });
     Ok(report)
+}
+
+/// What a run starts from: its partial file, what the summary needs of the rows already finished
+/// (the rows themselves stay on disk), which realisations they are, and how many.
+struct Resumed {
+    partial: PartialFile,
+    store: SummaryStore,
+    finished: Vec<bool>,
+    rows: usize,
+}
+
+impl Resumed {
+    /// Take finished rows into the summary store and the finished flags; returns their count.
+    fn keep(store: &mut SummaryStore, finished: &mut [bool], rows: &[(Realisation, Outcome)]) -> usize {
+        for (r, o) in rows {
+            finished[r.index as usize] = true;
+            store.push(r, o);
+        }
+        rows.len()
+    }
+}
+
+/// Open the run store in `dir`: the rows of an interrupted run with the same fingerprint
+/// `hash`, or (unless `fresh`) those of a finished run of the same inputs (a resubmitted shard,
+/// a repeated command), which are reused, not recomputed.
+fn resume(
+    scenario: &Scenario,
+    sources: &Sources,
+    matrix: &[Realisation],
+    dir: &Path,
+    hash: &str,
+    fresh: bool,
+) -> Result<Resumed, RunError> {
+    let (mut partial, rows) = PartialFile::open(dir, hash, &sources.texts, scenario, matrix, fresh)?;
+    let mut store = SummaryStore::new(scenario);
+    let mut finished = vec![false; matrix.len()];
+    let mut resumed = Resumed::keep(&mut store, &mut finished, &rows);
+    drop(rows);
+    if resumed == 0 && !fresh {
+        if let Some(m) = Manifest::read(dir)?.filter(|m| m.campaign_hash == hash) {
+            let text = std::fs::read_to_string(dir.join("realisations.csv")).unwrap_or_default();
+            let rows = store::rows_of_csv(&text, matrix)?;
+            if rows.len() == m.realisations {
+                partial.append(scenario, &rows)?;
+                resumed = Resumed::keep(&mut store, &mut finished, &rows);
+            }
+        }
+    }
+    Ok(Resumed {
+        partial,
+        store,
+        finished,
+        rows: resumed,
+    })
 }
 
 /// Whether each condition met `target` with its `active` seeds (false: it stopped at the cap

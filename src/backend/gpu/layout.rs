@@ -360,7 +360,7 @@ gpu_structs! {
         pub thruster_utilisation: [V4; 4],
         /// per thruster, flat: peak commanded thrust / cap over the record
         pub thruster_peak: [V4; 2],
-        /// rest position of the CG
+        /// rest position of the CG; w: the steps after a thruster failure over which its transient is measured
         pub rest: V4,
         /// step, case slot in `conditions`, recorded steps, recorded steps outside the exceedance radius
         pub counters: [u32; 4],
@@ -646,7 +646,8 @@ pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuSta
     for (q, v) in shifts.iter().enumerate() {
         set_flat(&mut s.shift, q, *v);
     }
-    s.rest = v4([start.rest[0], start.rest[1], start.rest[2], 0.0]);
+    let observed = start.failure.map_or(0.0, |f| f.observed as f64);
+    s.rest = v4([start.rest[0], start.rest[1], start.rest[2], observed]);
     s.counters = [0, condition, 0, 0];
     let w = start.drift_damping;
     s.drift_damping = [

@@ -134,7 +134,7 @@ fn transient_markdown(c: &Capability) -> String {
         return String::new();
     }
     let mut s = String::from(
-        "\n## The transient after a thruster failure\n\nEach single failure also run as a transient: the intact vessel past its warm-up, the thruster lost at once at a time drawn per realisation (so the vessel's state at the failure is sampled), then a whole record after it. The number \"through its transient\" is the lower of the transient's and the steady failure's: the vessel must hold through the failure and after it. Per heading, the failure with the lowest transient number, at that number (or, where none holds, at the lowest number tried): P(hold through the failure) with its Wilson 95% interval, the largest excursion after the failure and the recovery time (from the failure to the last step outside the exceedance radius), full scale, over seeds.\n\n| heading (deg) | failure | transient number | P(hold through) [95%] | excursion P50 / P90 / max (m) | recovery P50 / P90 / max (s) |\n|---|---|---|---|---|---|\n",
+        "\n## The transient after a thruster failure\n\nEach single failure also run as a transient: the intact vessel past its warm-up, the thruster lost at once at a time drawn per realisation (so the vessel's state at the failure is sampled), then a whole record after it. The number \"through its transient\" is the lower of the transient's and the steady failure's: the vessel must hold through the failure and after it. Per heading, the failure with the lowest transient number, at that number (or, where none holds, at the lowest number tried): P(hold through the failure, judged over the whole record) with its Wilson 95% interval, and over the transient window after the failure the largest excursion and the recovery time (from the failure to the end of the last step in the window outside the study's radius; the whole window if it never returns), full scale, over seeds.\n\n| heading (deg) | failure | transient number | P(hold through) [95%] | excursion P50 / P90 / max (m) | recovery P50 / P90 / max (s) |\n|---|---|---|---|---|---|\n",
     );
     for (h, worst) in worst {
         let Some(t) = worst.at_number.as_ref().or(worst.at_next.as_ref()) else {
@@ -164,13 +164,26 @@ fn transient_markdown(c: &Capability) -> String {
     s
 }
 
-/// Per heading, the transient result with the lowest number (the first failure where several tie).
+/// Per heading, the hardest transient: the lowest number, then among ties the lowest P(hold
+/// through the failure) at it, then the largest P90 excursion.
 fn worst_transient_results(c: &Capability) -> Vec<(f64, &HeadingResult)> {
+    let hardness = |r: &HeadingResult| {
+        let t = r.at_number.as_ref().or(r.at_next.as_ref());
+        let p = t.map_or(1.0, Tally::probability);
+        let mut x = t.map_or(Vec::new(), |t| t.excursion_fs_m.clone());
+        x.sort_by(f64::total_cmp);
+        let p90 = if x.is_empty() {
+            0.0
+        } else {
+            crate::stats::quantile(&x, 0.9)
+        };
+        (r.number, p, -p90)
+    };
     let mut by: std::collections::BTreeMap<i64, &HeadingResult> = std::collections::BTreeMap::new();
     for r in c.results.iter().filter(|r| matches!(r.config, Config::Transient(_))) {
         let key = (r.heading_deg * 1000.0).round() as i64;
         let e = by.entry(key).or_insert(r);
-        if r.number < e.number {
+        if hardness(r).partial_cmp(&hardness(e)) == Some(std::cmp::Ordering::Less) {
             *e = r;
         }
     }

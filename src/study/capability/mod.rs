@@ -150,7 +150,8 @@ impl Config {
 /// The scenario whose DP loses thruster `failed` during the record: at a time drawn per
 /// realisation in the first `window` seconds after the warm-up (campaign scale), the record
 /// lengthened by `window` so a whole record follows every failure; the DP reallocates without
-/// it `detection` seconds after the failure (`model::ThrusterFailure`).
+/// it `detection` seconds after the failure, and the transient (largest excursion, recovery) is
+/// measured over the `window` seconds after it (`model::ThrusterFailure`).
 pub fn fail_during_record(s: &Scenario, failed: usize, window: f64, detection: f64) -> Scenario {
     let mut out = s.clone();
     let start = out.settings.warmup;
@@ -161,6 +162,7 @@ pub fn fail_during_record(s: &Scenario, failed: usize, window: f64, detection: f
                 thruster: failed,
                 window: [start, start + window],
                 detection_delay: detection,
+                observe: window,
             });
         }
         crate::scenario::set_param(&mut c.params, "failing_thruster", (failed + 1) as f64);
