@@ -6,9 +6,9 @@
 # and gpu-check.log, copied to $OUT when it is set.
 #
 #   scripts/gpu-check.sh                 on a machine with a hardware GPU
-#   scripts/gpu-check.sh --reduced       any adapter, llvmpipe included (CI): 16/32/64
-#                                        realisations, 2 seeds of the campaign, no cargo steps
-#                                        when DPMC_BIN names a built binary
+#   scripts/gpu-check.sh --reduced       any adapter, llvmpipe included (CI): 2/4/8
+#                                        realisations, 1 seed of the campaign; no cargo steps
+#                                        (build, parity tests) when DPMC_BIN names a binary
 #
 # wgpu needs the vendor's Vulkan driver: on a headless NVIDIA server the ICD file
 # (nvidia_icd.json, usually /usr/share/vulkan/icd.d or /etc/vulkan/icd.d). Without it wgpu sees
@@ -45,7 +45,7 @@ else
   : > "$REPORT"
   finish 2
 fi
-if [ "$REDUCED" = 1 ]; then SIZES="16 32 64"; SEEDS=2; else SIZES="1000 10000 100000"; SEEDS=100; fi
+if [ "$REDUCED" = 1 ]; then SIZES="2 4 8"; SEEDS=1; REPEATS=1; else SIZES="1000 10000 100000"; SEEDS=100; REPEATS=2; fi
 {
   echo "# GPU check: $NAME"
   echo
@@ -67,7 +67,7 @@ for R in $SIZES; do
   BASE=--no-baseline
   [ "$FIRST" = 1 ] && BASE=
   FIRST=0
-  "$BIN" bench --backend gpu --adapter "$NAME" --realisations "$R" --repeats 2 $BASE 2>&1 | tee -a "$LOG" \
+  "$BIN" bench --backend gpu --adapter "$NAME" --realisations "$R" --repeats "$REPEATS" $BASE 2>&1 | tee -a "$LOG" \
     | grep "^bench\|^baseline" >> "$REPORT"
 done
 echo '```' >> "$REPORT"

@@ -371,7 +371,7 @@ fn gpu_matches_cpu_for_every_feature() {
         );
         let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
-        let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+        let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
             eprintln!("{:?}\n cpu {a:?}\n gpu {b:?}", c.cases[batch[i].case].labels);
             compare(a, b, c.max_thrusters(), 30.0, 0.5);
@@ -402,7 +402,7 @@ fn gpu_matches_cpu_with_the_integral_at_its_anti_windup_bound() {
     );
     let batch = c.realisations(2).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
     for (a, b) in cpu.iter().zip(&gpu) {
         assert!(
             a.mean_force[1].abs() > 100.0,
@@ -423,7 +423,7 @@ fn gpu_matches_cpu_through_a_thruster_failure() {
     assert!(c.has_failure());
     let batch = c.realisations(2).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
     let dp_rows = batch.iter().filter(|r| c.cases[r.case].labels.method == "dp").count();
     let times: std::collections::BTreeSet<u64> = cpu.iter().map(|o| (o.failure_time_s * 1e3) as u64).collect();
     assert!(times.len() > 2, "the failure time is drawn per realisation: {times:?}");
@@ -453,7 +453,7 @@ fn gpu_matches_cpu_over_a_full_length_record() {
     let c = common::campaign(&body).scenario;
     let batch = c.realisations(2).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
     for (a, b) in cpu.iter().zip(&gpu) {
         compare(a, b, c.max_thrusters(), 30.0, 0.5);
     }
@@ -475,7 +475,7 @@ fn gpu_batch_with_cases_of_two_vessels_matches_cpu() {
     let both = base.merged_with(&other);
     let batch = both.realisations(1).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&both, &batch, &|_| {}).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&both, &batch).unwrap();
+    let (gpu, _) = ctx.run_timed(&both, &batch).unwrap();
     let half = batch.len() / 2;
     assert_ne!(cpu[0], cpu[half], "the two vessels differ");
     for (a, b) in cpu.iter().zip(&gpu) {
@@ -585,7 +585,7 @@ fn a_diverging_realisation_is_detected_on_the_gpu() {
     };
     *stiffness = [1e9, 1e9, 1e9];
     let batch = c.realisations(2).unwrap();
-    let (gpu, _, _) = ctx.run_timed(&c, &batch).unwrap();
+    let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
     let rows: Vec<_> = batch.iter().copied().zip(gpu).collect();
     let s = dpmc::stats::summary::summarise(&c, &rows);
     assert_eq!(
@@ -630,4 +630,33 @@ fn gpu_runs_commit_in_bounded_batches() {
     let b = seen.0.into_inner().unwrap();
     assert_eq!(b.iter().sum::<u64>(), 300);
     assert!(b[0] <= 256 && b.len() >= 2, "batches {b:?}");
+}
+
+/// `scripts/gpu-check.sh --reduced` (the hardware check at a size lavapipe runs): bench at three
+/// sizes with the timing split into the signals pass and the time loop, the CPU reference in the
+/// same run, and the drillship campaign on the GPU, in a report.
+#[test]
+fn the_gpu_check_script_runs_reduced() {
+    let Some(_ctx) = context() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new("bash")
+        .arg(common::repo().join("scripts/gpu-check.sh"))
+        .arg("--reduced")
+        .env("DPMC_BIN", env!("CARGO_BIN_EXE_dpmc"))
+        .env("OUT", dir.path())
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{log}\n{}", String::from_utf8_lossy(&out.stderr));
+    let report = std::fs::read_to_string(dir.path().join("gpu-check.md")).unwrap();
+    let benches: Vec<&str> = report.lines().filter(|l| l.starts_with("bench backend=gpu")).collect();
+    assert_eq!(benches.len(), 3, "{report}");
+    assert!(benches
+        .iter()
+        .all(|l| l.contains("signals_seconds_median=") && l.contains("loop_seconds_median=")));
+    assert!(report.contains("baseline (CPU reference, same run)"), "{report}");
+    assert!(
+        report.contains("realisations in") && report.contains("1 seeds"),
+        "{report}"
+    );
 }

@@ -121,21 +121,25 @@ pub fn time_backend(
     })
 }
 
-/// Time `realisations` realisations on a GPU context: (timing, how it was timed).
+/// Time `realisations` realisations on a GPU context: (timing, how it was timed, the median
+/// seconds of the signals pass; the rest is the time loop).
 pub fn time_gpu(
     scenario: &Scenario,
     ctx: &crate::backend::gpu::GpuContext,
     realisations: u32,
     repeats: usize,
-) -> Result<(Timing, &'static str), BackendError> {
+) -> Result<(Timing, &'static str, f64), BackendError> {
     let batch = reference_batch(realisations);
-    let mut seconds = Vec::new();
+    let (mut seconds, mut signals) = (Vec::new(), Vec::new());
     let mut how = "wall";
     for _ in 0..repeats.max(1) {
-        let (_, s, h) = ctx.run_timed(scenario, &batch)?;
-        seconds.push(s);
-        how = h;
+        let (_, t) = ctx.run_timed(scenario, &batch)?;
+        seconds.push(t.seconds);
+        signals.push(t.signals_seconds);
+        how = t.how;
     }
+    signals.sort_by(f64::total_cmp);
+    let signals_median = signals[signals.len() / 2];
     Ok((
         Timing {
             realisations,
@@ -143,6 +147,7 @@ pub fn time_gpu(
             seconds,
         },
         how,
+        signals_median,
     ))
 }
 
@@ -209,7 +214,11 @@ pub fn run(
             line("cpu", cpu.threads(), comps, &t)
         ));
     }
-    let (t, how) = time_gpu(reference, &ctx, r, opts.repeats)?;
-    lines.push(format!("{} timing={how}", line("gpu", 0, comps, &t)));
+    let (t, how, signals) = time_gpu(reference, &ctx, r, opts.repeats)?;
+    lines.push(format!(
+        "{} timing={how} signals_seconds_median={signals:.3} loop_seconds_median={:.3}",
+        line("gpu", 0, comps, &t),
+        t.median() - signals
+    ));
     Ok(lines)
 }

@@ -175,7 +175,7 @@ impl GpuContext {
         &self,
         scenario: &Scenario,
         batch: &[Realisation],
-    ) -> Result<(Vec<Outcome>, f64, &'static str), BackendError> {
+    ) -> Result<(Vec<Outcome>, GpuTiming), BackendError> {
         scenario.validate()?;
         for r in batch {
             if let Some(reason) = layout::unsupported(
@@ -192,24 +192,24 @@ impl GpuContext {
         }
         let limit = self.batch_limit(scenario);
         let mut out = Vec::with_capacity(batch.len());
-        let mut seconds = 0.0;
-        let mut how = "wall";
+        let mut timing = GpuTiming {
+            seconds: 0.0,
+            signals_seconds: 0.0,
+            how: "wall",
+        };
         for chunk in batch.chunks(limit) {
-            let (o, s, h) = self.run_chunk(scenario, chunk)?;
+            let (o, t) = self.run_chunk(scenario, chunk)?;
             out.extend(o);
-            seconds += s;
-            how = h;
+            timing.seconds += t.seconds;
+            timing.signals_seconds += t.signals_seconds;
+            timing.how = t.how;
         }
-        Ok((out, seconds, how))
+        Ok((out, timing))
     }
 
     /// One batch inside error scopes: out-of-memory and validation errors (buffer creation, a
     /// failed dispatch) come back as errors instead of panicking in wgpu's default handler.
-    fn run_chunk(
-        &self,
-        scenario: &Scenario,
-        batch: &[Realisation],
-    ) -> Result<(Vec<Outcome>, f64, &'static str), BackendError> {
+    fn run_chunk(&self, scenario: &Scenario, batch: &[Realisation]) -> Result<(Vec<Outcome>, GpuTiming), BackendError> {
         self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let result = (|| {
@@ -232,12 +232,20 @@ impl GpuContext {
             );
             self.queue.submit([enc.finish()]);
             self.wait()?;
+            let signals_wall = wall.elapsed().as_secs_f64();
             self.dispatch_all(&packed.globals, &bind, &buffers, timer.as_ref())?;
-            let (secs, how) = match &timer {
-                Some(t) => t
-                    .seconds(self)
-                    .map_or((wall.elapsed().as_secs_f64(), "wall"), |s| (s, "timestamp")),
-                None => (wall.elapsed().as_secs_f64(), "wall"),
+            let total_wall = wall.elapsed().as_secs_f64();
+            let timing = match timer.as_ref().and_then(|t| t.seconds(self)) {
+                Some((total, signals)) => GpuTiming {
+                    seconds: total,
+                    signals_seconds: signals,
+                    how: "timestamp",
+                },
+                None => GpuTiming {
+                    seconds: total_wall,
+                    signals_seconds: signals_wall,
+                    how: "wall",
+                },
             };
             let states: Vec<GpuState> = map_read(&self.device, &buffers.readback, |b| {
                 bytemuck::cast_slice::<u8, GpuState>(b).to_vec()
@@ -247,7 +255,7 @@ impl GpuContext {
                 .zip(&packed.starts)
                 .map(|(s, st)| decode(s, st, packed.globals.total_steps))
                 .collect::<Result<Vec<_>, BackendError>>()?;
-            Ok((outcomes, secs, how))
+            Ok((outcomes, timing))
         })();
         let validation = pollster::block_on(self.device.pop_error_scope());
         let memory = pollster::block_on(self.device.pop_error_scope());
@@ -296,8 +304,8 @@ impl GpuContext {
             if d == dispatches {
                 enc.copy_buffer_to_buffer(&buffers.states, 0, &buffers.readback, 0, buffers.states.size());
                 if let Some(t) = timer {
-                    enc.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
-                    enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
+                    enc.resolve_query_set(&t.set, 0..3, &t.resolve, 0);
+                    enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 24);
                 }
             }
             self.queue.submit([enc.finish()]);
@@ -430,6 +438,15 @@ impl Buffers {
 }
 
 /// Timestamp queries around the whole batch, where the adapter has them.
+/// How long a batch took on the GPU: in all, and the signals pass (fft.wgsl) of it (the rest is
+/// the time loop), by the adapter's timestamps or, without them, the wall clock.
+#[derive(Clone, Copy, Debug)]
+pub struct GpuTiming {
+    pub seconds: f64,
+    pub signals_seconds: f64,
+    pub how: &'static str,
+}
+
 struct Timer {
     set: wgpu::QuerySet,
     resolve: wgpu::Buffer,
@@ -443,29 +460,32 @@ impl Timer {
             set: dev.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("ts"),
                 ty: wgpu::QueryType::Timestamp,
-                count: 2,
+                count: 3,
             }),
             resolve: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("ts"),
-                size: 16,
+                size: 24,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
             read: dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("ts-read"),
-                size: 16,
+                size: 24,
                 usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
                 mapped_at_creation: false,
             }),
         })
     }
 
-    /// GPU seconds between the two timestamps, if the adapter gave a usable interval.
-    fn seconds(&self, ctx: &GpuContext) -> Option<f64> {
+    /// GPU seconds of the whole batch (start of the signals pass to the last step) and of the
+    /// signals pass alone, if the adapter gave usable intervals.
+    fn seconds(&self, ctx: &GpuContext) -> Option<(f64, f64)> {
         let words: Vec<u64> =
             map_read(&ctx.device, &self.read, |b| bytemuck::cast_slice::<u8, u64>(b).to_vec()).ok()?;
-        let ns = (words[1].wrapping_sub(words[0])) as f64 * ctx.queue.get_timestamp_period() as f64;
-        (ns > 0.0).then_some(ns * 1e-9)
+        let period = ctx.queue.get_timestamp_period() as f64 * 1e-9;
+        let total = (words[1].wrapping_sub(words[0])) as f64 * period;
+        let signals = (words[2].wrapping_sub(words[0])) as f64 * period;
+        (total > 0.0 && signals > 0.0 && signals <= total).then_some((total, signals))
     }
 }
 

@@ -219,7 +219,8 @@ fn groups(invocations: usize) -> (u32, u32) {
 
 /// Compute the signals of every step of every realisation of the batch into `series`
 /// (`2 * realisations * steps` vec4), encoding the work on `enc`.
-/// `timestamp` (the batch timer's start) is written at the beginning of the pass.
+/// `timestamp` (the batch timer) is written at the beginning (query 0) and end (query 2) of
+/// the pass.
 pub fn encode(
     device: &wgpu::Device,
     fft: &FftPipelines,
@@ -311,7 +312,7 @@ pub fn encode(
         timestamp_writes: timestamp.map(|set| wgpu::ComputePassTimestampWrites {
             query_set: set,
             beginning_of_pass_write_index: Some(0),
-            end_of_pass_write_index: None,
+            end_of_pass_write_index: Some(2),
         }),
     });
     let first = bind(0, &a, &b);
