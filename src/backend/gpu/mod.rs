@@ -166,7 +166,9 @@ impl GpuContext {
         let n_fft = crate::model::waves::fft_len(steps as u64);
         // An upper bound of the components: every grid bin below Nyquist.
         let per = signals::bytes_per_realisation(n_fft, steps, 0).max(std::mem::size_of::<GpuState>());
-        (max_binding / per).clamp(1, 65_535 * 64)
+        // The time loop dispatches one 64-wide workgroup per 64 realisations in x.
+        let max_groups = self.limits.max_compute_workgroups_per_dimension.max(1) as usize;
+        (max_binding / per).clamp(1, max_groups * 64)
     }
 
     /// Run realisations; returns outcomes in input order and the GPU time in seconds (from
