@@ -199,6 +199,8 @@ impl Draw for Chart {
             };
             s.points.iter().flat_map(move |p| [p.0 - w, p.0 + w])
         });
+        // The reference marks are inside the x range, so each is drawn where it belongs.
+        let xs = xs.chain(self.marks.iter().map(|m| m.1).filter(|x| x.is_finite()));
         let ys = self.series.iter().flat_map(|s| {
             s.points.iter().enumerate().flat_map(move |(i, p)| {
                 let u = s.y_err.get(i).copied().unwrap_or(0.0);
