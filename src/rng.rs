@@ -31,6 +31,8 @@ pub enum Stream {
     Benchmark = 7,
     /// The time of a thruster failure during the record (capability transients).
     Failure = 8,
+    /// Latin-hypercube draws of calibrated effect parameters (`run --calibration`).
+    Calibration = 9,
 }
 
 #[inline]
@@ -67,6 +69,31 @@ pub fn draw(campaign_seed: u64, wave_seed: u32, stream: Stream, index: u32) -> [
 #[inline]
 pub fn uniform_open(x: u32) -> f64 {
     ((x >> 8) as f64 + 0.5) * (1.0 / 16_777_216.0)
+}
+
+/// `points` points of a Latin hypercube in the unit cube of `dims` dimensions (McKay, Beckman &
+/// Conover 1979): each dimension's range cut in `points` strata, each stratum used once (a
+/// Fisher-Yates permutation per dimension), a uniform point inside each; keyed to `(seed,
+/// stream)`, dimension `j` as the wave-seed word.
+pub fn latin_hypercube(points: usize, dims: usize, seed: u64, stream: Stream) -> Vec<Vec<f64>> {
+    let n = points;
+    let cols: Vec<Vec<f64>> = (0..dims)
+        .map(|j| {
+            let mut perm: Vec<usize> = (0..n).collect();
+            for i in (1..n).rev() {
+                let r = draw(seed, j as u32, stream, i as u32);
+                let k = (uniform_open(r[0]) * (i + 1) as f64) as usize % (i + 1);
+                perm.swap(i, k);
+            }
+            (0..n)
+                .map(|i| {
+                    let r = draw(seed, j as u32, stream, (n + i) as u32);
+                    (perm[i] as f64 + uniform_open(r[1])) / n as f64
+                })
+                .collect()
+        })
+        .collect();
+    (0..n).map(|i| (0..dims).map(|j| cols[j][i]).collect()).collect()
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! name the file, the key and the fix), and resolve into the model's SI structs at the campaign's
 //! scale. The vessel file may be written at another scale; it is converted by Froude scaling.
 
+pub mod calibration;
 mod capability;
 pub mod schema;
 pub mod sweep;
@@ -408,10 +409,60 @@ impl Campaign {
         if !effects.is_empty() {
             let fx = effects::parse(effects)?;
             self.scenario = effects::apply_all(&self.scenario, &fx);
+            self.spec.effects.extend(effects.iter().cloned());
             self.text
                 .push_str(&format!("\n# --effect {}\n", effects.join(" --effect ")));
         }
         Ok(self)
+    }
+
+    /// This campaign run at a calibration's point values and `draws` draws from its fitted
+    /// distribution (`scenario::calibration`), with the calibration file in the sources (so a
+    /// resumed run checks it). Refuses a campaign that already sets one of its effects.
+    pub fn with_calibration(
+        mut self,
+        path: &Path,
+        draws: usize,
+    ) -> Result<(Self, calibration::Calibration), CampaignError> {
+        let cal = calibration::load(path)?;
+        // Every effect the campaign sets (its `effects` and --effect), parsed when it loaded.
+        let set: Vec<String> = effects::parse(&self.spec.effects)
+            .map(|v| v.into_iter().map(|a| a.name).collect())
+            .unwrap_or_default();
+        for e in &cal.effects {
+            if set.contains(&e.point.name) {
+                return Err(invalid(
+                    &self.path,
+                    "effects",
+                    format!(
+                        "the campaign (or --effect) already sets `{}`, which {} calibrates",
+                        e.point.name,
+                        path.display()
+                    ),
+                    "run the campaign the diagnosis calibrated, without that effect in `effects` or --effect",
+                ));
+            }
+        }
+        if draws == 0 && cal.dimensions() > 0 {
+            return Err(invalid(
+                path,
+                "--calibration-draws",
+                "is 0",
+                "give at least 2 draws (8 by default)",
+            ));
+        }
+        let bytes = crate::io::read_input_bytes(path).map_err(|cause| CampaignError::Io {
+            file: path.to_path_buf(),
+            cause,
+        })?;
+        self.data_files
+            .push((path.to_path_buf(), crate::io::sha256_hex(&bytes)));
+        self.text.push_str(&format!(
+            "\n# --calibration {} --calibration-draws {draws}\n",
+            path.display()
+        ));
+        self.scenario = cal.scenario(&self.scenario, draws);
+        Ok((self, cal))
     }
 
     /// The scale conversion of measured data stated against this campaign.

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::schema::{CampaignFile, GainSpec};
-use crate::rng::{draw, uniform_open, Stream};
+use crate::rng::Stream;
 
 /// The sweep's points: gain-set name and parameter values (as `study::sweep::points_of` reads
 /// them back from the scenario).
@@ -95,28 +95,7 @@ fn design(spec: &SweepSpec, seed: u64) -> Vec<Vec<f64>> {
             }
             pts
         }
-        Design::Lhs => {
-            let n = spec.points;
-            let mut cols: Vec<Vec<f64>> = Vec::with_capacity(d);
-            for j in 0..d {
-                // Fisher-Yates permutation of the strata, then a uniform point in each.
-                let mut perm: Vec<usize> = (0..n).collect();
-                for i in (1..n).rev() {
-                    let r = draw(seed, j as u32, Stream::Sweep, i as u32);
-                    let k = (uniform_open(r[0]) * (i + 1) as f64) as usize % (i + 1);
-                    perm.swap(i, k);
-                }
-                cols.push(
-                    (0..n)
-                        .map(|i| {
-                            let r = draw(seed, j as u32, Stream::Sweep, (n + i) as u32);
-                            (perm[i] as f64 + uniform_open(r[1])) / n as f64
-                        })
-                        .collect(),
-                );
-            }
-            (0..n).map(|i| (0..d).map(|j| cols[j][i]).collect()).collect()
-        }
+        Design::Lhs => crate::rng::latin_hypercube(spec.points, d, seed, Stream::Sweep),
     }
 }
 

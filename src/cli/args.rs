@@ -133,6 +133,8 @@ pub struct RunArgs {
     /// statistics and tolerance); exit 1 when a statistic moved.
     #[arg(long)]
     pub baseline: Option<PathBuf>,
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
 }
 
 /// The arguments of `dpmc compare`.
@@ -291,6 +293,24 @@ pub struct BenchArgs {
     /// Skip the trigonometric baseline.
     #[arg(long)]
     pub no_baseline: bool,
+}
+
+/// A calibration's uncertainty carried into the results (docs/physics.md section 12).
+#[derive(clap::Args, Debug, Clone)]
+pub struct CalibrationArgs {
+    /// A diagnosis.json of `dpmc diagnose`: run at its named effects' point values and at
+    /// --calibration-draws draws from their fitted distribution on the same seeds, and state each
+    /// statistic with its sampling interval and with sampling + calibration (calibration.md).
+    /// Give the campaign the diagnosis calibrated (without the effects set).
+    #[arg(long, value_name = "DIAGNOSIS_JSON")]
+    pub calibration: Option<std::path::PathBuf>,
+    /// Latin-hypercube draws of the calibrated effects (each runs every case and seed once more).
+    #[arg(long, default_value_t = 8, value_name = "N")]
+    pub calibration_draws: usize,
+    /// With --calibration: add the diagnosis's model discrepancy (what the named effects leave
+    /// unexplained, per measured quantity) to the predictive intervals of those statistics.
+    #[arg(long, requires = "calibration")]
+    pub discrepancy: bool,
 }
 
 /// Where realisations run: threads, backend and adapter.

@@ -153,6 +153,39 @@ fn load(path: &Path, effects: &[String]) -> anyhow::Result<Campaign> {
     Ok(Campaign::load(path)?.with_effects(effects)?)
 }
 
+/// The campaign with `--calibration`'s draws (unchanged without it), and the model discrepancy
+/// to add with `--discrepancy`.
+fn calibrated(
+    campaign: Campaign,
+    a: &args::CalibrationArgs,
+) -> Result<(Campaign, Vec<dpmc::scenario::calibration::MetricDiscrepancy>), Failure> {
+    let Some(path) = &a.calibration else {
+        return Ok((campaign, Vec::new()));
+    };
+    let (campaign, cal) = campaign
+        .with_calibration(path, a.calibration_draws)
+        .map_err(|e| Failure::Error(e.into()))?;
+    if a.discrepancy && cal.discrepancy.is_empty() {
+        bail!(
+            "--discrepancy: {} has no `discrepancy` (a diagnosis written before it was recorded). Fix: rerun `dpmc diagnose`, or drop --discrepancy",
+            path.display()
+        );
+    }
+    eprintln!(
+        "dpmc: calibration {}: {} at their point values and {} draws ({} fitted parameters), {} cases",
+        path.display(),
+        cal.point()
+            .iter()
+            .map(|e| e.name.clone())
+            .collect::<Vec<_>>()
+            .join(", "),
+        a.calibration_draws,
+        cal.dimensions(),
+        campaign.scenario.cases.len()
+    );
+    Ok((campaign, if a.discrepancy { cal.discrepancy } else { Vec::new() }))
+}
+
 /// `--shard I/N|auto`, reading the scheduler's variables for `auto`.
 fn shard(arg: Option<&str>) -> anyhow::Result<Option<Shard>> {
     Ok(arg.map(|s| Shard::parse(s, &|k| std::env::var(k).ok())).transpose()?)

@@ -12,6 +12,7 @@ pub fn run(a: RunArgs) -> super::Done {
         None => super::builtin::default_campaign()?,
     };
     let campaign = super::load(&path, &a.effects)?;
+    let (campaign, discrepancy) = super::calibrated(campaign, &a.calibration)?;
     let out = a.out.unwrap_or_else(|| runner::default_out(&campaign.scenario.name));
     let shard = super::shard(a.shard.as_deref())?;
     if shard.is_some() && a.baseline.is_some() {
@@ -41,7 +42,7 @@ pub fn run(a: RunArgs) -> super::Done {
         fresh: a.fresh,
         shard,
         stop: Some(stop_flag()?),
-        exporters: dpmc::study::run_exporters(),
+        exporters: dpmc::study::run_exporters_with(discrepancy),
         ..RunOptions::new(out.clone())
     };
     let (scenario, sources) = (&campaign.scenario, campaign.sources());

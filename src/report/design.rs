@@ -41,6 +41,20 @@ pub struct DesignReport;
 
 impl<'a> super::Exporter<super::RunResults<'a>> for DesignReport {
     fn write(&self, run: &super::RunResults<'a>, dir: &Path) -> Result<Vec<PathBuf>, crate::report::ReportError> {
+        // A calibrated run reports its point values here (the draws are in calibration.md).
+        if crate::stats::calibration::is_calibrated(run.scenario) {
+            let at_point = crate::stats::summary::Summary {
+                cases: run
+                    .summary
+                    .cases
+                    .iter()
+                    .filter(|c| crate::scenario::calibration::draw_of(&c.params) == Some(0))
+                    .cloned()
+                    .collect(),
+                ..run.summary.clone()
+            };
+            return write(run.scenario, &at_point, dir);
+        }
         write(run.scenario, run.summary, dir)
     }
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::scenario::Scenario;
 use crate::stats::summary::Summary;
 
+pub mod calibration;
 pub mod design;
 pub mod plot;
 pub mod rows;
@@ -63,7 +64,17 @@ pub trait Exporter<T: ?Sized>: Sync {
 /// An exporter of run results.
 pub type RunExporter = dyn for<'a> Exporter<RunResults<'a>>;
 
-/// The exporters every whole run writes: the summary files and the design report.
+/// The exporters every whole run writes: the summary files, the design report, and the
+/// calibration tables (nothing for a run without calibration draws).
 pub fn run_exporters() -> Vec<Box<RunExporter>> {
-    vec![Box::new(summary::SummaryFiles), Box::new(design::DesignReport)]
+    run_exporters_with(Vec::new())
+}
+
+/// [`run_exporters`] with a model discrepancy for the calibration tables' predictive intervals.
+pub fn run_exporters_with(discrepancy: Vec<crate::scenario::calibration::MetricDiscrepancy>) -> Vec<Box<RunExporter>> {
+    vec![
+        Box::new(summary::SummaryFiles),
+        Box::new(design::DesignReport),
+        Box::new(calibration::CalibrationTables { discrepancy }),
+    ]
 }

@@ -48,6 +48,29 @@ pub struct Param {
     pub unit: &'static str,
 }
 
+impl Param {
+    /// The search-scale position (0 to 1) of `x` in the range (log for scale factors): the
+    /// scale the diagnosis fits in and its covariance is stated in.
+    pub fn to_unit(&self, x: f64) -> f64 {
+        if self.log {
+            (x.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+        } else {
+            (x - self.lo) / (self.hi - self.lo)
+        }
+    }
+
+    /// The value at search-scale position `t` (clamped to the range).
+    pub fn from_unit(&self, t: f64) -> f64 {
+        let t = t.clamp(0.0, 1.0);
+        let x = if self.log {
+            (self.lo.ln() + t * (self.hi.ln() - self.lo.ln())).exp()
+        } else {
+            self.lo + t * (self.hi - self.lo)
+        };
+        x.clamp(self.lo, self.hi)
+    }
+}
+
 /// A named effect.
 #[derive(Clone, Copy, Debug)]
 pub struct Effect {

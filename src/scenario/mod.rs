@@ -16,6 +16,7 @@ use crate::outcome::Outcome;
 use crate::scenario::matrix::Realisation;
 use crate::units::Froude;
 
+pub mod calibration;
 pub mod effects;
 pub mod matrix;
 pub mod plan;

@@ -2,6 +2,7 @@
 //! quantiles and histograms of the distribution over seeds, Gumbel extremes fitted by moments with
 //! bootstrap intervals, and the narrow-band Gaussian maximum.
 
+pub mod calibration;
 pub mod summary;
 
 use serde::Serialize;

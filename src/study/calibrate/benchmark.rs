@@ -17,7 +17,7 @@ use crate::scenario::effects::{apply_all, Applied, Stage};
 use crate::scenario::Scenario;
 
 use super::compare::CompareError;
-use super::diagnose::{candidates, diagnose, from_unit, to_unit as unit, Candidate, Diagnosis, Options};
+use super::diagnose::{candidates, diagnose, Candidate, Diagnosis, Options};
 use super::measured::{Item, Uncertainties};
 use super::twin::independent_records;
 
@@ -89,7 +89,7 @@ fn draw_hidden(c: &Candidate, u: &mut dyn FnMut() -> f64) -> Hidden {
             values.push((name.to_string(), p.lo + u() * (p.hi - p.lo)));
             continue;
         }
-        let t0 = unit(p, p.neutral);
+        let t0 = p.to_unit(p.neutral);
         let far = if t0 <= 1e-9 {
             1.0
         } else if t0 >= 1.0 - 1e-9 {
@@ -103,7 +103,7 @@ fn draw_hidden(c: &Candidate, u: &mut dyn FnMut() -> f64) -> Hidden {
         if fraction.is_nan() {
             fraction = f;
         }
-        values.push((name.to_string(), from_unit(p, t0 + f * (far - t0))));
+        values.push((name.to_string(), p.from_unit(t0 + f * (far - t0))));
     }
     Hidden {
         candidate: c.label(),
@@ -247,7 +247,7 @@ pub fn run_twin(
             .find(|r| r.candidate == h.candidate && r.parameter == first.0)
             .and_then(|r| r.smallest);
         size_over_detectable.push(det.map(|x| {
-            (unit(p, first.1) - unit(p, p.neutral)).abs() / (unit(p, x) - unit(p, p.neutral)).abs().max(1e-12)
+            (p.to_unit(first.1) - p.to_unit(p.neutral)).abs() / (p.to_unit(x) - p.to_unit(p.neutral)).abs().max(1e-12)
         }));
     }
     Ok(TwinScore {

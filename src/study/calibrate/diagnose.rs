@@ -99,6 +99,13 @@ pub struct Fit {
     pub aicc_gain: f64,
     /// 95% intervals per fitted parameter (sandwich covariance with the items' shared seas).
     pub interval: std::collections::BTreeMap<String, [f64; 2]>,
+    /// The fitted parameters in the order of `covariance`.
+    pub free: Vec<String>,
+    /// The sandwich covariance of the fitted parameters in their search scale
+    /// ([`crate::scenario::effects::Param::to_unit`]: 0 to 1 over the bounds, log for scale
+    /// factors), the distribution `run --calibration` draws from; empty where the items do not
+    /// constrain the fit or no interval was computed.
+    pub covariance: Vec<Vec<f64>>,
     /// 95% profile-likelihood intervals (one-parameter candidates): where the misfit, divided by
     /// the fit's overdispersion, rises 3.84 above its minimum.
     pub profile_interval: std::collections::BTreeMap<String, [f64; 2]>,
@@ -137,8 +144,62 @@ pub struct Diagnosis {
     pub gap_after_by_stage: std::collections::BTreeMap<String, f64>,
     /// Explanations that lowered the gap but leave it significant.
     pub partial: Vec<String>,
+    /// Per quantity, what the named effects leave unexplained after the fit.
+    pub discrepancy: Vec<Discrepancy>,
     pub before: Comparison,
     pub after: Comparison,
+}
+
+/// The model discrepancy of one quantity after the fit (Kennedy & O'Hagan 2001, JRSS B 63: the
+/// part of the gap between model and data no parameter explains): the method-of-moments variance
+/// sigma_d^2 = max(0, mean(e^2 - u^2)) over the quantity's items, e the error after the named
+/// effects and u its stated uncertainty (measurement, record, Monte Carlo, input).
+/// `run --calibration` adds it to the predictive intervals of the same summary metric.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Discrepancy {
+    /// The measured quantity (`mean_fx`, ...) and the summary metric it is (`mean_fx_n`, ...).
+    pub quantity: String,
+    pub metric: String,
+    pub items: usize,
+    /// sigma_d in campaign units (N or m) and at full scale (Froude).
+    pub sd: f64,
+    pub unit: String,
+    pub sd_full_scale: f64,
+}
+
+/// [`Discrepancy`] per quantity of `after`'s items, in the order of first appearance.
+pub fn discrepancy(after: &Comparison, items: &[Item], to_full: crate::units::Froude) -> Vec<Discrepancy> {
+    let mut out: Vec<Discrepancy> = Vec::new();
+    let mut quantities: Vec<super::measured::Quantity> = Vec::new();
+    for it in items {
+        if !quantities.contains(&it.quantity) {
+            quantities.push(it.quantity);
+        }
+    }
+    for q in quantities {
+        let excess: Vec<f64> = after
+            .items
+            .iter()
+            .zip(items)
+            .filter(|(_, it)| it.quantity == q)
+            .map(|(r, _)| r.error * r.error - r.u * r.u)
+            .collect();
+        let var = (excess.iter().sum::<f64>() / excess.len().max(1) as f64).max(0.0);
+        let sd = var.sqrt();
+        out.push(Discrepancy {
+            quantity: q.name().to_string(),
+            metric: q.metric().to_string(),
+            items: excess.len(),
+            sd,
+            unit: if q.is_force() { "N" } else { "m" }.to_string(),
+            sd_full_scale: if q.is_force() {
+                to_full.force(sd)
+            } else {
+                to_full.length(sd)
+            },
+        });
+    }
+    out
 }
 
 /// A family: candidates of one stage that fit about equally (QAICc within
@@ -346,26 +407,6 @@ impl Evaluator<'_> {
     }
 }
 
-/// The search-scale position (0 to 1) of `x` in `p`'s range (log for scale factors).
-pub(crate) fn to_unit(p: &crate::scenario::effects::Param, x: f64) -> f64 {
-    if p.log {
-        (x.ln() - p.lo.ln()) / (p.hi.ln() - p.lo.ln())
-    } else {
-        (x - p.lo) / (p.hi - p.lo)
-    }
-}
-
-/// The value at search-scale position `t` (clamped to the range).
-pub(crate) fn from_unit(p: &crate::scenario::effects::Param, t: f64) -> f64 {
-    let t = t.clamp(0.0, 1.0);
-    let x = if p.log {
-        (p.lo.ln() + t * (p.hi.ln() - p.lo.ln())).exp()
-    } else {
-        p.lo + t * (p.hi - p.lo)
-    };
-    x.clamp(p.lo, p.hi)
-}
-
 fn applied(c: &Candidate, values: &[f64], fixed: &[Applied]) -> Vec<Applied> {
     let pairs: Vec<(&str, f64)> = c.free.iter().copied().zip(values.iter().copied()).collect();
     let mut v = fixed.to_vec();
@@ -412,7 +453,7 @@ fn with_residuals<R>(
         if err.borrow().is_some() {
             return vec![f64::INFINITY];
         }
-        let xv: Vec<f64> = params.iter().zip(t).map(|(p, &ti)| from_unit(p, ti)).collect();
+        let xv: Vec<f64> = params.iter().zip(t).map(|(p, &ti)| p.from_unit(ti)).collect();
         match ev.run(&applied(c, &xv, fixed), items) {
             Ok(cmp) => cmp.items.iter().map(|r| r.z).collect(),
             Err(e) => {
@@ -450,7 +491,7 @@ fn free_params(c: &Candidate) -> Vec<&'static crate::scenario::effects::Param> {
 
 /// Points t of the search scale as parameter values of `c`.
 fn values_of(c: &Candidate, t: &[f64]) -> Vec<f64> {
-    free_params(c).iter().zip(t).map(|(p, &ti)| from_unit(p, ti)).collect()
+    free_params(c).iter().zip(t).map(|(p, &ti)| p.from_unit(ti)).collect()
 }
 
 /// The optima of a candidate's fit on `items`, best first: a coarse grid over the parameters'
@@ -501,7 +542,7 @@ fn fit_from(
     opts: &Options,
 ) -> Result<(Vec<f64>, f64), CompareError> {
     let k = c.free.len();
-    let t0: Vec<f64> = free_params(c).iter().zip(x).map(|(p, &v)| to_unit(p, v)).collect();
+    let t0: Vec<f64> = free_params(c).iter().zip(x).map(|(p, &v)| p.to_unit(v)).collect();
     let reach = 2.0 / (grid_points(k, opts) - 1).max(1) as f64;
     let (t, v) = with_misfit(ev, c, fixed, items, |m| {
         search::refine_from(m, &t0, reach, sweeps, opts.refine)
@@ -586,7 +627,7 @@ fn sandwich_intervals(
         .collect();
     let (n, k) = (idx.len(), params.len());
     let (cmp, per_seed) = ev.run_seeds(&applied(c, x, fixed), idx)?;
-    let t0: Vec<f64> = params.iter().zip(x).map(|(p, &v)| to_unit(p, v)).collect();
+    let t0: Vec<f64> = params.iter().zip(x).map(|(p, &v)| p.to_unit(v)).collect();
     let u: Vec<f64> = cmp.items.iter().map(|r| r.u).collect();
     let h = 0.03;
     let mut jac = nalgebra::DMatrix::zeros(n, k);
@@ -594,7 +635,7 @@ fn sandwich_intervals(
         let (a, b) = ((t0[j] - h).max(0.0), (t0[j] + h).min(1.0));
         let at = |t: f64| -> Result<Vec<f64>, CompareError> {
             let mut xv = x.to_vec();
-            xv[j] = from_unit(params[j], t);
+            xv[j] = params[j].from_unit(t);
             Ok(ev
                 .run(&applied(c, &xv, fixed), idx)?
                 .items
@@ -613,6 +654,7 @@ fn sandwich_intervals(
         return Ok(Sandwich {
             intervals: params.iter().map(|p| [p.lo, p.hi]).collect(),
             design_effect: vec![1.0; k],
+            covariance: Vec::new(),
         });
     };
     let birge = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
@@ -622,12 +664,13 @@ fn sandwich_intervals(
         intervals: (0..k)
             .map(|j| {
                 let half = 1.96 * v[(j, j)].max(0.0).sqrt();
-                [from_unit(params[j], t0[j] - half), from_unit(params[j], t0[j] + half)]
+                [params[j].from_unit(t0[j] - half), params[j].from_unit(t0[j] + half)]
             })
             .collect(),
         design_effect: (0..k)
             .map(|j| (meat[(j, j)] / jtj[(j, j)].max(1e-300)).max(1e-6))
             .collect(),
+        covariance: (0..k).map(|i| (0..k).map(|j| v[(i, j)]).collect()).collect(),
     })
 }
 
@@ -636,6 +679,8 @@ fn sandwich_intervals(
 struct Sandwich {
     intervals: Vec<[f64; 2]>,
     design_effect: Vec<f64>,
+    /// In the search scale, k x k (empty where J'J is singular).
+    covariance: Vec<Vec<f64>>,
 }
 
 /// 95% profile-likelihood interval of a one-parameter candidate fitted at `x` with misfit
@@ -662,16 +707,16 @@ fn profile_interval(
     let od = (best / (n.saturating_sub(1)).max(1) as f64).max(1.0);
     let target = best / od + 3.84 * kappa;
     let q = |t: f64| -> Result<f64, CompareError> {
-        Ok(ev.run(&applied(c, &[from_unit(p, t)], fixed), idx)?.sum_z2(|_| true).0 / od)
+        Ok(ev.run(&applied(c, &[p.from_unit(t)], fixed), idx)?.sum_z2(|_| true).0 / od)
     };
-    let t0 = to_unit(p, x);
+    let t0 = p.to_unit(x);
     let mut ends = [0.0; 2];
     // The first step each side is the sandwich interval's half-width there (where the profile
     // ends for a linear response), then it doubles.
-    let half = |end: f64| (to_unit(p, end) - t0).abs().clamp(0.01, 1.0);
+    let half = |end: f64| (p.to_unit(end) - t0).abs().clamp(0.01, 1.0);
     let halves = {
         let (a, b) = (half(sandwich[0]), half(sandwich[1]));
-        let below_is_a = to_unit(p, sandwich[0]) <= t0;
+        let below_is_a = p.to_unit(sandwich[0]) <= t0;
         if below_is_a {
             [a, b]
         } else {
@@ -708,7 +753,7 @@ fn profile_interval(
             }
         };
     }
-    let (a, b) = (from_unit(p, ends[0]), from_unit(p, ends[1]));
+    let (a, b) = (p.from_unit(ends[0]), p.from_unit(ends[1]));
     Ok([a.min(b), a.max(b)])
 }
 
@@ -843,6 +888,7 @@ pub fn diagnose_with(
         gap_before_by_stage,
         gap_after_by_stage,
         partial,
+        discrepancy: discrepancy(&after, items, base.to_full_scale),
         before,
         after,
     })
@@ -1011,6 +1057,8 @@ impl StageFit<'_, '_> {
                 k,
                 aicc_gain: gain,
                 interval: Default::default(),
+                free: c.free.iter().map(|p| p.to_string()).collect(),
+                covariance: Vec::new(),
                 profile_interval: Default::default(),
                 alternative,
                 alternative_chi2,
@@ -1053,7 +1101,7 @@ impl StageFit<'_, '_> {
         for c in candidates(stage) {
             for name in &c.free {
                 let p = c.effect.params.iter().find(|q| q.name == *name).unwrap();
-                let t0 = to_unit(p, p.neutral);
+                let t0 = p.to_unit(p.neutral);
                 let far = if t0 < 0.5 { 1.0 } else { 0.0 };
                 ev.progress.message(&format!(
                     "{} stage: detectability of {}.{name}",
@@ -1069,7 +1117,7 @@ impl StageFit<'_, '_> {
                         .map(|q| c.effect.params.iter().find(|r| r.name == *q).unwrap().neutral)
                         .collect();
                     let j = c.free.iter().position(|q| q == name).unwrap();
-                    values[j] = from_unit(p, t);
+                    values[j] = p.from_unit(t);
                     let cmp = ev.run(&applied(&c, &values, fixed), idx)?;
                     let d = nalgebra::DVector::from_iterator(
                         idx.len(),
@@ -1085,7 +1133,7 @@ impl StageFit<'_, '_> {
                     if root >= threshold {
                         let w = (threshold - prev.1) / (root - prev.1).max(1e-12);
                         let t_cross = t0 + (prev.0 + w * (frac - prev.0)) * (far - t0);
-                        smallest = Some(from_unit(p, t_cross));
+                        smallest = Some(p.from_unit(t_cross));
                         break;
                     }
                     prev = (frac, root);
@@ -1095,7 +1143,7 @@ impl StageFit<'_, '_> {
                     candidate: c.label(),
                     parameter: name.to_string(),
                     neutral: p.neutral,
-                    toward: from_unit(p, far),
+                    toward: p.from_unit(far),
                     smallest,
                     unit: p.unit.to_string(),
                 });
@@ -1235,6 +1283,7 @@ impl StageFit<'_, '_> {
         for (p, iv) in c.free.iter().zip(&sandwich.intervals) {
             fit.interval.insert(p.to_string(), *iv);
         }
+        fit.covariance = sandwich.covariance.clone();
         if c.free.len() == 1 {
             ev.progress.message(&format!(
                 "{} stage: profile likelihood of {}",
@@ -1520,6 +1569,17 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
          Monte Carlo error and the input (Hs, wind) uncertainty.\n\n",
         d.facility_floor[0], d.facility_floor[1]
     );
+    s += "## Model discrepancy: what the named effects leave unexplained\n\n\
+          sigma_d^2 = max(0, mean(e^2 - u^2)) over each quantity's items after the fit; `dpmc run --calibration \
+          diagnosis.json --discrepancy` adds it to the predictive intervals of the same summary metric.\n\n\
+          | quantity | items | sigma_d (campaign units) | sigma_d full scale |\n|---|---|---|---|\n";
+    for r in &d.discrepancy {
+        s += &format!(
+            "| {} | {} | {:.4} {} | {:.4} {} |\n",
+            r.quantity, r.items, r.sd, r.unit, r.sd_full_scale, r.unit
+        );
+    }
+    s += "\n";
     s += "## Detectability: the smallest size these items could detect\n\n| stage | candidate | parameter | no effect | smallest detectable | searched toward |\n|---|---|---|---|---|---|\n";
     for r in &d.detectability {
         let smallest = r

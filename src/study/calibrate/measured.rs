@@ -42,6 +42,16 @@ impl Quantity {
         }
     }
 
+    /// The summary metric (`summary.json`) of the same quantity.
+    pub fn metric(self) -> &'static str {
+        match self {
+            Self::MeanFx => "mean_fx_n",
+            Self::MeanFy => "mean_fy_n",
+            Self::MeanForce => "mean_force_n",
+            Self::SdPosition => "sd_position_m",
+        }
+    }
+
     pub fn is_force(self) -> bool {
         !matches!(self, Self::SdPosition)
     }

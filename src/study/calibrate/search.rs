@@ -1,5 +1,5 @@
 //! The diagnosis's parameter searches, in the search scale t in [0, 1] of each parameter (see
-//! `diagnose::to_unit`): a coarse grid over the box ([`scan`]), then a local refinement of its
+//! `Param::to_unit`): a coarse grid over the box ([`scan`]), then a local refinement of its
 //! best basins ([`refine`]) by Brent's method (golden section with parabolic steps; R. P. Brent,
 //! *Algorithms for Minimization without Derivatives*, 1973, ch. 5; argmin's `BrentOpt`),
 //! coordinate by coordinate for several parameters. The misfit of common-seed simulations is
