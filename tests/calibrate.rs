@@ -400,6 +400,37 @@ fn twin_then_diagnose_on_the_command_line() {
         iv[0].as_f64().unwrap() <= 0.7 && 0.7 <= iv[1].as_f64().unwrap(),
         "{iv:?}"
     );
+    // The covariance `run --calibration` draws from: 1 x 1 in the search scale, its 95%
+    // half-width the sandwich interval's (unclamped here).
+    assert_eq!(e["free"][0], "value");
+    let var = e["covariance"][0][0].as_f64().unwrap();
+    let p = dpmc::scenario::effects::effect("thrust_efficiency").unwrap().params[0];
+    let (lo, hi) = (iv[0].as_f64().unwrap(), iv[1].as_f64().unwrap());
+    let t0 = p.to_unit(e["parameters"]["value"].as_f64().unwrap());
+    let half = (p.to_unit(hi) - t0).abs().max((t0 - p.to_unit(lo)).abs());
+    assert!((1.96 * var.sqrt() / half - 1.0).abs() < 1e-6, "{var} vs {half}: {e}");
+    // One model discrepancy per measured quantity, never negative.
+    let disc = d["discrepancy"].as_array().unwrap();
+    assert_eq!(disc.len(), 4, "{disc:?}");
+    assert!(disc.iter().all(|r| r["sd"].as_f64().unwrap() >= 0.0));
+    // The diagnosis carried into a run with its uncertainty.
+    let r = dir.path().join("calibrated-run");
+    dpmc(&[
+        "run",
+        c,
+        "--calibration",
+        out.join("diagnosis.json").to_str().unwrap(),
+        "--calibration-draws",
+        "2",
+        "--discrepancy",
+        "--seeds",
+        "2",
+        "--out",
+        r.to_str().unwrap(),
+    ]);
+    assert!(std::fs::read_to_string(r.join("calibration.md"))
+        .unwrap()
+        .contains("| dp | 90 |"));
     assert!(d["gap_after"].as_f64().unwrap() < d["gap_before"].as_f64().unwrap());
     assert!(d["fresh_seeds"]["gap_after"].as_f64().unwrap() < d["fresh_seeds"]["gap_before"].as_f64().unwrap());
     assert!(std::fs::read_to_string(out.join("diagnosis.md"))

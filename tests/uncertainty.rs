@@ -27,6 +27,19 @@ fn num(r: &Row, k: &str) -> f64 {
     r[k].parse().unwrap_or_else(|_| panic!("{k} = {:?}", r[k]))
 }
 
+/// The summary row of `r`'s case at the point values (draw 0).
+fn at_point<'a>(summary: &'a [Row], r: &Row) -> &'a Row {
+    summary
+        .iter()
+        .find(|s| {
+            s["param_calibration_draw"] == "0"
+                && ["method", "wave_heading_deg", "environment"]
+                    .iter()
+                    .all(|k| s[*k] == r[*k])
+        })
+        .unwrap()
+}
+
 /// A diagnosis.json naming a thrust efficiency of 0.9 with `spread` (a JSON fragment:
 /// `covariance` or `interval`), and a model discrepancy of the DP mean force.
 fn diagnosis(dir: &Path, spread: &str) -> std::path::PathBuf {
@@ -82,15 +95,7 @@ fn zero_spread_gives_the_sampling_intervals_exactly() {
     let summary = rows(&out.join("summary.csv"));
     assert_eq!(summary.len(), 48);
     for r in &summary {
-        let twin = &summary[summary
-            .iter()
-            .position(|s| {
-                s["param_calibration_draw"] == "0"
-                    && s["method"] == r["method"]
-                    && s["wave_heading_deg"] == r["wave_heading_deg"]
-                    && s["environment"] == r["environment"]
-            })
-            .unwrap()];
+        let twin = at_point(&summary, r);
         assert_eq!(r["mean_force_n"], twin["mean_force_n"]);
         assert_eq!(r["radius_max_p90_m"], twin["radius_max_p90_m"]);
     }
@@ -107,17 +112,7 @@ fn a_thrust_efficiency_spread_moves_the_dp_force_as_one_over_the_efficiency() {
     let cal = diagnosis(dir.path(), r#""interval": {"value": [0.85, 0.95]}"#);
     let out = run(dir.path(), &cal, "8", &["--discrepancy"]);
     let summary = rows(&out.join("summary.csv"));
-    let point = |r: &Row| {
-        summary
-            .iter()
-            .find(|s| {
-                s["param_calibration_draw"] == "0"
-                    && s["method"] == r["method"]
-                    && s["wave_heading_deg"] == r["wave_heading_deg"]
-                    && s["environment"] == r["environment"]
-            })
-            .unwrap()
-    };
+    let point = |r: &Row| at_point(&summary, r);
     let mut efficiencies = Vec::new();
     for r in summary
         .iter()
