@@ -169,14 +169,12 @@ fn the_static_reference_counts_a_thrust_loss_once() {
 
 /// `dpmc capability --shard I/N` splits the (configuration, heading) units; `dpmc merge` gives
 /// exactly the single study's capability.json and capability.csv, and refuses a missing shard.
-#[test]
-fn capability_shards_merge_into_the_single_study() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
+/// The hand-value study as a campaign file (60 s records, 2 seeds).
+fn current_study_file(single_failures: bool) -> String {
     let mut text = format!(
         "vessel = {:?}\nmethods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n\
          [capability]\nheading_step_deg = 90.0\nmax_offset_fs_m = 40.0\nmax_heading_deg = 10.0\nprobability = 0.9\n\
-         seeds = 2\nseeds_step = 1\nmax_seeds = 2\nstatic_seeds = 1\nsingle_failures = true\ngusts = false\n",
+         seeds = 2\nseeds_step = 1\nmax_seeds = 2\nstatic_seeds = 1\nsingle_failures = {single_failures}\ngusts = false\n",
         common::vessel_path().display().to_string(),
         common::header(1, 0.05, 60.0, 30.0)
     );
@@ -187,8 +185,91 @@ fn capability_shards_merge_into_the_single_study() {
             v * 40f64.sqrt()
         );
     }
+    text
+}
+
+/// `capability --calibration`: a thrust efficiency of 0.95 known to about +-0.06 (95%). Abeam the
+/// number under each draw is the hand value for a capacity of efficiency x 120 N, so the draws
+/// below 0.907 (108.8 N of drag at row 5) lose a number the point values keep; head-on nothing
+/// moves (the friction drag is far below capacity).
+#[test]
+fn a_calibrated_capability_moves_the_beam_number_as_the_drawn_efficiency_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
     let campaign = d.join("cap.toml");
-    std::fs::write(&campaign, text).unwrap();
+    std::fs::write(&campaign, current_study_file(false)).unwrap();
+    let cal = d.join("diagnosis.json");
+    std::fs::write(
+        &cal,
+        r#"{"effects": [{"name": "thrust_efficiency", "parameters": {"value": 0.95}, "free": ["value"], "covariance": [[0.0036]]}]}"#,
+    )
+    .unwrap();
+    let out = d.join("study");
+    common::dpmc_ok(&[
+        "capability",
+        campaign.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--calibration",
+        cal.to_str().unwrap(),
+        "--calibration-draws",
+        "6",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("calibration.json")).unwrap()).unwrap();
+    let eta: Vec<f64> = j["draws"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d[0]["parameters"]["value"].as_f64().unwrap())
+        .collect();
+    assert_eq!(eta.len(), 7);
+    assert_eq!(eta[0], 0.95);
+    // The drag of each row abeam is at least 3% from every draw's capacity, so the hand value is
+    // not a matter of simulation noise; some draws fall below row 5's drag.
+    let drag: Vec<f64> = CURRENTS
+        .iter()
+        .map(|v| 0.5 * 1000.0 * 0.3 * 0.65 * 5.053 * v * v)
+        .collect();
+    let clear = |e: f64| drag.iter().all(|f| (f / (120.0 * e) - 1.0).abs() > 0.03);
+    assert!(eta.iter().any(|&e| e * 120.0 < drag[4]), "{eta:?}");
+    for r in j["headings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["what"] == "intact")
+    {
+        let h = r["heading_deg"].as_f64().unwrap();
+        let beam = (h - 90.0).abs() < 1e-9 || (h - 270.0).abs() < 1e-9;
+        let numbers: Vec<u32> = std::iter::once(&r["point"])
+            .chain(r["draws"].as_array().unwrap())
+            .map(|n| n.as_u64().unwrap() as u32)
+            .collect();
+        for (e, n) in eta.iter().zip(&numbers) {
+            let expected = if beam {
+                hand_number(120.0 * e)
+            } else {
+                CURRENTS.len() as u32
+            };
+            if !beam || clear(*e) {
+                assert_eq!(*n, expected, "at {h} deg with efficiency {e}: {r}");
+            }
+        }
+    }
+    let md = std::fs::read_to_string(out.join("calibration.md")).unwrap();
+    assert!(md.contains("The draws move the number at 2 of 4 headings"), "{md}");
+    for j in 0..=6 {
+        assert!(out.join(format!("draw-{j:02}/capability.json")).exists());
+    }
+}
+
+#[test]
+fn capability_shards_merge_into_the_single_study() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let campaign = d.join("cap.toml");
+    std::fs::write(&campaign, current_study_file(true)).unwrap();
     let c = campaign.to_str().unwrap();
     let dpmc = |args: &[&str]| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))

@@ -416,14 +416,9 @@ impl Campaign {
         Ok(self)
     }
 
-    /// This campaign run at a calibration's point values and `draws` draws from its fitted
-    /// distribution (`scenario::calibration`), with the calibration file in the sources (so a
-    /// resumed run checks it). Refuses a campaign that already sets one of its effects.
-    pub fn with_calibration(
-        mut self,
-        path: &Path,
-        draws: usize,
-    ) -> Result<(Self, calibration::Calibration), CampaignError> {
+    /// The calibration in `path` (a diagnosis.json), checked against this campaign: refused
+    /// where the campaign (its `effects` or --effect) already sets one of its effects.
+    pub fn load_calibration(&self, path: &Path) -> Result<calibration::Calibration, CampaignError> {
         let cal = calibration::load(path)?;
         // Every effect the campaign sets (its `effects` and --effect), parsed when it loaded.
         let set: Vec<String> = effects::parse(&self.spec.effects)
@@ -443,6 +438,18 @@ impl Campaign {
                 ));
             }
         }
+        Ok(cal)
+    }
+
+    /// This campaign run at a calibration's point values and `draws` draws from its fitted
+    /// distribution (`scenario::calibration`), with the calibration file in the sources (so a
+    /// resumed run checks it).
+    pub fn with_calibration(
+        mut self,
+        path: &Path,
+        draws: usize,
+    ) -> Result<(Self, calibration::Calibration), CampaignError> {
+        let cal = self.load_calibration(path)?;
         if draws == 0 && cal.dimensions() > 0 {
             return Err(invalid(
                 path,

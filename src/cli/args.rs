@@ -201,6 +201,11 @@ pub struct CapabilityArgs {
     /// Realisations in the --dry-run pilot.
     #[arg(long, default_value_t = 4)]
     pub pilot: usize,
+    /// `--calibration DIAGNOSIS_JSON`: the study at the calibration's point values and once per
+    /// draw (--out/draw-NN), and per heading how far the draws move each number
+    /// (--out/calibration.md); --discrepancy does not apply to a capability study.
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
 }
 
 /// The arguments of `dpmc validate` and `dpmc diagnose`: a campaign against measured data.

@@ -21,11 +21,48 @@ pub fn run(a: CapabilityArgs) -> super::Done {
     let plan = plan(&c)?;
     let shard = super::shard(a.shard.as_deref())?;
     let backend = a.engine.backend()?;
+    let studies = 1 + a
+        .calibration
+        .calibration
+        .as_ref()
+        .map_or(0, |_| a.calibration.calibration_draws);
     if a.dry_run {
-        return dry_run(&plan, backend.as_ref(), a.pilot);
+        return dry_run(&plan, backend.as_ref(), a.pilot, studies);
     }
     let stop = stop_flag()?;
     let progress = CliProgress::new();
+    if let Some(path) = &a.calibration.calibration {
+        if shard.is_some() {
+            bail!("--calibration with --shard: a calibrated study runs one study per draw; run it whole (each draw resumes on its own), or shard each draw's campaign with --effect");
+        }
+        if a.calibration.discrepancy {
+            bail!("--discrepancy: a capability number has no model discrepancy from the diagnosis (it measured forces and positions). Fix: drop --discrepancy");
+        }
+        let cal = c.load_calibration(path)?;
+        let draws = a.calibration.calibration_draws.max(1);
+        let study = capability::run_calibrated(
+            &plan,
+            &cal,
+            draws,
+            backend.as_ref(),
+            &progress,
+            &a.out,
+            a.fresh,
+            Some(&stop),
+        )?;
+        for r in study.spread().iter().filter(|r| r.moved() > 0) {
+            println!(
+                "{} at {} deg: {} at the point values, {}-{} over {draws} draws",
+                r.what,
+                r.heading_deg,
+                r.point,
+                r.min(),
+                r.max()
+            );
+        }
+        eprintln!("dpmc: wrote {}", a.out.join("calibration.md").display());
+        return Ok(());
+    }
     let study = capability::run_to_disk(&plan, backend.as_ref(), &progress, shard, &a.out, a.fresh, Some(&stop))?;
     match shard {
         Some(s) => eprintln!(
@@ -38,7 +75,7 @@ pub fn run(a: CapabilityArgs) -> super::Done {
 }
 
 /// `--dry-run`: the study's size and wall time from a short pilot; nothing written.
-fn dry_run(plan: &Plan, backend: &dyn dpmc::backend::Backend, pilot: usize) -> super::Done {
+fn dry_run(plan: &Plan, backend: &dyn dpmc::backend::Backend, pilot: usize, studies: usize) -> super::Done {
     let b = capability::budget(plan, backend, pilot)?;
     let [lo, hi] = b.wall_seconds();
     println!(
@@ -63,5 +100,12 @@ fn dry_run(plan: &Plan, backend: &dyn dpmc::backend::Backend, pilot: usize) -> s
         lo / 60.0,
         hi / 60.0
     );
+    if studies > 1 {
+        println!(
+            "  with --calibration: {studies} studies (the point values and each draw): about {:.1}-{:.1} min in all",
+            lo * studies as f64 / 60.0,
+            hi * studies as f64 / 60.0
+        );
+    }
     Ok(())
 }

@@ -167,27 +167,16 @@ fn transient_markdown(c: &Capability) -> String {
 /// Per heading, the hardest transient: the lowest number, then among ties the lowest P(hold
 /// through the failure) at it, then the largest P90 excursion.
 fn worst_transient_results(c: &Capability) -> Vec<(f64, &HeadingResult)> {
-    let hardness = |r: &HeadingResult| {
-        let t = r.at_number.as_ref().or(r.at_next.as_ref());
-        let p = t.map_or(1.0, Tally::probability);
-        let mut x = t.map_or(Vec::new(), |t| t.excursion_fs_m.clone());
-        x.sort_by(f64::total_cmp);
-        let p90 = if x.is_empty() {
-            0.0
-        } else {
-            crate::stats::quantile(&x, 0.9)
-        };
-        (r.number, p, -p90)
-    };
-    let mut by: std::collections::BTreeMap<i64, &HeadingResult> = std::collections::BTreeMap::new();
-    for r in c.results.iter().filter(|r| matches!(r.config, Config::Transient(_))) {
-        let key = (r.heading_deg * 1000.0).round() as i64;
-        let e = by.entry(key).or_insert(r);
-        if hardness(r).partial_cmp(&hardness(e)) == Some(std::cmp::Ordering::Less) {
-            *e = r;
-        }
-    }
-    by.into_values().map(|r| (r.heading_deg, r)).collect()
+    // The thruster `Capability::worst_transient` names (one rule for the tables and polars).
+    c.worst_transient()
+        .into_iter()
+        .filter_map(|(h, _, cfg)| {
+            c.results
+                .iter()
+                .find(|r| r.config == cfg && (r.heading_deg - h).abs() < 1e-9)
+                .map(|r| (h, r))
+        })
+        .collect()
 }
 
 /// Polars at each heading's intact capability number: the watch circle (P50 and P90 of the

@@ -10,6 +10,7 @@
 //! fixed order, only while the Wilson interval straddles the requirement.
 
 mod budget;
+mod calibrated;
 mod disk;
 mod export;
 mod search;
@@ -29,6 +30,7 @@ use crate::scenario::Scenario;
 
 pub use crate::scenario::plan::{dnv_table, CapabilitySpec, EnvironmentRow};
 pub use budget::{budget, Budget};
+pub use calibrated::{run_calibrated, CalibratedStudy, HeadingSpread};
 pub use disk::{run_to_disk, CapabilityShards, JOURNAL, KIND};
 pub use export::{plot, plot_at_capability, to_csv, to_markdown, write};
 pub use search::{run, run_resumable, run_shard, Resume};
@@ -299,6 +301,11 @@ pub struct Capability {
 }
 
 impl Capability {
+    /// Per heading, the intact number.
+    pub fn intact(&self) -> Vec<(f64, u32, Config)> {
+        self.lowest(|r| matches!(r.config, Config::Intact).then_some(r.number))
+    }
+
     /// Per heading, the worst single failure: the lowest number over failure cases, and which.
     pub fn worst_failure(&self) -> Vec<(f64, u32, Config)> {
         self.lowest(|r| matches!(r.config, Config::Failed(_)).then_some(r.number))
@@ -322,16 +329,38 @@ impl Capability {
     /// Per heading, the lowest `number_of(result)` over the results it gives one for, and the
     /// configuration that gives it.
     fn lowest(&self, number_of: impl Fn(&HeadingResult) -> Option<u32>) -> Vec<(f64, u32, Config)> {
-        let mut by: BTreeMap<i64, (f64, u32, Config)> = BTreeMap::new();
+        let mut by: BTreeMap<i64, (f64, u32, Config, (f64, f64))> = BTreeMap::new();
         for r in &self.results {
             let Some(n) = number_of(r) else { continue };
             let key = (r.heading_deg * 1000.0).round() as i64;
-            let e = by.entry(key).or_insert((r.heading_deg, u32::MAX, r.config));
-            if n < e.1 {
-                *e = (r.heading_deg, n, r.config);
+            let e = by
+                .entry(key)
+                .or_insert((r.heading_deg, u32::MAX, r.config, (f64::INFINITY, f64::INFINITY)));
+            // The lowest number; among equal numbers the hardest case (one rule for every table).
+            let h = r.hardness();
+            if (n, h.0, h.1) < (e.1, e.3 .0, e.3 .1) {
+                *e = (r.heading_deg, n, r.config, h);
             }
         }
-        by.into_values().collect()
+        by.into_values().map(|(h, n, c, _)| (h, n, c)).collect()
+    }
+}
+
+impl HeadingResult {
+    /// How hard the case is at its number, to choose among configurations of equal number: the
+    /// probability of holding at the number (at the next where none holds), lower is harder,
+    /// then minus the P90 of the excursion after a failure (transients), lower is harder.
+    pub fn hardness(&self) -> (f64, f64) {
+        let t = self.at_number.as_ref().or(self.at_next.as_ref());
+        let p = t.map_or(1.0, Tally::probability);
+        let mut x = t.map_or(Vec::new(), |t| t.excursion_fs_m.clone());
+        x.sort_by(f64::total_cmp);
+        let p90 = if x.is_empty() {
+            0.0
+        } else {
+            crate::stats::quantile(&x, 0.9)
+        };
+        (p, -p90)
     }
 }
 
