@@ -1,5 +1,5 @@
 //! `run --calibration`: a diagnosis's fitted effects carried into a run with their uncertainty
-//! (docs/physics.md section 12), on the small twin campaign (DP and mooring S2, three headings,
+//! (docs/physics.md section 14), on the small twin campaign (DP and mooring S2, three headings,
 //! calm and beam wind, 150 s records).
 
 mod common;

@@ -201,6 +201,9 @@ pub struct CapabilityArgs {
     /// Realisations in the --dry-run pilot.
     #[arg(long, default_value_t = 4)]
     pub pilot: usize,
+    /// Skip the transient of each single failure (as `[capability] transients = false`).
+    #[arg(long)]
+    pub no_transients: bool,
     /// `--calibration DIAGNOSIS_JSON`: the study at the calibration's point values and once per
     /// draw (--out/draw-NN), and per heading how far the draws move each number
     /// (--out/calibration.md); --discrepancy does not apply to a capability study.
@@ -300,7 +303,7 @@ pub struct BenchArgs {
     pub no_baseline: bool,
 }
 
-/// A calibration's uncertainty carried into the results (docs/physics.md section 12).
+/// A calibration's uncertainty carried into the results (docs/physics.md section 14).
 #[derive(clap::Args, Debug, Clone)]
 pub struct CalibrationArgs {
     /// A diagnosis.json of `dpmc diagnose`: run at its named effects' point values and at

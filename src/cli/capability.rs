@@ -16,9 +16,20 @@ pub fn plan(c: &Campaign) -> anyhow::Result<Plan<'_>> {
     })
 }
 
+/// [`plan`] without the transients when `no_transients` (recorded in the sources, so a journal
+/// of the other kind is refused).
+fn plan_with(c: &Campaign, no_transients: bool) -> anyhow::Result<Plan<'_>> {
+    let mut p = plan(c)?;
+    if no_transients && p.spec.transients {
+        p.spec.transients = false;
+        p.sources.texts.push(("--no-transients".into(), "true".into()));
+    }
+    Ok(p)
+}
+
 pub fn run(a: CapabilityArgs) -> super::Done {
     let c = Campaign::load(&a.campaign)?;
-    let plan = plan(&c)?;
+    let plan = plan_with(&c, a.no_transients)?;
     let shard = super::shard(a.shard.as_deref())?;
     let backend = a.engine.backend()?;
     let studies = 1 + a

@@ -91,7 +91,7 @@ fn to_markdown(rows: &[CalibratedStat], discrepancy: bool) -> String {
         "# The calibration's uncertainty\n\n\
          Each statistic at the calibration's point values with its 95% sampling interval (the seas), its SD over {draws} \
          draws of the calibrated effects on the same seeds (the calibration's part, which more seeds do not shrink), and \
-         the 95% interval of both together{}. docs/physics.md section 12.\n\n\
+         the 95% interval of both together{}. docs/physics.md section 14.\n\n\
          | method | heading (deg) | environment | wind | gain set | statistic | point | sampling 95% | calibration SD | sampling + calibration 95% |{}\n\
          |---|---|---|---|---|---|---|---|---|---|{}\n",
         if discrepancy {

@@ -1,4 +1,4 @@
-//! A calibration with its uncertainty (docs/physics.md section 12): the effects a diagnosis named,
+//! A calibration with its uncertainty (docs/physics.md section 14): the effects a diagnosis named,
 //! each with the covariance of its fitted parameters, and the scenario that carries that
 //! uncertainty into a run: the point values (draw 0) and `n` Latin-hypercube draws from the
 //! fitted distribution, every draw on the same wave seeds.

@@ -1,4 +1,4 @@
-//! The calibration's uncertainty in a run's statistics (docs/physics.md section 12): for a scenario
+//! The calibration's uncertainty in a run's statistics (docs/physics.md section 14): for a scenario
 //! built by `scenario::calibration::Calibration::scenario` (the point values as draw 0, then draws
 //! 1..=n of the fitted effects on the same seeds), each statistic of each case at the point values
 //! with its sampling interval, its spread over the draws, and the interval of sampling and

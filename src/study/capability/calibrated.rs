@@ -1,5 +1,5 @@
 //! A capability study under a calibration's uncertainty (`dpmc capability --calibration`,
-//! docs/physics.md section 12): the study at the calibration's point values and once per draw of
+//! docs/physics.md section 14): the study at the calibration's point values and once per draw of
 //! its fitted effects (the same seeds, each its own resumable study in `draw-NN/`), and per
 //! heading how far the draws move the intact, worst-failure and transient numbers
 //! (`calibration.md`, `calibration.csv`).
@@ -144,7 +144,7 @@ fn to_markdown(study: &CalibratedStudy, rows: &[HeadingSpread], title: &str) -> 
     let mut s = format!(
         "# {title}: the calibration's uncertainty\n\n\
          The study at the calibration's point values (draw 0) and under {n} Latin-hypercube draws of the calibrated \
-         effects from their fitted distribution, on the same seeds (docs/physics.md section 12). Per heading: the number \
+         effects from their fitted distribution, on the same seeds (docs/physics.md section 14). Per heading: the number \
          at the point values, the lowest and highest over the draws, and how many draws move it.\n\n\
          | draw | effects | realisations |\n|---|---|---|\n"
     );
