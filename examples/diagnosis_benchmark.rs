@@ -1,12 +1,13 @@
 //! The diagnosis recovery benchmark (`docs/diagnosis-benchmark.md`): twins with effects hidden
 //! at random (`study::calibrate::benchmark`), diagnosed and scored.
 //!
-//!   cargo run --release --example diagnosis_benchmark -- [TWINS] [OUT] [FIRST] [CAMPAIGN]
+//!   cargo run --release --example diagnosis_benchmark -- [TWINS] [OUT] [FIRST] [CAMPAIGN] [FOCUS...]
 //!
 //! TWINS (default 100) twins from index FIRST (default 0) on CAMPAIGN (default
 //! `tests/data/twin-small.toml`, the paper's items on DP and mooring S2, short records, on the
 //! FPSO vessel file; `tests/data/twin-own-hull.toml` is the same on the drillship's own hull),
-//! 4 diagnosis seeds. Every finished twin is
+//! 4 diagnosis seeds. FOCUS (effect names or candidate labels, e.g. `current heading_offset`):
+//! every twin hides one of those alone. Every finished twin is
 //! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) and a rerun skips the
 //! indices already there, so an interrupted benchmark resumes; `benchmark.md` and
 //! `benchmark.csv` are rewritten from all finished twins.
@@ -30,6 +31,7 @@ fn main() -> anyhow::Result<()> {
     let campaign = args
         .get(3)
         .map_or(repo.join("tests/data/twin-small.toml"), std::path::PathBuf::from);
+    let focus: Vec<String> = args.iter().skip(4).cloned().collect();
     let c = Campaign::load(&campaign)?;
     let data = repo.join("data/drillship-1to40");
     let unc = Uncertainties::load(&data.join("uncertainty.csv"))?;
@@ -69,6 +71,7 @@ fn main() -> anyhow::Result<()> {
             &opts,
             SEED,
             index,
+            &focus,
             &dpmc::progress::Silent,
         )?;
         writeln!(file, "{}", serde_json::to_string(&t)?)?;
@@ -92,6 +95,7 @@ fn main() -> anyhow::Result<()> {
         "cargo run --release --example diagnosis_benchmark -- {twins} {} {first}{}",
         out.display(),
         args.get(3).map_or(String::new(), |c| format!(" {c}"))
+            + &focus.iter().map(|f| format!(" {f}")).collect::<String>()
     );
     std::fs::write(out.join("benchmark.md"), to_markdown(&all, &command))?;
     std::fs::write(out.join("benchmark.csv"), to_csv(&all)?)?;

@@ -706,6 +706,7 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
                 &opts,
                 2026,
                 i,
+                &[],
                 &dpmc::progress::Silent,
             )
             .unwrap()
@@ -724,6 +725,22 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
             );
         }
     }
+    // A focused benchmark hides one of the named candidates alone, keyed to the index.
+    let focus = ["current".to_string()];
+    let f = run_twin(
+        &c.scenario,
+        &items,
+        &unc,
+        &backend,
+        &opts,
+        2026,
+        0,
+        &focus,
+        &dpmc::progress::Silent,
+    )
+    .unwrap();
+    assert_eq!(f.kind, Kind::Single);
+    assert!(f.hidden[0].candidate.starts_with("current"), "{:?}", f.hidden);
     let s = Summary::of(&scores);
     assert!(
         4 * s.covered >= 3 * s.intervals,

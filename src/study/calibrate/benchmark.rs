@@ -171,7 +171,9 @@ fn names(d: &Diagnosis, label: &str) -> bool {
             .any(|(a, b, _)| (a == label && named.contains(&b.as_str())) || (b == label && named.contains(&a.as_str())))
 }
 
-/// Run twin `index` of the benchmark.
+/// Run twin `index` of the benchmark. With a non-empty `focus` (effect names or candidate
+/// labels) every twin hides one candidate drawn from those alone (a focused benchmark of effects
+/// too rare in the full draw to state their recovery); the draws stay keyed to `index`.
 #[allow(clippy::too_many_arguments)]
 pub fn run_twin(
     base: &Scenario,
@@ -181,11 +183,14 @@ pub fn run_twin(
     opts: &Options,
     seed: u64,
     index: u32,
+    focus: &[String],
     progress: &dyn Progress,
 ) -> Result<TwinScore, CompareError> {
     let mut u = uniforms(seed, index);
     let r = u();
-    let kind = if r < 0.2 {
+    let kind = if !focus.is_empty() {
+        Kind::Single
+    } else if r < 0.2 {
         Kind::Null
     } else if r < 0.7 {
         Kind::Single
@@ -201,7 +206,12 @@ pub fn run_twin(
             .iter()
             .filter(|s| stage.is_none_or(|x| x == **s))
             .flat_map(|s| candidates(*s))
+            .filter(|c| focus.is_empty() || focus.iter().any(|f| *f == c.label() || f == c.effect.name))
             .collect();
+        assert!(
+            !pool.is_empty(),
+            "the benchmark's focus {focus:?} names no library candidate"
+        );
         let i = ((u() * pool.len() as f64) as usize).min(pool.len() - 1);
         pool.into_iter().nth(i).unwrap()
     };
