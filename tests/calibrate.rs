@@ -696,22 +696,21 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
         ..Default::default()
     };
     let backend = CpuBackend::new(2).unwrap();
-    let scores: Vec<_> = (0..6)
-        .map(|i| {
-            run_twin(
-                &c.scenario,
-                &items,
-                &unc,
-                &backend,
-                &opts,
-                2026,
-                i,
-                &[],
-                &dpmc::progress::Silent,
-            )
-            .unwrap()
-        })
-        .collect();
+    let twin = |i: u32, focus: &[String]| {
+        run_twin(
+            &c.scenario,
+            &items,
+            &unc,
+            &backend,
+            &opts,
+            2026,
+            i,
+            focus,
+            &dpmc::progress::Silent,
+        )
+        .unwrap()
+    };
+    let scores: Vec<_> = (0..6).map(|i| twin(i, &[])).collect();
     for t in &scores {
         eprintln!("{:?} {:?} -> {:?} covered {:?}", t.kind, t.hidden, t.named, t.covered);
         if t.kind == Kind::Null {
@@ -727,18 +726,7 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
     }
     // A focused benchmark hides one of the named candidates alone, keyed to the index.
     let focus = ["current".to_string()];
-    let f = run_twin(
-        &c.scenario,
-        &items,
-        &unc,
-        &backend,
-        &opts,
-        2026,
-        0,
-        &focus,
-        &dpmc::progress::Silent,
-    )
-    .unwrap();
+    let f = twin(0, &focus);
     assert_eq!(f.kind, Kind::Single);
     assert!(f.hidden[0].candidate.starts_with("current"), "{:?}", f.hidden);
     let s = Summary::of(&scores);
