@@ -205,18 +205,21 @@ fn a_calibrated_capability_moves_the_beam_number_as_the_drawn_efficiency_says() 
     )
     .unwrap();
     let out = d.join("study");
-    common::dpmc_ok(&[
-        "capability",
-        campaign.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--calibration",
-        cal.to_str().unwrap(),
-        "--calibration-draws",
-        "6",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let study = || {
+        common::dpmc_ok(&[
+            "capability",
+            campaign.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--calibration-draws",
+            "6",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    study();
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("calibration.json")).unwrap()).unwrap();
     let eta: Vec<f64> = j["draws"]
         .as_array()
@@ -262,6 +265,11 @@ fn a_calibrated_capability_moves_the_beam_number_as_the_drawn_efficiency_says() 
     for j in 0..=6 {
         assert!(out.join(format!("draw-{j:02}/capability.json")).exists());
     }
+    // The same command again reads every finished draw instead of running it, to the same tables.
+    let again = study();
+    let log = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(log.matches("finished earlier").count(), 7, "{log}");
+    assert_eq!(std::fs::read_to_string(out.join("calibration.md")).unwrap(), md);
 }
 
 #[test]

@@ -193,6 +193,7 @@ fn bad_calibrations_name_the_file_and_key() {
     };
     check("not json", &[], &["bad.json", "not JSON"]);
     check("{}", &[], &["bad.json", "`effects`", "Fix:"]);
+    check(r#"{"effects": []}"#, &[], &["named no effect", "without --calibration"]);
     check(
         r#"{"effects": [{"name": "no_such_effect", "parameters": {"value": 1}}]}"#,
         &[],

@@ -420,6 +420,14 @@ impl Campaign {
     /// where the campaign (its `effects` or --effect) already sets one of its effects.
     pub fn load_calibration(&self, path: &Path) -> Result<calibration::Calibration, CampaignError> {
         let cal = calibration::load(path)?;
+        if cal.effects.is_empty() {
+            return Err(invalid(
+                path,
+                "effects",
+                "is empty: the diagnosis named no effect, so there is nothing to calibrate",
+                "run the campaign without --calibration",
+            ));
+        }
         // Every effect the campaign sets (its `effects` and --effect), parsed when it loaded.
         let set: Vec<String> = effects::parse(&self.spec.effects)
             .map(|v| v.into_iter().map(|a| a.name).collect())

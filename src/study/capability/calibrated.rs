@@ -22,6 +22,9 @@ pub struct HeadingSpread {
     pub heading_deg: f64,
     pub point: u32,
     pub draws: Vec<u32>,
+    /// P(hold) at each study's own number (the point values first, then the draws); NaN where
+    /// no number holds.
+    pub p_hold: Vec<f64>,
 }
 
 impl HeadingSpread {
@@ -56,16 +59,45 @@ impl CalibratedStudy {
         for (what, rows) in kinds {
             let per: Vec<Vec<(f64, u32, super::Config)>> = self.studies.iter().map(rows).collect();
             for (k, &(h, n, _)) in per[0].iter().enumerate() {
+                let p_hold = per
+                    .iter()
+                    .zip(&self.studies)
+                    .filter_map(|(d, c)| d.get(k).map(|&(h, _, cfg)| held(c, cfg, h)))
+                    .collect();
                 out.push(HeadingSpread {
                     what: what.into(),
                     heading_deg: h,
                     point: n,
                     draws: per[1..].iter().filter_map(|d| d.get(k).map(|r| r.1)).collect(),
+                    p_hold,
                 });
             }
         }
         out
     }
+}
+
+/// P(hold) of configuration `cfg` at heading `h` at its number (NaN where none holds).
+fn held(c: &Capability, cfg: super::Config, h: f64) -> f64 {
+    c.results
+        .iter()
+        .find(|r| r.config == cfg && (r.heading_deg - h).abs() < 1e-9)
+        .and_then(|r| r.at_number.as_ref())
+        .map_or(f64::NAN, super::Tally::probability)
+}
+
+/// A draw whose folder holds its finished study from the same inputs (the manifest's
+/// fingerprint): read, not run again, so a calibrated study stopped in a later draw resumes
+/// there.
+fn finished(dir: &Path, p: &Plan) -> Option<Capability> {
+    let m = crate::run::Manifest::read(dir).ok()??;
+    let same = m.kind.as_deref() == Some(super::KIND)
+        && m.shard.is_none()
+        && m.campaign_hash == crate::run::run_fingerprint(&p.sources, p.spec.seeds, None);
+    if !same {
+        return None;
+    }
+    serde_json::from_slice(&std::fs::read(dir.join("capability.json")).ok()?).ok()
 }
 
 /// Run the study at the point values and `draws` draws of `cal` into `out/draw-NN` (00 the point
@@ -108,6 +140,11 @@ pub fn run_calibrated(
         ));
         let dir = out.join(format!("draw-{j:02}"));
         crate::io::create_output_subdir(&dir)?;
+        if let Some(done) = (!fresh).then(|| finished(&dir, &p)).flatten() {
+            progress.message(&format!("draw {j}: finished earlier, read from {}", dir.display()));
+            studies.push(done);
+            continue;
+        }
         studies.push(run_to_disk(&p, backend, progress, None, &dir, fresh, stop)?);
     }
     let study = CalibratedStudy { effects: sets, studies };
@@ -124,7 +161,7 @@ pub fn run_calibrated(
 
 fn to_csv(rows: &[HeadingSpread]) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["what", "heading_deg", "point", "min", "max", "moved", "draws"])?;
+    w.write_record(["what", "heading_deg", "point", "min", "max", "moved", "draws", "p_hold"])?;
     for r in rows {
         w.write_record([
             r.what.clone(),
@@ -134,6 +171,7 @@ fn to_csv(rows: &[HeadingSpread]) -> Result<Vec<u8>, crate::report::ReportError>
             r.max().to_string(),
             r.moved().to_string(),
             r.draws.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" "),
+            r.p_hold.iter().map(|p| p.to_string()).collect::<Vec<_>>().join(" "),
         ])?;
     }
     Ok(w.into_inner()?)
@@ -167,18 +205,28 @@ fn to_markdown(study: &CalibratedStudy, rows: &[HeadingSpread], title: &str) -> 
         let moved = sel.iter().filter(|r| r.moved() > 0).count();
         s += &format!(
             "\n## {what}\n\nThe draws move the number at {moved} of {} headings.\n\n\
-             | heading (deg) | point | lowest | highest | draws that move it | numbers over the draws |\n|---|---|---|---|---|---|\n",
+             | heading (deg) | point | lowest | highest | draws that move it | numbers over the draws | P(hold) at the number: point, over the draws |\n|---|---|---|---|---|---|---|\n",
             sel.len()
         );
         for r in sel {
+            let p = |v: f64| if v.is_nan() { "-".to_string() } else { format!("{v:.2}") };
+            let rest: Vec<f64> = r.p_hold.iter().skip(1).copied().filter(|v| !v.is_nan()).collect();
+            let range = match (
+                rest.iter().copied().reduce(f64::min),
+                rest.iter().copied().reduce(f64::max),
+            ) {
+                (Some(a), Some(b)) => format!("{} to {}", p(a), p(b)),
+                _ => "-".to_string(),
+            };
             s += &format!(
-                "| {} | {} | {} | {} | {} of {n} | {} |\n",
+                "| {} | {} | {} | {} | {} of {n} | {} | {}, {range} |\n",
                 r.heading_deg,
                 r.point,
                 r.min(),
                 r.max(),
                 r.moved(),
-                r.draws.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" ")
+                r.draws.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" "),
+                p(r.p_hold.first().copied().unwrap_or(f64::NAN))
             );
         }
     }
