@@ -56,6 +56,12 @@ fn diagnosis(dir: &Path, spread: &str) -> std::path::PathBuf {
 
 fn run(dir: &Path, cal: &Path, draws: &str, extra: &[&str]) -> std::path::PathBuf {
     let out = dir.join(format!("run-{draws}-{}", extra.len()));
+    run_into(&out, cal, draws, extra);
+    out
+}
+
+/// `dpmc run` of the small twin campaign, 3 seeds, with `cal` and `draws` into `out`.
+fn run_into(out: &Path, cal: &Path, draws: &str, extra: &[&str]) {
     let campaign = common::repo().join("tests/data/twin-small.toml");
     let mut args = vec![
         "run",
@@ -73,7 +79,6 @@ fn run(dir: &Path, cal: &Path, draws: &str, extra: &[&str]) -> std::path::PathBu
     ];
     args.extend(extra);
     common::dpmc_ok(&args);
-    out
 }
 
 /// With zero spread every draw is the point value, so the draws reproduce the point run on
@@ -219,4 +224,42 @@ fn bad_calibrations_name_the_file_and_key() {
         &["--discrepancy"],
         &["has no `discrepancy`", "Fix:"],
     );
+}
+
+/// A calibrated run's shards merge, with the same --calibration, into the whole run's files byte
+/// for byte (the draws, the summary and the calibration tables); without it the merge is refused
+/// and says to give the flags the shards ran with.
+#[test]
+fn a_calibrated_run_merges_from_its_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let cal = diagnosis(dir.path(), r#""free": ["value"], "covariance": [[0.0006]]"#);
+    let whole = run(dir.path(), &cal, "2", &["--discrepancy"]);
+    let sharded = dir.path().join("sharded");
+    for i in ["1/2", "2/2"] {
+        run_into(&sharded, &cal, "2", &["--discrepancy", "--shard", i]);
+    }
+    let merged = dir.path().join("merged");
+    let without = common::dpmc()
+        .args(["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&without.stderr);
+    assert!(!without.status.success(), "merge without --calibration must be refused");
+    assert!(err.contains("--calibration"), "the refusal names the flag: {err}");
+    common::dpmc_ok(&[
+        "merge",
+        sharded.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+        "--calibration-draws",
+        "2",
+        "--discrepancy",
+    ]);
+    for f in ["realisations.csv", "summary.csv", "calibration.csv", "calibration.md"] {
+        let a = std::fs::read(whole.join(f)).unwrap();
+        let b = std::fs::read(merged.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(a == b, "{f} of the merged shards differs from the whole run's");
+    }
 }

@@ -175,6 +175,9 @@ pub struct MergeArgs {
     /// The --effect flags the shards ran with.
     #[arg(long = "effect")]
     pub effects: Vec<String>,
+    /// The --calibration flags the shards ran with (a calibrated run's shards hold its draws).
+    #[command(flatten)]
+    pub calibration: CalibrationArgs,
 }
 
 /// The arguments of `dpmc capability`.

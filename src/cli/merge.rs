@@ -24,14 +24,19 @@ pub fn run(a: MergeArgs) -> super::Done {
         None => recorded_campaign(&a.shards)?,
     };
     let c = super::load(&path, &a.effects)?;
-    let m = if kind_of(&a.shards)?.as_deref() == Some(capability::KIND) {
+    let is_study = kind_of(&a.shards)?.as_deref() == Some(capability::KIND);
+    if is_study && a.calibration.calibration.is_some() {
+        bail!("--calibration: a calibrated capability study is not sharded (each draw is its own study in draw-NN/, resumable). Fix: drop --calibration, or merge each draw's shards on its own");
+    }
+    let (c, discrepancy) = super::calibrated(c, &a.calibration)?;
+    let m = if is_study {
         let plan = super::capability::plan(&c)?;
         merge(&a.shards, &[&CapabilityShards { plan: &plan }], &a.out)?
     } else {
         let runs = RunShards {
             scenario: &c.scenario,
             sources: c.sources(),
-            exporters: dpmc::study::run_exporters(),
+            exporters: dpmc::study::run_exporters_with(discrepancy),
         };
         merge(&a.shards, &[&runs], &a.out)?
     };
