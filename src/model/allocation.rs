@@ -68,6 +68,7 @@ pub struct Allocation {
     pub direction: Vec<(f64, f64)>,
     force: Vec<(f64, f64)>,
     free: Vec<bool>,
+    angle: Vec<f64>,
 }
 
 impl Allocator {
@@ -112,15 +113,17 @@ impl Allocator {
         self.keepouts.iter().any(|k| k.thruster == i)
     }
 
-    /// Project thruster i's force onto the nearest edge of the zone it is in.
-    fn project(&self, i: usize, f: (f64, f64)) -> (f64, f64) {
-        if !self.has_zones(i) {
-            return f;
+    /// The zone thruster `i`'s azimuth `az` falls in, if any.
+    fn zone_at(&self, i: usize, az: f64) -> Option<&KeepOut> {
+        if self.has_zones(i) {
+            self.zone_of(i, az)
+        } else {
+            None
         }
-        let az = f.1.atan2(f.0);
-        let Some(k) = self.zone_of(i, az) else {
-            return f;
-        };
+    }
+
+    /// Project thruster i's force `f` (azimuth `az`) onto the nearest edge of its zone `k`.
+    fn project(&self, i: usize, k: &KeepOut, f: (f64, f64), az: f64) -> (f64, f64) {
         let side = if wrap(az - k.centre) >= 0.0 { 1.0 } else { -1.0 };
         let edge = k.centre + side * k.half_width;
         let (s, c) = edge.sin_cos();
@@ -157,19 +160,28 @@ impl Allocator {
         if let Some(e) = excluded.filter(|&e| e < n) {
             free[e] = false;
         }
+        // The azimuth of each free thruster's force as the last solve left it (NaN: not known),
+        // so each force's atan2 is taken once.
+        let mut angle = std::mem::take(&mut out.angle);
+        angle.clear();
+        angle.resize(n, f64::NAN);
         let mut residual = tau;
         for _pass in 0..3 {
             self.solve(residual, &free, &mut f);
             let mut changed = false;
             for i in 0..n {
-                if free[i]
-                    && (f[i].0 != 0.0 || f[i].1 != 0.0)
-                    && self.has_zones(i)
-                    && self.zone_of(i, f[i].1.atan2(f[i].0)).is_some()
-                {
-                    f[i] = self.project(i, f[i]);
-                    free[i] = false;
-                    changed = true;
+                angle[i] = f64::NAN;
+                if !free[i] || (f[i].0 == 0.0 && f[i].1 == 0.0) || !self.has_zones(i) {
+                    continue;
+                }
+                let az = f[i].1.atan2(f[i].0);
+                match self.zone_of(i, az) {
+                    Some(k) => {
+                        f[i] = self.project(i, k, f[i], az);
+                        free[i] = false;
+                        changed = true;
+                    }
+                    None => angle[i] = az,
                 }
             }
             if !changed {
@@ -187,12 +199,23 @@ impl Allocator {
         out.azimuth.resize(n, 0.0);
         out.direction.resize(n, (1.0, 0.0));
         for i in 0..n {
-            let fi = self.project(i, f[i]);
+            let az = if angle[i].is_nan() {
+                f[i].1.atan2(f[i].0)
+            } else {
+                angle[i]
+            };
+            let (fi, az) = match self.zone_at(i, az) {
+                Some(k) => {
+                    let p = self.project(i, k, f[i], az);
+                    (p, p.1.atan2(p.0))
+                }
+                None => (f[i], az),
+            };
             let norm = (fi.0 * fi.0 + fi.1 * fi.1).sqrt();
             let t = norm.min(self.max_thrust[i]);
             out.thrust[i] = t;
             if t > 1e-9 * self.max_thrust[i] {
-                out.azimuth[i] = fi.1.atan2(fi.0);
+                out.azimuth[i] = az;
                 out.direction[i] = (fi.0 / norm, fi.1 / norm);
             } else {
                 out.azimuth[i] = previous_azimuth[i];
@@ -200,6 +223,7 @@ impl Allocator {
                 out.direction[i] = (c, s);
             }
         }
+        out.angle = angle;
         out.force = f;
         out.free = free;
     }

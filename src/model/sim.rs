@@ -142,6 +142,15 @@ enum Signals {
     },
 }
 
+/// A record's signal table goes back to the thread's workspace for the next realisation.
+impl Drop for Signals {
+    fn drop(&mut self) {
+        if let Signals::Record { steps, .. } = self {
+            super::synthesis::recycle(std::mem::take(steps));
+        }
+    }
+}
+
 impl Signals {
     fn next(&mut self) -> [f64; SIGNALS] {
         match self {

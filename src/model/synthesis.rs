@@ -7,6 +7,7 @@
 //! real signals packed two to a transform by Hermitian symmetry (Re sum A e^{iwt} is the
 //! transform of A/2 at k and conj(A)/2 at N - k): WF surge + i WF sway, WF yaw + i gust speed.
 
+use std::cell::RefCell;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use rustfft::num_complex::Complex64;
@@ -45,6 +46,31 @@ fn plan(n: usize) -> Arc<dyn Fft<f64>> {
         .plan_fft_inverse(n)
 }
 
+/// One thread's buffers, reused from realisation to realisation (a fresh 6 MB of spectra and
+/// 2 MB of signals each time cost page faults and the kernel's zeroing, ~8% of a DP run): the
+/// six spectra, the FFT's scratch, and signal tables handed back by [`recycle`].
+#[derive(Default)]
+struct Workspace {
+    spectra: [Vec<Complex64>; 6],
+    scratch: Vec<Complex64>,
+    tables: Vec<Vec<[f64; SIGNALS]>>,
+}
+
+thread_local! {
+    static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
+}
+
+/// Give a signal table of [`synthesise`] back to this thread for the next realisation.
+pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
+    table.clear();
+    WORKSPACE.with(|w| {
+        let mut w = w.borrow_mut();
+        if w.tables.len() < 2 {
+            w.tables.push(table);
+        }
+    });
+}
+
 fn c(v: [f64; 2]) -> Complex64 {
     Complex64::new(v[0], v[1])
 }
@@ -61,9 +87,31 @@ pub fn synthesise(
         steps <= n_fft,
         "a record of {steps} steps needs an FFT of at least that length"
     );
+    WORKSPACE.with(|w| {
+        let w = &mut *w.borrow_mut();
+        let mut table = w.tables.pop().unwrap_or_default();
+        fill(&mut w.spectra, &mut w.scratch, n_fft, waves, gust);
+        table.extend(signals(&w.spectra, steps));
+        table
+    })
+}
+
+/// The six inverse transforms of the coefficients into `spectra` (each `n_fft` long; a
+/// transform whose coefficients are all absent is left zero).
+fn fill(
+    spectra: &mut [Vec<Complex64>; 6],
+    scratch: &mut Vec<Complex64>,
+    n_fft: usize,
+    waves: Option<&Harmonics<7>>,
+    gust: Option<&Harmonics<1>>,
+) {
     let zero = Complex64::new(0.0, 0.0);
     let i = Complex64::new(0.0, 1.0);
-    let mut s: [Vec<Complex64>; 6] = std::array::from_fn(|_| vec![zero; n_fft]);
+    for buf in spectra.iter_mut() {
+        buf.clear();
+        buf.resize(n_fft, zero);
+    }
+    let s = spectra;
     if let Some(h) = waves {
         assert_eq!(h.n_fft, n_fft);
         for (&k, cf) in h.bins.iter().zip(&h.coefs) {
@@ -86,7 +134,8 @@ pub fn synthesise(
         }
     }
     let fft = plan(n_fft);
-    let mut scratch = vec![zero; fft.get_inplace_scratch_len()];
+    scratch.clear();
+    scratch.resize(fft.get_inplace_scratch_len(), zero);
     let active = [
         waves.is_some(),
         waves.is_some(),
@@ -97,23 +146,26 @@ pub fn synthesise(
     ];
     for (buf, on) in s.iter_mut().zip(active) {
         if on {
-            fft.process_with_scratch(buf, &mut scratch);
+            fft.process_with_scratch(buf, scratch);
         }
     }
-    (0..steps)
-        .map(|n| {
-            let s0 = s[0][n];
-            let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
-            [
-                newman(s[1][n]),
-                newman(s[2][n]),
-                newman(s[3][n]),
-                s[4][n].re,
-                s[4][n].im,
-                s[5][n].re,
-                s0.re,
-                s[5][n].im,
-            ]
-        })
-        .collect()
+}
+
+/// Each step's signals from the transforms `s`: the Newman drift products, the WF motions, the
+/// elevation and the gust.
+fn signals(s: &[Vec<Complex64>; 6], steps: usize) -> impl Iterator<Item = [f64; SIGNALS]> + '_ {
+    (0..steps).map(move |n| {
+        let s0 = s[0][n];
+        let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
+        [
+            newman(s[1][n]),
+            newman(s[2][n]),
+            newman(s[3][n]),
+            s[4][n].re,
+            s[4][n].im,
+            s[5][n].re,
+            s0.re,
+            s[5][n].im,
+        ]
+    })
 }
