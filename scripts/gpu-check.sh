@@ -70,6 +70,13 @@ for R in $SIZES; do
   "$BIN" bench --backend gpu --adapter "$NAME" --realisations "$R" --repeats "$REPEATS" $BASE 2>&1 | tee -a "$LOG" \
     | grep "^bench\|^baseline" >> "$REPORT"
 done
+# Both FFTs of the signals pass at the middle size, same run (the lines above use the adapter's
+# default: four-step on a GPU, Stockham on a software adapter).
+MID=$(echo $SIZES | cut -d' ' -f2)
+for FFT in four-step stockham; do
+  "$BIN" bench --backend gpu --adapter "$NAME" --realisations "$MID" --repeats "$REPEATS" --no-baseline --gpu-fft "$FFT" 2>&1 \
+    | tee -a "$LOG" | grep "^bench" >> "$REPORT"
+done
 echo '```' >> "$REPORT"
 
 say "== the drillship campaign, $SEEDS seeds on $NAME"

@@ -1,8 +1,10 @@
 // The wave and gust signals of whole records on the GPU: the WGSL mirror of
 // src/model/synthesis.rs (see it and docs/physics.md section 2). Per realisation, six complex
 // spectra of n_fft bins are filled from the components (scatter_waves, then scatter_gust), turned
-// into time series by an inverse radix-2 Stockham FFT (one dispatch per stage, ping-pong between
-// two buffers, twiddles from a table computed in f64 on the host), and combined into the eight
+// into time series by an inverse four-step FFT (Bailey 1990: n_fft = n1 n2, n1 and n2 at most
+// TILE; two dispatches, each transform of length n1 or n2 done in workgroup memory; a radix-2
+// Stockham FFT, one dispatch per stage, for grids above TILE^2; ping-pong between two buffers,
+// twiddles from a table computed in f64 on the host), and combined into the eight
 // signals of every step that the time-loop kernel (sim.wgsl) reads:
 //   series[2 (r T + n)]     = drift X, Y, N, elevation
 //   series[2 (r T + n) + 1] = WF motion x, y, psi, gust speed
@@ -17,7 +19,7 @@ struct FftParams {
     total_steps: u32,
     n_wave: u32,        // wave components per realisation (padded to the batch's largest)
     n_gust: u32,        // gust components per realisation (padded)
-    pad: u32,
+    log2n1: u32,        // four-step: n1 = 2^log2n1, n2 = n_fft / n1
 }
 
 @group(0) @binding(0) var<uniform> p: FftParams;
@@ -126,6 +128,114 @@ fn stockham(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
     let o = base + ((j - k) << 1u) + k;
     dst[o] = a + b;
     dst[o + ns] = a - b;
+}
+
+// The longest transform done in workgroup memory (8 KB of vec2<f32>). A workgroup transforms
+// TILE / m adjacent columns (or rows) of length m at once, so that its loads and stores touch
+// adjacent addresses (coalesced) whatever the stride of one column.
+const TILE: u32 = 1024u;
+const FFT_WG: u32 = 256u;
+var<workgroup> tile: array<vec2<f32>, 1024>;
+
+// e^{2 pi i t / n_fft} for t < n_fft (the table holds the first half; the second is its negative).
+fn twiddle_at(t: u32) -> vec2<f32> {
+    let h = p.n_fft / 2u;
+    if (t < h) {
+        return twiddle[t];
+    }
+    return -twiddle[t - h];
+}
+
+// j with its low `bits` bits reversed (j < 2^bits).
+fn reversed(j: u32, bits: u32) -> u32 {
+    return select(reverseBits(j) >> (32u - bits), 0u, bits == 0u);
+}
+
+// The unnormalised inverse transforms of the `count` sequences of length m = 2^log2m held one
+// after another in `tile`, each stored in bit-reversed order, in place and in natural order
+// (radix-2 decimation in time). Every invocation of the workgroup calls it (m, count uniform).
+fn tile_transform(log2m: u32, count: u32, lid: u32) {
+    let m = 1u << log2m;
+    let butterflies = count * (m / 2u);
+    var half = 1u;
+    loop {
+        if (half >= m) {
+            break;
+        }
+        workgroupBarrier();
+        let stride = p.n_fft / (2u * half);
+        for (var b = lid; b < butterflies; b = b + FFT_WG) {
+            let seq = b >> (log2m - 1u);
+            let bb = b & (m / 2u - 1u);
+            let k = bb & (half - 1u);
+            let i0 = seq * m + ((bb - k) << 1u) + k;
+            let t = cmul(twiddle[k * stride], tile[i0 + half]);
+            let u = tile[i0];
+            tile[i0] = u + t;
+            tile[i0 + half] = u - t;
+        }
+        half = half << 1u;
+    }
+    workgroupBarrier();
+}
+
+// Four-step pass 1 (src -> dst): per spectrum and column j2 < n2 the length-n1 transform of
+// x[j2 + n2 j1] over j1, times e^{2 pi i j2 k1 / n_fft}, stored at [k1 n2 + j2]; a workgroup
+// takes `cols` adjacent columns.
+@compute @workgroup_size(256)
+fn fft_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let g = wid.y * nwg.x + wid.x;
+    let n = p.n_fft;
+    let n1 = 1u << p.log2n1;
+    let n2 = n >> p.log2n1;
+    let cols = min(TILE / n1, n2);
+    let groups_per_spectrum = n2 / cols;
+    if (g >= p.n_realisations * 6u * groups_per_spectrum) {
+        return;
+    }
+    let base = (g / groups_per_spectrum) * n;
+    let first = (g % groups_per_spectrum) * cols;
+    for (var e = lid.x; e < cols * n1; e = e + FFT_WG) {
+        let c = e % cols;
+        let j = e / cols;
+        tile[c * n1 + reversed(j, p.log2n1)] = src[base + first + c + n2 * j];
+    }
+    tile_transform(p.log2n1, cols, lid.x);
+    for (var e = lid.x; e < cols * n1; e = e + FFT_WG) {
+        let c = e % cols;
+        let k = e / cols;
+        dst[base + k * n2 + first + c] = cmul(twiddle_at((first + c) * k), tile[c * n1 + k]);
+    }
+}
+
+// Four-step pass 2 (src -> dst): per spectrum and row k1 < n1 the length-n2 transform of
+// [k1 n2 + j2] over j2, stored in natural order at [k1 + n1 k2]; a workgroup takes `rows`
+// adjacent rows.
+@compute @workgroup_size(256)
+fn fft_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let g = wid.y * nwg.x + wid.x;
+    let n = p.n_fft;
+    let n1 = 1u << p.log2n1;
+    let log2n2 = p.log2n - p.log2n1;
+    let n2 = 1u << log2n2;
+    let rows = min(TILE / n2, n1);
+    let groups_per_spectrum = n1 / rows;
+    if (g >= p.n_realisations * 6u * groups_per_spectrum) {
+        return;
+    }
+    let base = (g / groups_per_spectrum) * n;
+    let first = (g % groups_per_spectrum) * rows;
+    for (var e = lid.x; e < rows * n2; e = e + FFT_WG) {
+        let r = e / n2;
+        let j = e % n2;
+        tile[r * n2 + reversed(j, log2n2)] = src[base + (first + r) * n2 + j];
+    }
+    tile_transform(log2n2, rows, lid.x);
+    for (var e = lid.x; e < rows * n2; e = e + FFT_WG) {
+        let r = e % rows;
+        let k = e / rows;
+        dst[base + first + r + n1 * k] = tile[r * n2 + k];
+    }
 }
 
 // The eight signals of every step from the transformed spectra (in src).

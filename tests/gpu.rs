@@ -53,7 +53,7 @@ fn fft_parameter_layout_matches_wgsl() {
             "total_steps",
             "n_wave",
             "n_gust",
-            "pad"
+            "log2n1"
         ]
     );
     use gpu::signals::FftParams as F;
@@ -65,7 +65,7 @@ fn fft_parameter_layout_matches_wgsl() {
         std::mem::offset_of!(F, total_steps),
         std::mem::offset_of!(F, n_wave),
         std::mem::offset_of!(F, n_gust),
-        std::mem::offset_of!(F, pad),
+        std::mem::offset_of!(F, log2n1),
     ];
     assert_eq!(members.iter().map(|mm| mm.offset as usize).collect::<Vec<_>>(), offsets);
 }
@@ -379,6 +379,36 @@ fn gpu_matches_cpu_for_every_feature() {
     }
 }
 
+/// Both FFT paths of fft.wgsl: the four-step transform in workgroup memory (the default: two
+/// passes for the every-feature record's 4,096 bins, 64 x 64) and the radix-2 Stockham stages
+/// (one pass per stage, kept for grids above TILE^2 bins and forced here by a tile of 1) agree
+/// with the CPU on every column, and with each other more closely than with the f64 reference.
+#[test]
+fn gpu_fft_paths_agree_with_the_cpu_and_each_other() {
+    let Some(mut ctx) = context() else { return };
+    assert_eq!(gpu::signals::four_step_split(4096, gpu::signals::TILE), Some(6));
+    assert_eq!(gpu::signals::four_step_split(65_536, gpu::signals::TILE), Some(8));
+    assert_eq!(gpu::signals::four_step_split(1 << 21, gpu::signals::TILE), None);
+    assert_eq!(gpu::signals::four_step_split(4096, 1), None);
+    let c = common::campaign(&every_feature(120.0, 80)).scenario;
+    let batch = c.realisations(2).unwrap();
+    let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
+    let mut by_path = Vec::new();
+    for tile in [gpu::signals::TILE, 1] {
+        ctx.fft_tile = tile;
+        let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
+        for (a, b) in cpu.iter().zip(&gpu) {
+            compare(a, b, c.max_thrusters(), 30.0, 0.5);
+        }
+        by_path.push(gpu);
+    }
+    for (a, b) in by_path[0].iter().zip(&by_path[1]) {
+        close("mean_force_y", a.mean_force[1], b.mean_force[1], 1e-4, 1e-4);
+        close("sd_position", a.sd_position, b.sd_position, 1e-4, 1e-6);
+        close("hs_record", a.hs_record, b.hs_record, 1e-4, 1e-7);
+    }
+}
+
 /// DP tuned from targets (`[tuning.tuned]`) with integral action held at its anti-windup bound:
 /// a 0.6 m/s beam current (about 180 N of drag) against 120 N of thrust, so the integral starts
 /// clamped and stays there while the vessel is pushed off.
@@ -634,7 +664,7 @@ fn gpu_runs_commit_in_bounded_batches() {
 
 /// `scripts/gpu-check.sh --reduced` (the hardware check at a size lavapipe runs): bench at three
 /// sizes with the timing split into the signals pass and the time loop, the CPU reference in the
-/// same run, and the drillship campaign on the GPU, in a report.
+/// same run, both FFTs at the middle size, and the drillship campaign on the GPU, in a report.
 #[test]
 fn the_gpu_check_script_runs_reduced() {
     let Some(_ctx) = context() else { return };
@@ -650,10 +680,18 @@ fn the_gpu_check_script_runs_reduced() {
     assert!(out.status.success(), "{log}\n{}", String::from_utf8_lossy(&out.stderr));
     let report = std::fs::read_to_string(dir.path().join("gpu-check.md")).unwrap();
     let benches: Vec<&str> = report.lines().filter(|l| l.starts_with("bench backend=gpu")).collect();
-    assert_eq!(benches.len(), 3, "{report}");
+    assert_eq!(
+        benches.len(),
+        5,
+        "three sizes, then both FFTs at the middle one: {report}"
+    );
     assert!(benches
         .iter()
         .all(|l| l.contains("signals_seconds_median=") && l.contains("loop_seconds_median=")));
+    assert!(
+        benches[3].contains("fft=four-step") && benches[4].contains("fft=stockham"),
+        "{report}"
+    );
     assert!(report.contains("baseline (CPU reference, same run)"), "{report}");
     assert!(
         report.contains("realisations in") && report.contains("1 seeds"),

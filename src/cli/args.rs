@@ -304,6 +304,18 @@ pub struct BenchArgs {
     /// Skip the trigonometric baseline.
     #[arg(long)]
     pub no_baseline: bool,
+    /// The GPU's FFT: `four-step` (two passes in workgroup memory), `stockham` (one pass per
+    /// radix-2 stage), or `auto` (four-step on a hardware GPU, Stockham on a software adapter).
+    #[arg(long, value_enum, default_value_t = GpuFft::Auto)]
+    pub gpu_fft: GpuFft,
+}
+
+/// The FFT of the GPU's signals pass (`dpmc bench --gpu-fft`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GpuFft {
+    Auto,
+    FourStep,
+    Stockham,
 }
 
 /// A calibration's uncertainty carried into the results (docs/physics.md section 14).

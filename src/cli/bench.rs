@@ -1,6 +1,6 @@
 //! `dpmc bench`: throughput of the reference configuration, with its baseline in the same run.
 
-use super::args::{BackendChoice, BenchArgs};
+use super::args::{BackendChoice, BenchArgs, GpuFft};
 use super::progress::CliProgress;
 use dpmc::backend::gpu::AdapterChoice;
 use dpmc::campaign::Campaign;
@@ -20,6 +20,11 @@ pub fn run(a: BenchArgs) -> super::Done {
         realisations: a.realisations,
         repeats: a.repeats,
         baseline: !a.no_baseline,
+        fft_tile: match a.gpu_fft {
+            GpuFft::Auto => None,
+            GpuFft::FourStep => Some(dpmc::backend::gpu::signals::TILE),
+            GpuFft::Stockham => Some(1),
+        },
     };
     for line in bench::run(&reference, &opts, &CliProgress::new())? {
         println!("{line}");

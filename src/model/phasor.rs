@@ -80,6 +80,7 @@ impl<const K: usize> PhasorBank<K> {
     /// Components are processed in groups of `LANES` with one partial sum per lane, added in a
     /// fixed order at the end: the compiler can vectorise this without reassociating floating
     /// point, so the result is the same on every machine and thread count.
+    #[inline]
     pub fn sums_and_advance(&mut self) -> [[f64; 2]; K] {
         let n = self.w_re.len();
         let groups = n / LANES;

@@ -749,6 +749,8 @@ struct DpLoop<'a> {
     obs: [AxisState; 3],
     integral: [f64; 3],
     delay_ring: Vec<[f64; 3]>,
+    /// Where this step's measurement goes in `delay_ring` (the step modulo its length).
+    ring_at: usize,
     alloc: Allocation,
     thr: ThrusterState,
     inflow_on: bool,
@@ -796,14 +798,18 @@ fn mooring(stiffness: &[f64; 3], eta: [f64; 3], rest: [f64; 3], r_psi: &Rot) -> 
 impl DpLoop<'_> {
     /// The sensed measurement: `meas` with the heading sensor's offset, `control_delay` ago (a
     /// ring buffer filled with the first measurement).
-    fn delayed(&mut self, meas: [f64; 3], step: u64, dt: f64) -> [f64; 3] {
+    fn delayed(&mut self, meas: [f64; 3], dt: f64) -> [f64; 3] {
         let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
         if self.delay_ring.is_empty() {
             self.delay_ring = vec![now; delay_steps(self.dp.control_delay, dt) + 1];
         }
-        let cap = self.delay_ring.len();
-        self.delay_ring[step as usize % cap] = now;
-        self.delay_ring[(step as usize + 1) % cap]
+        self.delay_ring[self.ring_at] = now;
+        self.ring_at = if self.ring_at + 1 == self.delay_ring.len() {
+            0
+        } else {
+            self.ring_at + 1
+        };
+        self.delay_ring[self.ring_at]
     }
 
     /// The control law: the LF state of the measurement point (the Kalman update on the sensed
@@ -1021,18 +1027,18 @@ impl Record {
 }
 
 /// The loads on the hull besides the holding system's `hold` (body axes; N, N, N m): wave
-/// drift, wind, current drag and linear damping, Coriolis, and wave-drift damping `wdd`.
+/// drift, the step's wind load `wind`, current drag and linear damping, Coriolis, and
+/// wave-drift damping `wdd`.
 fn loads(
     env: &Environment,
     vessel: &Vessel,
     drift: [f64; 3],
-    wind_speed: f64,
+    wind: [f64; 3],
     r_psi: &Rot,
     nu: [f64; 3],
     wdd: &[[f64; 2]; 3],
     hold: [f64; 3],
 ) -> [f64; 3] {
-    let wind = env.wind_load(wind_speed, r_psi, nu);
     let nu_r = env.relative_velocity(r_psi, nu);
     let hull = env.hull_load(nu_r, nu);
     let cor = coriolis(vessel, nu, nu_r);
@@ -1081,6 +1087,7 @@ pub fn simulate(
             obs: st.observer,
             integral: st.integral,
             delay_ring: Vec::new(),
+            ring_at: 0,
             alloc: Allocation::default(),
             thr: st.thrusters.clone(),
             inflow_on: dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })),
@@ -1100,18 +1107,16 @@ pub fn simulate(
         let wind_speed = env.wind_speed(w.gust);
         let r_psi = Rot::of(eta[2]);
         let meas = sense(eta, &r_psi, rmp, w.motion);
+        // One wind load a step: the DP's feedforward sees the load the hull gets.
+        let wind = env.wind_load(wind_speed, &r_psi, nu);
         let (hold, station_force, delivered) = match (&cond.holding, dp.as_mut()) {
             (Holding::Mooring { stiffness }, _) => {
                 let f = mooring(stiffness, eta, st.rest, &r_psi);
                 (f, f, [0.0; 3])
             }
             (Holding::Dp(d), Some(l)) => {
-                let sensed = l.delayed(meas, step, dt);
-                let ff = if d.wind_feedforward {
-                    env.wind_load(wind_speed, &r_psi, nu)
-                } else {
-                    [0.0; 3]
-                };
+                let sensed = l.delayed(meas, dt);
+                let ff = if d.wind_feedforward { wind } else { [0.0; 3] };
                 let tau = l.control(sensed, &lf_truth(eta, nu, &r_psi, rmp), ff, dt);
                 l.allocate(tau, vessel, step, &mut rec);
                 if l.inflow_on {
@@ -1125,7 +1130,7 @@ pub fn simulate(
             _ => unreachable!("DP holding always has filters"),
         };
         prev_motion = w.motion;
-        let f = loads(&env, vessel, w.drift, wind_speed, &r_psi, nu, &st.drift_damping, hold);
+        let f = loads(&env, vessel, w.drift, wind, &r_psi, nu, &st.drift_damping, hold);
         integrate(&mut eta, &mut nu, f, &m_inv, &r_psi, dt);
         if diverged(eta, nu) {
             return Outcome::diverged(t + dt);

@@ -177,6 +177,9 @@ pub struct Options {
     /// Time the baseline in the same run (the previous engine on the CPU; the CPU reference
     /// beside a GPU).
     pub baseline: bool,
+    /// The GPU's FFT: the longest transform in workgroup memory (`GpuContext::fft_tile`; 1 for
+    /// the Stockham stages); `None`: the adapter's default.
+    pub fft_tile: Option<usize>,
 }
 
 /// Run the benchmark of `reference` (the scenario of [`reference_campaign`]): the lines to
@@ -203,7 +206,17 @@ pub fn run(
         lines.push(line("cpu", cpu.threads(), comps, &t));
         return Ok(lines);
     };
-    let ctx = crate::backend::gpu::GpuContext::new(pick)?;
+    let mut ctx = crate::backend::gpu::GpuContext::new(pick)?;
+    if let Some(tile) = opts.fft_tile {
+        ctx.fft_tile = tile;
+    }
+    let fft = match crate::backend::gpu::signals::four_step_split(
+        crate::model::waves::fft_len(reference.settings.total_steps()),
+        ctx.fft_tile,
+    ) {
+        Some(_) => "four-step",
+        None => "stockham",
+    };
     let r = opts.realisations.unwrap_or(10_000);
     progress.message(&format!("bench on {}", ctx.describe()));
     if opts.baseline {
@@ -216,7 +229,7 @@ pub fn run(
     }
     let (t, how, signals) = time_gpu(reference, &ctx, r, opts.repeats)?;
     lines.push(format!(
-        "{} timing={how} signals_seconds_median={signals:.3} loop_seconds_median={:.3}",
+        "{} timing={how} fft={fft} signals_seconds_median={signals:.3} loop_seconds_median={:.3}",
         line("gpu", 0, comps, &t),
         t.median() - signals
     ));

@@ -79,6 +79,11 @@ pub struct GpuContext {
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
     pub timestamps: bool,
+    /// The longest transform done in workgroup memory: [`signals::TILE`] on a hardware GPU (the
+    /// four-step FFT, two passes), 1 on a software adapter (the radix-2 Stockham stages, which
+    /// lavapipe runs faster: measured in BENCHMARKS.md); `dpmc bench --gpu-fft` and the tests
+    /// set it.
+    pub fft_tile: usize,
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
@@ -133,10 +138,16 @@ impl GpuContext {
         .map_err(|e| gpu_error!("cannot open a device on {}: {e}", info.name))?;
         let pipeline = compile(&device, "sim.wgsl", &sim_source())?;
         let fft = signals::FftPipelines::new(&device)?;
+        let fft_tile = if info.device_type == wgpu::DeviceType::Cpu {
+            1
+        } else {
+            signals::TILE
+        };
         Ok(Self {
             info,
             limits,
             timestamps,
+            fft_tile,
             device,
             queue,
             pipeline,
@@ -231,6 +242,7 @@ impl GpuContext {
                 &packed.signals,
                 &buffers.series,
                 timer.as_ref().map(|t| &t.set),
+                self.fft_tile,
             );
             self.queue.submit([enc.finish()]);
             self.wait()?;

@@ -1,6 +1,7 @@
 //! The wave and gust signals of a batch on the GPU (`shaders/fft.wgsl`): the components of each
 //! realisation are packed here, scattered into six spectra per realisation, inverse-transformed by
-//! a radix-2 Stockham FFT and combined into the per-step series the time-loop kernel reads. The
+//! a four-step FFT in workgroup memory (two dispatches; radix-2 Stockham stages, one dispatch
+//! each, above [`TILE`]^2 bins) and combined into the per-step series the time-loop kernel reads. The
 //! CPU path computes the same with `model::synthesis` (docs/physics.md section 2).
 
 use crate::backend::BackendError;
@@ -27,7 +28,26 @@ pub struct FftParams {
     pub total_steps: u32,
     pub n_wave: u32,
     pub n_gust: u32,
-    pub pad: u32,
+    /// Four-step split: n1 = 2^log2n1 (0 for the Stockham stages).
+    pub log2n1: u32,
+}
+
+/// The longest transform fft.wgsl does in workgroup memory (its `TILE`).
+pub const TILE: usize = 1024;
+
+/// The four-step split of an `n`-bin grid: log2 n1 with n1 >= n2 = n / n1 and both at most
+/// `tile` (at most [`TILE`]); `None` above tile^2 bins (the Stockham stages then).
+pub fn four_step_split(n: usize, tile: usize) -> Option<u32> {
+    let log2n = n.trailing_zeros();
+    let log2n1 = log2n.div_ceil(2);
+    (1usize << log2n1 <= tile.min(TILE)).then_some(log2n1)
+}
+
+/// Workgroups per spectrum of the two four-step passes (as fft.wgsl counts them): each
+/// takes TILE / n1 adjacent columns, then TILE / n2 adjacent rows.
+fn four_step_groups(n: usize, log2n1: u32) -> (usize, usize) {
+    let (n1, n2) = (1usize << log2n1, n >> log2n1);
+    (n2 / (TILE / n1).min(n2), n1 / (TILE / n2).min(n1))
 }
 
 /// fft.wgsl's bindings by slot (a naga test checks the shader binds these names here).
@@ -51,12 +71,14 @@ pub fn bytes_per_realisation(n_fft: usize, steps: usize, n_wave: usize) -> usize
     (SPECTRA * n_fft * 8).max(steps * 32).max(n_wave * 48)
 }
 
-/// The four FFT pipelines and their shared explicit bind-group layout.
+/// The FFT pipelines and their shared explicit bind-group layout.
 pub struct FftPipelines {
     layout: wgpu::BindGroupLayout,
     scatter_waves: wgpu::ComputePipeline,
     scatter_gust: wgpu::ComputePipeline,
     stockham: wgpu::ComputePipeline,
+    fft_columns: wgpu::ComputePipeline,
+    fft_rows: wgpu::ComputePipeline,
     combine: wgpu::ComputePipeline,
 }
 
@@ -95,6 +117,8 @@ impl FftPipelines {
             scatter_waves: make("scatter_waves")?,
             scatter_gust: make("scatter_gust")?,
             stockham: make("stockham")?,
+            fft_columns: make("fft_columns")?,
+            fft_rows: make("fft_rows")?,
             combine: make("combine")?,
             layout,
         })
@@ -220,7 +244,7 @@ fn groups(invocations: usize) -> (u32, u32) {
 /// Compute the signals of every step of every realisation of the batch into `series`
 /// (`2 * realisations * steps` vec4), encoding the work on `enc`.
 /// `timestamp` (the batch timer) is written at the beginning (query 0) and end (query 2) of
-/// the pass.
+/// the pass. `tile`: the longest transform done in workgroup memory ([`four_step_split`]).
 pub fn encode(
     device: &wgpu::Device,
     fft: &FftPipelines,
@@ -228,9 +252,11 @@ pub fn encode(
     inputs: &SignalInputs,
     series: &wgpu::Buffer,
     timestamp: Option<&wgpu::QuerySet>,
+    tile: usize,
 ) {
     let n = inputs.n_fft;
     let log2n = n.trailing_zeros();
+    let split = four_step_split(n, tile);
     let storage = |label: &str, bytes: &[u8], extra: wgpu::BufferUsages| {
         device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
@@ -270,7 +296,7 @@ pub fn encode(
         total_steps: inputs.steps as u32,
         n_wave: inputs.n_wave.max(1) as u32,
         n_gust: inputs.n_gust.max(1) as u32,
-        pad: 0,
+        log2n1: split.unwrap_or(0),
     };
     // One bind group per stage: its parameters, and src/dst swapped stage by stage.
     let bind = |stage: u32, src: &wgpu::Buffer, dst: &wgpu::Buffer| {
@@ -338,13 +364,25 @@ pub fn encode(
         inputs.realisations * inputs.n_gust.max(1),
     );
     let mut result_in_a = true;
-    for stage in 0..log2n {
+    let spectra = inputs.realisations * SPECTRA;
+    // Each pass: a pipeline and its invocations (64 per workgroup, as `groups` counts them).
+    let passes: Vec<(&wgpu::ComputePipeline, usize)> = match split {
+        Some(log2n1) => {
+            let (columns, rows) = four_step_groups(n, log2n1);
+            vec![
+                (&fft.fft_columns, spectra * columns * 64),
+                (&fft.fft_rows, spectra * rows * 64),
+            ]
+        }
+        None => (0..log2n).map(|_| (&fft.stockham, spectra * n / 2)).collect(),
+    };
+    for (stage, (pipeline, invocations)) in passes.into_iter().enumerate() {
         let group = if result_in_a {
-            bind(stage, &a, &b)
+            bind(stage as u32, &a, &b)
         } else {
-            bind(stage, &b, &a)
+            bind(stage as u32, &b, &a)
         };
-        run(&mut pass, &fft.stockham, &group, inputs.realisations * SPECTRA * n / 2);
+        run(&mut pass, pipeline, &group, invocations);
         result_in_a = !result_in_a;
     }
     let last = if result_in_a { bind(0, &a, &b) } else { bind(0, &b, &a) };
