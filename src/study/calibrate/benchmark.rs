@@ -59,7 +59,7 @@ pub struct TwinScore {
     /// Per hidden candidate: its first parameter's distance from no effect over the diagnosis's
     /// detectability distance (search scale); None where not detectable in range.
     pub size_over_detectable: Vec<Option<f64>>,
-    /// Out-of-library twins: a clean `named` verdict (no partial, family or confounded flag).
+    /// Out-of-library twins: a clean `named` verdict (no partial, family, confounded or rival flag).
     pub confident: bool,
 }
 
@@ -271,8 +271,20 @@ pub fn run_twin(
         named: d.effects.iter().map(|f| f.candidate.clone()).collect(),
         covered,
         size_over_detectable,
-        confident: d.verdict == "named" && d.partial.is_empty() && d.families.is_empty() && d.confounded.is_empty(),
+        confident: confident(&d),
     })
+}
+
+/// Whether a diagnosis names its effects without a flag on them: verdict `named`, no partial
+/// explanation, and no family, confounded pair or rival that involves a named effect (a flag
+/// between two candidates it did not name says nothing about the names).
+fn confident(d: &Diagnosis) -> bool {
+    let named = |l: &str| d.effects.iter().any(|f| f.candidate == l);
+    d.verdict == "named"
+        && d.partial.is_empty()
+        && !d.families.iter().any(|f| f.members.iter().any(|m| named(m)))
+        && !d.confounded.iter().any(|(a, b, _)| named(a) || named(b))
+        && d.rivals.is_empty()
 }
 
 /// The benchmark's summary numbers.
@@ -283,6 +295,10 @@ pub struct Summary {
     pub false_positives: usize,
     pub outside_twins: usize,
     pub confident_wrong: usize,
+    /// Twins hiding library effects that name something, and of those the ones named
+    /// confidently (no flag) with none of their hidden effects right.
+    pub library_named: usize,
+    pub library_confident_wrong: usize,
     pub hidden: usize,
     pub detected: usize,
     pub right: usize,
@@ -312,6 +328,10 @@ impl Summary {
                     s.hidden += t.hidden.len();
                     s.detected += t.hidden.len() * usize::from(!t.named.is_empty());
                     s.right += t.right.iter().filter(|r| **r).count();
+                    if !t.named.is_empty() {
+                        s.library_named += 1;
+                        s.library_confident_wrong += usize::from(t.confident && !t.right.iter().any(|r| *r));
+                    }
                 }
             }
             for (sw, pr) in &t.covered {
@@ -336,6 +356,7 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         "# Diagnosis recovery benchmark\n\n```\n{command}\n```\n\n| measure | value |\n|---|---|\n\
          | twins | {} |\n| false positives on null twins | {} of {} ({:.0}%) |\n\
          | confident single wrong names on out-of-library twins | {} of {} |\n\
+         | confident wrong names (no flag, no hidden effect right) on library twins that name something | {} of {} |\n\
          | hidden effects named (itself, or its family or confounded partner) | {} of {} ({:.0}%) |\n\
          | hidden effects in twins where anything was named | {} of {} |\n\
          | 95% sandwich intervals covering the truth (named hidden parameters) | {} of {} ({:.0}%) |\n\
@@ -346,6 +367,8 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         pct(s.false_positives, s.null_twins),
         s.confident_wrong,
         s.outside_twins,
+        s.library_confident_wrong,
+        s.library_named,
         s.right,
         s.hidden,
         pct(s.right, s.hidden),

@@ -134,6 +134,9 @@ pub struct Diagnosis {
     pub confounded: Vec<(String, String, f64)>,
     /// Candidates that fit about equally with correlated signatures: named together.
     pub families: Vec<Family>,
+    /// Candidates that fit as well as a named one but change the items differently (neither its
+    /// family nor confounded with it): the items cannot choose between them.
+    pub rivals: Vec<Rival>,
     /// Per candidate parameter, the smallest size the stage's items could detect.
     pub detectability: Vec<Detectability>,
     /// The uncertainty file's facility floor: forces (N) and positions (m), model scale.
@@ -218,6 +221,76 @@ pub struct Family {
     pub separation_u: f64,
 }
 
+/// A candidate that fits the stage's items about as well as a named one (QAICc within
+/// [`RIVAL_AICC`], each fitted alone from the stage's start) without being its family or
+/// confounded with it: a different explanation the items support as much.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Rival {
+    pub stage: Stage,
+    pub named: String,
+    pub rival: String,
+    /// QAICc gain of the rival less that of the named candidate (negative: the rival fits better).
+    pub gain_difference: f64,
+}
+
+/// The rivals of the named candidates `chosen` of `stage` among its ranked `fits`: per other
+/// effect (its best variant), a positive QAICc gain within [`RIVAL_AICC`] of the named one's,
+/// unless a family or a confounded pair already holds both.
+pub fn rivals(
+    stage: Stage,
+    fits: &[Fit],
+    chosen: &[Fit],
+    families: &[Family],
+    confounded: &[(String, String, f64)],
+) -> Vec<Rival> {
+    let together = |a: &str, b: &str| {
+        families
+            .iter()
+            .any(|f| f.members.iter().any(|m| m == a) && f.members.iter().any(|m| m == b))
+            || confounded
+                .iter()
+                .any(|(x, y, _)| (x == a && y == b) || (x == b && y == a))
+    };
+    let mut out: Vec<Rival> = Vec::new();
+    for named in chosen.iter().filter(|f| f.stage == stage) {
+        let Some(alone) = fits.iter().find(|f| f.candidate == named.candidate) else {
+            continue;
+        };
+        for f in fits {
+            let d = f.aicc_gain - alone.aicc_gain;
+            if f.stage != stage
+                || f.aicc_gain <= 0.0
+                || d < -RIVAL_AICC
+                || chosen.iter().any(|c| c.applied.name == f.applied.name)
+                || together(&named.candidate, &f.candidate)
+            {
+                continue;
+            }
+            // One rival per effect: its best-fitting variant.
+            let same_effect = out.iter_mut().find(|r| {
+                r.named == named.candidate
+                    && fits
+                        .iter()
+                        .any(|g| g.candidate == r.rival && g.applied.name == f.applied.name)
+            });
+            match same_effect {
+                Some(r) if r.gain_difference >= d => {}
+                Some(r) => {
+                    r.rival = f.candidate.clone();
+                    r.gain_difference = d;
+                }
+                None => out.push(Rival {
+                    stage,
+                    named: named.candidate.clone(),
+                    rival: f.candidate.clone(),
+                    gain_difference: d,
+                }),
+            }
+        }
+    }
+    out
+}
+
 /// The smallest size of one candidate parameter the stage's items could detect: the distance
 /// from the no-effect value at which the change it makes, d_i = (S_i - S_i,0) / u_i, moves the
 /// least-squares score along itself by d'd / sqrt(d'Cd) = 1.96 + 0.84 standard deviations (a 5%
@@ -248,6 +321,10 @@ pub const FAMILY_AICC: f64 = 4.0;
 pub const SCREEN_MARGIN: f64 = 2.0;
 /// Signature correlation above which two candidates change the items alike.
 pub const FAMILY_COS: f64 = 0.9;
+/// QAICc difference within which another candidate fits as well as a named one (Burnham &
+/// Anderson 2002, Model Selection and Multimodel Inference, section 2.6: a difference up to 2
+/// is substantial support for both).
+pub const RIVAL_AICC: f64 = 2.0;
 
 /// Items a stage is judged on.
 fn stage_keep(stage: Stage) -> impl Fn(&Item) -> bool {
@@ -805,6 +882,7 @@ pub fn diagnose_with(
     let mut gap_before_by_stage = std::collections::BTreeMap::new();
     let mut gap_after_by_stage = std::collections::BTreeMap::new();
     let mut families = Vec::new();
+    let mut rivals_found = Vec::new();
     let mut detectability = Vec::new();
     let mut significant_left = false;
     for stage in Stage::ALL {
@@ -842,7 +920,9 @@ pub fn diagnose_with(
             &mut current,
             &mut partial,
         )?;
-        families.extend(st.families(&ranked, &stage_fixed, &chosen, &start)?);
+        let stage_families = st.families(&ranked, &stage_fixed, &chosen, &start)?;
+        rivals_found.extend(rivals(stage, &ranked.fits, &chosen, &stage_families, &confounded));
+        families.extend(stage_families);
         let end = ev.run(&fixed, &idx)?;
         let (s_end, _) = end.sum_z2(|_| true);
         gap_after_by_stage.insert(stage_name(stage).to_string(), s_end / n as f64);
@@ -881,6 +961,7 @@ pub fn diagnose_with(
         ranking,
         confounded,
         families,
+        rivals: rivals_found,
         detectability,
         facility_floor: [unc.facility_force_n, unc.facility_position_m],
         gap_before: before.chi2,
@@ -1550,6 +1631,15 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
     for (a, b, c) in &d.confounded {
         s += &format!("- confounded: `{a}` and `{b}` change the items almost alike (cos {c:.3}); the data cannot tell them apart\n");
     }
+    for r in &d.rivals {
+        s += &format!(
+            "- fits alike: `{}` fits the {} stage's items as well as the named `{}` (QAICc gain {:+.2} against it, within {RIVAL_AICC}) but changes them differently; these items cannot choose between the two\n",
+            r.rival,
+            stage_name(r.stage),
+            r.named,
+            r.gain_difference
+        );
+    }
     s += &format!(
         "\nGap mean(z^2), all items: {:.2} before, {:.2} after. By stage (before -> after): {}\n\n",
         d.gap_before,
@@ -1623,4 +1713,80 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A ranked fit of `candidate` (effect `effect`) with QAICc gain `gain`.
+    fn fit(candidate: &str, effect: &str, gain: f64) -> Fit {
+        Fit {
+            candidate: candidate.to_string(),
+            stage: Stage::Environment,
+            applied: Applied {
+                name: effect.to_string(),
+                parameters: Default::default(),
+            },
+            chi2_before: 0.0,
+            chi2_after: 0.0,
+            items: 18,
+            k: 1,
+            aicc_gain: gain,
+            interval: Default::default(),
+            free: Vec::new(),
+            covariance: Vec::new(),
+            profile_interval: Default::default(),
+            alternative: Default::default(),
+            alternative_chi2: 0.0,
+            loho_improved: 0,
+            loho_tried: 0,
+            supported: false,
+            refined: true,
+        }
+    }
+
+    /// The focused benchmark's twin 2 (a current from 29 deg named `wave_direction_offset`):
+    /// its ranking gives the drift scale (+0.02) and the current (-1.93) as rivals, each effect
+    /// once by its best variant; a candidate more than 2 below, one without gain, a family
+    /// member and a confounded partner are not rivals.
+    #[test]
+    fn rivals_are_other_effects_within_two_of_a_name() {
+        let fits = vec![
+            fit("drift_scale(value)", "drift_scale", 6.34),
+            fit("wave_direction_offset", "wave_direction_offset", 6.32),
+            fit("current", "current", 4.39),
+            fit("drift_scale(surge,sway)", "drift_scale", 4.37),
+            fit("wind_scale", "wind_scale", 3.74),
+            fit("lf_damping", "lf_damping", -1.0),
+        ];
+        let chosen = vec![fits[1].clone()];
+        let r = rivals(Stage::Environment, &fits, &chosen, &[], &[]);
+        let got: Vec<(&str, f64)> = r.iter().map(|r| (r.rival.as_str(), r.gain_difference)).collect();
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert_eq!(got[0].0, "drift_scale(value)");
+        assert!((got[0].1 - 0.02).abs() < 1e-9);
+        assert_eq!(got[1].0, "current");
+        assert!((got[1].1 + 1.93).abs() < 1e-9);
+        // Held together already: not rivals.
+        let confounded = vec![("wave_direction_offset".to_string(), "current".to_string(), 0.97)];
+        let family = Family {
+            stage: Stage::Environment,
+            members: vec!["wave_direction_offset".into(), "drift_scale(value)".into()],
+            size_percent: 0.0,
+            size_interval_percent: [0.0; 2],
+            separating_item: String::new(),
+            separation_u: 0.0,
+        };
+        let r = rivals(Stage::Environment, &fits, &chosen, &[family], &confounded);
+        assert_eq!(
+            r.iter().map(|r| r.rival.as_str()).collect::<Vec<_>>(),
+            ["drift_scale(surge,sway)"],
+            "the other drift-scale variant is still a rival when its sibling is family"
+        );
+        // Nothing named, nothing rivals; a clear winner has no rival.
+        assert!(rivals(Stage::Environment, &fits, &[], &[], &[]).is_empty());
+        let clear = vec![fit("wind_scale", "wind_scale", 12.0), fit("current", "current", 4.0)];
+        assert!(rivals(Stage::Environment, &clear, &clear[..1], &[], &[]).is_empty());
+    }
 }
