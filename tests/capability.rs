@@ -332,6 +332,59 @@ fn capability_shards_merge_into_the_single_study() {
         .contains("kind = \"capability\""));
 }
 
+/// Shards of a study run with `--no-transients` merge with the same flag into the single
+/// `--no-transients` study; without it the merge is refused and names the flag.
+#[test]
+fn no_transient_capability_shards_merge_with_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let campaign = d.join("cap.toml");
+    std::fs::write(&campaign, current_study_file(true)).unwrap();
+    let c = campaign.to_str().unwrap();
+    let single = d.join("single");
+    let shards = d.join("shards");
+    let study = |out: &std::path::Path, shard: Option<&str>| {
+        let mut args = vec![
+            "capability",
+            c,
+            "--backend",
+            "cpu",
+            "--no-transients",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(s) = shard {
+            args.extend(["--shard", s]);
+        }
+        common::dpmc_ok(&args);
+    };
+    study(&single, None);
+    study(&shards, Some("1/2"));
+    study(&shards, Some("2/2"));
+    let merged = d.join("merged");
+    let without = common::dpmc()
+        .args(["merge", shards.to_str().unwrap(), "--out", merged.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&without.stderr);
+    assert!(!without.status.success() && err.contains("--no-transients"), "{err}");
+    common::dpmc_ok(&[
+        "merge",
+        shards.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+        "--no-transients",
+    ]);
+    for f in ["capability.json", "capability.csv", "capability.md"] {
+        let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
+        assert_eq!(read(&merged), read(&single), "{f}");
+    }
+    // Intact + 6 failures, 4 headings, no transients: 28 units.
+    let whole: dpmc::study::capability::Capability =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("capability.json")).unwrap()).unwrap();
+    assert_eq!(whole.results.len(), 28);
+}
+
 /// A capability study stopped between rounds keeps its finished units in a journal and resumes
 /// to the uninterrupted result; a journal of another study is refused.
 #[test]

@@ -178,6 +178,9 @@ pub struct MergeArgs {
     /// The --calibration flags the shards ran with (a calibrated run's shards hold its draws).
     #[command(flatten)]
     pub calibration: CalibrationArgs,
+    /// The capability shards ran with --no-transients.
+    #[arg(long)]
+    pub no_transients: bool,
 }
 
 /// The arguments of `dpmc capability`.

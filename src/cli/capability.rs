@@ -18,7 +18,7 @@ pub fn plan(c: &Campaign) -> anyhow::Result<Plan<'_>> {
 
 /// [`plan`] without the transients when `no_transients` (recorded in the sources, so a journal
 /// of the other kind is refused).
-fn plan_with(c: &Campaign, no_transients: bool) -> anyhow::Result<Plan<'_>> {
+pub(super) fn plan_with(c: &Campaign, no_transients: bool) -> anyhow::Result<Plan<'_>> {
     let mut p = plan(c)?;
     if no_transients && p.spec.transients {
         p.spec.transients = false;

@@ -28,9 +28,12 @@ pub fn run(a: MergeArgs) -> super::Done {
     if is_study && a.calibration.calibration.is_some() {
         bail!("--calibration: a calibrated capability study is not sharded (each draw is its own study in draw-NN/, resumable). Fix: drop --calibration, or merge each draw's shards on its own");
     }
+    if !is_study && a.no_transients {
+        bail!("--no-transients: these shards hold a run, not a capability study. Fix: drop --no-transients");
+    }
     let (c, discrepancy) = super::calibrated(c, &a.calibration)?;
     let m = if is_study {
-        let plan = super::capability::plan(&c)?;
+        let plan = super::capability::plan_with(&c, a.no_transients)?;
         merge(&a.shards, &[&CapabilityShards { plan: &plan }], &a.out)?
     } else {
         let runs = RunShards {

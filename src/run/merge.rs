@@ -196,7 +196,7 @@ fn checked_shards(args: &[PathBuf], sources: &Sources) -> Result<Vec<ShardDir>, 
     let given: BTreeMap<String, String> = sources.texts.iter().cloned().collect();
     if let Some(key) = sources_mismatch(&given, &shards[0].manifest.sources) {
         refuse!(
-            "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and the --effect and --calibration flags the shards ran with",
+            "cannot merge: `{key}` of {} is not what the shards ran (recorded in {}); merge with the campaign and the flags the shards ran with (--effect, --calibration, --no-transients)",
             sources.origin,
             shards[0].dir.join(Manifest::NAME).display()
         );
