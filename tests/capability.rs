@@ -362,12 +362,8 @@ fn no_transient_capability_shards_merge_with_the_flag() {
     study(&shards, Some("1/2"));
     study(&shards, Some("2/2"));
     let merged = d.join("merged");
-    let without = common::dpmc()
-        .args(["merge", shards.to_str().unwrap(), "--out", merged.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&without.stderr);
-    assert!(!without.status.success() && err.contains("--no-transients"), "{err}");
+    let err = common::dpmc_refused(&["merge", shards.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(err.contains("--no-transients"), "the refusal names the flag: {err}");
     common::dpmc_ok(&[
         "merge",
         shards.to_str().unwrap(),

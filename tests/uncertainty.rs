@@ -239,12 +239,7 @@ fn a_calibrated_run_merges_from_its_shards() {
         run_into(&sharded, &cal, "2", &["--discrepancy", "--shard", i]);
     }
     let merged = dir.path().join("merged");
-    let without = common::dpmc()
-        .args(["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&without.stderr);
-    assert!(!without.status.success(), "merge without --calibration must be refused");
+    let err = common::dpmc_refused(&["merge", sharded.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(err.contains("--calibration"), "the refusal names the flag: {err}");
     common::dpmc_ok(&[
         "merge",

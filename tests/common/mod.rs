@@ -85,6 +85,13 @@ pub fn dpmc_ok(args: &[&str]) -> std::process::Output {
     out
 }
 
+/// Run the `dpmc` binary with `args`; panics unless it fails, and returns its stderr.
+pub fn dpmc_refused(args: &[&str]) -> String {
+    let out = dpmc().args(args).output().unwrap();
+    assert!(!out.status.success(), "{args:?} must be refused");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// The `dpmc` binary built for the tests.
 pub fn dpmc() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_dpmc"))

@@ -59,7 +59,9 @@ pub struct TwinScore {
     /// Per hidden candidate: its first parameter's distance from no effect over the diagnosis's
     /// detectability distance (search scale); None where not detectable in range.
     pub size_over_detectable: Vec<Option<f64>>,
-    /// Out-of-library twins: a clean `named` verdict (no partial, family, confounded or rival flag).
+    /// A `named` verdict with no flag on the names: no partial explanation, and no family,
+    /// confounded pair or rival that involves a named effect ([`confident`]). Scored on
+    /// out-of-library twins and on library twins whose names are all wrong.
     pub confident: bool,
 }
 
