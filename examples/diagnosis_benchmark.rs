@@ -10,13 +10,14 @@
 //! every twin hides one of those alone. Every finished twin is
 //! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) and a rerun skips the
 //! indices already there, so an interrupted benchmark resumes; `benchmark.md` and
-//! `benchmark.csv` are rewritten from all finished twins.
+//! `benchmark.csv` are rewritten from all finished twins. With `DIAGNOSES=1` in the environment
+//! each twin's diagnosis is written too, as OUT/diagnoses/twin-INDEX.md.
 use std::io::Write;
 
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::campaign::Campaign;
 use dpmc::study::calibrate::benchmark::{run_twin, to_csv, to_markdown, TwinScore};
-use dpmc::study::calibrate::diagnose::Options;
+use dpmc::study::calibrate::diagnose::{self, Options};
 use dpmc::study::calibrate::measured::{self, DataScale, Uncertainties};
 
 /// The benchmark's draws are keyed by this seed.
@@ -57,13 +58,18 @@ fn main() -> anyhow::Result<()> {
         seeds: (0..4).collect(),
         ..Default::default()
     };
+    // DIAGNOSES=1: each twin's diagnosis.md as OUT/diagnoses/twin-INDEX.md, to see what it fitted.
+    let diagnoses = std::env::var_os("DIAGNOSES").map(|_| out.join("diagnoses"));
+    if let Some(dir) = &diagnoses {
+        std::fs::create_dir_all(dir)?;
+    }
     let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&journal)?;
     let start = std::time::Instant::now();
     for index in first..first + twins {
         if done.contains(&index) {
             continue;
         }
-        let t = run_twin(
+        let (t, diagnosis) = run_twin(
             &c.scenario,
             &items,
             &unc,
@@ -74,6 +80,13 @@ fn main() -> anyhow::Result<()> {
             &focus,
             &dpmc::progress::Silent,
         )?;
+        if let Some(dir) = &diagnoses {
+            let title = format!("twin {index}: hidden {:?}", t.hidden);
+            std::fs::write(
+                dir.join(format!("twin-{index}.md")),
+                diagnose::to_markdown(&diagnosis, &title),
+            )?;
+        }
         writeln!(file, "{}", serde_json::to_string(&t)?)?;
         file.flush()?;
         eprintln!(

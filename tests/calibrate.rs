@@ -709,6 +709,7 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
             &dpmc::progress::Silent,
         )
         .unwrap()
+        .0
     };
     let scores: Vec<_> = (0..6).map(|i| twin(i, &[])).collect();
     for t in &scores {

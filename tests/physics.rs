@@ -162,6 +162,50 @@ fn fft_synthesis_matches_the_direct_sum() {
     }
 }
 
+/// While signal tables are shared (as a diagnosis does), a realisation with the same seas under
+/// another wind gives the same outcome bit for bit as without sharing, and the second of two
+/// identical seas is found in the shared tables rather than transformed again.
+#[test]
+fn shared_signal_tables_change_no_outcome() {
+    use dpmc::model::synthesis::{share_signals, signals_of};
+    let body = format!(
+        "methods = [\"dp\", \"mooring_s1\"]\nheadings_deg = [30.0]\n{}[waves]\nhs_m = 0.092\ntp_s = 1.534\n\
+         [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, gusts = true }}\n",
+        common::header(1, 0.05, 60.0, 5.0)
+    );
+    let s = common::campaign(&body).scenario;
+    let mut windier = s.clone();
+    for c in &mut windier.cases {
+        c.condition.wind.as_mut().unwrap().speed *= 1.3;
+    }
+    let outcomes = || -> Vec<String> {
+        [&s, &windier]
+            .iter()
+            .flat_map(|sc| {
+                sc.cases
+                    .iter()
+                    .map(|c| format!("{:?}", simulate(&sc.vessels[0], &c.condition, &sc.settings, 4, None)))
+            })
+            .collect()
+    };
+    let alone = outcomes();
+    let share = share_signals();
+    let shared = outcomes();
+    assert_eq!(alone, shared);
+    let st = dpmc::model::sim::start(&s.vessels[0], &s.cases[0].condition, &s.settings, 4);
+    let steps = s.settings.total_steps() as usize;
+    let a = signals_of(st.n_fft, steps, st.waves.as_ref(), st.gust.as_ref());
+    let b = signals_of(st.n_fft, steps, st.waves.as_ref(), st.gust.as_ref());
+    assert!(std::sync::Arc::ptr_eq(&a, &b), "the same seas are transformed once");
+    let other = dpmc::model::sim::start(&s.vessels[0], &s.cases[0].condition, &s.settings, 5);
+    let c = signals_of(other.n_fft, steps, other.waves.as_ref(), other.gust.as_ref());
+    assert!(
+        !std::sync::Arc::ptr_eq(&a, &c) && a[10] != c[10],
+        "another seed is another sea"
+    );
+    drop(share);
+}
+
 /// The decay periods of the moored model (paper Table 25, `data/drillship-1to40/decay.csv`)
 /// against 2 pi sqrt(M / K) with the zero-frequency added mass: S2 sway 13.3 s model scale
 /// (12.7 s here; with the infinite-frequency added mass it was 11.5 s). Left out: S1, whose

@@ -155,7 +155,7 @@ fn from_intervals(
                 )
             })?;
         let p = lib.params.iter().find(|q| q.name == name).expect("checked above");
-        let sd = (p.to_unit(iv[1]) - p.to_unit(iv[0])) / (2.0 * 1.96);
+        let sd = p.unit_width([iv[0], iv[1]]) / (2.0 * 1.96);
         c[j][j] = sd * sd;
     }
     Ok(c)

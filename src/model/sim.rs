@@ -21,7 +21,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use super::allocation::Allocation;
 use super::observer::{AxisFilter, AxisState};
 use super::phasor::PhasorBank;
-use super::synthesis::{signal, synthesise, Harmonics, SIGNALS};
+use super::synthesis::{signal, signals_of, Harmonics, SIGNALS};
 use super::thrusters::{wrap, ThrustLoss, Thruster, ThrusterState};
 use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
 use super::{Condition, DpSystem, Holding, Settings, Synthesis, Vessel};
@@ -132,8 +132,11 @@ struct Environment<'a> {
 
 /// Where each step's wave and gust signals come from.
 enum Signals {
-    /// Precomputed for the whole record by inverse FFT.
-    Record { steps: Vec<[f64; SIGNALS]>, next: usize },
+    /// Precomputed for the whole record by inverse FFT (shared while a diagnosis shares them).
+    Record {
+        steps: super::synthesis::Table,
+        next: usize,
+    },
     /// Summed over components every step (the reference).
     Direct {
         trig: bool,
@@ -146,7 +149,9 @@ enum Signals {
 impl Drop for Signals {
     fn drop(&mut self) {
         if let Signals::Record { steps, .. } = self {
-            super::synthesis::recycle(std::mem::take(steps));
+            if let Ok(table) = std::sync::Arc::try_unwrap(std::mem::take(steps)) {
+                super::synthesis::recycle(table);
+            }
         }
     }
 }
@@ -442,7 +447,7 @@ fn steady_loads(vessel: &Vessel, cond: &Condition) -> [f64; 3] {
         vessel,
         cond,
         Signals::Record {
-            steps: Vec::new(),
+            steps: Default::default(),
             next: 0,
         },
     );
@@ -588,7 +593,7 @@ impl<'a> Environment<'a> {
     fn new(vessel: &'a Vessel, cond: &'a Condition, settings: &Settings, start: &Start) -> Self {
         let signals = match settings.synthesis {
             Synthesis::Fft => Signals::Record {
-                steps: synthesise(
+                steps: signals_of(
                     start.n_fft,
                     settings.total_steps() as usize,
                     start.waves.as_ref(),

@@ -8,6 +8,8 @@
 //! transform of A/2 at k and conj(A)/2 at N - k): WF surge + i WF sway, WF yaw + i gust speed.
 
 use std::cell::RefCell;
+use std::collections::{HashMap, VecDeque};
+use std::hash::{Hash, Hasher};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use rustfft::num_complex::Complex64;
@@ -69,6 +71,102 @@ pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
             w.tables.push(table);
         }
     });
+}
+
+/// A record's signals, one `[f64; SIGNALS]` per step, shared where realisations have the same.
+pub type Table = Arc<Vec<[f64; SIGNALS]>>;
+
+/// The most bytes of signal tables kept for sharing (2 MB is a 3-hour model-scale record).
+const SHARED_BYTES: usize = 512 << 20;
+
+/// Signal tables kept while some caller shares them ([`share_signals`]): a diagnosis simulates
+/// the same seas (same seed and wave coefficients) under every candidate that leaves the waves
+/// alone (wind, current, damping, thrusters, control), so their transforms are done once.
+/// Keyed by the content of the inputs (two 64-bit hashes of every coefficient's bits, the grid
+/// and the length), a table is only found again for bit-identical inputs: results do not depend
+/// on it. The oldest tables go first past [`SHARED_BYTES`].
+#[derive(Default)]
+struct Shared {
+    users: usize,
+    bytes: usize,
+    tables: HashMap<[u64; 2], Table>,
+    order: VecDeque<[u64; 2]>,
+}
+
+fn shared() -> &'static Mutex<Shared> {
+    static SHARED: OnceLock<Mutex<Shared>> = OnceLock::new();
+    SHARED.get_or_init(Default::default)
+}
+
+/// While one of these lives, [`signals_of`] shares signal tables between realisations with the
+/// same inputs; when the last is dropped the tables are freed.
+pub struct ShareSignals(());
+
+/// Start sharing signal tables (see [`ShareSignals`]).
+pub fn share_signals() -> ShareSignals {
+    shared().lock().expect("signal tables lock").users += 1;
+    ShareSignals(())
+}
+
+impl Drop for ShareSignals {
+    fn drop(&mut self) {
+        let mut s = shared().lock().expect("signal tables lock");
+        s.users -= 1;
+        if s.users == 0 {
+            *s = Shared::default();
+        }
+    }
+}
+
+/// The content key of a record's inputs: two SipHash digests (different leading salts) of the
+/// FFT length, the steps and every bin and coefficient bit pattern.
+fn key(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> [u64; 2] {
+    std::array::from_fn(|salt| {
+        let mut h = std::hash::DefaultHasher::new();
+        (salt, n_fft, steps).hash(&mut h);
+        let mut feed = |bins: &[usize], values: &mut dyn Iterator<Item = f64>| {
+            bins.hash(&mut h);
+            for v in values {
+                v.to_bits().hash(&mut h);
+            }
+        };
+        match waves {
+            Some(w) => feed(&w.bins, &mut w.coefs.iter().flatten().flatten().copied()),
+            None => feed(&[usize::MAX], &mut std::iter::empty()),
+        }
+        match gust {
+            Some(g) => feed(&g.bins, &mut g.coefs.iter().flatten().flatten().copied()),
+            None => feed(&[usize::MAX], &mut std::iter::empty()),
+        }
+        h.finish()
+    })
+}
+
+/// The signals of a record ([`synthesise`]), from the shared tables while a [`ShareSignals`]
+/// lives and the same inputs were seen before.
+pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> Table {
+    if shared().lock().expect("signal tables lock").users == 0 {
+        return Arc::new(synthesise(n_fft, steps, waves, gust));
+    }
+    let k = key(n_fft, steps, waves, gust);
+    if let Some(t) = shared().lock().expect("signal tables lock").tables.get(&k) {
+        return t.clone();
+    }
+    let table = Arc::new(synthesise(n_fft, steps, waves, gust));
+    let mut s = shared().lock().expect("signal tables lock");
+    let bytes = table.len() * std::mem::size_of::<[f64; SIGNALS]>();
+    if s.users > 0 && bytes <= SHARED_BYTES && !s.tables.contains_key(&k) {
+        while s.bytes + bytes > SHARED_BYTES {
+            let Some(old) = s.order.pop_front() else { break };
+            if let Some(t) = s.tables.remove(&old) {
+                s.bytes -= t.len() * std::mem::size_of::<[f64; SIGNALS]>();
+            }
+        }
+        s.bytes += bytes;
+        s.order.push_back(k);
+        s.tables.insert(k, table.clone());
+    }
+    table
 }
 
 fn c(v: [f64; 2]) -> Complex64 {

@@ -36,8 +36,9 @@ impl Stage {
     }
 }
 
-/// One parameter of an effect: its name, the neutral value (no effect), bounds, and whether it
-/// is searched on a log scale (scale factors of estimates).
+/// One parameter of an effect: its name, the neutral value (no effect), bounds, whether it
+/// is searched on a log scale (scale factors of estimates), and whether it is an angle whose
+/// bounds are one turn (`periodic`: `lo` and `hi` are the same direction).
 #[derive(Clone, Copy, Debug)]
 pub struct Param {
     pub name: &'static str,
@@ -45,22 +46,30 @@ pub struct Param {
     pub lo: f64,
     pub hi: f64,
     pub log: bool,
+    pub periodic: bool,
     pub unit: &'static str,
 }
 
 impl Param {
     /// The search-scale position (0 to 1) of `x` in the range (log for scale factors): the
     /// scale the diagnosis fits in and its covariance is stated in.
+    /// A periodic parameter's position is taken modulo one turn, in [0, 1).
     pub fn to_unit(&self, x: f64) -> f64 {
         if self.log {
             (x.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+        } else if self.periodic {
+            ((x - self.lo) / (self.hi - self.lo)).rem_euclid(1.0)
         } else {
             (x - self.lo) / (self.hi - self.lo)
         }
     }
 
-    /// The value at search-scale position `t` (clamped to the range).
+    /// The value at search-scale position `t` (clamped to the range; a periodic parameter's `t`
+    /// is taken modulo one turn, so a search may step across the bounds).
     pub fn from_unit(&self, t: f64) -> f64 {
+        if self.periodic {
+            return self.lo + t.rem_euclid(1.0) * (self.hi - self.lo);
+        }
         let t = t.clamp(0.0, 1.0);
         let x = if self.log {
             (self.lo.ln() + t * (self.hi.ln() - self.lo.ln())).exp()
@@ -68,6 +77,38 @@ impl Param {
             self.lo + t * (self.hi - self.lo)
         };
         x.clamp(self.lo, self.hi)
+    }
+
+    /// An interval's end at search-scale position `t`: as [`Self::from_unit`], but a periodic
+    /// parameter is not wrapped, so an interval across the bounds stays one piece (an interval
+    /// of a direction fitted at 170 deg may read [150, 190]).
+    pub fn interval_end(&self, t: f64) -> f64 {
+        if self.periodic {
+            self.lo + t * (self.hi - self.lo)
+        } else {
+            self.from_unit(t)
+        }
+    }
+
+    /// The width of interval `iv` in the search scale (for a periodic parameter, as written:
+    /// its ends are not wrapped).
+    pub fn unit_width(&self, iv: [f64; 2]) -> f64 {
+        if self.periodic {
+            (iv[1] - iv[0]) / (self.hi - self.lo)
+        } else {
+            self.to_unit(iv[1]) - self.to_unit(iv[0])
+        }
+    }
+
+    /// Whether interval `iv` holds `x` (a periodic parameter: `x` or any turn of it).
+    pub fn interval_holds(&self, iv: [f64; 2], x: f64) -> bool {
+        if !self.periodic {
+            return iv[0] <= x && x <= iv[1];
+        }
+        let turn = self.hi - self.lo;
+        let mid = 0.5 * (iv[0] + iv[1]);
+        let near = x + ((mid - x) / turn).round() * turn;
+        iv[0] <= near && near <= iv[1]
     }
 }
 
@@ -90,7 +131,16 @@ const fn p(name: &'static str, neutral: f64, lo: f64, hi: f64, log: bool, unit: 
         lo,
         hi,
         log,
+        periodic: false,
         unit,
+    }
+}
+
+/// A direction (deg) over one turn, -180 to 180.
+const fn direction(name: &'static str, neutral: f64) -> Param {
+    Param {
+        periodic: true,
+        ..p(name, neutral, -180.0, 180.0, false, "deg")
     }
 }
 
@@ -125,7 +175,7 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "current",
         stage: Stage::Environment,
-        params: &[p("speed_mps", 0.0, 0.0, 0.1, false, "m/s"), p("direction_deg", 90.0, -180.0, 180.0, false, "deg")],
+        params: &[p("speed_mps", 0.0, 0.0, 0.1, false, "m/s"), direction("direction_deg", 90.0)],
         doc: "a uniform current (campaign scale, coming from this direction relative to the bow); the paper says current was present but gives no speed",
         apply: apply_current,
     },
@@ -477,4 +527,30 @@ fn apply_inflow_loss(scenario: &Scenario, a: &Applied) -> Scenario {
             dp.losses.push(ThrustLoss::Inflow { kt_slope: k });
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A direction's search scale is one turn: -180 and 180 deg are the same point, a search
+    /// stepping past either bound comes back in range, and an interval across the bound holds
+    /// the directions it spans however they are written.
+    #[test]
+    fn a_direction_is_periodic_in_the_search_scale() {
+        let d = direction("direction_deg", 90.0);
+        assert_eq!(d.to_unit(-180.0), d.to_unit(180.0));
+        assert!((d.from_unit(1.05) - (-162.0)).abs() < 1e-9);
+        assert!((d.from_unit(-0.05) - 162.0).abs() < 1e-9);
+        assert!((d.to_unit(d.from_unit(0.3)) - 0.3).abs() < 1e-12);
+        let iv = [d.interval_end(0.95), d.interval_end(1.1)]; // [162, 216] deg
+        assert!((iv[1] - 216.0).abs() < 1e-9);
+        assert!(d.interval_holds(iv, -170.0) && d.interval_holds(iv, 170.0));
+        assert!(!d.interval_holds(iv, 0.0) && !d.interval_holds(iv, 140.0));
+        assert!((d.unit_width(iv) - 0.15).abs() < 1e-12);
+        // A bounded parameter clamps as before.
+        let s = p("scale", 1.0, 0.5, 2.0, false, "-");
+        assert_eq!(s.from_unit(1.2), 2.0);
+        assert!(s.interval_holds([0.8, 1.2], 1.0) && !s.interval_holds([0.8, 1.2], 1.3));
+    }
 }

@@ -87,7 +87,7 @@ fn draw_hidden(c: &Candidate, u: &mut dyn FnMut() -> f64) -> Hidden {
     let mut fraction = f64::NAN;
     for name in &c.free {
         let p = c.effect.params.iter().find(|q| q.name == *name).unwrap();
-        if c.effect.name == "current" && *name == "direction_deg" {
+        if p.periodic {
             values.push((name.to_string(), p.lo + u() * (p.hi - p.lo)));
             continue;
         }
@@ -187,7 +187,7 @@ pub fn run_twin(
     index: u32,
     focus: &[String],
     progress: &dyn Progress,
-) -> Result<TwinScore, CompareError> {
+) -> Result<(TwinScore, Diagnosis), CompareError> {
     let mut u = uniforms(seed, index);
     let r = u();
     let kind = if !focus.is_empty() {
@@ -244,7 +244,8 @@ pub fn run_twin(
     for (h, c) in hidden.iter().zip(&hidden_c) {
         if let Some(f) = d.effects.iter().find(|f| f.candidate == h.candidate) {
             for (k, v) in &h.values {
-                let inside = |iv: &[f64; 2]| iv[0] <= *v && *v <= iv[1];
+                let p = c.effect.params.iter().find(|q| q.name == k.as_str()).unwrap();
+                let inside = |iv: &[f64; 2]| p.interval_holds(*iv, *v);
                 covered.push((
                     f.interval.get(k).is_some_and(inside),
                     f.profile_interval.get(k).map(inside),
@@ -262,7 +263,7 @@ pub fn run_twin(
             (p.to_unit(first.1) - p.to_unit(p.neutral)).abs() / (p.to_unit(x) - p.to_unit(p.neutral)).abs().max(1e-12)
         }));
     }
-    Ok(TwinScore {
+    let score = TwinScore {
         index,
         right: hidden.iter().map(|h| names(&d, &h.candidate)).collect(),
         kind,
@@ -274,7 +275,8 @@ pub fn run_twin(
         covered,
         size_over_detectable,
         confident: confident(&d),
-    })
+    };
+    Ok((score, d))
 }
 
 /// Whether a diagnosis names its effects without a flag on them: verdict `named`, no partial

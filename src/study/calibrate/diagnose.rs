@@ -514,6 +514,20 @@ fn grid_points(k: usize, opts: &Options) -> usize {
     }
 }
 
+/// The coarse grid of candidate `c`: [`grid_points`] per bounded parameter; a periodic one (a
+/// direction) gets twice the intervals, none repeated (8 directions 45 deg apart where a bounded
+/// axis has 5 points), so a basin between the bounded grid's 90 deg steps is not missed.
+fn grid_axes(c: &Candidate, opts: &Options) -> Vec<search::Axis> {
+    let g = grid_points(c.free.len(), opts);
+    free_params(c)
+        .iter()
+        .map(|p| search::Axis {
+            points: if p.periodic { 2 * (g - 1) } else { g },
+            periodic: p.periodic,
+        })
+        .collect()
+}
+
 /// Run `body` with the residuals of candidate `c` on `items` in the search scale (the items'
 /// z at the point t, one coordinate per free parameter; their sum of squares is the misfit);
 /// the first simulation error met is returned instead of its result.
@@ -585,7 +599,7 @@ fn fit_global(
 ) -> Result<Vec<(Vec<f64>, f64)>, CompareError> {
     let k = c.free.len();
     let optima = with_residuals(ev, c, fixed, items, |r| {
-        let sc = search::scan(r, k, grid_points(k, opts));
+        let sc = search::scan(r, &grid_axes(c, opts));
         let alike = second_basin_window(&sc, items.len());
         search::refine(
             &mut |t: &[f64]| search::sum_squares(&r(t)),
@@ -621,8 +635,9 @@ fn fit_from(
     let k = c.free.len();
     let t0: Vec<f64> = free_params(c).iter().zip(x).map(|(p, &v)| p.to_unit(v)).collect();
     let reach = 2.0 / (grid_points(k, opts) - 1).max(1) as f64;
+    let periodic: Vec<bool> = free_params(c).iter().map(|p| p.periodic).collect();
     let (t, v) = with_misfit(ev, c, fixed, items, |m| {
-        search::refine_from(m, &t0, reach, sweeps, opts.refine)
+        search::refine_from(m, &t0, &periodic, reach, sweeps, opts.refine)
     })?;
     Ok((values_of(c, &t), v))
 }
@@ -709,7 +724,11 @@ fn sandwich_intervals(
     let h = 0.03;
     let mut jac = nalgebra::DMatrix::zeros(n, k);
     for j in 0..k {
-        let (a, b) = ((t0[j] - h).max(0.0), (t0[j] + h).min(1.0));
+        let (a, b) = if params[j].periodic {
+            (t0[j] - h, t0[j] + h)
+        } else {
+            ((t0[j] - h).max(0.0), (t0[j] + h).min(1.0))
+        };
         let at = |t: f64| -> Result<Vec<f64>, CompareError> {
             let mut xv = x.to_vec();
             xv[j] = params[j].from_unit(t);
@@ -741,7 +760,10 @@ fn sandwich_intervals(
         intervals: (0..k)
             .map(|j| {
                 let half = 1.96 * v[(j, j)].max(0.0).sqrt();
-                [params[j].from_unit(t0[j] - half), params[j].from_unit(t0[j] + half)]
+                [
+                    params[j].interval_end(t0[j] - half),
+                    params[j].interval_end(t0[j] + half),
+                ]
             })
             .collect(),
         design_effect: (0..k)
@@ -857,6 +879,8 @@ pub fn diagnose_with(
     memo: &Memo,
     progress: &dyn Progress,
 ) -> Result<Diagnosis, CompareError> {
+    // Every candidate that leaves the waves alone simulates the same seas: transform them once.
+    let _share = crate::model::synthesis::share_signals();
     let ev = Evaluator {
         base,
         items,
@@ -1064,9 +1088,8 @@ impl StageFit<'_, '_> {
                 c.label(),
                 ev.evaluations.get()
             ));
-            let k = c.free.len();
             scans.push(with_residuals(ev, c, fixed, idx, |r| {
-                search::scan(r, k, grid_points(k, opts))
+                search::scan(r, &grid_axes(c, opts))
             })?);
         }
         let reach: Vec<f64> = scans

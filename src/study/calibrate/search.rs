@@ -30,10 +30,67 @@ pub fn sum_squares(z: &[f64]) -> f64 {
     z.iter().fold(0.0, |s, z| s + z * z)
 }
 
-/// The coarse grid of a search: `points` per axis over [0, 1]^k, every cell's misfit.
+/// One axis of a coarse grid: its points over [0, 1] and whether the parameter is periodic (a
+/// direction: t and t + 1 are the same point, so the grid does not repeat the bound, its
+/// neighbours wrap around, and refinement may step across the bound).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    pub points: usize,
+    pub periodic: bool,
+}
+
+impl Axis {
+    /// A bounded axis of `points` points, both bounds included.
+    pub fn bounded(points: usize) -> Self {
+        Self {
+            points,
+            periodic: false,
+        }
+    }
+
+    /// The grid step in the search scale.
+    pub fn step(&self) -> f64 {
+        if self.periodic {
+            1.0 / self.points.max(1) as f64
+        } else {
+            1.0 / (self.points - 1).max(1) as f64
+        }
+    }
+
+    /// Grid steps between indices `a` and `b` (the short way round on a periodic axis).
+    fn distance(&self, a: usize, b: usize) -> usize {
+        let d = a.abs_diff(b);
+        if self.periodic {
+            d.min(self.points - d)
+        } else {
+            d
+        }
+    }
+
+    /// The search-scale interval of a line search within `reach` of `t` (clamped to the box
+    /// unless periodic).
+    fn line(&self, t: f64, reach: f64) -> (f64, f64) {
+        if self.periodic {
+            (t - reach, t + reach)
+        } else {
+            ((t - reach).max(0.0), (t + reach).min(1.0))
+        }
+    }
+
+    /// A point back in [0, 1) after a periodic search stepped across the bound.
+    fn wrapped(&self, t: f64) -> f64 {
+        if self.periodic {
+            t.rem_euclid(1.0)
+        } else {
+            t
+        }
+    }
+}
+
+/// The coarse grid of a search over [0, 1]^k, one [`Axis`] per parameter: every cell's misfit.
 pub struct Scan {
     pub k: usize,
-    pub points: usize,
+    pub axes: Vec<Axis>,
     /// Per cell, its grid index per axis (axis 0 fastest).
     pub cells: Vec<Vec<usize>>,
     pub values: Vec<f64>,
@@ -42,20 +99,20 @@ pub struct Scan {
 }
 
 impl Scan {
-    fn h(&self) -> f64 {
-        1.0 / (self.points - 1).max(1) as f64
-    }
-
     /// The point t of a cell.
     pub fn point(&self, cell: usize) -> Vec<f64> {
-        self.cells[cell].iter().map(|&d| d as f64 * self.h()).collect()
+        self.cells[cell]
+            .iter()
+            .zip(&self.axes)
+            .map(|(&d, a)| d as f64 * a.step())
+            .collect()
     }
 
     /// The cells that are local minima of the grid (no neighbour lower), best first.
     pub fn local_minima(&self) -> Vec<usize> {
         let is_local = |i: usize| {
             self.cells.iter().enumerate().all(|(j, other)| {
-                let near = other.iter().zip(&self.cells[i]).all(|(a, b)| a.abs_diff(*b) <= 1);
+                let near = (0..self.k).all(|a| self.axes[a].distance(other[a], self.cells[i][a]) <= 1);
                 j == i || !near || self.values[j] >= self.values[i]
             })
         };
@@ -64,11 +121,15 @@ impl Scan {
         m
     }
 
-    /// The cell one step along `axis` (`dir` = -1 or 1), if inside the grid.
+    /// The cell one step along `axis` (`dir` = -1 or 1), if inside the grid (always, round a
+    /// periodic axis).
     fn neighbour(&self, cell: usize, axis: usize, dir: i64) -> Option<usize> {
         let mut want = self.cells[cell].clone();
-        let d = want[axis] as i64 + dir;
-        if d < 0 || d >= self.points as i64 {
+        let n = self.axes[axis].points as i64;
+        let mut d = want[axis] as i64 + dir;
+        if self.axes[axis].periodic {
+            d = d.rem_euclid(n);
+        } else if d < 0 || d >= n {
             return None;
         }
         want[axis] = d as usize;
@@ -132,9 +193,20 @@ impl Scan {
         let mut step = -(inv * (j.transpose() * &z));
         // Steps are in grid steps towards each neighbour; the box is [0, points - 1] per axis.
         for (c, (axis, dir, _)) in cols.iter().enumerate() {
-            let at = self.cells[m][*axis] as f64;
-            let last = (self.points - 1) as f64;
-            let (lo, hi) = if *dir > 0.0 { (-at, last - at) } else { (at - last, at) };
+            let ax = self.axes[*axis];
+            let (lo, hi) = if ax.periodic {
+                // Half a turn either way reaches every direction.
+                let half = ax.points as f64 / 2.0;
+                (-half, half)
+            } else {
+                let at = self.cells[m][*axis] as f64;
+                let last = (ax.points - 1) as f64;
+                if *dir > 0.0 {
+                    (-at, last - at)
+                } else {
+                    (at - last, at)
+                }
+            };
             step[c] = step[c].clamp(lo, hi);
         }
         sum_squares((z + j * step).as_slice())
@@ -158,27 +230,30 @@ fn parabola_min(p: [(f64, f64); 3]) -> f64 {
     (y0 + d1 * (xv - x0) + d2 * (xv - x0) * (xv - x1)).min(ends)
 }
 
-/// The grid of `points` per axis over [0, 1]^k: every cell's residuals and misfit.
-pub fn scan(residuals: &mut Residuals, k: usize, points: usize) -> Scan {
-    let cells: Vec<Vec<usize>> = (0..points.pow(k as u32))
+/// The grid of `axes` over [0, 1]^k: every cell's residuals and misfit.
+pub fn scan(residuals: &mut Residuals, axes: &[Axis]) -> Scan {
+    let total: usize = axes.iter().map(|a| a.points).product();
+    let cells: Vec<Vec<usize>> = (0..total)
         .map(|mut i| {
-            (0..k)
-                .map(|_| {
-                    let d = i % points;
-                    i /= points;
+            axes.iter()
+                .map(|a| {
+                    let d = i % a.points;
+                    i /= a.points;
                     d
                 })
                 .collect()
         })
         .collect();
-    let h = 1.0 / (points - 1).max(1) as f64;
     let residuals: Vec<Vec<f64>> = cells
         .iter()
-        .map(|cell| residuals(&cell.iter().map(|&d| d as f64 * h).collect::<Vec<_>>()))
+        .map(|cell| {
+            let t: Vec<f64> = cell.iter().zip(axes).map(|(&d, a)| d as f64 * a.step()).collect();
+            residuals(&t)
+        })
         .collect();
     Scan {
-        k,
-        points,
+        k: axes.len(),
+        axes: axes.to_vec(),
         cells,
         values: residuals.iter().map(|z| sum_squares(z)).collect(),
         residuals,
@@ -198,7 +273,6 @@ pub fn refine(
     sweeps: usize,
     max_iters: usize,
 ) -> Vec<(Vec<f64>, f64)> {
-    let h = scan.h();
     let mut optima = Vec::new();
     let minima = scan.local_minima();
     let best = minima.first().map_or(f64::INFINITY, |&m| scan.values[m]);
@@ -211,7 +285,8 @@ pub fn refine(
         let mut best = scan.values[s];
         for _ in 0..if scan.k == 1 { 1 } else { sweeps } {
             for j in 0..scan.k {
-                let (lo, hi) = ((t[j] - h).max(0.0), (t[j] + h).min(1.0));
+                let axis = scan.axes[j];
+                let (lo, hi) = axis.line(t[j], axis.step());
                 let mut line = |tj: f64| {
                     let mut tv = t.clone();
                     tv[j] = tj;
@@ -219,7 +294,7 @@ pub fn refine(
                 };
                 let (tj, v) = brent(&mut line, lo, hi, max_iters);
                 if v < best {
-                    t[j] = tj;
+                    t[j] = axis.wrapped(tj);
                     best = v;
                 }
             }
@@ -231,13 +306,25 @@ pub fn refine(
 }
 
 /// Refine from a known point `t` (a warm start: a refit on fewer items, or on top of another
-/// effect): `sweeps` rounds of Brent along each axis within `reach` of the point.
-pub fn refine_from(misfit: &mut Misfit, t: &[f64], reach: f64, sweeps: usize, max_iters: usize) -> (Vec<f64>, f64) {
+/// effect): `sweeps` rounds of Brent along each axis within `reach` of the point (`periodic`
+/// per axis, as [`Axis::periodic`]).
+pub fn refine_from(
+    misfit: &mut Misfit,
+    t: &[f64],
+    periodic: &[bool],
+    reach: f64,
+    sweeps: usize,
+    max_iters: usize,
+) -> (Vec<f64>, f64) {
     let mut t = t.to_vec();
     let mut best = misfit(&t);
     for _ in 0..if t.len() == 1 { 1 } else { sweeps } {
         for j in 0..t.len() {
-            let (lo, hi) = ((t[j] - reach).max(0.0), (t[j] + reach).min(1.0));
+            let axis = Axis {
+                points: 2,
+                periodic: periodic[j],
+            };
+            let (lo, hi) = axis.line(t[j], reach);
             let mut line = |tj: f64| {
                 let mut tv = t.clone();
                 tv[j] = tj;
@@ -309,19 +396,55 @@ mod tests {
         // separable quadratic, and refinement reaches it.
         let z = |t: &[f64]| vec![40f64.sqrt() * (t[0] - 0.3), 10f64.sqrt() * (t[1] - 0.55)];
         let mut f = |t: &[f64]| sum_squares(&z(t));
-        let s = scan(&mut { z }, 2, 5);
+        let s = scan(&mut { z }, &[Axis::bounded(5); 2]);
         assert!(s.attainable().abs() < 1e-9, "{}", s.attainable());
         // A minimum at the box's edge with the misfit rising inwards: nothing below the edge.
         let mut rising = |t: &[f64]| vec![3f64.sqrt() + 2.0 * t[0]];
-        let edge = scan(&mut rising, 1, 7);
+        let edge = scan(&mut rising, &[Axis::bounded(7)]);
         assert!((edge.attainable() - 3.0).abs() < 1e-9, "{}", edge.attainable());
         // A narrow valley between grid points: the sums' parabola misses it, the residuals'
         // linear model finds it (z = 1 + 30 (t - 0.45) is zero at t = 0.4167, between 1/3 and 1/2).
         let mut sharp = |t: &[f64]| vec![1.0 + 30.0 * (t[0] - 0.45), 0.5];
-        let narrow = scan(&mut sharp, 1, 7);
+        let narrow = scan(&mut sharp, &[Axis::bounded(7)]);
         assert!((narrow.attainable() - 0.25).abs() < 1e-9, "{}", narrow.attainable());
         let optima = refine(&mut f, &s, 2, f64::INFINITY, 2, 20);
         assert!(optima[0].1 < 1e-5, "{:?}", optima[0]);
         assert!((optima[0].0[0] - 0.3).abs() < 0.01 && (optima[0].0[1] - 0.55).abs() < 0.01);
+    }
+
+    /// A current's two parameters, speed (bounded) and direction (periodic), with the misfit of
+    /// its velocity vector: the grid has no repeated bound, and refinement finds a truth just
+    /// across the bound (175 deg from -180..180, t = 0.986) and one between the grid's
+    /// directions (29 deg).
+    #[test]
+    fn a_periodic_axis_wraps_its_grid_and_its_refinement() {
+        let axes = [
+            Axis::bounded(5),
+            Axis {
+                points: 8,
+                periodic: true,
+            },
+        ];
+        for truth_deg in [175.0f64, 29.0, -178.0] {
+            let t_truth = (truth_deg + 180.0) / 360.0;
+            let z = |t: &[f64]| {
+                let (s, a) = (0.1 * t[0], (t[1] * 360.0 - 180.0).to_radians());
+                let (s0, a0) = (0.076, truth_deg.to_radians());
+                vec![
+                    100.0 * (s * a.cos() - s0 * a0.cos()),
+                    100.0 * (s * a.sin() - s0 * a0.sin()),
+                ]
+            };
+            let sc = scan(&mut { z }, &axes);
+            assert_eq!(sc.cells.len(), 40);
+            let directions: Vec<f64> = (0..8).map(|d| sc.point(5 * d)[1]).collect();
+            assert!(directions.iter().all(|t| *t < 1.0), "{directions:?}");
+            let optima = refine(&mut |t: &[f64]| sum_squares(&z(t)), &sc, 2, f64::INFINITY, 3, 30);
+            let (t, v) = &optima[0];
+            let off = (t[1] - t_truth + 0.5).rem_euclid(1.0) - 0.5;
+            assert!(*v < 1e-3, "{truth_deg}: {optima:?}");
+            assert!(off.abs() < 0.01 && (t[0] - 0.76).abs() < 0.01, "{truth_deg}: {t:?}");
+            assert!((0.0..1.0).contains(&t[1]), "wrapped back: {t:?}");
+        }
     }
 }
