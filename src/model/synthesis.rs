@@ -9,7 +9,6 @@
 
 use std::cell::RefCell;
 use std::collections::{HashMap, VecDeque};
-use std::hash::{Hash, Hasher};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use rustfft::num_complex::Complex64;
@@ -82,15 +81,15 @@ const SHARED_BYTES: usize = 512 << 20;
 /// Signal tables kept while some caller shares them ([`share_signals`]): a diagnosis simulates
 /// the same seas (same seed and wave coefficients) under every candidate that leaves the waves
 /// alone (wind, current, damping, thrusters, control), so their transforms are done once.
-/// Keyed by the content of the inputs (two 64-bit hashes of every coefficient's bits, the grid
-/// and the length), a table is only found again for bit-identical inputs: results do not depend
-/// on it. The oldest tables go first past [`SHARED_BYTES`].
+/// Keyed by the content of the inputs (a 128-bit hash of every coefficient's bits, the grid and
+/// the length), a table is only found again for bit-identical inputs: results do not depend on
+/// it. The least recently used tables go first past [`SHARED_BYTES`].
 #[derive(Default)]
 struct Shared {
     users: usize,
     bytes: usize,
-    tables: HashMap<[u64; 2], Table>,
-    order: VecDeque<[u64; 2]>,
+    tables: HashMap<u128, Table>,
+    order: VecDeque<u128>,
 }
 
 fn shared() -> &'static Mutex<Shared> {
@@ -118,28 +117,25 @@ impl Drop for ShareSignals {
     }
 }
 
-/// The content key of a record's inputs: two SipHash digests (different leading salts) of the
-/// FFT length, the steps and every bin and coefficient bit pattern.
-fn key(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> [u64; 2] {
-    std::array::from_fn(|salt| {
-        let mut h = std::hash::DefaultHasher::new();
-        (salt, n_fft, steps).hash(&mut h);
-        let mut feed = |bins: &[usize], values: &mut dyn Iterator<Item = f64>| {
-            bins.hash(&mut h);
-            for v in values {
-                v.to_bits().hash(&mut h);
-            }
-        };
-        match waves {
-            Some(w) => feed(&w.bins, &mut w.coefs.iter().flatten().flatten().copied()),
-            None => feed(&[usize::MAX], &mut std::iter::empty()),
-        }
-        match gust {
-            Some(g) => feed(&g.bins, &mut g.coefs.iter().flatten().flatten().copied()),
-            None => feed(&[usize::MAX], &mut std::iter::empty()),
-        }
-        h.finish()
-    })
+/// The content key of a record's inputs: the 128-bit XXH3 digest of the FFT length, the steps
+/// and every bin and coefficient's bytes (a 3-hour model-scale record's coefficients are about
+/// 1 MB; XXH3 reads them in a few per cent of the realisation's time where SipHash took 10%).
+fn key(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> u128 {
+    let mut h = xxhash_rust::xxh3::Xxh3::new();
+    h.update(bytemuck::cast_slice(&[n_fft, steps]));
+    let present = [waves.is_some() as usize, gust.is_some() as usize];
+    h.update(bytemuck::cast_slice(&present));
+    if let Some(w) = waves {
+        h.update(bytemuck::cast_slice(&[w.bins.len()]));
+        h.update(bytemuck::cast_slice(&w.bins));
+        h.update(bytemuck::cast_slice(&w.coefs));
+    }
+    if let Some(g) = gust {
+        h.update(bytemuck::cast_slice(&[g.bins.len()]));
+        h.update(bytemuck::cast_slice(&g.bins));
+        h.update(bytemuck::cast_slice(&g.coefs));
+    }
+    h.digest128()
 }
 
 /// The signals of a record ([`synthesise`]), from the shared tables while a [`ShareSignals`]
@@ -149,8 +145,17 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
         return Arc::new(synthesise(n_fft, steps, waves, gust));
     }
     let k = key(n_fft, steps, waves, gust);
-    if let Some(t) = shared().lock().expect("signal tables lock").tables.get(&k) {
-        return t.clone();
+    {
+        let mut s = shared().lock().expect("signal tables lock");
+        if let Some(t) = s.tables.get(&k).cloned() {
+            // Least recently used goes first: the seas every candidate reuses stay, the one-off
+            // seas of candidates that change the waves pass through.
+            if let Some(at) = s.order.iter().position(|o| *o == k) {
+                s.order.remove(at);
+            }
+            s.order.push_back(k);
+            return t;
+        }
     }
     let table = Arc::new(synthesise(n_fft, steps, waves, gust));
     let mut s = shared().lock().expect("signal tables lock");
