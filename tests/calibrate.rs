@@ -26,6 +26,40 @@ fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
     (c, items, unc)
 }
 
+/// A twin's measurement noise is drawn item by item: the items of one record (method, wind,
+/// heading) get independent standard normals times their stated u (they once shared one per
+/// record, which the diagnosis, taking them as independent, read as a drift or wind scale).
+#[test]
+fn twin_noise_is_independent_between_the_items_of_a_record() {
+    let (c, items, _) = setup();
+    let clean = twin(&c, &items, &[], false);
+    let noisy = twin(&c, &items, &[], true);
+    let z: Vec<f64> = (0..items.len())
+        .map(|j| (noisy[j].value - clean[j].value) / items[j].u_measurement)
+        .collect();
+    let mut records: std::collections::BTreeMap<(String, String, String), Vec<f64>> = Default::default();
+    for (it, z) in items.iter().zip(&z) {
+        records
+            .entry((it.method.clone(), it.wind.clone(), it.wave_heading.clone()))
+            .or_default()
+            .push(*z);
+    }
+    for (r, zs) in &records {
+        assert!(zs.len() > 1);
+        let spread =
+            zs.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b)) - zs.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        assert!(
+            spread > 1e-6,
+            "{r:?}: every item of the record has the same noise {zs:?}"
+        );
+    }
+    let n = z.len() as f64;
+    let mean = z.iter().sum::<f64>() / n;
+    let sd = (z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    // 48 standard normals: mean within 4 / sqrt(48), SD within 0.6-1.45 (chi-square, 99.9%).
+    assert!(mean.abs() < 0.58 && (0.6..1.45).contains(&sd), "mean {mean}, sd {sd}");
+}
+
 /// Twin items: the campaign with `hidden` applied, as the paper's data are: each record (method,
 /// wind, heading) its own sea, four seeds from 10,000 + 100 k for the k-th record, disjoint from
 /// the diagnosis's; values with their twin uncertainty as u_abs (the stated measurement

@@ -94,7 +94,7 @@ pub fn independent_records(
 ) -> Result<Vec<Item>, CompareError> {
     let mut records: Vec<(String, String, String)> = Vec::new();
     let mut out = Vec::new();
-    for it in items {
+    for (j, it) in items.iter().enumerate() {
         let key = (it.method.clone(), it.wind.clone(), it.wave_heading.clone());
         let k = records.iter().position(|r| *r == key).unwrap_or_else(|| {
             records.push(key.clone());
@@ -102,7 +102,9 @@ pub fn independent_records(
         });
         let first = first_seed + 100 * k as u32;
         let seeds: Vec<u32> = (first..first + seeds_per_record).collect();
-        let noise_seed = noise.then_some(first_seed.wrapping_add(k as u32));
+        // Each item its own noise stream: the items of a record are measured independently
+        // (their stated uncertainties are), and the diagnosis takes them so.
+        let noise_seed = noise.then_some(first_seed.wrapping_add(j as u32));
         let (value, u) = twin_values(scenario, std::slice::from_ref(it), &seeds, backend, noise_seed)?[0];
         out.push(Item {
             value: value * it.to_model,
