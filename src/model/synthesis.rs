@@ -125,17 +125,18 @@ fn key(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&H
     h.update(bytemuck::cast_slice(&[n_fft, steps]));
     let present = [waves.is_some() as usize, gust.is_some() as usize];
     h.update(bytemuck::cast_slice(&present));
-    if let Some(w) = waves {
-        h.update(bytemuck::cast_slice(&[w.bins.len()]));
-        h.update(bytemuck::cast_slice(&w.bins));
-        h.update(bytemuck::cast_slice(&w.coefs));
-    }
-    if let Some(g) = gust {
-        h.update(bytemuck::cast_slice(&[g.bins.len()]));
-        h.update(bytemuck::cast_slice(&g.bins));
-        h.update(bytemuck::cast_slice(&g.coefs));
-    }
+    feed(&mut h, waves);
+    feed(&mut h, gust);
     h.digest128()
+}
+
+/// One set of harmonics into a key: its length, bins and coefficient bytes.
+fn feed<const K: usize>(h: &mut xxhash_rust::xxh3::Xxh3, harmonics: Option<&Harmonics<K>>) {
+    if let Some(m) = harmonics {
+        h.update(bytemuck::cast_slice(&[m.bins.len()]));
+        h.update(bytemuck::cast_slice(&m.bins));
+        h.update(bytemuck::cast_slice(&m.coefs));
+    }
 }
 
 /// The signals of a record ([`synthesise`]), from the shared tables while a [`ShareSignals`]
