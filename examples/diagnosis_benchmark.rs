@@ -8,8 +8,9 @@
 //! FPSO vessel file; `tests/data/twin-own-hull.toml` is the same on the drillship's own hull),
 //! 4 diagnosis seeds. FOCUS (effect names or candidate labels, e.g. `current heading_offset`):
 //! every twin hides one of those alone. Every finished twin is
-//! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) and a rerun skips the
-//! indices already there, so an interrupted benchmark resumes; `benchmark.md` and
+//! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) with the build that scored
+//! it (a hash of this executable), and a rerun by the same build skips the indices already
+//! there, so an interrupted benchmark resumes (another build's journal is refused); `benchmark.md` and
 //! `benchmark.csv` are rewritten from all finished twins. With `DIAGNOSES=1` in the environment
 //! each twin's diagnosis is written too, as OUT/diagnoses/twin-INDEX.md.
 use std::io::Write;
@@ -47,9 +48,24 @@ fn main() -> anyhow::Result<()> {
     let journal = out.join("twins.jsonl");
     let mut scores: Vec<TwinScore> = Vec::new();
     let mut done = std::collections::BTreeSet::new();
+    // The build that scores: a hash of this executable. A journal written by another build is
+    // refused rather than resumed (its scores would be counted beside this build's).
+    let build = format!(
+        "{:016x}",
+        xxhash_rust::xxh3::xxh3_64(&std::fs::read(std::env::current_exe()?)?)
+    );
     if let Ok(text) = std::fs::read_to_string(&journal) {
         for line in text.lines().filter(|l| !l.trim().is_empty()) {
             let v: serde_json::Value = serde_json::from_str(line)?;
+            let written_by = v["build"].as_str().unwrap_or("an unrecorded build");
+            if written_by != build {
+                anyhow::bail!(
+                    "{}: twin {} was scored by build {written_by}, this is build {build}. Fix: write \
+                     to a fresh folder (or delete the journal) to rerun with this build",
+                    journal.display(),
+                    v["index"]
+                );
+            }
             done.insert(v["index"].as_u64().unwrap_or(u64::MAX) as u32);
         }
     }
@@ -87,7 +103,9 @@ fn main() -> anyhow::Result<()> {
                 diagnose::to_markdown(&diagnosis, &title),
             )?;
         }
-        writeln!(file, "{}", serde_json::to_string(&t)?)?;
+        let mut line = serde_json::to_value(&t)?;
+        line["build"] = serde_json::Value::String(build.clone());
+        writeln!(file, "{line}")?;
         file.flush()?;
         eprintln!(
             "twin {index} ({:?}): hidden {:?} named {:?} ({:.0} s)",

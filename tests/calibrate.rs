@@ -561,7 +561,9 @@ fn twin_then_diagnose_on_the_command_line() {
 /// `dpmc diagnose --backend gpu` runs the workflow on a wgpu adapter (lavapipe in CI, where a
 /// missing adapter fails the test; elsewhere it is skipped with the reason): a reduced case
 /// (`tests/data/twin-gpu.toml`: DP, beam seas, two seeds), a twin with a hidden thrust loss,
-/// named as on the CPU.
+/// named as on the CPU. The loss, 35%, is beyond the 29% these six force items can detect: they
+/// share one sea, and mean Y and the mean force of a beam sea are nearly the same number (a
+/// design effect of about 4; a 15% loss is not named).
 #[test]
 fn diagnose_runs_on_the_gpu_backend() {
     let adapter = std::env::var("DPMC_ADAPTER").unwrap_or_else(|_| "llvmpipe".into());
@@ -590,7 +592,7 @@ fn diagnose_runs_on_the_gpu_backend() {
         "twin",
         c,
         "--effect",
-        "thrust_efficiency=0.85",
+        "thrust_efficiency=0.65",
         "--seeds",
         "4",
         "--out",
@@ -719,8 +721,8 @@ fn the_lf_damping_budget_counts_the_drag_once() {
 /// The recovery benchmark, reduced (the full one: `examples/diagnosis_benchmark.rs`,
 /// docs/diagnosis-benchmark.md): its first 6 twins, drawn as the full run draws them. No twin
 /// with nothing hidden names an effect, no out-of-library twin gets a confident single name,
-/// and at least 3 of 4 of the 95% intervals of hidden parameters that were named cover the
-/// truth.
+/// and at least 3 of 4 of the 95% intervals (sandwich and profile) of hidden parameters that
+/// were named cover the truth.
 #[test]
 fn the_reduced_recovery_benchmark_keeps_its_bounds() {
     use dpmc::study::calibrate::benchmark::{run_twin, Kind, Summary};
@@ -767,9 +769,17 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
     let s = Summary::of(&scores);
     assert!(
         4 * s.covered >= 3 * s.intervals,
-        "{} of {} intervals cover",
+        "{} of {} sandwich intervals cover",
         s.covered,
         s.intervals
+    );
+    // Every named hidden parameter has a profile interval, and 3 of 4 of them cover.
+    assert_eq!(s.profile_intervals, s.intervals);
+    assert!(
+        4 * s.profile_covered >= 3 * s.profile_intervals,
+        "{} of {} profile intervals cover",
+        s.profile_covered,
+        s.profile_intervals
     );
 }
 

@@ -9,6 +9,19 @@ use serde::Serialize;
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
+/// Wilson score interval (95%) of a binomial proportion k / n (Wilson 1927, JASA 22; Brown, Cai
+/// & DasGupta 2001, Statistical Science 16).
+pub fn wilson95(k: u32, n: u32) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (n, p, z) = (n as f64, k as f64 / n as f64, 1.959_963_985);
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
+    [(c - h).max(0.0), (c + h).min(1.0)]
+}
+
 /// Mean and sample standard deviation (n - 1).
 pub fn mean_sd(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
@@ -211,6 +224,16 @@ pub fn narrow_band_mpm(sigma: f64, cycles: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wilson_interval_matches_published_values() {
+        // Brown, Cai & DasGupta (2001) style check: 9 of 10 -> (0.596, 0.982).
+        let [a, b] = wilson95(9, 10);
+        assert!((a - 0.596).abs() < 2e-3 && (b - 0.982).abs() < 2e-3, "{a} {b}");
+        let [a, b] = wilson95(0, 20);
+        assert_eq!(a, 0.0);
+        assert!((b - 0.161).abs() < 2e-3, "{b}");
+    }
 
     /// Gumbel samples by inversion, x = a - b ln(-ln u), u on a fine regular grid of (0, 1)
     /// shuffled by a fixed permutation: the fit recovers a and b.

@@ -355,35 +355,39 @@ impl Summary {
 /// size over the detectability limit, per hidden candidate) and the confusion matrix.
 pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
     let s = Summary::of(scores);
-    let pct = |a: usize, b: usize| if b == 0 { f64::NAN } else { 100.0 * a as f64 / b as f64 };
+    // A count with its proportion and the proportion's 95% Wilson interval.
+    let rate = |k: usize, n: usize| {
+        if n == 0 {
+            return "0 of 0".to_string();
+        }
+        let [lo, hi] = crate::stats::wilson95(k as u32, n as u32);
+        format!(
+            "{k} of {n} ({:.0}%; 95% CI {:.0}-{:.0}%)",
+            100.0 * k as f64 / n as f64,
+            100.0 * lo,
+            100.0 * hi
+        )
+    };
     let mut md = format!(
         "# Diagnosis recovery benchmark\n\n```\n{command}\n```\n\n| measure | value |\n|---|---|\n\
-         | twins | {} |\n| false positives on null twins | {} of {} ({:.0}%) |\n\
+         | twins | {} |\n| false positives on null twins | {} |\n\
          | confident single wrong names on out-of-library twins | {} of {} |\n\
          | confident wrong names (no flag, no hidden effect right) on library twins that name something | {} of {} |\n\
-         | hidden effects named (itself, or its family or confounded partner) | {} of {} ({:.0}%) |\n\
+         | hidden effects named (itself, or its family or confounded partner) | {} |\n\
          | hidden effects in twins where anything was named | {} of {} |\n\
-         | 95% sandwich intervals covering the truth (named hidden parameters) | {} of {} ({:.0}%) |\n\
-         | 95% profile intervals covering the truth | {} of {} ({:.0}%) |\n\n",
+         | 95% profile intervals covering the truth (named hidden parameters) | {} |\n\
+         | 95% sandwich intervals covering the truth | {} |\n\n",
         s.twins,
-        s.false_positives,
-        s.null_twins,
-        pct(s.false_positives, s.null_twins),
+        rate(s.false_positives, s.null_twins),
         s.confident_wrong,
         s.outside_twins,
         s.library_confident_wrong,
         s.library_named,
-        s.right,
-        s.hidden,
-        pct(s.right, s.hidden),
+        rate(s.right, s.hidden),
         s.detected,
         s.hidden,
-        s.covered,
-        s.intervals,
-        pct(s.covered, s.intervals),
-        s.profile_covered,
-        s.profile_intervals,
-        pct(s.profile_covered, s.profile_intervals),
+        rate(s.profile_covered, s.profile_intervals),
+        rate(s.covered, s.intervals),
     );
     let bins = [(0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, f64::INFINITY)];
     md += "## Power: hidden effects named, by size over the diagnosis's detectability limit\n\n| hidden | < 0.5 | 0.5-1 | 1-2 | > 2 | not detectable in range |\n|---|---|---|---|---|---|\n";

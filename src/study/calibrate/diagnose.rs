@@ -97,6 +97,11 @@ pub struct Fit {
     /// QAICc(baseline) - QAICc(fit), misfits divided by the fit's overdispersion: positive is
     /// better.
     pub aicc_gain: f64,
+    /// The design effect of the items' shared seas on the fit's fall in misfit, and the QAICc
+    /// gain with the fall divided by it, which names an effect (see `qaicc_gain_adjusted`);
+    /// NaN where not computed (candidates that were not tried for a name).
+    pub design_effect: f64,
+    pub adjusted_gain: f64,
     /// 95% intervals per fitted parameter (sandwich covariance with the items' shared seas).
     pub interval: std::collections::BTreeMap<String, [f64; 2]>,
     /// The fitted parameters in the order of `covariance`.
@@ -106,8 +111,9 @@ pub struct Fit {
     /// factors), the distribution `run --calibration` draws from; empty where the items do not
     /// constrain the fit or no interval was computed.
     pub covariance: Vec<Vec<f64>>,
-    /// 95% profile-likelihood intervals (one-parameter candidates): where the misfit, divided by
-    /// the fit's overdispersion, rises 3.84 above its minimum.
+    /// 95% profile-likelihood intervals per fitted parameter (the other parameters minimised
+    /// over, approximately): where the misfit, divided by the fit's overdispersion, rises 3.84
+    /// times the parameter's design effect above its minimum (see `profile_interval`).
     pub profile_interval: std::collections::BTreeMap<String, [f64; 2]>,
     /// A second optimum of a multi-parameter fit that fits alike (its sum z^2 / c within 2 of
     /// the best's) elsewhere in the parameter space, with its sum z^2; empty when there is none.
@@ -359,8 +365,19 @@ fn near_tie(a: f64, b: f64) -> bool {
 /// the larger model (QAICc, Burnham & Anderson 2002, section 6.2): where the model leaves a gap
 /// many times the stated uncertainties, a small improvement is not evidence.
 fn qaicc_gain(s0: f64, k0: usize, s1: f64, k1: usize, n: usize) -> f64 {
+    qaicc_gain_adjusted(s0, k0, s1, k1, n, 1.0)
+}
+
+/// [`qaicc_gain`] with the misfit's fall divided by `kappa`, the design effect of the items'
+/// shared seas along the fitted change (see [`Sandwich::gain_design_effect`]): correlated
+/// errors let a fit lower sum z^2 by about kappa times what independent ones would, so the
+/// likelihood-ratio part of the gain is divided by it (the magnitude adjustment of an
+/// independence likelihood, Chandler & Bate 2007, Biometrika 94, section 3.4; Rotnitzky &
+/// Jewell 1990 for several parameters). `kappa` = 1 is [`qaicc_gain`].
+fn qaicc_gain_adjusted(s0: f64, k0: usize, s1: f64, k1: usize, n: usize, kappa: f64) -> f64 {
     let c = (s1 / (n as f64 - k1 as f64).max(1.0)).max(1.0);
-    aicc(s0 / c, k0, n) - aicc(s1 / c, k1, n)
+    let penalty = aicc(0.0, k1, n) - aicc(0.0, k0, n);
+    (s0 - s1) / (c * kappa) - penalty
 }
 
 fn aicc(sum_z2: f64, k: usize, n: usize) -> f64 {
@@ -395,7 +412,9 @@ struct Evaluator<'a> {
 }
 
 type LoadKey = (String, String, &'static str);
-type LoadReference = std::collections::HashMap<LoadKey, (f64, f64)>;
+/// Per key: the mean measured / simulated ratio, its relative uncertainty, and the ratio per seed
+/// (measured over that seed's simulated load).
+type LoadReference = std::collections::HashMap<LoadKey, (f64, f64, Vec<f64>)>;
 
 impl Evaluator<'_> {
     fn run(&self, effects: &[Applied], items: &[usize]) -> Result<Comparison, CompareError> {
@@ -409,6 +428,25 @@ impl Evaluator<'_> {
         let s = apply_all(self.base, effects);
         let mut subset: Vec<Item> = items.iter().map(|&i| self.items[i].clone()).collect();
         let mut per_seed = self.memo.simulate_seeds(&s, &subset, self.seeds, self.backend)?;
+        if let Some(reference) = self.load_reference.borrow().as_ref() {
+            for (it, seeds) in subset.iter_mut().zip(per_seed.iter_mut()) {
+                if !Method::is_dp(&it.method) || !it.quantity.is_force() {
+                    continue;
+                }
+                if let Some((_, u_rel, per_seed_ratio)) =
+                    reference.get(&(it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
+                {
+                    // Each seed's DP load against the moorings' load in the same seed's sea: the
+                    // sea's realisation cancels from the scatter as it does from the mean.
+                    seeds.iter_mut().zip(per_seed_ratio).for_each(|(x, r)| *x *= r);
+                    // The sea's realisation is common to both methods: its scatter cancels, the
+                    // moorings' measurement uncertainty enters instead.
+                    it.single_record = false;
+                    let v = mean_sd_n(seeds).0;
+                    it.u_measurement = (it.u_measurement.powi(2) + (u_rel * v).powi(2)).sqrt();
+                }
+            }
+        }
         let mut sim: Vec<(f64, f64, usize)> = per_seed.iter().map(|v| mean_sd_n(v)).collect();
         {
             let frozen = self.frozen_scatter.borrow();
@@ -416,24 +454,6 @@ impl Evaluator<'_> {
                 if let Some(&(sd, n)) = frozen.get(&i) {
                     sim[k].1 = sd;
                     sim[k].2 = n;
-                }
-            }
-        }
-        if let Some(reference) = self.load_reference.borrow().as_ref() {
-            for ((it, v), seeds) in subset.iter_mut().zip(sim.iter_mut()).zip(per_seed.iter_mut()) {
-                if !Method::is_dp(&it.method) || !it.quantity.is_force() {
-                    continue;
-                }
-                if let Some(&(r, u_rel)) =
-                    reference.get(&(it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
-                {
-                    v.0 *= r;
-                    v.1 *= r;
-                    seeds.iter_mut().for_each(|x| *x *= r);
-                    // The sea's realisation is common to both methods: its scatter cancels, the
-                    // moorings' measurement uncertainty enters instead.
-                    it.single_record = false;
-                    it.u_measurement = (it.u_measurement.powi(2) + (u_rel * v.0).powi(2)).sqrt();
                 }
             }
         }
@@ -456,18 +476,24 @@ impl Evaluator<'_> {
         if moorings.is_empty() {
             return Ok(());
         }
-        let cmp = self.run(fixed, moorings)?;
-        let mut acc: std::collections::HashMap<LoadKey, Vec<(f64, f64)>> = Default::default();
-        for (i, r) in moorings.iter().zip(&cmp.items) {
+        let (cmp, per_seed) = self.run_seeds(fixed, moorings)?;
+        type Entry = (f64, f64, Vec<f64>);
+        let mut acc: std::collections::HashMap<LoadKey, Vec<Entry>> = Default::default();
+        for ((i, r), seeds) in moorings.iter().zip(&cmp.items).zip(&per_seed) {
             let it = &self.items[*i];
             // Only loads well above the reporting resolution say something about the ratio.
             if it.quantity.is_force()
                 && r.simulated.abs() > 3.0 * it.u_measurement
                 && r.measured.abs() > 3.0 * it.u_measurement
+                && seeds.iter().all(|x| x.abs() > 3.0 * it.u_measurement)
             {
                 acc.entry((it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
                     .or_default()
-                    .push((r.measured / r.simulated, it.u_measurement / r.measured.abs()));
+                    .push((
+                        r.measured / r.simulated,
+                        it.u_measurement / r.measured.abs(),
+                        seeds.iter().map(|x| r.measured / x).collect(),
+                    ));
             }
         }
         let map = acc
@@ -476,7 +502,10 @@ impl Evaluator<'_> {
                 let n = v.len() as f64;
                 let r = v.iter().map(|x| x.0).sum::<f64>() / n;
                 let u = (v.iter().map(|x| x.1 * x.1).sum::<f64>()).sqrt() / n;
-                (k, (r, u))
+                let per_seed = (0..v[0].2.len())
+                    .map(|s| v.iter().map(|x| x.2[s]).sum::<f64>() / n)
+                    .collect();
+                (k, (r, u, per_seed))
             })
             .collect();
         *self.load_reference.borrow_mut() = Some(map);
@@ -750,16 +779,24 @@ fn sandwich_intervals(
         return Ok(Sandwich {
             intervals: params.iter().map(|p| [p.lo, p.hi]).collect(),
             design_effect: vec![1.0; k],
+            gain_design_effect: 1.0,
             covariance: Vec::new(),
         });
     };
     let birge = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
     let meat = jac.transpose() * cov * &jac;
     let v = &inv * &meat * &inv * birge;
+    let gain_design_effect = gain_design_effect(&inv, &meat);
+    let robust = &inv * &meat * &inv;
     Ok(Sandwich {
+        gain_design_effect,
         intervals: (0..k)
             .map(|j| {
                 let half = 1.96 * v[(j, j)].max(0.0).sqrt();
+                if params[j].periodic && half >= 0.5 {
+                    // Not bounded within a turn: every direction.
+                    return [params[j].lo, params[j].hi];
+                }
                 [
                     params[j].interval_end(t0[j] - half),
                     params[j].interval_end(t0[j] + half),
@@ -767,90 +804,205 @@ fn sandwich_intervals(
             })
             .collect(),
         design_effect: (0..k)
-            .map(|j| (meat[(j, j)] / jtj[(j, j)].max(1e-300)).max(1e-6))
+            .map(|j| (robust[(j, j)] / inv[(j, j)].max(1e-300)).max(1e-6))
             .collect(),
         covariance: (0..k).map(|i| (0..k).map(|j| v[(i, j)]).collect()).collect(),
     })
 }
 
-/// Sandwich intervals per parameter, and each parameter's design effect J'CJ / J'J: how much
-/// the items' shared seas widen the interval over independent items (it calibrates the profile).
+/// The design effect of a k-parameter fit's fall in misfit, trace((J'J)^-1 J'CJ) / k, from
+/// `inv` = (J'J)^-1 and `meat` = J'CJ, at least 1 (see [`Sandwich::gain_design_effect`]).
+fn gain_design_effect(inv: &nalgebra::DMatrix<f64>, meat: &nalgebra::DMatrix<f64>) -> f64 {
+    ((inv * meat).trace() / inv.nrows().max(1) as f64).max(1.0)
+}
+
+/// Sandwich intervals per parameter, and each parameter's design effect, the sandwich variance
+/// over the independence one ((H^-1 J'CJ H^-1)_jj / (H^-1)_jj, H = J'J; J'CJ / J'J for one
+/// parameter): how much the items' shared seas widen the interval over independent items (it
+/// calibrates the profile).
 struct Sandwich {
     intervals: Vec<[f64; 2]>,
     design_effect: Vec<f64>,
+    /// The design effect of the fit's fall in misfit: trace((J'J)^-1 J'CJ) / k, the mean factor
+    /// by which the shared seas' correlations enlarge what a k-parameter fit to pure error
+    /// lowers sum z^2 by (E = k for independent items; Rotnitzky & Jewell 1990, Biometrika 77).
+    /// At least 1: a correlation estimated below zero from a few seeds is not taken as evidence.
+    gain_design_effect: f64,
     /// In the search scale, k x k (empty where J'J is singular).
     covariance: Vec<Vec<f64>>,
 }
 
-/// 95% profile-likelihood interval of a one-parameter candidate fitted at `x` with misfit
-/// `best` on `idx`: the parameter values where sum z^2 / c rises 3.84 kappa above its minimum,
-/// c = max(1, best / (n - 1)) the fit's overdispersion and kappa the design effect of the items'
-/// shared seas (the independence likelihood's magnitude adjustment, Chandler & Bate 2007,
-/// Biometrika 94; it matches the sandwich interval where the response is linear and follows the
-/// response's bend where it is not; Venzon & Moolgavkar 1988 for the profile search). Each side
-/// steps out in the search scale (first by the sandwich interval's half-width on that side, then doubling)
-/// until the misfit passes the threshold (or the bound is reached, which then is the end) and
-/// bisects the crossing.
+/// 95% profile-likelihood interval of parameter `j` of a candidate fitted at `x` with misfit
+/// `best` on `idx`: the values where sum z^2 / c, minimised over the other parameters, rises
+/// 3.84 kappa_j above its minimum, c = max(1, best / (n - k)) the fit's overdispersion and
+/// kappa_j the design effect of the items' shared seas on parameter j (the independence
+/// likelihood's magnitude adjustment, Chandler & Bate 2007, Biometrika 94; it matches the
+/// sandwich interval where the response is linear and follows the response's bend where it is
+/// not; Venzon & Moolgavkar 1988 for the profile search). Each side steps out in the search
+/// scale (first by the sandwich interval's half-width on that side, then doubling) until the
+/// misfit passes the threshold (or the bound is reached, which then is the end; half a turn for
+/// a direction) and finds the crossing by two steps of regula falsi on the root of the rise.
+/// At each point the other parameters are minimised over by a parabola about their minimum at
+/// the point before (the profile moves them little from one point to the next): three points a
+/// conditional standard deviation apart and the vertex, then again a quarter as wide
+/// ([`search::parabolic_min`]).
 fn profile_interval(
     ev: &Evaluator,
     c: &Candidate,
     fixed: &[Applied],
     idx: &[usize],
-    x: f64,
+    x: &[f64],
     best: f64,
-    kappa: f64,
-    sandwich: [f64; 2],
+    sw: &Sandwich,
+    j: usize,
 ) -> Result<[f64; 2], CompareError> {
-    let p = c.effect.params.iter().find(|q| q.name == c.free[0]).unwrap();
-    let n = idx.len();
-    let od = (best / (n.saturating_sub(1)).max(1) as f64).max(1.0);
-    let target = best / od + 3.84 * kappa;
-    let q = |t: f64| -> Result<f64, CompareError> {
-        Ok(ev.run(&applied(c, &[p.from_unit(t)], fixed), idx)?.sum_z2(|_| true).0 / od)
+    let params = free_params(c);
+    let (n, k) = (idx.len(), params.len());
+    let p = params[j];
+    let od = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
+    let target = best / od + 3.84 * sw.design_effect[j];
+    let t0: Vec<f64> = params.iter().zip(x).map(|(q, &v)| q.to_unit(v)).collect();
+    let others: Vec<usize> = (0..k).filter(|&o| o != j).collect();
+    // Each other parameter's step: its standard deviation given parameter j (sandwich, search
+    // scale), within [0.01, 0.15].
+    let steps: Vec<f64> = others
+        .iter()
+        .map(|&o| match sw.covariance.get(o) {
+            Some(row) => {
+                let v = &sw.covariance;
+                (row[o] - v[o][j].powi(2) / v[j][j].max(1e-300))
+                    .max(0.0)
+                    .sqrt()
+                    .clamp(0.01, 0.15)
+            }
+            None => 0.05,
+        })
+        .collect();
+    // The other parameters' last profile minimum: the warm start of the next point's.
+    let warm = std::cell::RefCell::new(others.iter().map(|&o| t0[o]).collect::<Vec<f64>>());
+    let q = |tj: f64| -> Result<f64, CompareError> {
+        let start = warm.borrow().clone();
+        let (to, v) = with_misfit(ev, c, fixed, idx, |m| {
+            let mut at = |t_others: &[f64]| {
+                let mut t = vec![tj; k];
+                for (&o, &v) in others.iter().zip(t_others) {
+                    t[o] = v;
+                }
+                m(&t)
+            };
+            if others.is_empty() {
+                return (Vec::new(), at(&[]));
+            }
+            // Along each other parameter in turn, a parabola through three points about its
+            // warm start, a conditional standard deviation apart, and its vertex.
+            let mut t_others = start.clone();
+            let mut v = f64::INFINITY;
+            for (a, &o) in others.iter().enumerate() {
+                let (lo, hi) = if params[o].periodic {
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    (0.0, 1.0)
+                };
+                let mut line = |x: f64| {
+                    let mut tv = t_others.clone();
+                    tv[a] = x;
+                    at(&tv)
+                };
+                // Then again a quarter as wide about the first one's best.
+                let (x, _) = search::parabolic_min(&mut line, t_others[a], steps[a], lo, hi);
+                let (x, y) = search::parabolic_min(&mut line, x, 0.25 * steps[a], lo, hi);
+                t_others[a] = x;
+                v = y;
+            }
+            (t_others, v)
+        })?;
+        *warm.borrow_mut() = to;
+        Ok(v / od)
     };
-    let t0 = p.to_unit(x);
+    let reach = if p.periodic { 0.5 } else { 1.0 };
     let mut ends = [0.0; 2];
+    let mut open = [false; 2];
     // The first step each side is the sandwich interval's half-width there (where the profile
     // ends for a linear response), then it doubles.
-    let half = |end: f64| (p.to_unit(end) - t0).abs().clamp(0.01, 1.0);
+    let iv = sw.intervals[j];
+    let half = |end: f64| {
+        let d = if p.periodic {
+            (end - p.interval_end(t0[j])) / (p.hi - p.lo)
+        } else {
+            p.to_unit(end) - t0[j]
+        };
+        d.abs().clamp(0.01, reach)
+    };
     let halves = {
-        let (a, b) = (half(sandwich[0]), half(sandwich[1]));
-        let below_is_a = p.to_unit(sandwich[0]) <= t0;
-        if below_is_a {
+        let (a, b) = (half(iv[0]), half(iv[1]));
+        if p.periodic || p.to_unit(iv[0]) <= t0[j] {
             [a, b]
         } else {
             [b, a]
         }
     };
     for (side, dir) in [(0, -1.0), (1, 1.0)] {
-        let bound = if dir < 0.0 { 0.0 } else { 1.0 };
-        let (mut inside, mut outside) = (t0, None);
+        let bound = if p.periodic {
+            t0[j] + dir * reach
+        } else if dir < 0.0 {
+            0.0
+        } else {
+            1.0
+        };
+        let clamp = |t: f64| if dir < 0.0 { t.max(bound) } else { t.min(bound) };
+        // (t, q(t)) of the last point inside the threshold and of the first outside.
+        let mut inside = (t0[j], best / od);
+        let mut outside = None;
         let first = halves[side];
-        for step in [first, 2.0 * first, 4.0 * first, 8.0 * first, 1.0] {
-            let t = (t0 + dir * step).clamp(0.0, 1.0);
-            if q(t)? > target {
-                outside = Some(t);
+        for step in [first, 2.0 * first, 4.0 * first, 8.0 * first, reach] {
+            let t = clamp(t0[j] + dir * step);
+            let v = q(t)?;
+            if v > target {
+                outside = Some((t, v));
                 break;
             }
-            inside = t;
+            inside = (t, v);
             if t == bound {
                 break;
             }
         }
         ends[side] = match outside {
-            None => bound,
+            None => {
+                open[side] = true;
+                bound
+            }
             Some(mut out) => {
-                for _ in 0..4 {
-                    let mid = 0.5 * (inside + out);
-                    if q(mid)? > target {
-                        out = mid;
+                // Regula falsi on the root of the rise, sqrt(q - min), which is linear in t
+                // where the misfit is quadratic, kept within the middle 80% of the bracket.
+                let root = |v: f64| (v - best / od).max(0.0).sqrt() - (target - best / od).sqrt();
+                let cross = |a: (f64, f64), b: (f64, f64)| {
+                    let (ga, gb) = (root(a.1), root(b.1));
+                    let w = if gb > ga {
+                        (-ga / (gb - ga)).clamp(0.1, 0.9)
                     } else {
-                        inside = mid;
+                        0.5
+                    };
+                    a.0 + w * (b.0 - a.0)
+                };
+                for _ in 0..2 {
+                    let t = cross(inside, out);
+                    let v = q(t)?;
+                    if v > target {
+                        out = (t, v);
+                    } else {
+                        inside = (t, v);
                     }
                 }
-                0.5 * (inside + out)
+                cross(inside, out)
             }
         };
+    }
+    if p.periodic {
+        // A direction the items do not bound either way: every direction.
+        if open[0] && open[1] {
+            return Ok([p.lo, p.hi]);
+        }
+        return Ok([p.interval_end(ends[0]), p.interval_end(ends[1])]);
     }
     let (a, b) = (p.from_unit(ends[0]), p.from_unit(ends[1]));
     Ok([a.min(b), a.max(b)])
@@ -1160,6 +1312,8 @@ impl StageFit<'_, '_> {
                 items: n,
                 k,
                 aicc_gain: gain,
+                design_effect: f64::NAN,
+                adjusted_gain: f64::NAN,
                 interval: Default::default(),
                 free: c.free.iter().map(|p| p.to_string()).collect(),
                 covariance: Vec::new(),
@@ -1369,18 +1523,21 @@ impl StageFit<'_, '_> {
     }
 
     /// The intervals of a supported fit (sandwich), and whether the effect is told apart from its
-    /// absence: some interval excludes its no-effect value. A fit that is not is listed in
-    /// `partial` and loses its support.
+    /// absence: its gain survives the shared seas' design effect, and some interval excludes
+    /// its no-effect value. A fit that is not is listed in `partial` and loses its support.
+    /// `k_before` is the number of parameters the stage had fitted before it.
+    #[allow(clippy::too_many_arguments)]
     fn distinct(
         &self,
         c: &Candidate,
         fixed: &[Applied],
         x: &[f64],
         s: f64,
+        k_before: usize,
         fit: &mut Fit,
         partial: &mut Vec<String>,
     ) -> Result<bool, CompareError> {
-        let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
+        let (ev, stage, idx, opts) = (self.ev, self.stage, &self.idx, self.opts);
         ev.progress
             .message(&format!("{} stage: intervals of {}", stage_name(stage), c.label()));
         let sandwich = sandwich_intervals(ev, c, fixed, idx, x, s)?;
@@ -1388,36 +1545,47 @@ impl StageFit<'_, '_> {
             fit.interval.insert(p.to_string(), *iv);
         }
         fit.covariance = sandwich.covariance.clone();
-        if c.free.len() == 1 {
-            ev.progress.message(&format!(
-                "{} stage: profile likelihood of {}",
+        fit.design_effect = sandwich.gain_design_effect;
+        fit.adjusted_gain = qaicc_gain_adjusted(
+            fit.chi2_before,
+            k_before,
+            s,
+            k_before + c.free.len(),
+            idx.len(),
+            fit.design_effect,
+        );
+        // Items simulated on the same seeds (and twin or basin items from the same records)
+        // share their errors: a fall in misfit that correlated error alone would give is not
+        // evidence of an effect.
+        if fit.adjusted_gain <= opts.min_aicc_gain {
+            fit.supported = false;
+            partial.push(format!(
+                "{} lowers the {} gap (QAICc gain {:.1}) but not beyond what the items' shared errors \
+                 give (gain {:.1} after their design effect {:.2})",
+                fit.candidate,
                 stage_name(stage),
-                c.label()
+                fit.aicc_gain,
+                fit.adjusted_gain,
+                fit.design_effect
             ));
-            let iv = profile_interval(
-                ev,
-                c,
-                fixed,
-                idx,
-                x[0],
-                s,
-                sandwich.design_effect[0],
-                sandwich.intervals[0],
-            )?;
-            fit.profile_interval.insert(c.free[0].to_string(), iv);
+            return Ok(false);
+        }
+        ev.progress.message(&format!(
+            "{} stage: profile likelihood of {}",
+            stage_name(stage),
+            c.label()
+        ));
+        for (j, p) in c.free.iter().enumerate() {
+            let iv = profile_interval(ev, c, fixed, idx, x, s, &sandwich, j)?;
+            fit.profile_interval.insert(p.to_string(), iv);
         }
         // An effect whose every interval holds its no-effect value is not told apart from its
         // absence: never a name without support. Where a profile interval exists it must exclude
         // the no-effect value too (Wald intervals mislead where the response bends).
-        let excludes = |iv: &[f64; 2], neutral: f64| !(iv[0] <= neutral && neutral <= iv[1]);
         let distinct = c.free.iter().any(|p| {
-            let neutral = c
-                .effect
-                .params
-                .iter()
-                .find(|q| q.name == *p)
-                .map_or(f64::NAN, |q| q.neutral);
-            excludes(&fit.interval[*p], neutral) && fit.profile_interval.get(*p).is_none_or(|iv| excludes(iv, neutral))
+            let q = c.effect.params.iter().find(|q| q.name == *p).unwrap();
+            let excludes = |iv: &[f64; 2]| !q.interval_holds(*iv, q.neutral);
+            excludes(&fit.interval[*p]) && fit.profile_interval.get(*p).is_none_or(excludes)
         });
         if !distinct {
             fit.supported = false;
@@ -1554,7 +1722,7 @@ impl StageFit<'_, '_> {
                     ));
                     continue;
                 }
-                if !self.distinct(c, fixed, &x, s, &mut fit, partial)? {
+                if !self.distinct(c, fixed, &x, s, k_before, &mut fit, partial)? {
                     continue;
                 }
                 *current = s;
@@ -1600,15 +1768,15 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             .interval
             .iter()
             .map(|(k, [lo, hi])| {
-                let profile = f
-                    .profile_interval
-                    .get(k)
-                    .map_or(String::new(), |[a, b]| format!("; profile {a:.4} to {b:.4}"));
-                format!("{k} = {:.4} (95% {lo:.4} to {hi:.4}{profile})", f.applied.parameters[k])
+                let x = f.applied.parameters[k];
+                match f.profile_interval.get(k) {
+                    Some([a, b]) => format!("{k} = {x:.4} (95% profile {a:.4} to {b:.4}; sandwich {lo:.4} to {hi:.4})"),
+                    None => format!("{k} = {x:.4} (95% sandwich {lo:.4} to {hi:.4})"),
+                }
             })
             .collect();
         s += &format!(
-            "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, QAICc gain {:.1}, leave-one-heading-out {}/{}\n",
+            "- `{}` ({:?} stage): {}; gap sum z^2 {:.1} -> {:.1} over {} items, QAICc gain {:.1} ({:.1} after the shared errors' design effect {:.2}), leave-one-heading-out {}/{}\n",
             f.candidate,
             f.stage,
             iv.join(", "),
@@ -1616,6 +1784,8 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             f.chi2_after,
             f.items,
             f.aicc_gain,
+            f.adjusted_gain,
+            f.design_effect,
             f.loho_improved,
             f.loho_tried
         );
@@ -1756,6 +1926,8 @@ mod tests {
             items: 18,
             k: 1,
             aicc_gain: gain,
+            design_effect: f64::NAN,
+            adjusted_gain: f64::NAN,
             interval: Default::default(),
             free: Vec::new(),
             covariance: Vec::new(),
@@ -1773,6 +1945,72 @@ mod tests {
     /// its ranking gives the drift scale (+0.02) and the current (-1.93) as rivals, each effect
     /// once by its best variant; a candidate more than 2 below, one without gain, a family
     /// member and a confounded partner are not rivals.
+    /// Null twins of a fit to correlated errors: 24 items whose z share a sea in a block of 6
+    /// (correlation 0.8; the moorings' position SDs simulated on the same seeds), a
+    /// one-parameter effect that moves that block, and 20,000 draws of pure error. Judged as
+    /// independent, the fall in misfit passes the 5% chi-square test in more than a third of the
+    /// draws; divided by the design effect, in 5%. A two-parameter fit's mean fall divided by
+    /// its design effect is 2, its chi-square mean.
+    #[test]
+    fn the_design_effect_calibrates_a_fit_to_correlated_errors() {
+        use nalgebra::{DMatrix, DVector};
+        let n = 24;
+        let r = DMatrix::from_fn(n, n, |i, j| match (i == j, i < 6 && j < 6) {
+            (true, _) => 1.0,
+            (false, true) => 0.8,
+            _ => 0.0,
+        });
+        let l = r.clone().cholesky().unwrap().l();
+        let one = DMatrix::from_fn(n, 1, |i, _| if i < 6 { 1.0 + 0.1 * i as f64 } else { 0.05 });
+        let two = DMatrix::from_fn(n, 2, |i, j| match j {
+            0 => one[(i, 0)],
+            _ => ((i as f64) * 0.7).sin(),
+        });
+        let design = |jac: &DMatrix<f64>| {
+            let inv = (jac.transpose() * jac).try_inverse().unwrap();
+            let meat = jac.transpose() * &r * jac;
+            (inv.clone(), gain_design_effect(&inv, &meat))
+        };
+        let (inv1, k1) = design(&one);
+        let (inv2, k2) = design(&two);
+        assert!(k1 > 3.0, "{k1}");
+        // Standard normals from SplitMix64 and Box-Muller.
+        let mut state = 2026u64;
+        let mut uniform = || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 + 1e-18
+        };
+        let draws = 20_000;
+        let (mut naive, mut adjusted, mut mean2) = (0, 0, 0.0);
+        for _ in 0..draws {
+            let e = DVector::from_fn(n, |_, _| {
+                let (a, b) = (uniform(), uniform());
+                (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+            });
+            let z = &l * e;
+            // The least-squares fall in sum z^2: z'J (J'J)^-1 J'z.
+            let fall = |jac: &DMatrix<f64>, inv: &DMatrix<f64>| {
+                let g = jac.transpose() * &z;
+                (g.transpose() * inv * &g)[(0, 0)]
+            };
+            let d1 = fall(&one, &inv1);
+            naive += usize::from(d1 > 3.84);
+            adjusted += usize::from(d1 / k1 > 3.84);
+            mean2 += fall(&two, &inv2) / k2 / draws as f64;
+        }
+        let (naive, adjusted) = (naive as f64 / draws as f64, adjusted as f64 / draws as f64);
+        eprintln!("kappa {k1:.3} {k2:.3}: naive {naive:.4}, adjusted {adjusted:.4}, two-parameter mean {mean2:.3}");
+        assert!(naive > 0.2, "independence test's false positives {naive}");
+        assert!((adjusted - 0.05).abs() < 0.008, "adjusted false positives {adjusted}");
+        assert!((mean2 - 2.0).abs() < 0.06, "two-parameter mean {mean2}");
+        // And the gain names nothing that the adjustment leaves below the threshold.
+        assert!(qaicc_gain_adjusted(18.6, 0, 5.5, 1, 24, 2.84) < 4.0);
+        assert!(qaicc_gain(18.6, 0, 5.5, 1, 24) > 4.0);
+    }
+
     #[test]
     fn rivals_are_other_effects_within_two_of_a_name() {
         let fits = vec![

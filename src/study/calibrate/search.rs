@@ -69,7 +69,7 @@ impl Axis {
 
     /// The search-scale interval of a line search within `reach` of `t` (clamped to the box
     /// unless periodic).
-    fn line(&self, t: f64, reach: f64) -> (f64, f64) {
+    pub fn line(&self, t: f64, reach: f64) -> (f64, f64) {
         if self.periodic {
             (t - reach, t + reach)
         } else {
@@ -340,6 +340,27 @@ pub fn refine_from(
     (t, best)
 }
 
+/// A cheap line minimum near a known one: `f` at `t - h`, `t` and `t + h` (shifted to stay in
+/// [`lo`, `hi`]), then at the vertex of their parabola (within 2 h of `t`, in range) where it
+/// curves upwards; the best of the points tried (4 evaluations at most).
+pub fn parabolic_min(f: &mut dyn FnMut(f64) -> f64, t: f64, h: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let c = t.clamp(lo + h, hi - h);
+    let xs = [c - h, c, c + h];
+    let ys = xs.map(|x| f(x));
+    let mut best = (0..3).fold((xs[0], ys[0]), |b, i| if ys[i] < b.1 { (xs[i], ys[i]) } else { b });
+    let curve = ys[0] - 2.0 * ys[1] + ys[2];
+    if curve > 0.0 {
+        let v = (c + 0.5 * h * (ys[0] - ys[2]) / curve).clamp((t - 2.0 * h).max(lo), (t + 2.0 * h).min(hi));
+        if !xs.contains(&v) {
+            let y = f(v);
+            if y < best.1 {
+                best = (v, y);
+            }
+        }
+    }
+    best
+}
+
 /// The line function as argmin's cost function.
 struct Line<'a, 'f>(RefCell<&'a mut (dyn FnMut(f64) -> f64 + 'f)>);
 
@@ -388,6 +409,22 @@ mod tests {
         assert!((t - 0.37).abs() < 2.0 * TOLERANCE, "{t}");
         assert!((v - 3.0).abs() < 1e-3);
         assert!(n <= 8, "{n} evaluations");
+    }
+
+    #[test]
+    fn a_parabolic_step_lands_on_a_quadratic_minimum_near_a_bound() {
+        let mut n = 0;
+        let mut f = |t: f64| {
+            n += 1;
+            7.0 * (t - 0.07).powi(2) + 1.0
+        };
+        // Started at 0.02 with h = 0.05: the points shift to 0.05, 0.1, 0.15 inside [0, 1].
+        let (t, v) = parabolic_min(&mut f, 0.02, 0.05, 0.0, 1.0);
+        assert!((t - 0.07).abs() < 1e-9 && (v - 1.0).abs() < 1e-12, "{t} {v}");
+        assert_eq!(n, 4);
+        // Curving downwards: the best of the three points.
+        let (t, _) = parabolic_min(&mut |t: f64| -(t - 0.5).powi(2), 0.5, 0.1, 0.0, 1.0);
+        assert!((t - 0.4).abs() < 1e-12 || (t - 0.6).abs() < 1e-12, "{t}");
     }
 
     #[test]

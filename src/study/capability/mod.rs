@@ -27,6 +27,7 @@ use crate::model::Holding;
 use crate::outcome::Outcome;
 use crate::run::Shard;
 use crate::scenario::Scenario;
+use crate::stats::wilson95;
 
 pub use crate::scenario::plan::{dnv_table, CapabilitySpec, EnvironmentRow};
 pub use budget::{budget, Budget};
@@ -116,18 +117,6 @@ pub enum CapabilityError {
         message: String,
         fix: &'static str,
     },
-}
-
-/// Wilson score interval (95%) of a binomial proportion k / n.
-pub fn wilson95(k: u32, n: u32) -> [f64; 2] {
-    if n == 0 {
-        return [0.0, 1.0];
-    }
-    let (n, p, z) = (n as f64, k as f64 / n as f64, 1.959_963_985);
-    let d = 1.0 + z * z / n;
-    let c = (p + z * z / (2.0 * n)) / d;
-    let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
-    [(c - h).max(0.0), (c + h).min(1.0)]
 }
 
 /// A thruster configuration: intact, one thruster (0-based) failed throughout, or one thruster
@@ -476,16 +465,6 @@ pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn wilson_interval_matches_published_values() {
-        // Brown, Cai & DasGupta (2001) style check: 9 of 10 -> (0.596, 0.982).
-        let [a, b] = wilson95(9, 10);
-        assert!((a - 0.596).abs() < 2e-3 && (b - 0.982).abs() < 2e-3, "{a} {b}");
-        let [a, b] = wilson95(0, 20);
-        assert_eq!(a, 0.0);
-        assert!((b - 0.161).abs() < 2e-3, "{b}");
-    }
 
     #[test]
     fn the_dnv_table_has_eleven_increasing_numbers() {
