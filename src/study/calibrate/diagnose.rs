@@ -412,9 +412,9 @@ struct Evaluator<'a> {
 }
 
 type LoadKey = (String, String, &'static str);
-/// Per key: the mean measured / simulated ratio, its relative uncertainty, and the ratio per seed
-/// (measured over that seed's simulated load).
-type LoadReference = std::collections::HashMap<LoadKey, (f64, f64, Vec<f64>)>;
+/// Per key: the measured / simulated ratio per seed (measured over that seed's simulated load)
+/// and the ratio's relative uncertainty.
+type LoadReference = std::collections::HashMap<LoadKey, (Vec<f64>, f64)>;
 
 impl Evaluator<'_> {
     fn run(&self, effects: &[Applied], items: &[usize]) -> Result<Comparison, CompareError> {
@@ -433,7 +433,7 @@ impl Evaluator<'_> {
                 if !Method::is_dp(&it.method) || !it.quantity.is_force() {
                     continue;
                 }
-                if let Some((_, u_rel, per_seed_ratio)) =
+                if let Some((per_seed_ratio, u_rel)) =
                     reference.get(&(it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
                 {
                     // Each seed's DP load against the moorings' load in the same seed's sea: the
@@ -477,7 +477,7 @@ impl Evaluator<'_> {
             return Ok(());
         }
         let (cmp, per_seed) = self.run_seeds(fixed, moorings)?;
-        type Entry = (f64, f64, Vec<f64>);
+        type Entry = (Vec<f64>, f64);
         let mut acc: std::collections::HashMap<LoadKey, Vec<Entry>> = Default::default();
         for ((i, r), seeds) in moorings.iter().zip(&cmp.items).zip(&per_seed) {
             let it = &self.items[*i];
@@ -490,9 +490,8 @@ impl Evaluator<'_> {
                 acc.entry((it.wind.clone(), it.wave_heading.clone(), it.quantity.name()))
                     .or_default()
                     .push((
-                        r.measured / r.simulated,
-                        it.u_measurement / r.measured.abs(),
                         seeds.iter().map(|x| r.measured / x).collect(),
+                        it.u_measurement / r.measured.abs(),
                     ));
             }
         }
@@ -500,12 +499,11 @@ impl Evaluator<'_> {
             .into_iter()
             .map(|(k, v)| {
                 let n = v.len() as f64;
-                let r = v.iter().map(|x| x.0).sum::<f64>() / n;
                 let u = (v.iter().map(|x| x.1 * x.1).sum::<f64>()).sqrt() / n;
-                let per_seed = (0..v[0].2.len())
-                    .map(|s| v.iter().map(|x| x.2[s]).sum::<f64>() / n)
+                let per_seed = (0..v[0].0.len())
+                    .map(|s| v.iter().map(|x| x.0[s]).sum::<f64>() / n)
                     .collect();
-                (k, (r, u, per_seed))
+                (k, (per_seed, u))
             })
             .collect();
         *self.load_reference.borrow_mut() = Some(map);
@@ -785,9 +783,9 @@ fn sandwich_intervals(
     };
     let birge = (best / (n.saturating_sub(k)).max(1) as f64).max(1.0);
     let meat = jac.transpose() * cov * &jac;
-    let v = &inv * &meat * &inv * birge;
-    let gain_design_effect = gain_design_effect(&inv, &meat);
     let robust = &inv * &meat * &inv;
+    let v = &robust * birge;
+    let gain_design_effect = gain_design_effect(&inv, &meat);
     Ok(Sandwich {
         gain_design_effect,
         intervals: (0..k)
@@ -1941,10 +1939,6 @@ mod tests {
         }
     }
 
-    /// The focused benchmark's twin 2 (a current from 29 deg named `wave_direction_offset`):
-    /// its ranking gives the drift scale (+0.02) and the current (-1.93) as rivals, each effect
-    /// once by its best variant; a candidate more than 2 below, one without gain, a family
-    /// member and a confounded partner are not rivals.
     /// Null twins of a fit to correlated errors: 24 items whose z share a sea in a block of 6
     /// (correlation 0.8; the moorings' position SDs simulated on the same seeds), a
     /// one-parameter effect that moves that block, and 20,000 draws of pure error. Judged as
@@ -2011,6 +2005,10 @@ mod tests {
         assert!(qaicc_gain(18.6, 0, 5.5, 1, 24) > 4.0);
     }
 
+    /// The focused benchmark's twin 2 (a current from 29 deg named `wave_direction_offset`):
+    /// its ranking gives the drift scale (+0.02) and the current (-1.93) as rivals, each effect
+    /// once by its best variant; a candidate more than 2 below, one without gain, a family
+    /// member and a confounded partner are not rivals.
     #[test]
     fn rivals_are_other_effects_within_two_of_a_name() {
         let fits = vec![

@@ -69,7 +69,7 @@ impl Axis {
 
     /// The search-scale interval of a line search within `reach` of `t` (clamped to the box
     /// unless periodic).
-    pub fn line(&self, t: f64, reach: f64) -> (f64, f64) {
+    fn line(&self, t: f64, reach: f64) -> (f64, f64) {
         if self.periodic {
             (t - reach, t + reach)
         } else {
@@ -341,9 +341,11 @@ pub fn refine_from(
 }
 
 /// A cheap line minimum near a known one: `f` at `t - h`, `t` and `t + h` (shifted to stay in
-/// [`lo`, `hi`]), then at the vertex of their parabola (within 2 h of `t`, in range) where it
-/// curves upwards; the best of the points tried (4 evaluations at most).
+/// [`lo`, `hi`]; `h` at most half the range), then at the vertex of their parabola (within 2 h
+/// of `t`, in range) where it curves upwards; the best of the points tried (4 evaluations at
+/// most).
 pub fn parabolic_min(f: &mut dyn FnMut(f64) -> f64, t: f64, h: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let h = h.min(0.5 * (hi - lo));
     let c = t.clamp(lo + h, hi - h);
     let xs = [c - h, c, c + h];
     let ys = xs.map(|x| f(x));
