@@ -121,7 +121,7 @@ fn golden_outcome_table_is_unchanged() {
     let campaign = common::repo().join("tests/data/golden.toml");
     let status = Command::new(env!("CARGO_BIN_EXE_dpmc"))
         .args(["run", campaign.to_str().unwrap(), "--out", out.path().to_str().unwrap()])
-        .args(["--backend", "cpu", "--threads", "2"])
+        .args(["--backend", "cpu", "--cpu-engine", "reference", "--threads", "2"])
         .output()
         .unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));

@@ -336,19 +336,9 @@ fn compare(c: &Outcome, g: &Outcome, thrusters: usize, scale_force: f64, scale_p
     assert!(n >= 28 + 2 * thrusters.min(1));
 }
 
-/// Every kernel feature at once: DP with keep-out, all three loss effects, wind feed-forward and
-/// integral action; both moorings; spread seas; NPD gusts; current.
+/// Every kernel feature at once (`common::every_feature`), 2 seeds.
 fn every_feature(duration: f64, components: usize) -> String {
-    format!(
-        "methods = [\"dp\", \"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [30.0, 90.0]\ngain_sets = [\"dp\", \"pid\"]\n{}\
-         [gains.pid]\np_surge_n_per_m = 150.0\nd_surge_ns_per_m = 427.2\np_sway_n_per_m = 151.4\nd_sway_ns_per_m = 980.6\n\
-         p_yaw_nm_per_deg = 13.6\nd_yaw_nms_per_deg = 100.0\ni_surge_n_per_ms = 5.0\ni_sway_n_per_ms = 5.0\ni_yaw_nm_per_degs = 0.5\n\
-         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = {components}\nspreading_s = 6.0\ndrift_damping = true\n\
-         [dp]\nkeepout = true\nwind_feedforward = true\n[dp.losses]\nuniform_efficiency = 0.95\nthruster_hull = 0.97\nthruster_interaction = true\n\
-         [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, relative_to = \"waves\", gust_components = 24 }}\n\
-         current = {{ speed_mps = 0.03, direction_deg = 100.0 }}\n",
-        common::header(2, 0.05, duration, 5.0)
-    )
+    common::every_feature(2, duration, components)
 }
 
 #[test]
@@ -360,15 +350,7 @@ fn gpu_matches_cpu_for_every_feature() {
     for vessel in [common::vessel_path(), table] {
         let c = common::campaign_with_vessel(&every_feature(120.0, 80), &vessel).scenario;
         // The calibration effects' kernel terms as well: heading-sensor bias, delay, inflow loss.
-        let c = dpmc::scenario::effects::apply_all(
-            &c,
-            &dpmc::scenario::effects::parse(&[
-                "heading_offset=2".to_string(),
-                "control_delay=0.3".to_string(),
-                "inflow_loss=1.2".to_string(),
-            ])
-            .unwrap(),
-        );
+        let c = common::with_effect_terms(&c);
         let batch = c.realisations(2).unwrap();
         let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();
         let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();

@@ -23,7 +23,7 @@ fn backend_of(name: &str, threads: usize) -> PyResult<Box<dyn Backend>> {
         "auto" => Choice::Auto,
         other => return Err(err(format!("backend `{other}`: use \"cpu\", \"gpu\" or \"auto\""))),
     };
-    dpmc::backend::select(choice, None, threads, Arc::new(|m: &str| eprintln!("dpmc: {m}"))).map_err(err)
+    dpmc::backend::select(choice, None, threads, Default::default(), Arc::new(|m: &str| eprintln!("dpmc: {m}"))).map_err(err)
 }
 
 fn load(campaign: &str, effects: &[String]) -> PyResult<Campaign> {

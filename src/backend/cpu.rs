@@ -1,23 +1,47 @@
-//! The CPU reference backend: one realisation per task on a rayon pool. Each realisation is
-//! computed sequentially and independently, so results are bit-identical for any thread count.
+//! The CPU backend on a rayon pool, with two engines: the lanes engine (the default: up to
+//! `model::lanes::LANES` realisations of one case stepped together as SIMD) and the reference
+//! (`model::sim::simulate`, one realisation a task). Each realisation's result depends on it
+//! alone in either engine, so results are bit-identical for any thread count, batch or shard.
 
 use rayon::prelude::*;
 
 use super::{Backend, BackendError};
-use crate::model::sim::simulate;
+use crate::model::{lanes, sim::simulate};
 use crate::outcome::Outcome;
 use crate::scenario::matrix::Realisation;
 use crate::scenario::Scenario;
 
+/// Which CPU engine simulates (`--cpu-engine`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CpuEngine {
+    /// Realisations of a case in lockstep, SIMD across them (`model::lanes`); cases it does not
+    /// run (the direct sums of the sea) go to the reference.
+    #[default]
+    Lanes,
+    /// One realisation at a time, the scalar f64 reference (`model::sim`), which the golden
+    /// hash pins.
+    Reference,
+}
+
 pub struct CpuBackend {
     pool: rayon::ThreadPool,
+    engine: CpuEngine,
 }
 
 impl CpuBackend {
-    /// `threads = 0` uses every core.
-    /// A pool of `threads` workers (0: one per core). More than 4 per core (at least 8) is
-    /// refused: it only adds contention, and a typo such as 100000 would stall the machine.
+    /// A pool of `threads` workers (0: one per core) on the lanes engine. More than 4 per core
+    /// (at least 8) is refused: it only adds contention, and a typo such as 100000 would stall
+    /// the machine.
     pub fn new(threads: usize) -> Result<Self, BackendError> {
+        Self::with_engine(threads, CpuEngine::default())
+    }
+
+    /// The scalar reference engine on `threads` workers.
+    pub fn reference(threads: usize) -> Result<Self, BackendError> {
+        Self::with_engine(threads, CpuEngine::Reference)
+    }
+
+    pub fn with_engine(threads: usize, engine: CpuEngine) -> Result<Self, BackendError> {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let most = (4 * cores).max(8);
         if threads > most {
@@ -30,17 +54,44 @@ impl CpuBackend {
                 .num_threads(threads)
                 .build()
                 .map_err(|e| BackendError::Pool(e.to_string()))?,
+            engine,
         })
     }
 
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
     }
+
+    pub fn engine(&self) -> CpuEngine {
+        self.engine
+    }
+}
+
+/// The batch's positions in groups the lanes engine steps together: realisations of one case,
+/// at most `LANES` a group, in batch order.
+fn lane_groups(batch: &[Realisation]) -> Vec<Vec<usize>> {
+    let mut open: std::collections::HashMap<usize, usize> = Default::default();
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (pos, r) in batch.iter().enumerate() {
+        let fits = open.get(&r.case).filter(|&&g| groups[g].len() < lanes::LANES);
+        match fits {
+            Some(&g) => groups[g].push(pos),
+            None => {
+                open.insert(r.case, groups.len());
+                groups.push(vec![pos]);
+            }
+        }
+    }
+    groups
 }
 
 impl Backend for CpuBackend {
     fn describe(&self) -> String {
-        format!("cpu (rayon, {} threads)", self.threads())
+        let engine = match self.engine {
+            CpuEngine::Lanes => format!("lanes x{}", lanes::LANES),
+            CpuEngine::Reference => "reference".to_string(),
+        };
+        format!("cpu (rayon, {} threads, {engine})", self.threads())
     }
 
     fn preferred_batch(&self) -> usize {
@@ -54,22 +105,48 @@ impl Backend for CpuBackend {
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Vec<Outcome>, BackendError> {
         scenario.validate()?;
-        Ok(self.pool.install(|| {
-            batch
+        let settings = &scenario.settings;
+        let one = |r: &Realisation| {
+            let o = simulate(
+                scenario.vessel_of(r.case),
+                &scenario.cases[r.case].condition,
+                settings,
+                r.seed,
+                None,
+            );
+            progress(1);
+            o
+        };
+        if self.engine == CpuEngine::Reference || !lanes::runs(settings) {
+            return Ok(self.pool.install(|| batch.par_iter().map(one).collect()));
+        }
+        let groups = lane_groups(batch);
+        let done: Vec<Vec<Outcome>> = self.pool.install(|| {
+            groups
                 .par_iter()
-                .map(|r| {
-                    let case = &scenario.cases[r.case];
-                    let o = simulate(
-                        scenario.vessel_of(r.case),
-                        &case.condition,
-                        &scenario.settings,
-                        r.seed,
-                        None,
+                .map(|g| {
+                    let case = batch[g[0]].case;
+                    let seeds: Vec<u32> = g.iter().map(|&p| batch[p].seed).collect();
+                    let o = lanes::simulate(
+                        scenario.vessel_of(case),
+                        &scenario.cases[case].condition,
+                        settings,
+                        &seeds,
                     );
-                    progress(1);
+                    progress(g.len() as u64);
                     o
                 })
                 .collect()
-        }))
+        });
+        let mut out: Vec<Option<Outcome>> = vec![None; batch.len()];
+        for (g, o) in groups.iter().zip(done) {
+            for (&p, o) in g.iter().zip(o) {
+                out[p] = Some(o);
+            }
+        }
+        Ok(out
+            .into_iter()
+            .map(|o| o.expect("every realisation simulated"))
+            .collect())
     }
 }

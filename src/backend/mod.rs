@@ -136,12 +136,13 @@ pub enum Choice {
     Auto,
 }
 
-/// Build the backend asked for. `say` is told when `Auto` does not get what a GPU user may
+/// Build the backend asked for (a CPU one on `engine`). `say` is told when `Auto` does not get what a GPU user may
 /// expect (no GPU, or a GPU batch failed and the run went on on the CPU).
 pub fn select(
     choice: Choice,
     adapter: Option<&str>,
     threads: usize,
+    engine: cpu::CpuEngine,
     say: std::sync::Arc<dyn Fn(&str) + Send + Sync>,
 ) -> Result<Box<dyn Backend>, BackendError> {
     let gpu = || -> Result<Box<dyn Backend>, BackendError> {
@@ -152,20 +153,20 @@ pub fn select(
         Ok(Box::new(gpu::GpuBackend::new(gpu::GpuContext::new(&pick)?)))
     };
     Ok(match choice {
-        Choice::Cpu => Box::new(cpu::CpuBackend::new(threads)?),
+        Choice::Cpu => Box::new(cpu::CpuBackend::with_engine(threads, engine)?),
         Choice::Gpu => gpu()?,
         Choice::Auto => match gpu() {
             Ok(b) => {
                 let say = say.clone();
                 Box::new(WithFallback::new(
                     b,
-                    Box::new(cpu::CpuBackend::new(threads)?),
+                    Box::new(cpu::CpuBackend::with_engine(threads, engine)?),
                     Box::new(move |e| say(&format!("GPU batch failed ({e}); continuing on the CPU"))),
                 ))
             }
             Err(e) => {
                 say(&format!("backend auto: no GPU used ({e:#}); running on the CPU"));
-                Box::new(cpu::CpuBackend::new(threads)?)
+                Box::new(cpu::CpuBackend::with_engine(threads, engine)?)
             }
         },
     })

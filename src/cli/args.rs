@@ -350,6 +350,17 @@ pub struct EngineArgs {
     /// Use the wgpu adapter whose name contains this text (e.g. "llvmpipe", "H100").
     #[arg(long)]
     pub adapter: Option<String>,
+    /// The CPU engine: `lanes` (realisations of a case stepped together as SIMD) or
+    /// `reference` (one at a time, scalar; the golden hash's). They agree to round-off.
+    #[arg(long, value_enum, default_value_t = CpuEngineChoice::Lanes)]
+    pub cpu_engine: CpuEngineChoice,
+}
+
+/// `--cpu-engine`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CpuEngineChoice {
+    Lanes,
+    Reference,
 }
 
 impl EngineArgs {
@@ -361,10 +372,15 @@ impl EngineArgs {
             BackendChoice::Auto => Choice::Auto,
         };
         let say = Arc::new(|msg: &str| eprintln!("dpmc: {msg}"));
+        let engine = match self.cpu_engine {
+            CpuEngineChoice::Lanes => dpmc::backend::cpu::CpuEngine::Lanes,
+            CpuEngineChoice::Reference => dpmc::backend::cpu::CpuEngine::Reference,
+        };
         Ok(dpmc::backend::select(
             choice,
             self.adapter.as_deref(),
             self.threads,
+            engine,
             say,
         )?)
     }

@@ -87,6 +87,33 @@ impl Allocator {
         &self.keepouts
     }
 
+    /// The all-free least-squares solution as a linear map, per thruster the 2 x 3 matrix P_i
+    /// of its force f_i = P_i tau (T^T (T T^T)^-1, as `solve` gives it): the lanes engine's
+    /// allocation where no keep-out zone and no failed thruster applies.
+    pub fn free_map(&self) -> Vec<[[f64; 3]; 2]> {
+        let cols: Vec<[f64; 3]> = (0..3)
+            .map(|c| {
+                let e = std::array::from_fn(|r| if r == c { 1.0 } else { 0.0 });
+                solve3_det(self.all_free.0, self.all_free.1, e).unwrap_or([0.0; 3])
+            })
+            .collect();
+        self.lever
+            .iter()
+            .map(|&(lx, ly)| {
+                std::array::from_fn(|row| {
+                    std::array::from_fn(|c| {
+                        let l = cols[c];
+                        if row == 0 {
+                            l[0] - ly * l[2]
+                        } else {
+                            l[1] + lx * l[2]
+                        }
+                    })
+                })
+            })
+            .collect()
+    }
+
     /// Least squares over the free thrusters: f = T^T (T T^T)^-1 tau.
     fn solve(&self, tau: [f64; 3], free: &[bool], f: &mut [(f64, f64)]) {
         let (a, det) = if free.iter().all(|&x| x) {

@@ -4,6 +4,7 @@
 pub mod allocation;
 pub mod capacity;
 pub mod environment;
+pub mod lanes;
 pub mod observer;
 pub mod phasor;
 pub mod sim;

@@ -617,13 +617,7 @@ impl<'a> Environment<'a> {
     }
 
     fn with_signals(vessel: &'a Vessel, cond: &'a Condition, signals: Signals) -> Self {
-        let wind_dir = cond
-            .wind
-            .as_ref()
-            .map_or([1.0, 0.0], |w| [w.direction.cos(), w.direction.sin()]);
-        let water = cond.current.map_or([0.0; 2], |c| {
-            [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]
-        });
+        let (wind_dir, water) = wind_and_water(cond);
         Self {
             vessel,
             cond,
@@ -684,6 +678,19 @@ impl<'a> Environment<'a> {
         };
         std::array::from_fn(|k| drag[k] - self.vessel.linear_damping[k] * nu[k])
     }
+}
+
+/// The cos and sin of the wind's coming-from direction, and the current's water velocity
+/// (earth frame, m/s), of a condition.
+pub(super) fn wind_and_water(cond: &Condition) -> ([f64; 2], [f64; 2]) {
+    let wind_dir = cond
+        .wind
+        .as_ref()
+        .map_or([1.0, 0.0], |w| [w.direction.cos(), w.direction.sin()]);
+    let water = cond.current.map_or([0.0; 2], |c| {
+        [-c.speed * c.direction.cos(), -c.speed * c.direction.sin()]
+    });
+    (wind_dir, water)
 }
 
 /// Coriolis and centripetal forces -C(nu) nu for M_RB about the CG and the added mass
@@ -903,9 +910,10 @@ impl DpLoop<'_> {
     }
 }
 
-/// The running statistics of the recorded steps (after warm-up).
-struct Record {
-    recording: bool,
+/// The running statistics of the recorded steps (after warm-up); the lanes engine keeps one per
+/// lane.
+pub(super) struct Record {
+    pub(super) recording: bool,
     fm: [Moments; 3],
     dm: [Moments; 3],
     pm: [Moments; 2],
@@ -916,12 +924,12 @@ struct Record {
     outside: u64,
     r_out: f64,
     /// The failure step, the steps observed after it, and dt, for the transient statistics.
-    failure: Option<(u64, u64, f64)>,
+    pub(super) failure: Option<(u64, u64, f64)>,
     out: Outcome,
 }
 
 impl Record {
-    fn new(r_out: f64) -> Self {
+    pub(super) fn new(r_out: f64) -> Self {
         Self {
             recording: false,
             fm: Default::default(),
@@ -940,7 +948,7 @@ impl Record {
 
     /// Thruster `i`'s commanded utilisation (its peak over the whole record, warm-up included;
     /// mean and per-thruster peak over the recorded steps).
-    fn utilisation(&mut self, i: usize, u: f64) {
+    pub(super) fn utilisation(&mut self, i: usize, u: f64) {
         self.out.max_thrust_utilisation = self.out.max_thrust_utilisation.max(u);
         if self.recording {
             self.util_sum[i] += u;
@@ -962,9 +970,18 @@ impl Record {
         self.power.add(p);
     }
 
+    /// A recorded step's azimuth travel (deg, all thrusters) and power proxy, summed by the
+    /// caller as [`Record::thrusters`] sums them.
+    pub(super) fn thruster_step(&mut self, travel_deg: f64, power: f64) {
+        if self.recording {
+            self.out.azimuth_travel_deg += travel_deg;
+            self.power.add(power);
+        }
+    }
+
     /// One recorded step: stationkeeping and delivered force (body axes), the measurement
     /// point and the wave elevation.
-    fn step(&mut self, station_force: [f64; 3], delivered: [f64; 3], meas: [f64; 3], elevation: f64) {
+    pub(super) fn step(&mut self, station_force: [f64; 3], delivered: [f64; 3], meas: [f64; 3], elevation: f64) {
         if !self.recording {
             return;
         }
@@ -993,7 +1010,7 @@ impl Record {
     /// largest radius, and the recovery time (from the failure to the end of the last observed
     /// step outside the exceedance radius; 0 if it never leaves). A recorded step only, like
     /// every statistic.
-    fn after_failure(&mut self, step: u64, meas: [f64; 3]) {
+    pub(super) fn after_failure(&mut self, step: u64, meas: [f64; 3]) {
         let Some((at, _, dt)) = self
             .failure
             .filter(|&(at, observed, _)| self.recording && step >= at && step < at + observed)
@@ -1009,7 +1026,7 @@ impl Record {
     }
 
     /// The outcome of the record: means, SDs and maxima; `hs_components` from the drawn sea.
-    fn finish(self, n_thr: usize, hs_components: f64) -> Outcome {
+    pub(super) fn finish(self, n_thr: usize, hs_components: f64) -> Outcome {
         let (fm, dm, pm, hm) = (&self.fm, &self.dm, &self.pm, &self.hm);
         let mut out = self.out;
         out.mean_force = std::array::from_fn(|k| fm[k].mean());

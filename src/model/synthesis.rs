@@ -66,7 +66,8 @@ pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
     table.clear();
     WORKSPACE.with(|w| {
         let mut w = w.borrow_mut();
-        if w.tables.len() < 2 {
+        // Enough for the lanes engine's vector of records and one more.
+        if w.tables.len() <= super::lanes::LANES {
             w.tables.push(table);
         }
     });

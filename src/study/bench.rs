@@ -201,9 +201,15 @@ pub fn run(
                 "baseline (previous engine: 200 components summed every step): {}",
                 line("cpu", cpu.threads(), base_comps, &t)
             ));
+            let scalar = crate::backend::cpu::CpuBackend::reference(opts.threads)?;
+            let t = time_backend(reference, &scalar, r, opts.repeats)?;
+            lines.push(format!(
+                "baseline (reference engine: one realisation at a time, scalar f64): {}",
+                line("cpu-reference", scalar.threads(), comps, &t)
+            ));
         }
         let t = time_backend(reference, &cpu, r, opts.repeats)?;
-        lines.push(line("cpu", cpu.threads(), comps, &t));
+        lines.push(format!("{} engine=lanes", line("cpu", cpu.threads(), comps, &t)));
         return Ok(lines);
     };
     let mut ctx = crate::backend::gpu::GpuContext::new(pick)?;

@@ -287,3 +287,25 @@ pub fn venv(name: &str, checks: &[&[&str]], packages: &[&str]) -> Result<PathBuf
     }
     Ok(py)
 }
+
+/// A campaign body with every kernel feature at once: DP with keep-out zones, all three loss
+/// effects, wind feed-forward and integral action; both moorings; a spread sea with drift
+/// damping; NPD gusts; current (`seeds` per condition, dt 0.05 s, 5 s warm-up).
+pub fn every_feature(seeds: u32, duration: f64, components: usize) -> String {
+    format!(
+        "methods = [\"dp\", \"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [30.0, 90.0]\ngain_sets = [\"dp\", \"pid\"]\n{}\
+         [gains.pid]\np_surge_n_per_m = 150.0\nd_surge_ns_per_m = 427.2\np_sway_n_per_m = 151.4\nd_sway_ns_per_m = 980.6\n\
+         p_yaw_nm_per_deg = 13.6\nd_yaw_nms_per_deg = 100.0\ni_surge_n_per_ms = 5.0\ni_sway_n_per_ms = 5.0\ni_yaw_nm_per_degs = 0.5\n\
+         [waves]\nhs_m = 0.092\ntp_s = 1.534\ncomponents = {components}\nspreading_s = 6.0\ndrift_damping = true\n\
+         [dp]\nkeepout = true\nwind_feedforward = true\n[dp.losses]\nuniform_efficiency = 0.95\nthruster_hull = 0.97\nthruster_interaction = true\n\
+         [[environment]]\nname = \"all\"\nwind = {{ speed_mps = 1.79, direction_deg = 60.0, relative_to = \"waves\", gust_components = 24 }}\n\
+         current = {{ speed_mps = 0.03, direction_deg = 100.0 }}\n",
+        header(seeds, 0.05, duration, 5.0)
+    )
+}
+
+/// `s` with the calibration effects' kernel terms on: heading-sensor bias, delay, inflow loss.
+pub fn with_effect_terms(s: &Scenario) -> Scenario {
+    let effects = ["heading_offset=2", "control_delay=0.3", "inflow_loss=1.2"].map(String::from);
+    dpmc::scenario::effects::apply_all(s, &dpmc::scenario::effects::parse(&effects).unwrap())
+}

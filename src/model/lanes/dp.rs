@@ -1,0 +1,326 @@
+//! The DP loop for a lane vector of realisations: `delayed`, `control`, `allocate` and
+//! `thrusters` of the reference (`model::sim::DpLoop`, docs/physics.md sections 5-7), with the
+//! branches as masks. The allocation is the all-free least-squares map where no keep-out zone
+//! and no detected failure applies; lanes where one does are allocated by the reference's own
+//! allocator, one lane at a time.
+
+use std::f64::consts::PI;
+
+use super::loads::Rot;
+use super::simd::{atan2, sin_cos, wrap, LANES, M, V};
+use super::Start;
+use crate::model::allocation::Allocation;
+use crate::model::sim::{delay_steps, FailureSteps, Record};
+use crate::model::thrusters::{initial_reversal, SlewPolicy, ThrustLoss};
+use crate::model::{DpSystem, Vessel};
+
+/// One axis of the observer per lane: the states [xi, eta_H, eta_L, nu_L, b].
+type Axis = [V; 5];
+
+/// The LF state of the measurement point, earth frame (m, m, rad and their rates).
+pub(super) struct LfState {
+    pub position: [V; 3],
+    pub velocity: [V; 3],
+}
+
+pub(super) struct DpLanes<'a> {
+    dp: &'a DpSystem,
+    filters: [([[f64; 5]; 5], [f64; 5], [f64; 5]); 3],
+    obs: [Axis; 3],
+    integral: [V; 3],
+    ring: Vec<[V; 3]>,
+    ring_at: usize,
+    /// Commanded thrust (N), azimuth (rad) and direction (cos, sin) per thruster.
+    cmd_thrust: Vec<V>,
+    cmd_azimuth: Vec<V>,
+    cmd_dir: Vec<[V; 2]>,
+    /// Thruster state: shaft speed (rps), azimuth (rad), bollard and delivered thrust (N).
+    rps: Vec<V>,
+    azimuth: Vec<V>,
+    bollard: Vec<V>,
+    reversal_negative: Vec<M>,
+    lag: Vec<f64>,
+    /// Each thruster's velocity through the water (body axes, m/s) when an inflow loss is on.
+    pub inflow: Option<Vec<[V; 2]>>,
+    failure: [Option<FailureSteps>; LANES],
+    free_map: Vec<[[f64; 3]; 2]>,
+    keepouts: bool,
+    scratch: Allocation,
+}
+
+/// Lane `i` of each vector.
+fn lane(v: &[V], i: usize) -> Vec<f64> {
+    v.iter().map(|x| x.0[i]).collect()
+}
+
+impl<'a> DpLanes<'a> {
+    pub fn new(dp: &'a DpSystem, vessel: &Vessel, starts: &[Start], dt: f64) -> Self {
+        let n = vessel.thrusters.len();
+        let per = |f: &dyn Fn(&Start) -> f64| super::per_lane(starts, f);
+        let filters = std::array::from_fn(|k| starts[0].filters.expect("DP start has filters")[k].matrices());
+        let inflow_on = dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. }));
+        let reversal = initial_reversal(&vessel.thrusters);
+        Self {
+            dp,
+            filters,
+            obs: std::array::from_fn(|k| std::array::from_fn(|j| per(&|s| s.observer[k].x[j]))),
+            integral: std::array::from_fn(|k| per(&|s| s.integral[k])),
+            ring: Vec::new(),
+            ring_at: 0,
+            cmd_thrust: vec![V::zero(); n],
+            cmd_azimuth: vec![V::zero(); n],
+            cmd_dir: vec![[V::splat(1.0), V::zero()]; n],
+            rps: (0..n).map(|t| per(&|s| s.thrusters.rps[t])).collect(),
+            azimuth: (0..n).map(|t| per(&|s| s.thrusters.azimuth[t])).collect(),
+            bollard: vec![V::zero(); n],
+            reversal_negative: reversal.iter().map(|&r| M::splat(r)).collect(),
+            lag: vessel
+                .thrusters
+                .iter()
+                .map(|t| 1.0 - (-dt / t.rpm_time_constant).exp())
+                .collect(),
+            inflow: inflow_on.then(|| vec![[V::zero(); 2]; n]),
+            failure: std::array::from_fn(|i| starts[i].failure),
+            free_map: dp.allocator.free_map(),
+            keepouts: !dp.allocator.keepouts().is_empty(),
+            scratch: Allocation::default(),
+        }
+    }
+
+    /// The sensed measurement: with the heading sensor's offset, `control_delay` ago.
+    #[inline(always)]
+    pub fn delayed(&mut self, meas: [V; 3], dt: f64) -> [V; 3] {
+        let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
+        if self.ring.is_empty() {
+            self.ring = vec![now; delay_steps(self.dp.control_delay, dt) + 1];
+        }
+        self.ring[self.ring_at] = now;
+        self.ring_at = if self.ring_at + 1 == self.ring.len() {
+            0
+        } else {
+            self.ring_at + 1
+        };
+        self.ring[self.ring_at]
+    }
+
+    /// Kalman update (or the true LF state), PD(+I) in body axes less the feedforward `ff`,
+    /// and the observer's time update with the demand. Returns tau (body axes).
+    #[inline(always)]
+    pub fn control(&mut self, sensed: [V; 3], truth: &LfState, ff: [V; 3], dt: f64) -> [V; 3] {
+        let (position, velocity) = if self.dp.ideal_observer {
+            (truth.position, truth.velocity)
+        } else {
+            for k in 0..3 {
+                let x = &mut self.obs[k];
+                let mut innov = sensed[k] - (x[1] + x[2]);
+                if k == 2 {
+                    innov = wrap(innov);
+                }
+                let gain = self.filters[k].2;
+                for (s, g) in x.iter_mut().zip(gain) {
+                    *s += g * innov;
+                }
+            }
+            (
+                std::array::from_fn(|k| self.obs[k][2]),
+                std::array::from_fn(|k| self.obs[k][3]),
+            )
+        };
+        let r_hat = Rot::of(position[2]);
+        let e = r_hat.apply_t([-position[0], -position[1]]);
+        let e = [e[0], e[1], wrap(-position[2])];
+        let v = r_hat.apply_t([velocity[0], velocity[1]]);
+        let v = [v[0], v[1], velocity[2]];
+        let g = &self.dp.gains;
+        let mut tau = [V::zero(); 3];
+        for k in 0..3 {
+            if g.i[k] > 0.0 {
+                let b = V::splat(self.dp.integral_bound(k));
+                self.integral[k] = (self.integral[k] + e[k] * dt).clamp(-b, b);
+            }
+            tau[k] = g.p[k] * e[k] - g.d[k] * v[k] + g.i[k] * self.integral[k] - ff[k];
+        }
+        if !self.dp.ideal_observer {
+            let te = r_hat.apply([tau[0], tau[1]]);
+            let te = [te[0], te[1], tau[2]];
+            for k in 0..3 {
+                let (phi, gamma, _) = &self.filters[k];
+                let x = self.obs[k];
+                self.obs[k] = std::array::from_fn(|i| {
+                    let mut s = gamma[i] * te[k];
+                    for j in 0..5 {
+                        s += phi[i][j] * x[j];
+                    }
+                    s
+                });
+            }
+        }
+        tau
+    }
+
+    /// Allocate the demand and record the commanded utilisations: the free least-squares map,
+    /// the cap and the azimuth of each force; lanes with keep-out zones or a detected failure
+    /// by the reference allocator.
+    #[inline(always)]
+    pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, alive: M, recs: &mut [Record]) {
+        for (t, th) in vessel.thrusters.iter().enumerate() {
+            let p = &self.free_map[t];
+            let f = p.map(|row| row[0] * tau[0] + row[1] * tau[1] + row[2] * tau[2]);
+            let norm = V::hypot2(f[0], f[1]).sqrt();
+            let thrust = norm.min(V::splat(th.max_thrust));
+            let on = thrust.gt(V::splat(1e-9 * th.max_thrust));
+            let inv = 1.0 / on.select(norm, V::splat(1.0));
+            let mut dir = [f[0] * inv, f[1] * inv];
+            let mut az = atan2(f[1], f[0]);
+            if on.not().any() {
+                let (s, c) = sin_cos(self.azimuth[t]);
+                dir = [on.select(dir[0], c), on.select(dir[1], s)];
+                az = on.select(az, self.azimuth[t]);
+            }
+            self.cmd_thrust[t] = thrust;
+            self.cmd_azimuth[t] = az;
+            self.cmd_dir[t] = dir;
+        }
+        for i in 0..LANES {
+            let excluded = self.failure[i].filter(|f| step >= f.detected).map(|f| f.thruster);
+            if self.keepouts || excluded.is_some() {
+                self.allocate_lane(i, tau, excluded);
+            }
+        }
+        for (i, rec) in recs.iter_mut().enumerate().filter(|(i, _)| alive.at(*i)) {
+            for (t, th) in vessel.thrusters.iter().enumerate() {
+                rec.utilisation(t, self.cmd_thrust[t].0[i] / th.max_thrust);
+            }
+        }
+    }
+
+    /// Lane `i` by the reference allocator.
+    fn allocate_lane(&mut self, i: usize, tau: [V; 3], excluded: Option<usize>) {
+        let tau = tau.map(|v| v.0[i]);
+        let previous = lane(&self.azimuth, i);
+        self.dp
+            .allocator
+            .allocate_without(tau, &previous, excluded, &mut self.scratch);
+        for t in 0..self.cmd_thrust.len() {
+            self.cmd_thrust[t].0[i] = self.scratch.thrust[t];
+            self.cmd_azimuth[t].0[i] = self.scratch.azimuth[t];
+            let (c, s) = self.scratch.direction[t];
+            self.cmd_dir[t][0].0[i] = c;
+            self.cmd_dir[t][1].0[i] = s;
+        }
+    }
+
+    /// Step the thrusters toward the allocation (a failed thruster stopped from its failure
+    /// step), record travel and power; returns the delivered force (body axes).
+    #[inline(always)]
+    pub fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, recs: &mut [Record]) -> [V; 3] {
+        for i in 0..LANES {
+            if let Some(f) = self.failure[i].filter(|f| step >= f.step) {
+                self.rps[f.thruster].0[i] = 0.0;
+                self.cmd_thrust[f.thruster].0[i] = 0.0;
+            }
+        }
+        let before = self.azimuth.clone();
+        let reduce_on = self.dp.slew_policy == SlewPolicy::ReduceThrust;
+        for (t, th) in vessel.thrusters.iter().enumerate() {
+            let max_turn = V::splat(th.azimuth_rate * dt);
+            let mut delta = wrap(self.cmd_azimuth[t] - self.azimuth[t]);
+            let reversal = delta.abs().gt(V::splat(PI - 1e-6));
+            if reversal.any() {
+                let neg = self.reversal_negative[t];
+                delta = reversal.select(neg.select(V::splat(-PI), V::splat(PI)), delta);
+                self.reversal_negative[t] = neg.xor(reversal);
+            }
+            let arrived = delta.abs().le(max_turn);
+            let turn = delta.clamp(-max_turn, max_turn);
+            let moved = wrap(self.azimuth[t] + turn);
+            self.azimuth[t] = arrived.select(self.cmd_azimuth[t], moved);
+            let error = arrived.select(V::zero(), delta - turn);
+            let mut reduce = V::splat(1.0);
+            let slewing = error.ne(V::zero());
+            if reduce_on && slewing.any() {
+                let (_, c) = sin_cos(error);
+                reduce = slewing.select(c.max(V::zero()), reduce);
+            }
+            let n_cmd = (self.cmd_thrust[t] * reduce / th.bollard_k).sqrt();
+            let rps = self.rps[t];
+            self.rps[t] = rps + (n_cmd - rps) * self.lag[t];
+            self.bollard[t] = th.bollard_k * self.rps[t] * self.rps[t];
+        }
+        let mut force = [V::zero(); 3];
+        for (t, th) in vessel.thrusters.iter().enumerate() {
+            let arrived = self.azimuth[t].eq(self.cmd_azimuth[t]);
+            let (s, c) = if arrived.not().any() || self.inflow.is_some() {
+                sin_cos(self.azimuth[t])
+            } else {
+                (V::zero(), V::zero())
+            };
+            let mut f = V::splat(1.0);
+            for l in &self.dp.losses {
+                f *= self.loss_factor(l, t, vessel, [s, c]);
+            }
+            let thrust = self.bollard[t] * f;
+            let c = arrived.select(self.cmd_dir[t][0], c);
+            let s = arrived.select(self.cmd_dir[t][1], s);
+            let (fx, fy) = (thrust * c, thrust * s);
+            force[0] += fx;
+            force[1] += fy;
+            force[2] += th.x * fy - th.y * fx;
+        }
+        self.record_thrusters(&before, recs);
+        force
+    }
+
+    /// One loss effect's factor on thruster `t` (`ThrustLoss::factor`); `sc` its azimuth's
+    /// (sin, cos).
+    #[inline(always)]
+    fn loss_factor(&self, loss: &ThrustLoss, t: usize, vessel: &Vessel, sc: [V; 2]) -> V {
+        match loss {
+            ThrustLoss::UniformEfficiency { efficiency } | ThrustLoss::ThrusterHull { efficiency } => {
+                V::splat(*efficiency)
+            }
+            ThrustLoss::ThrusterInteraction { pairs } => {
+                let mut f = V::splat(1.0);
+                for p in pairs.iter().filter(|p| p.downstream == t) {
+                    let running = self.bollard[p.upstream].gt(V::zero());
+                    let phi = wrap(self.azimuth[p.upstream] + PI - p.bearing) * (180.0 / PI);
+                    let p3 = phi.abs();
+                    let p3 = p3 * p3 * p3;
+                    let tf = p.axial_factor;
+                    let k = tf + (1.0 - tf) * p3 / (130.0 / (tf * tf * tf) + p3);
+                    f *= running.select(k, V::splat(1.0));
+                }
+                f
+            }
+            ThrustLoss::Inflow { kt_slope } => {
+                let Some(v) = &self.inflow else {
+                    return V::splat(1.0);
+                };
+                let va = v[t][0] * sc[1] + v[t][1] * sc[0];
+                let n_d = self.rps[t] * vessel.thrusters[t].diameter;
+                let idle = n_d.le(V::zero());
+                let j = (va / idle.select(V::splat(1.0), n_d)).clamp(V::splat(-1.0), V::splat(1.0));
+                let k = (1.0 - *kt_slope * j).max(V::zero());
+                idle.select(V::splat(1.0), k)
+            }
+        }
+    }
+
+    /// Azimuth travel since `before` (deg) and the power proxy sum (k n^2)^1.5, per lane.
+    #[inline(always)]
+    fn record_thrusters(&self, before: &[V], recs: &mut [Record]) {
+        if !recs[0].recording {
+            return;
+        }
+        let mut travel = V::zero();
+        let mut power = V::zero();
+        for (t, b0) in before.iter().enumerate() {
+            travel += wrap(self.azimuth[t] - *b0).abs() * (180.0 / PI);
+            let b = self.bollard[t];
+            power += b * b.sqrt();
+        }
+        for (i, rec) in recs.iter_mut().enumerate() {
+            rec.thruster_step(travel.0[i], power.0[i]);
+        }
+    }
+}

@@ -1,0 +1,252 @@
+//! The lanes engine: up to [`LANES`] realisations of one case stepped in lockstep, the state of
+//! each quantity one lane vector (structure of arrays), so the DP loop's arithmetic runs as SIMD
+//! across realisations as a GPU warp runs it (issue 20; ARCHITECTURE.md).
+//!
+//! It computes what the reference `model::sim::simulate` computes, step for step and under the
+//! same names (`sense`, `delayed`, `control`, `allocate`, `thrusters`, `loads`, `integrate`,
+//! record), with two differences of round-off size: sin/cos, atan2 and ln are branch-free
+//! Cephes approximations (`simd`, within 2 ulp), and what branches in the reference is a mask.
+//! Each lane's arithmetic depends on its own realisation only (a lane's result does not depend
+//! on which realisations share its vector or how many), so results are identical for any
+//! thread count, batch or shard. `tests/lanes.rs` checks every outcome column against the
+//! reference.
+//!
+//! The reference keeps what this engine does not run: the direct sums of the sea
+//! (`Synthesis::DirectSum`/`DirectTrig`) and traces.
+
+mod dp;
+mod loads;
+pub mod simd;
+
+pub use simd::LANES;
+
+use dp::{DpLanes, LfState};
+use loads::{coriolis, diverged, mooring, Hull, Rot};
+use simd::{M, V};
+
+use super::sim::{inverse3, start, Record, Start};
+use super::synthesis::{signal, signals_of, Table, SIGNALS};
+use super::{Condition, Holding, Settings, Synthesis, Vessel};
+use crate::outcome::Outcome;
+
+/// Whether the lanes engine runs a case with these settings (the record's signals by FFT).
+pub fn runs(settings: &Settings) -> bool {
+    settings.synthesis == Synthesis::Fft
+}
+
+/// Simulate wave seeds `seeds` (1 to [`LANES`]) of one case together; the outcomes in the
+/// seeds' order. A vector not full is padded with the last seed (its result discarded).
+pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    assert!(
+        !seeds.is_empty() && seeds.len() <= LANES && runs(settings),
+        "lanes::simulate takes 1 to {LANES} seeds of an FFT-synthesised case"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { simulate_avx2(vessel, cond, settings, seeds) };
+    }
+    run(vessel, cond, settings, seeds)
+}
+
+/// The engine compiled for AVX2 (4 f64 a register); the same IEEE operations as the portable
+/// build, so the same results (no fused multiply-adds are formed).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn simulate_avx2(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    run(vessel, cond, settings, seeds)
+}
+
+/// Per lane: the value of `f` of each lane's start.
+fn per_lane(starts: &[Start], f: impl Fn(&Start) -> f64) -> V {
+    V(std::array::from_fn(|i| f(&starts[i])))
+}
+
+/// The signals of step `step` of every lane's record, one lane vector per signal.
+#[inline(always)]
+fn signals_at(tables: &[Table], step: usize) -> [V; SIGNALS] {
+    let rows: [[f64; SIGNALS]; LANES] = std::array::from_fn(|i| tables[i].get(step).copied().unwrap_or([0.0; SIGNALS]));
+    std::array::from_fn(|k| V(std::array::from_fn(|i| rows[i][k])))
+}
+
+/// Lane `i` of a 3-vector.
+fn at(v: &[V; 3], i: usize) -> [f64; 3] {
+    [v[0].0[i], v[1].0[i], v[2].0[i]]
+}
+
+#[inline(always)]
+fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    let dt = settings.dt;
+    let steps = settings.total_steps() as usize;
+    let mut starts: Vec<Start> = seeds.iter().map(|&s| start(vessel, cond, settings, s)).collect();
+    let mut tables: Vec<Table> = starts
+        .iter()
+        .map(|s| signals_of(s.n_fft, steps, s.waves.as_ref(), s.gust.as_ref()))
+        .collect();
+    while starts.len() < LANES {
+        starts.push(starts[seeds.len() - 1].clone());
+        tables.push(tables[seeds.len() - 1].clone());
+    }
+    let hull = Hull::new(vessel, cond);
+    let m_inv = inverse3(vessel.mass_matrix());
+    let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
+    let mut eta: [V; 3] = std::array::from_fn(|k| per_lane(&starts, |s| s.eta[k]));
+    let mut nu = [V::zero(); 3];
+    let wdd: [[V; 2]; 3] =
+        std::array::from_fn(|k| std::array::from_fn(|j| per_lane(&starts, |s| s.drift_damping[k][j])));
+    let rest = starts[0].rest;
+    let mut dp = match &cond.holding {
+        Holding::Dp(d) => Some(DpLanes::new(d, vessel, &starts, dt)),
+        Holding::Mooring { .. } => None,
+    };
+    let warm = settings.warmup_steps();
+    let total = warm + settings.record_steps();
+    let mut recs: Vec<Record> = starts
+        .iter()
+        .map(|s| {
+            let mut r = Record::new(settings.exceedance_radius);
+            r.failure = s.failure.map(|f| (f.step, f.observed, dt));
+            r
+        })
+        .collect();
+    let mut alive = M::splat(true);
+    let mut out: [Option<Outcome>; LANES] = Default::default();
+    let mut prev_motion = [V::zero(); 3];
+    for step in 0..total {
+        let t = step as f64 * dt;
+        let recording = step >= warm;
+        for r in &mut recs {
+            r.recording = recording;
+        }
+        let sig = signals_at(&tables, step as usize);
+        let motion = [sig[signal::MOTION], sig[signal::MOTION + 1], sig[signal::MOTION + 2]];
+        let wind_speed = hull.wind_speed(sig[signal::GUST]);
+        let r_psi = Rot::of(eta[2]);
+        let meas = sense(&eta, &r_psi, rmp, motion);
+        let wind = hull.wind_load(wind_speed, &r_psi, &nu);
+        let (hold, station_force) = match (&cond.holding, dp.as_mut()) {
+            (Holding::Mooring { stiffness }, _) => {
+                let f = mooring(stiffness, &eta, rest, &r_psi);
+                (f, f)
+            }
+            (Holding::Dp(d), Some(l)) => {
+                let sensed = l.delayed(meas, dt);
+                let ff = if d.wind_feedforward { wind } else { [V::zero(); 3] };
+                let tau = l.control(sensed, &lf_truth(&eta, &nu, &r_psi, rmp), ff, dt);
+                l.allocate(tau, vessel, step, alive, &mut recs);
+                if l.inflow.is_some() {
+                    let wf = inflow_velocity(motion, prev_motion, step, dt);
+                    let nu_r = hull.relative_velocity(&r_psi, &nu);
+                    thruster_velocities(vessel, nu_r, wf, rmp, l.inflow.as_mut().expect("inflow on"));
+                }
+                let delivered = l.thrusters(vessel, dt, step, &mut recs);
+                (delivered, tau)
+            }
+            _ => unreachable!("DP holding always has its lanes"),
+        };
+        let delivered = if dp.is_some() { hold } else { [V::zero(); 3] };
+        prev_motion = motion;
+        let drift = [sig[signal::DRIFT], sig[signal::DRIFT + 1], sig[signal::DRIFT + 2]];
+        let nu_r = hull.relative_velocity(&r_psi, &nu);
+        let hl = hull.hull_load(&nu_r, &nu);
+        let cor = coriolis(vessel, &nu, &nu_r);
+        let f: [V; 3] = std::array::from_fn(|k| {
+            drift[k] + wind[k] + hl[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1])
+        });
+        integrate(&mut eta, &mut nu, f, &m_inv, &r_psi, dt);
+        let gone = diverged(&eta, &nu).and(alive);
+        for i in (0..LANES).filter(|&i| gone.at(i)) {
+            out[i] = Some(Outcome::diverged(t + dt));
+        }
+        alive = alive.and(gone.not());
+        if !alive.any() {
+            break;
+        }
+        let elevation = sig[signal::ELEVATION];
+        for (i, rec) in recs.iter_mut().enumerate().filter(|(i, _)| alive.at(*i)) {
+            let m = at(&meas, i);
+            rec.step(at(&station_force, i), at(&delivered, i), m, elevation.0[i]);
+            rec.after_failure(step, m);
+        }
+    }
+    for t in tables {
+        if let Ok(t) = std::sync::Arc::try_unwrap(t) {
+            super::synthesis::recycle(t);
+        }
+    }
+    finish(vessel, &starts, recs, out, seeds.len())
+}
+
+/// Each lane's outcome: its record's statistics, or the divergence it met.
+fn finish(
+    vessel: &Vessel,
+    starts: &[Start],
+    recs: Vec<Record>,
+    out: [Option<Outcome>; LANES],
+    n: usize,
+) -> Vec<Outcome> {
+    recs.into_iter()
+        .zip(out)
+        .zip(starts)
+        .take(n)
+        .map(|((rec, diverged), st)| {
+            diverged.unwrap_or_else(|| {
+                let hs = st.sea.as_ref().map_or(0.0, |s| 4.0 * s.m0().sqrt());
+                let mut o = rec.finish(vessel.thrusters.len(), hs);
+                o.failure_time_s = st.failure.map_or(0.0, |f| f.time_s);
+                o
+            })
+        })
+        .collect()
+}
+
+/// The measurement point, LF + WF (earth frame), as the reference's `sense`.
+#[inline(always)]
+fn sense(eta: &[V; 3], r: &Rot, rmp: [f64; 2], wf: [V; 3]) -> [V; 3] {
+    let p = r.apply([V::splat(rmp[0]), V::splat(rmp[1])]);
+    let w = r.apply([wf[0], wf[1]]);
+    [eta[0] + p[0] + w[0], eta[1] + p[1] + w[1], eta[2] + wf[2]]
+}
+
+/// The true LF state of the measurement point (the ideal observer's).
+#[inline(always)]
+fn lf_truth(eta: &[V; 3], nu: &[V; 3], r: &Rot, rmp: [f64; 2]) -> LfState {
+    let p = r.apply([V::splat(rmp[0]), V::splat(rmp[1])]);
+    let v = r.apply([nu[0] - nu[2] * rmp[1], nu[1] + nu[2] * rmp[0]]);
+    LfState {
+        position: [eta[0] + p[0], eta[1] + p[1], eta[2]],
+        velocity: [v[0], v[1], nu[2]],
+    }
+}
+
+/// The WF velocity of the measurement point (the reference's `wave_frequency_velocity`).
+#[inline(always)]
+fn inflow_velocity(motion: [V; 3], prev: [V; 3], step: u64, dt: f64) -> [V; 3] {
+    if step == 0 {
+        return [V::zero(); 3];
+    }
+    std::array::from_fn(|k| (motion[k] - prev[k]) / dt)
+}
+
+/// Each thruster's velocity through the water (the reference's `thruster_velocities`).
+#[inline(always)]
+fn thruster_velocities(vessel: &Vessel, nu_r: [V; 3], wf: [V; 3], rmp: [f64; 2], out: &mut [[V; 2]]) {
+    for (o, t) in out.iter_mut().zip(&vessel.thrusters) {
+        *o = [
+            nu_r[0] - nu_r[2] * t.y + wf[0] - wf[2] * (t.y - rmp[1]),
+            nu_r[1] + nu_r[2] * t.x + wf[1] + wf[2] * (t.x - rmp[0]),
+        ];
+    }
+}
+
+/// Semi-implicit Euler, as the reference's `integrate`.
+#[inline(always)]
+fn integrate(eta: &mut [V; 3], nu: &mut [V; 3], f: [V; 3], m_inv: &[[f64; 3]; 3], r: &Rot, dt: f64) {
+    for k in 0..3 {
+        nu[k] += dt * (m_inv[k][0] * f[0] + m_inv[k][1] * f[1] + m_inv[k][2] * f[2]);
+    }
+    let v = r.apply([nu[0], nu[1]]);
+    eta[0] += dt * v[0];
+    eta[1] += dt * v[1];
+    eta[2] += dt * nu[2];
+}

@@ -1,0 +1,97 @@
+//! The lanes engine (`model::lanes`, the CPU default) against the scalar reference
+//! (`model::sim`): every outcome column of every kernel feature within a stated tolerance, and
+//! each realisation's result independent of the realisations it is stepped with.
+//!
+//! Tolerance: the two engines differ only by round-off (Cephes sin/cos/atan2/ln within 2 ulp
+//! against libm, and operation order), which a stable closed loop keeps at that size, so means
+//! agree to 1e-9 relative. Maxima, SDs and path lengths get 1e-6: a near-tie of a discrete event
+//! (a keep-out projection, an exact reversal, the exceedance radius) can resolve the other way.
+
+mod common;
+
+use dpmc::backend::cpu::CpuBackend;
+use dpmc::backend::Backend;
+use dpmc::outcome::{columns_for, Outcome};
+use dpmc::scenario::Scenario;
+
+/// Every kernel feature at once (`common::every_feature`) and the calibration effects' terms, on
+/// `vessel`.
+fn every_feature(seeds: u32, duration: f64, vessel: &std::path::Path) -> Scenario {
+    let c = common::campaign_with_vessel(&common::every_feature(seeds, duration, 80), vessel).scenario;
+    common::with_effect_terms(&c)
+}
+
+fn run(engine: &CpuBackend, s: &Scenario, batch: &[dpmc::scenario::matrix::Realisation]) -> Vec<Outcome> {
+    engine.run(s, batch, &|_| {}).unwrap()
+}
+
+/// The largest relative difference of each column over every realisation, and the check.
+fn compare(reference: &[Outcome], lanes: &[Outcome], thrusters: usize) -> f64 {
+    let mut worst = 0.0f64;
+    for (a, b) in reference.iter().zip(lanes) {
+        assert_eq!(a.diverged_at_s, b.diverged_at_s);
+        for col in columns_for(thrusters) {
+            let (x, y) = (col.get(a), col.get(b));
+            if x.is_nan() && y.is_nan() {
+                continue;
+            }
+            let loose = col.name.starts_with("sd_")
+                || col.name.starts_with("max_")
+                || col.name.contains("peak")
+                || col.name.contains("travel")
+                || col.name.contains("radius")
+                || col.name.contains("recovery");
+            let rel = if loose { 1e-6 } else { 1e-9 };
+            let scale = x.abs().max(y.abs());
+            let d = (x - y).abs();
+            worst = worst.max(d / scale.max(1e-300));
+            assert!(d <= rel * scale + 1e-12, "{}: reference {x} lanes {y}", col.name);
+        }
+    }
+    worst
+}
+
+#[test]
+fn lanes_match_the_reference_for_every_feature() {
+    let dir = tempfile::tempdir().unwrap();
+    // The drillship with Blendermann wind coefficients, then with a wind table.
+    for vessel in [common::vessel_path(), common::vessel_with_wind_table(dir.path())] {
+        let s = every_feature(5, 60.0, &vessel);
+        let batch = s.realisations(5).unwrap();
+        let reference = run(&CpuBackend::reference(2).unwrap(), &s, &batch);
+        let lanes = run(&CpuBackend::new(2).unwrap(), &s, &batch);
+        let worst = compare(&reference, &lanes, s.max_thrusters());
+        eprintln!(
+            "every feature, {} realisations: worst relative difference {worst:.2e}",
+            batch.len()
+        );
+    }
+}
+
+/// A realisation's outcome is the same whichever realisations share its lane vector: the batch
+/// run whole, in reverse, and one realisation at a time give identical bits.
+#[test]
+fn a_lane_does_not_depend_on_its_neighbours() {
+    let s = every_feature(6, 20.0, &common::vessel_path());
+    let batch = s.realisations(6).unwrap();
+    let lanes = CpuBackend::new(2).unwrap();
+    let whole = run(&lanes, &s, &batch);
+    let mut reversed: Vec<_> = batch.iter().rev().cloned().collect();
+    let mut back = run(&lanes, &s, &reversed);
+    back.reverse();
+    reversed.reverse();
+    let alone: Vec<Outcome> = batch
+        .iter()
+        .flat_map(|r| run(&lanes, &s, std::slice::from_ref(r)))
+        .collect();
+    for ((a, b), c) in whole.iter().zip(&back).zip(&alone) {
+        for col in columns_for(s.max_thrusters()) {
+            let (x, y, z) = (col.get(a), col.get(b), col.get(c));
+            assert!(
+                x.to_bits() == y.to_bits() && x.to_bits() == z.to_bits(),
+                "{}: {x} {y} {z}",
+                col.name
+            );
+        }
+    }
+}
