@@ -114,7 +114,8 @@ fn a_trace_is_decimated_and_agrees_with_the_backend() {
     assert_eq!(tr.t.len(), steps.div_ceil(10));
     assert_eq!(tr.delivered.len(), tr.t.len());
     assert!((tr.t[1] - 10.0 * s.settings.dt).abs() < 1e-12);
-    let from_backend = CpuBackend::new(1).unwrap().run(&s, &[r], &|_| {}).unwrap()[0];
+    // A trace runs on the reference engine, and agrees with it bit for bit.
+    let from_backend = CpuBackend::reference(1).unwrap().run(&s, &[r], &|_| {}).unwrap()[0];
     assert_eq!(o, from_backend);
 }
 

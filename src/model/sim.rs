@@ -948,7 +948,7 @@ impl Record {
 
     /// Thruster `i`'s commanded utilisation (its peak over the whole record, warm-up included;
     /// mean and per-thruster peak over the recorded steps).
-    pub(super) fn utilisation(&mut self, i: usize, u: f64) {
+    fn utilisation(&mut self, i: usize, u: f64) {
         self.out.max_thrust_utilisation = self.out.max_thrust_utilisation.max(u);
         if self.recording {
             self.util_sum[i] += u;
@@ -968,6 +968,16 @@ impl Record {
             p += b * b.sqrt();
         }
         self.power.add(p);
+    }
+
+    /// Utilisation statistics kept elsewhere (the lanes engine's): the peak over the record
+    /// and, per thruster, the sum and peak over the recorded steps.
+    pub(super) fn add_utilisation(&mut self, max: f64, sums: &[f64], peaks: &[f64]) {
+        self.out.max_thrust_utilisation = self.out.max_thrust_utilisation.max(max);
+        for (i, (s, p)) in sums.iter().zip(peaks).enumerate() {
+            self.util_sum[i] += s;
+            self.out.thruster_peak_utilisation[i] = self.out.thruster_peak_utilisation[i].max(*p);
+        }
     }
 
     /// A recorded step's azimuth travel (deg, all thrusters) and power proxy, summed by the

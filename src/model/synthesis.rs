@@ -61,13 +61,15 @@ thread_local! {
     static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
 }
 
+/// Signal tables a thread keeps for reuse: the lanes engine's four records and one more.
+const KEEP_TABLES: usize = 5;
+
 /// Give a signal table of [`synthesise`] back to this thread for the next realisation.
 pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
     table.clear();
     WORKSPACE.with(|w| {
         let mut w = w.borrow_mut();
-        // Enough for the lanes engine's vector of records and one more.
-        if w.tables.len() <= super::lanes::LANES {
+        if w.tables.len() < KEEP_TABLES {
             w.tables.push(table);
         }
     });

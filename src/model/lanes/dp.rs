@@ -26,6 +26,9 @@ pub(super) struct LfState {
 pub(super) struct DpLanes<'a> {
     dp: &'a DpSystem,
     filters: [([[f64; 5]; 5], [f64; 5], [f64; 5]); 3],
+    /// Per axis, the transition matrix's non-zero entries (i, j, phi_ij) in row order: the time
+    /// update skips the products that are zero in every lane.
+    phi_nonzero: [Vec<(usize, usize, f64)>; 3],
     obs: [Axis; 3],
     integral: [V; 3],
     ring: Vec<[V; 3]>,
@@ -38,8 +41,17 @@ pub(super) struct DpLanes<'a> {
     rps: Vec<V>,
     azimuth: Vec<V>,
     bollard: Vec<V>,
+    /// (cos, sin) of each thruster's azimuth, turned with it (by the step's rate-limited turn,
+    /// whose sine and cosine are `turn_sc`) instead of taken from the angle each step.
+    direction: Vec<[V; 2]>,
+    turn_sc: Vec<(f64, f64)>,
     reversal_negative: Vec<M>,
     lag: Vec<f64>,
+    /// Commanded utilisation per lane: the peak over the whole record, and the sum and peak
+    /// per thruster over the recorded steps (`Record::utilisation`, kept here as vectors).
+    util_max: V,
+    util_sum: Vec<V>,
+    util_peak: Vec<V>,
     /// Each thruster's velocity through the water (body axes, m/s) when an inflow loss is on.
     pub inflow: Option<Vec<[V; 2]>>,
     failure: [Option<FailureSteps>; LANES],
@@ -62,6 +74,12 @@ impl<'a> DpLanes<'a> {
         let reversal = initial_reversal(&vessel.thrusters);
         Self {
             dp,
+            phi_nonzero: filters.map(|(phi, _, _)| {
+                (0..5)
+                    .flat_map(|i| (0..5).map(move |j| (i, j, phi[i][j])))
+                    .filter(|e| e.2 != 0.0)
+                    .collect()
+            }),
             filters,
             obs: std::array::from_fn(|k| std::array::from_fn(|j| per(&|s| s.observer[k].x[j]))),
             integral: std::array::from_fn(|k| per(&|s| s.integral[k])),
@@ -73,6 +91,23 @@ impl<'a> DpLanes<'a> {
             rps: (0..n).map(|t| per(&|s| s.thrusters.rps[t])).collect(),
             azimuth: (0..n).map(|t| per(&|s| s.thrusters.azimuth[t])).collect(),
             bollard: vec![V::zero(); n],
+            direction: (0..n)
+                .map(|t| {
+                    let (s, c) = sin_cos(per(&|s| s.thrusters.azimuth[t]));
+                    [c, s]
+                })
+                .collect(),
+            turn_sc: vessel
+                .thrusters
+                .iter()
+                .map(|t| {
+                    let (s, c) = (t.azimuth_rate * dt).sin_cos();
+                    (c, s)
+                })
+                .collect(),
+            util_max: V::zero(),
+            util_sum: vec![V::zero(); n],
+            util_peak: vec![V::zero(); n],
             reversal_negative: reversal.iter().map(|&r| M::splat(r)).collect(),
             lag: vessel
                 .thrusters
@@ -144,15 +179,13 @@ impl<'a> DpLanes<'a> {
             let te = r_hat.apply([tau[0], tau[1]]);
             let te = [te[0], te[1], tau[2]];
             for k in 0..3 {
-                let (phi, gamma, _) = &self.filters[k];
+                let gamma = &self.filters[k].1;
                 let x = self.obs[k];
-                self.obs[k] = std::array::from_fn(|i| {
-                    let mut s = gamma[i] * te[k];
-                    for j in 0..5 {
-                        s += phi[i][j] * x[j];
-                    }
-                    s
-                });
+                let mut next: Axis = std::array::from_fn(|i| gamma[i] * te[k]);
+                for &(i, j, phi) in &self.phi_nonzero[k] {
+                    next[i] += phi * x[j];
+                }
+                self.obs[k] = next;
             }
         }
         tau
@@ -162,7 +195,7 @@ impl<'a> DpLanes<'a> {
     /// the cap and the azimuth of each force; lanes with keep-out zones or a detected failure
     /// by the reference allocator.
     #[inline(always)]
-    pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, alive: M, recs: &mut [Record]) {
+    pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, recording: bool) {
         for (t, th) in vessel.thrusters.iter().enumerate() {
             let p = &self.free_map[t];
             let f = p.map(|row| row[0] * tau[0] + row[1] * tau[1] + row[2] * tau[2]);
@@ -173,7 +206,7 @@ impl<'a> DpLanes<'a> {
             let mut dir = [f[0] * inv, f[1] * inv];
             let mut az = atan2(f[1], f[0]);
             if on.not().any() {
-                let (s, c) = sin_cos(self.azimuth[t]);
+                let [c, s] = self.direction[t];
                 dir = [on.select(dir[0], c), on.select(dir[1], s)];
                 az = on.select(az, self.azimuth[t]);
             }
@@ -187,10 +220,21 @@ impl<'a> DpLanes<'a> {
                 self.allocate_lane(i, tau, excluded);
             }
         }
-        for (i, rec) in recs.iter_mut().enumerate().filter(|(i, _)| alive.at(*i)) {
-            for (t, th) in vessel.thrusters.iter().enumerate() {
-                rec.utilisation(t, self.cmd_thrust[t].0[i] / th.max_thrust);
+        for (t, th) in vessel.thrusters.iter().enumerate() {
+            let u = self.cmd_thrust[t] / th.max_thrust;
+            self.util_max = self.util_max.max(u);
+            if recording {
+                self.util_sum[t] += u;
+                self.util_peak[t] = self.util_peak[t].max(u);
             }
+        }
+    }
+
+    /// Hand each lane's utilisation statistics to its record (at the end of the run).
+    pub fn finish_utilisation(&self, recs: &mut [Record]) {
+        for (i, rec) in recs.iter_mut().enumerate() {
+            let lane_of = |v: &[V]| lane(v, i);
+            rec.add_utilisation(self.util_max.0[i], &lane_of(&self.util_sum), &lane_of(&self.util_peak));
         }
     }
 
@@ -235,6 +279,16 @@ impl<'a> DpLanes<'a> {
             let turn = delta.clamp(-max_turn, max_turn);
             let moved = wrap(self.azimuth[t] + turn);
             self.azimuth[t] = arrived.select(self.cmd_azimuth[t], moved);
+            // Arrived: the allocated force's direction (as the reference); turning: the last
+            // direction turned by +-max_turn.
+            let (ct, st) = self.turn_sc[t];
+            let st = turn.negative().select(V::splat(-st), V::splat(st));
+            let [c0, s0] = self.direction[t];
+            let turned = [c0 * ct - s0 * st, s0 * ct + c0 * st];
+            self.direction[t] = [
+                arrived.select(self.cmd_dir[t][0], turned[0]),
+                arrived.select(self.cmd_dir[t][1], turned[1]),
+            ];
             let error = arrived.select(V::zero(), delta - turn);
             let mut reduce = V::splat(1.0);
             let slewing = error.ne(V::zero());
@@ -249,19 +303,12 @@ impl<'a> DpLanes<'a> {
         }
         let mut force = [V::zero(); 3];
         for (t, th) in vessel.thrusters.iter().enumerate() {
-            let arrived = self.azimuth[t].eq(self.cmd_azimuth[t]);
-            let (s, c) = if arrived.not().any() || self.inflow.is_some() {
-                sin_cos(self.azimuth[t])
-            } else {
-                (V::zero(), V::zero())
-            };
+            let [c, s] = self.direction[t];
             let mut f = V::splat(1.0);
             for l in &self.dp.losses {
                 f *= self.loss_factor(l, t, vessel, [s, c]);
             }
             let thrust = self.bollard[t] * f;
-            let c = arrived.select(self.cmd_dir[t][0], c);
-            let s = arrived.select(self.cmd_dir[t][1], s);
             let (fx, fy) = (thrust * c, thrust * s);
             force[0] += fx;
             force[1] += fy;

@@ -133,7 +133,7 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
                 let sensed = l.delayed(meas, dt);
                 let ff = if d.wind_feedforward { wind } else { [V::zero(); 3] };
                 let tau = l.control(sensed, &lf_truth(&eta, &nu, &r_psi, rmp), ff, dt);
-                l.allocate(tau, vessel, step, alive, &mut recs);
+                l.allocate(tau, vessel, step, recording);
                 if l.inflow.is_some() {
                     let wf = inflow_velocity(motion, prev_motion, step, dt);
                     let nu_r = hull.relative_velocity(&r_psi, &nu);
@@ -168,6 +168,9 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
             rec.step(at(&station_force, i), at(&delivered, i), m, elevation.0[i]);
             rec.after_failure(step, m);
         }
+    }
+    if let Some(l) = &dp {
+        l.finish_utilisation(&mut recs);
     }
     for t in tables {
         if let Ok(t) = std::sync::Arc::try_unwrap(t) {
