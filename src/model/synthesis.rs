@@ -61,8 +61,8 @@ thread_local! {
     static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
 }
 
-/// Signal tables a thread keeps for reuse: the lanes engine's four records and one more.
-const KEEP_TABLES: usize = 5;
+/// Signal tables a thread keeps for reuse: the lanes engine's eight records and one more.
+const KEEP_TABLES: usize = 9;
 
 /// Give a signal table of [`synthesise`] back to this thread for the next realisation.
 pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {

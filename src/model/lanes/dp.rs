@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 use super::loads::Rot;
-use super::simd::{atan2, sin_cos, wrap, LANES, M, V};
+use super::simd::{atan2, sin_cos, wrap, wrap_near, LANES, M, V};
 use super::Start;
 use crate::model::allocation::Allocation;
 use crate::model::sim::{delay_steps, FailureSteps, Record};
@@ -268,7 +268,7 @@ impl<'a> DpLanes<'a> {
         let reduce_on = self.dp.slew_policy == SlewPolicy::ReduceThrust;
         for (t, th) in vessel.thrusters.iter().enumerate() {
             let max_turn = V::splat(th.azimuth_rate * dt);
-            let mut delta = wrap(self.cmd_azimuth[t] - self.azimuth[t]);
+            let mut delta = wrap_near(self.cmd_azimuth[t] - self.azimuth[t]);
             let reversal = delta.abs().gt(V::splat(PI - 1e-6));
             if reversal.any() {
                 let neg = self.reversal_negative[t];
@@ -277,7 +277,7 @@ impl<'a> DpLanes<'a> {
             }
             let arrived = delta.abs().le(max_turn);
             let turn = delta.clamp(-max_turn, max_turn);
-            let moved = wrap(self.azimuth[t] + turn);
+            let moved = wrap_near(self.azimuth[t] + turn);
             self.azimuth[t] = arrived.select(self.cmd_azimuth[t], moved);
             // Arrived: the allocated force's direction (as the reference); turning: the last
             // direction turned by +-max_turn.
@@ -296,7 +296,7 @@ impl<'a> DpLanes<'a> {
                 let (_, c) = sin_cos(error);
                 reduce = slewing.select(c.max(V::zero()), reduce);
             }
-            let n_cmd = (self.cmd_thrust[t] * reduce / th.bollard_k).sqrt();
+            let n_cmd = (self.cmd_thrust[t] * reduce * (1.0 / th.bollard_k)).sqrt();
             let rps = self.rps[t];
             self.rps[t] = rps + (n_cmd - rps) * self.lag[t];
             self.bollard[t] = th.bollard_k * self.rps[t] * self.rps[t];
@@ -314,7 +314,7 @@ impl<'a> DpLanes<'a> {
             force[1] += fy;
             force[2] += th.x * fy - th.y * fx;
         }
-        self.record_thrusters(&before, recs);
+        self.record_thrusters(&before, vessel, recs);
         force
     }
 
@@ -330,7 +330,7 @@ impl<'a> DpLanes<'a> {
                 let mut f = V::splat(1.0);
                 for p in pairs.iter().filter(|p| p.downstream == t) {
                     let running = self.bollard[p.upstream].gt(V::zero());
-                    let phi = wrap(self.azimuth[p.upstream] + PI - p.bearing) * (180.0 / PI);
+                    let phi = wrap_near(self.azimuth[p.upstream] + PI - p.bearing) * (180.0 / PI);
                     let p3 = phi.abs();
                     let p3 = p3 * p3 * p3;
                     let tf = p.axial_factor;
@@ -355,16 +355,16 @@ impl<'a> DpLanes<'a> {
 
     /// Azimuth travel since `before` (deg) and the power proxy sum (k n^2)^1.5, per lane.
     #[inline(always)]
-    fn record_thrusters(&self, before: &[V], recs: &mut [Record]) {
+    fn record_thrusters(&self, before: &[V], vessel: &Vessel, recs: &mut [Record]) {
         if !recs[0].recording {
             return;
         }
         let mut travel = V::zero();
         let mut power = V::zero();
-        for (t, b0) in before.iter().enumerate() {
-            travel += wrap(self.azimuth[t] - *b0).abs() * (180.0 / PI);
-            let b = self.bollard[t];
-            power += b * b.sqrt();
+        for ((t, b0), th) in before.iter().enumerate().zip(&vessel.thrusters) {
+            travel += wrap_near(self.azimuth[t] - *b0).abs() * (180.0 / PI);
+            // (k n^2)^1.5 = k n^2 sqrt(k) |n|: no square root per lane.
+            power += self.bollard[t] * (th.bollard_k.sqrt() * self.rps[t].abs());
         }
         for (i, rec) in recs.iter_mut().enumerate() {
             rec.thruster_step(travel.0[i], power.0[i]);

@@ -49,7 +49,7 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &
     run(vessel, cond, settings, seeds)
 }
 
-/// The engine compiled for AVX2 (4 f64 a register); the same IEEE operations as the portable
+/// The engine compiled for AVX2 (4 f64 a register, two a lane vector); the same IEEE operations as the portable
 /// build, so the same results (no fused multiply-adds are formed).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]

@@ -1,6 +1,7 @@
 //! Lane vectors for the lanes engine: `V`, one f64 per realisation stepped in lockstep, with
 //! element-wise arithmetic the compiler turns into SIMD (plain arrays, checked in the generated
-//! code: AVX2 `vmulpd`/`vaddpd`/`vsqrtpd` inside the engine's `target_feature` entry), masks `M`
+//! code: AVX2 `vmulpd`/`vaddpd`/`vsqrtpd`/`vblendvpd` on ymm registers inside the engine's
+//! `target_feature` entry, `perf annotate`), masks `M`
 //! for what branches in the scalar reference, and branch-free sin/cos, atan2 and ln.
 //!
 //! The transcendentals are Cephes' double-precision approximations (S. L. Moshier, "Methods and
@@ -12,8 +13,10 @@
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// Realisations stepped together (four f64 = one AVX2 register).
-pub const LANES: usize = 4;
+/// Realisations stepped together: 8 f64, two AVX2 registers a vector (two independent chains
+/// hide the latency of the DP step's long dependency chains; measured 3.4e6 against 2.5-3.2e6
+/// realisation-steps/s for 4 lanes on one core, BENCHMARKS.md).
+pub const LANES: usize = 8;
 
 /// One f64 per lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -298,10 +301,14 @@ const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
 pub fn atan2(y: V, x: V) -> V {
     let (ax, ay) = (x.abs(), y.abs());
     let (lo, hi) = (ax.min(ay), ax.max(ay));
-    let t = hi.eq(V::zero()).select(V::zero(), lo / hi);
-    // t in [0, 1]: above tan(pi/8), atan t = pi/4 + atan((t - 1) / (t + 1)).
-    let big = t.gt(V::splat(TAN_PI_8));
-    let u = big.select((t - 1.0) / (t + 1.0), t);
+    // t = lo / hi in [0, 1]; above tan(pi/8), atan t = pi/4 + atan((t - 1) / (t + 1)), i.e. of
+    // (lo - hi) / (lo + hi): one division either way.
+    let big = lo.gt(hi * TAN_PI_8);
+    let num = big.select(lo - hi, lo);
+    let den = big.select(lo + hi, hi);
+    let u = den
+        .eq(V::zero())
+        .select(V::zero(), num / den.eq(V::zero()).select(V::splat(1.0), den));
     let z = u * u;
     let a = u + u * z * poly(z, &ATAN_P) / poly(z, &ATAN_Q);
     let a = big.select(a + FRAC_PI_4, a);
@@ -357,6 +364,15 @@ pub fn wrap(a: V) -> V {
     let w = w.gt(V::splat(PI)).select(w - tau, w);
     let inside = a.gt(V::splat(-PI)).and(a.le(V::splat(PI)));
     inside.select(a, w)
+}
+
+/// [`wrap`] for an angle within (-3 pi, 3 pi] (a difference or sum of two wrapped angles): at
+/// most one turn added or taken away.
+#[inline(always)]
+pub fn wrap_near(a: V) -> V {
+    let tau = 2.0 * PI;
+    let w = a.gt(V::splat(PI)).select(a - tau, a);
+    w.le(V::splat(-PI)).select(w + tau, w)
 }
 
 #[cfg(test)]
@@ -428,6 +444,22 @@ mod tests {
             }
         }
         assert!(worst <= 2.0, "worst {worst} ulp");
+    }
+
+    #[test]
+    fn wrap_near_matches_the_scalar_wrap_within_three_half_turns() {
+        for a in sweep(20_000, -3.0 * PI + 1e-9, 3.0 * PI) {
+            let w = wrap_near(a);
+            for i in 0..LANES {
+                let r = crate::model::thrusters::wrap(a.0[i]);
+                assert!(
+                    (w.0[i] - r).abs() < 1e-14 && w.0[i] > -PI && w.0[i] <= PI,
+                    "{} {} {r}",
+                    a.0[i],
+                    w.0[i]
+                );
+            }
+        }
     }
 
     #[test]
