@@ -387,6 +387,11 @@ mod tests {
         (a - b).abs() / (f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE))
     }
 
+    /// A vector of `v`'s values repeated across the lanes.
+    fn cyclic(v: &[f64]) -> V {
+        V(std::array::from_fn(|i| v[i % v.len()]))
+    }
+
     fn sweep(n: usize, lo: f64, hi: f64) -> impl Iterator<Item = V> {
         (0..n).map(move |k| {
             V(std::array::from_fn(|i| {
@@ -408,7 +413,7 @@ mod tests {
             }
         }
         assert!(worst <= 2.0, "worst {worst} ulp");
-        let (s, c) = sin_cos(V([0.0, -0.0, PI, -FRAC_PI_2]));
+        let (s, c) = sin_cos(cyclic(&[0.0, -0.0, PI, -FRAC_PI_2]));
         assert_eq!((s.0[0], c.0[0]), (0.0, 1.0));
         assert!(s.0[1] == 0.0 && (s.0[2]).abs() < 2e-16 && (c.0[2] + 1.0).abs() < 2e-16);
         assert!((s.0[3] + 1.0).abs() < 2e-16 && c.0[3].abs() < 2e-16);
@@ -427,10 +432,11 @@ mod tests {
             }
         }
         assert!(worst <= 2.0, "worst {worst} ulp");
-        let z = atan2(V([0.0, -0.0, 0.0, -0.0]), V([0.0, 0.0, -1.0, -1.0]));
-        assert_eq!(z.0, [0.0, -0.0, PI, -PI]);
-        let axes = atan2(V([1.0, -1.0, 0.0, 0.0]), V([0.0, 0.0, 1.0, -2.0]));
-        assert_eq!(axes.0, [FRAC_PI_2, -FRAC_PI_2, 0.0, PI]);
+        let z = atan2(cyclic(&[0.0, -0.0, 0.0, -0.0]), cyclic(&[0.0, 0.0, -1.0, -1.0]));
+        assert_eq!(z, cyclic(&[0.0, -0.0, PI, -PI]));
+        assert!(z.0[1].is_sign_negative() && z.0[3] < 0.0);
+        let axes = atan2(cyclic(&[1.0, -1.0, 0.0, 0.0]), cyclic(&[0.0, 0.0, 1.0, -2.0]));
+        assert_eq!(axes, cyclic(&[FRAC_PI_2, -FRAC_PI_2, 0.0, PI]));
     }
 
     #[test]
@@ -446,38 +452,23 @@ mod tests {
         assert!(worst <= 2.0, "worst {worst} ulp");
     }
 
-    #[test]
-    fn wrap_near_matches_the_scalar_wrap_within_three_half_turns() {
-        for a in sweep(20_000, -3.0 * PI + 1e-9, 3.0 * PI) {
-            let w = wrap_near(a);
+    /// `f` against the scalar `thrusters::wrap` over [lo, hi]: within 1e-14 and in (-pi, pi];
+    /// an in-range angle unchanged.
+    fn matches_scalar_wrap(f: fn(V) -> V, lo: f64, hi: f64) {
+        for a in sweep(20_000, lo, hi) {
+            let w = f(a);
             for i in 0..LANES {
-                let r = crate::model::thrusters::wrap(a.0[i]);
-                assert!(
-                    (w.0[i] - r).abs() < 1e-14 && w.0[i] > -PI && w.0[i] <= PI,
-                    "{} {} {r}",
-                    a.0[i],
-                    w.0[i]
-                );
+                let (x, got) = (a.0[i], w.0[i]);
+                let r = crate::model::thrusters::wrap(x);
+                assert!((got - r).abs() < 1e-14 && got > -PI && got <= PI, "{x} {got} {r}");
+                assert!(!(x > -PI && x <= PI) || got == x, "{x} in range, gave {got}");
             }
         }
     }
 
     #[test]
     fn wrap_matches_the_scalar_wrap() {
-        for a in sweep(20_000, -30.0, 30.0) {
-            let w = wrap(a);
-            for i in 0..LANES {
-                let r = crate::model::thrusters::wrap(a.0[i]);
-                assert!(
-                    (w.0[i] - r).abs() < 1e-14 && w.0[i] > -PI && w.0[i] <= PI,
-                    "{} {} {r}",
-                    a.0[i],
-                    w.0[i]
-                );
-                if a.0[i] > -PI && a.0[i] <= PI {
-                    assert_eq!(w.0[i], a.0[i]);
-                }
-            }
-        }
+        matches_scalar_wrap(wrap, -30.0, 30.0);
+        matches_scalar_wrap(wrap_near, -3.0 * PI + 1e-9, 3.0 * PI);
     }
 }
