@@ -910,6 +910,18 @@ impl DpLoop<'_> {
     }
 }
 
+/// What [`Record::step`] accumulates: the recorded steps `n`; the sums and sums of squares of
+/// -force X, Y, N, -delivered X, Y, N, position x, y, heading (deg) and elevation, in that
+/// order; the maxima of |force|, radius, |heading| (deg), |x| and |y|; the steps outside the
+/// exceedance radius.
+pub(super) struct StepSums {
+    pub n: f64,
+    pub sum: [f64; 10],
+    pub sum2: [f64; 10],
+    pub max: [f64; 5],
+    pub outside: u64,
+}
+
 /// The running statistics of the recorded steps (after warm-up); the lanes engine keeps one per
 /// lane.
 pub(super) struct Record {
@@ -1014,6 +1026,25 @@ impl Record {
         if meas[0] * meas[0] + meas[1] * meas[1] > self.r_out * self.r_out {
             self.outside += 1;
         }
+    }
+
+    /// [`Record::step`]'s sums and maxima accumulated elsewhere (the lanes engine's, by the same
+    /// additions in the same order), in place of calling `step`.
+    pub(super) fn set_step_sums(&mut self, s: &StepSums) {
+        let m = |k: usize| Moments {
+            n: s.n,
+            sum: s.sum[k],
+            sum2: s.sum2[k],
+        };
+        self.fm = [m(0), m(1), m(2)];
+        self.dm = [m(3), m(4), m(5)];
+        self.pm = [m(6), m(7)];
+        self.hm = m(8);
+        self.em = m(9);
+        let out = &mut self.out;
+        [out.max_force, out.radius_max, out.max_heading_deg] = [s.max[0], s.max[1], s.max[2]];
+        out.max_excursion = [s.max[3], s.max[4]];
+        self.outside = s.outside;
     }
 
     /// The transient after a thruster failure, over the observed steps from the failure on: the

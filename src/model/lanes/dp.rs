@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 use super::loads::Rot;
-use super::simd::{atan2, sin_cos, wrap, wrap_near, LANES, M, V};
+use super::simd::{atan2, sin_cos, vecs, wrap, wrap_near, LANES, M, V};
 use super::Start;
 use crate::model::allocation::Allocation;
 use crate::model::sim::{delay_steps, FailureSteps, Record};
@@ -156,10 +156,7 @@ impl<'a> DpLanes<'a> {
                     *s += g * innov;
                 }
             }
-            (
-                std::array::from_fn(|k| self.obs[k][2]),
-                std::array::from_fn(|k| self.obs[k][3]),
-            )
+            (vecs(|k| self.obs[k][2]), vecs(|k| self.obs[k][3]))
         };
         let r_hat = Rot::of(position[2]);
         let e = r_hat.apply_t([-position[0], -position[1]]);
@@ -181,7 +178,7 @@ impl<'a> DpLanes<'a> {
             for k in 0..3 {
                 let gamma = &self.filters[k].1;
                 let x = self.obs[k];
-                let mut next: Axis = std::array::from_fn(|i| gamma[i] * te[k]);
+                let mut next: Axis = vecs(|i| gamma[i] * te[k]);
                 for &(i, j, phi) in &self.phi_nonzero[k] {
                     next[i] += phi * x[j];
                 }
@@ -198,7 +195,7 @@ impl<'a> DpLanes<'a> {
     pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, recording: bool) {
         for (t, th) in vessel.thrusters.iter().enumerate() {
             let p = &self.free_map[t];
-            let f = p.map(|row| row[0] * tau[0] + row[1] * tau[1] + row[2] * tau[2]);
+            let f: [V; 2] = vecs(|r| p[r][0] * tau[0] + p[r][1] * tau[1] + p[r][2] * tau[2]);
             let norm = V::hypot2(f[0], f[1]).sqrt();
             let thrust = norm.min(V::splat(th.max_thrust));
             let on = thrust.gt(V::splat(1e-9 * th.max_thrust));

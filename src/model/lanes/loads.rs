@@ -3,7 +3,7 @@
 
 use std::f64::consts::{FRAC_PI_2, LOG10_E};
 
-use super::simd::{atan2, ln, M, V};
+use super::simd::{atan2, ln, vecs, M, V};
 use crate::model::{Condition, Vessel};
 
 /// R(psi) per lane, its sine and cosine taken once.
@@ -103,7 +103,7 @@ impl<'a> Hull<'a> {
             side * q * cy * w.lateral_area,
             side * q * cn * w.lateral_area * w.length_overall,
         ];
-        f.map(|x| calm.select(V::zero(), x))
+        vecs(|k| calm.select(V::zero(), f[k]))
     }
 
     /// Body velocity relative to the water.
@@ -138,7 +138,7 @@ impl<'a> Hull<'a> {
         }
         let drag = [x, k * y * half, k * n * half];
         let d = self.vessel.linear_damping;
-        std::array::from_fn(|k| drag[k] - d[k] * nu[k])
+        vecs(|k| drag[k] - d[k] * nu[k])
     }
 }
 

@@ -22,9 +22,9 @@ pub use simd::LANES;
 
 use dp::{DpLanes, LfState};
 use loads::{coriolis, diverged, mooring, Hull, Rot};
-use simd::{M, V};
+use simd::{vecs, M, V};
 
-use super::sim::{inverse3, start, Record, Start};
+use super::sim::{inverse3, start, Record, Start, StepSums};
 use super::synthesis::{signal, signals_of, Table, SIGNALS};
 use super::{Condition, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::Outcome;
@@ -65,8 +65,85 @@ fn per_lane(starts: &[Start], f: impl Fn(&Start) -> f64) -> V {
 /// The signals of step `step` of every lane's record, one lane vector per signal.
 #[inline(always)]
 fn signals_at(tables: &[Table], step: usize) -> [V; SIGNALS] {
-    let rows: [[f64; SIGNALS]; LANES] = std::array::from_fn(|i| tables[i].get(step).copied().unwrap_or([0.0; SIGNALS]));
-    std::array::from_fn(|k| V(std::array::from_fn(|i| rows[i][k])))
+    let mut out = [V::zero(); SIGNALS];
+    for (i, t) in tables.iter().enumerate().take(LANES) {
+        if let Some(row) = t.get(step) {
+            for k in 0..SIGNALS {
+                out[k].0[i] = row[k];
+            }
+        }
+    }
+    out
+}
+
+/// `Record::step`'s sums and maxima as lane vectors: the same additions in the same order per
+/// lane, so each lane's the same bits as its own `Record::step` would give.
+struct LaneSums {
+    n: f64,
+    sum: [V; 10],
+    sum2: [V; 10],
+    max: [V; 5],
+    outside: V,
+    r_out2: f64,
+}
+
+impl LaneSums {
+    fn new(r_out: f64) -> Self {
+        Self {
+            n: 0.0,
+            sum: [V::zero(); 10],
+            sum2: [V::zero(); 10],
+            max: [V::zero(); 5],
+            outside: V::zero(),
+            r_out2: r_out * r_out,
+        }
+    }
+
+    /// One recorded step (`Record::step`).
+    #[inline(always)]
+    fn step(&mut self, force: &[V; 3], delivered: &[V; 3], meas: &[V; 3], elevation: V) {
+        let heading = meas[2] * (180.0 / std::f64::consts::PI);
+        let x = [
+            -force[0],
+            -force[1],
+            -force[2],
+            -delivered[0],
+            -delivered[1],
+            -delivered[2],
+            meas[0],
+            meas[1],
+            heading,
+            elevation,
+        ];
+        self.n += 1.0;
+        for k in 0..10 {
+            self.sum[k] += x[k];
+            self.sum2[k] += x[k] * x[k];
+        }
+        let r2 = meas[0] * meas[0] + meas[1] * meas[1];
+        let m = [
+            (force[0] * force[0] + force[1] * force[1]).sqrt(),
+            r2.sqrt(),
+            heading.abs(),
+            meas[0].abs(),
+            meas[1].abs(),
+        ];
+        for k in 0..5 {
+            self.max[k] = self.max[k].max(m[k]);
+        }
+        self.outside += r2.gt(V::splat(self.r_out2)).select(V::splat(1.0), V::zero());
+    }
+
+    /// Lane `i`'s sums, for its record.
+    fn lane(&self, i: usize) -> StepSums {
+        StepSums {
+            n: self.n,
+            sum: self.sum.map(|v| v.0[i]),
+            sum2: self.sum2.map(|v| v.0[i]),
+            max: self.max.map(|v| v.0[i]),
+            outside: self.outside.0[i] as u64,
+        }
+    }
 }
 
 /// Lane `i` of a 3-vector.
@@ -109,6 +186,8 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
             r
         })
         .collect();
+    let mut sums = LaneSums::new(settings.exceedance_radius);
+    let failures = starts.iter().any(|s| s.failure.is_some());
     let mut alive = M::splat(true);
     let mut out: [Option<Outcome>; LANES] = Default::default();
     let mut prev_motion = [V::zero(); 3];
@@ -150,9 +229,8 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
         let nu_r = hull.relative_velocity(&r_psi, &nu);
         let hl = hull.hull_load(&nu_r, &nu);
         let cor = coriolis(vessel, &nu, &nu_r);
-        let f: [V; 3] = std::array::from_fn(|k| {
-            drift[k] + wind[k] + hl[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1])
-        });
+        let f: [V; 3] =
+            vecs(|k| drift[k] + wind[k] + hl[k] + cor[k] + hold[k] + (wdd[k][0] * nu[0] + wdd[k][1] * nu[1]));
         integrate(&mut eta, &mut nu, f, &m_inv, &r_psi, dt);
         let gone = diverged(&eta, &nu).and(alive);
         for i in (0..LANES).filter(|&i| gone.at(i)) {
@@ -162,15 +240,20 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
         if !alive.any() {
             break;
         }
-        let elevation = sig[signal::ELEVATION];
-        for (i, rec) in recs.iter_mut().enumerate().filter(|(i, _)| alive.at(*i)) {
-            let m = at(&meas, i);
-            rec.step(at(&station_force, i), at(&delivered, i), m, elevation.0[i]);
-            rec.after_failure(step, m);
+        if recording {
+            sums.step(&station_force, &delivered, &meas, sig[signal::ELEVATION]);
+        }
+        if failures {
+            for (i, rec) in recs.iter_mut().enumerate().filter(|(i, _)| alive.at(*i)) {
+                rec.after_failure(step, at(&meas, i));
+            }
         }
     }
     if let Some(l) = &dp {
         l.finish_utilisation(&mut recs);
+    }
+    for (i, rec) in recs.iter_mut().enumerate() {
+        rec.set_step_sums(&sums.lane(i));
     }
     for t in tables {
         if let Ok(t) = std::sync::Arc::try_unwrap(t) {
@@ -228,7 +311,7 @@ fn inflow_velocity(motion: [V; 3], prev: [V; 3], step: u64, dt: f64) -> [V; 3] {
     if step == 0 {
         return [V::zero(); 3];
     }
-    std::array::from_fn(|k| (motion[k] - prev[k]) / dt)
+    vecs(|k| (motion[k] - prev[k]) / dt)
 }
 
 /// Each thruster's velocity through the water (the reference's `thruster_velocities`).

@@ -142,6 +142,27 @@ impl V {
     }
 }
 
+/// `[f(0), .., f(N - 1)]` as a loop (`array::from_fn` and `array::map` are not always inlined
+/// into the engine's AVX2 entry, and then run as SSE2 calls).
+#[inline(always)]
+pub fn vecs<const N: usize>(f: impl Fn(usize) -> V) -> [V; N] {
+    let mut r = [V::zero(); N];
+    for (k, v) in r.iter_mut().enumerate() {
+        *v = f(k);
+    }
+    r
+}
+
+/// Lane-wise `f` of two masks.
+#[inline(always)]
+fn bits2(a: [u64; LANES], b: [u64; LANES], f: impl Fn(u64, u64) -> u64) -> M {
+    let mut r = [0u64; LANES];
+    for i in 0..LANES {
+        r[i] = f(a[i], b[i]);
+    }
+    M(r)
+}
+
 impl M {
     #[inline(always)]
     pub fn splat(b: bool) -> Self {
@@ -167,19 +188,19 @@ impl M {
     }
     #[inline(always)]
     pub fn and(self, o: Self) -> Self {
-        M(std::array::from_fn(|i| self.0[i] & o.0[i]))
+        bits2(self.0, o.0, |a, b| a & b)
     }
     #[inline(always)]
     pub fn or(self, o: Self) -> Self {
-        M(std::array::from_fn(|i| self.0[i] | o.0[i]))
+        bits2(self.0, o.0, |a, b| a | b)
     }
     #[inline(always)]
     pub fn xor(self, o: Self) -> Self {
-        M(std::array::from_fn(|i| self.0[i] ^ o.0[i]))
+        bits2(self.0, o.0, |a, b| a ^ b)
     }
     #[inline(always)]
     pub fn not(self) -> Self {
-        M(std::array::from_fn(|i| !self.0[i]))
+        bits2(self.0, self.0, |a, _| !a)
     }
 }
 
@@ -340,9 +361,8 @@ const LOG_Q: [f64; 6] = [
 #[inline(always)]
 pub fn ln(x: V) -> V {
     // x = m 2^e with m in [sqrt(1/2), sqrt(2)).
-    let bits = x.0.map(f64::to_bits);
-    let e = V(bits.map(|b| ((b >> 52) & 0x7ff) as f64 - 1022.0));
-    let m = V(bits.map(|b| f64::from_bits((b & 0x000f_ffff_ffff_ffff) | 0x3fe0_0000_0000_0000)));
+    let e = x.map(|v| ((v.to_bits() >> 52) & 0x7ff) as f64 - 1022.0);
+    let m = x.map(|v| f64::from_bits((v.to_bits() & 0x000f_ffff_ffff_ffff) | 0x3fe0_0000_0000_0000));
     let small = m.lt(V::splat(std::f64::consts::FRAC_1_SQRT_2));
     let e = small.select(e - 1.0, e);
     let m = small.select(m + m, m) - 1.0;
