@@ -95,3 +95,38 @@ fn a_lane_does_not_depend_on_its_neighbours() {
         }
     }
 }
+
+/// A diverging case (a mooring a million times too stiff for the step) diverges on both engines
+/// within a step of each other (the instability amplifies the engines' round-off, 1e-15 rad of
+/// heading, about 1,600-fold a step), and the case beside it agrees as every case does.
+#[test]
+fn lanes_diverge_where_the_reference_does() {
+    use dpmc::model::Holding;
+    let mut c = common::campaign(&format!(
+        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        common::header(3, 0.05, 20.0, 0.0)
+    ));
+    let Holding::Mooring { stiffness } = &mut c.scenario.cases[1].condition.holding else {
+        panic!("case 1 is a mooring")
+    };
+    *stiffness = [1e9, 1e9, 1e9];
+    let s = c.scenario;
+    let batch = s.realisations(3).unwrap();
+    let reference = run(&CpuBackend::reference(1).unwrap(), &s, &batch);
+    let lanes = run(&CpuBackend::new(1).unwrap(), &s, &batch);
+    for (r, (a, b)) in batch.iter().zip(reference.iter().zip(&lanes)) {
+        if r.case == 1 {
+            let (ta, tb) = (
+                a.diverged_at_s.expect("reference diverges"),
+                b.diverged_at_s.expect("lanes diverge"),
+            );
+            assert!(
+                (ta - tb).abs() <= s.settings.dt * 1.001,
+                "diverged at {ta} s and {tb} s"
+            );
+        } else {
+            compare(std::slice::from_ref(a), std::slice::from_ref(b), s.max_thrusters());
+        }
+    }
+}
