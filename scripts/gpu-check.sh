@@ -60,7 +60,7 @@ if [ -z "${DPMC_BIN:-}" ]; then
   { echo "## Parity (tests/gpu.rs, tests/backend_suite.rs)"; echo; echo '```'; grep "test result" /tmp/gpu-check-parity.txt; echo '```'; echo; } >> "$REPORT"
 fi
 
-say "== bench on $NAME: sizes $SIZES (3 h full scale, DP, beam sea and wind), CPU reference in the same run"
+say "== bench on $NAME: sizes $SIZES (3 h full scale, DP, beam sea and wind), the CPU (lanes engine) in the same run"
 { echo "## dpmc bench"; echo; echo '```'; } >> "$REPORT"
 FIRST=1
 for R in $SIZES; do

@@ -674,7 +674,7 @@ fn the_gpu_check_script_runs_reduced() {
         benches[3].contains("fft=four-step") && benches[4].contains("fft=stockham"),
         "{report}"
     );
-    assert!(report.contains("baseline (CPU reference, same run)"), "{report}");
+    assert!(report.contains("baseline (CPU, lanes engine, same run)"), "{report}");
     assert!(
         report.contains("realisations in") && report.contains("1 seeds"),
         "{report}"

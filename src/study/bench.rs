@@ -229,7 +229,7 @@ pub fn run(
         let rc = (4 * cpu.threads() as u32).min(r);
         let t = time_backend(reference, &cpu, rc, 1)?;
         lines.push(format!(
-            "baseline (CPU reference, same run): {}",
+            "baseline (CPU, lanes engine, same run): {}",
             line("cpu", cpu.threads(), comps, &t)
         ));
     }
