@@ -130,3 +130,23 @@ fn lanes_diverge_where_the_reference_does() {
         }
     }
 }
+
+/// A thruster failing during the record (the capability transient) with every DP feature on:
+/// the lanes stop the thruster at each lane's own failure step and hand each lane to the
+/// reference allocator from its own detection on; every column agrees with the reference.
+#[test]
+fn lanes_match_the_reference_through_a_thruster_failure() {
+    let base = common::campaign(&common::every_feature(4, 40.0, 60)).scenario;
+    let c = dpmc::study::capability::fail_during_record(&base, 1, 20.0, 0.5);
+    assert!(c.has_failure());
+    let batch = c.realisations(4).unwrap();
+    let reference = run(&CpuBackend::reference(2).unwrap(), &c, &batch);
+    let lanes = run(&CpuBackend::new(2).unwrap(), &c, &batch);
+    let times: std::collections::BTreeSet<u64> = lanes.iter().map(|o| (o.failure_time_s * 1e3) as u64).collect();
+    assert!(
+        times.len() > 2,
+        "failure times differ between the lanes of a vector: {times:?}"
+    );
+    assert!(lanes.iter().any(|o| o.radius_max_after_failure > 0.0));
+    compare(&reference, &lanes, c.max_thrusters());
+}
