@@ -281,17 +281,7 @@ fn bad_command_lines_are_refused() {
 /// index, seed and time, and kept out of the statistics; the other cases are untouched.
 #[test]
 fn a_diverging_realisation_is_reported_and_kept_out_of_the_statistics() {
-    use dpmc::model::Holding;
-    let mut c = common::campaign(&format!(
-        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
-         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
-        common::header(3, 0.05, 20.0, 0.0)
-    ));
-    let clean = c.clone();
-    let Holding::Mooring { stiffness } = &mut c.scenario.cases[1].condition.holding else {
-        panic!("case 1 is a mooring")
-    };
-    *stiffness = [1e9, 1e9, 1e9];
+    let (clean, c) = common::diverging_case(3);
     let out = tempfile::tempdir().unwrap();
     let cpu = dpmc::backend::cpu::CpuBackend::new(2).unwrap();
     let r = common::run(

@@ -584,18 +584,8 @@ fn gpu_faults_are_retried_fall_back_or_stop_with_the_work_kept() {
 /// non-finite and is kept out of the statistics, as on the CPU.
 #[test]
 fn a_diverging_realisation_is_detected_on_the_gpu() {
-    use dpmc::model::Holding;
     let Some(ctx) = context() else { return };
-    let mut c = common::campaign(&format!(
-        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
-         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
-        common::header(2, 0.05, 20.0, 0.0)
-    ))
-    .scenario;
-    let Holding::Mooring { stiffness } = &mut c.cases[1].condition.holding else {
-        panic!()
-    };
-    *stiffness = [1e9, 1e9, 1e9];
+    let c = common::diverging_case(2).1.scenario;
     let batch = c.realisations(2).unwrap();
     let (gpu, _) = ctx.run_timed(&c, &batch).unwrap();
     let rows: Vec<_> = batch.iter().copied().zip(gpu).collect();

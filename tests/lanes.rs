@@ -101,17 +101,7 @@ fn a_lane_does_not_depend_on_its_neighbours() {
 /// heading, about 1,600-fold a step), and the case beside it agrees as every case does.
 #[test]
 fn lanes_diverge_where_the_reference_does() {
-    use dpmc::model::Holding;
-    let mut c = common::campaign(&format!(
-        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
-         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
-        common::header(3, 0.05, 20.0, 0.0)
-    ));
-    let Holding::Mooring { stiffness } = &mut c.scenario.cases[1].condition.holding else {
-        panic!("case 1 is a mooring")
-    };
-    *stiffness = [1e9, 1e9, 1e9];
-    let s = c.scenario;
+    let s = common::diverging_case(3).1.scenario;
     let batch = s.realisations(3).unwrap();
     let reference = run(&CpuBackend::reference(1).unwrap(), &s, &batch);
     let lanes = run(&CpuBackend::new(1).unwrap(), &s, &batch);

@@ -760,9 +760,7 @@ struct DpLoop<'a> {
     filters: [AxisFilter; 3],
     obs: [AxisState; 3],
     integral: [f64; 3],
-    delay_ring: Vec<[f64; 3]>,
-    /// Where this step's measurement goes in `delay_ring` (the step modulo its length).
-    ring_at: usize,
+    delay: DelayLine<[f64; 3]>,
     alloc: Allocation,
     thr: ThrusterState,
     inflow_on: bool,
@@ -807,21 +805,42 @@ fn mooring(stiffness: &[f64; 3], eta: [f64; 3], rest: [f64; 3], r_psi: &Rot) -> 
     [fb[0], fb[1], -stiffness[2] * eta[2]]
 }
 
+/// A measurement-to-thrust delay line of whole steps: a ring buffer filled with the first value.
+pub(super) struct DelayLine<T> {
+    ring: Vec<T>,
+    /// Where this step's value goes (the step modulo the ring's length).
+    at: usize,
+}
+
+impl<T> Default for DelayLine<T> {
+    fn default() -> Self {
+        Self {
+            ring: Vec::new(),
+            at: 0,
+        }
+    }
+}
+
+impl<T: Copy> DelayLine<T> {
+    /// Put in this step's value `now`; returns the value of `steps` steps ago (`now` itself for
+    /// 0, and the first value until that many steps have passed).
+    #[inline(always)]
+    pub(super) fn pass(&mut self, now: T, steps: usize) -> T {
+        if self.ring.is_empty() {
+            self.ring = vec![now; steps + 1];
+        }
+        self.ring[self.at] = now;
+        self.at = if self.at + 1 == self.ring.len() { 0 } else { self.at + 1 };
+        self.ring[self.at]
+    }
+}
+
 impl DpLoop<'_> {
     /// The sensed measurement: `meas` with the heading sensor's offset, `control_delay` ago (a
     /// ring buffer filled with the first measurement).
     fn delayed(&mut self, meas: [f64; 3], dt: f64) -> [f64; 3] {
         let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
-        if self.delay_ring.is_empty() {
-            self.delay_ring = vec![now; delay_steps(self.dp.control_delay, dt) + 1];
-        }
-        self.delay_ring[self.ring_at] = now;
-        self.ring_at = if self.ring_at + 1 == self.delay_ring.len() {
-            0
-        } else {
-            self.ring_at + 1
-        };
-        self.delay_ring[self.ring_at]
+        self.delay.pass(now, delay_steps(self.dp.control_delay, dt))
     }
 
     /// The control law: the LF state of the measurement point (the Kalman update on the sensed
@@ -1149,8 +1168,7 @@ pub fn simulate(
             filters,
             obs: st.observer,
             integral: st.integral,
-            delay_ring: Vec::new(),
-            ring_at: 0,
+            delay: DelayLine::default(),
             alloc: Allocation::default(),
             thr: st.thrusters.clone(),
             inflow_on: dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })),

@@ -309,3 +309,20 @@ pub fn with_effect_terms(s: &Scenario) -> Scenario {
     let effects = ["heading_offset=2", "control_delay=0.3", "inflow_loss=1.2"].map(String::from);
     dpmc::scenario::effects::apply_all(s, &dpmc::scenario::effects::parse(&effects).unwrap())
 }
+
+/// Two moorings in a calm sea with a 0.05 m/s beam current, `seeds` per condition, 20 s: the
+/// clean campaign, and the same with case 1's mooring a million times too stiff for the 0.05 s
+/// step, so that case diverges.
+pub fn diverging_case(seeds: u32) -> (Campaign, Campaign) {
+    let clean = campaign(&format!(
+        "methods = [\"mooring_s1\", \"mooring_s2\"]\nheadings_deg = [90.0]\n{}[[environment]]\nname = \"calm\"\n\
+         current = {{ speed_mps = 0.05, direction_deg = 90.0 }}\n",
+        header(seeds, 0.05, 20.0, 0.0)
+    ));
+    let mut stiff = clean.clone();
+    let dpmc::model::Holding::Mooring { stiffness } = &mut stiff.scenario.cases[1].condition.holding else {
+        panic!("case 1 is a mooring")
+    };
+    *stiffness = [1e9, 1e9, 1e9];
+    (clean, stiff)
+}

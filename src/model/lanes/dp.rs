@@ -10,9 +10,9 @@ use super::loads::Rot;
 use super::simd::{atan2, sin_cos, vecs, wrap, wrap_near, LANES, M, V};
 use super::Start;
 use crate::model::allocation::Allocation;
-use crate::model::sim::{delay_steps, FailureSteps, Record};
+use crate::model::sim::{delay_steps, DelayLine, FailureSteps, Record};
 use crate::model::thrusters::{initial_reversal, SlewPolicy, ThrustLoss};
-use crate::model::{DpSystem, Vessel};
+use crate::model::{DpSystem, Vessel, MAX_THRUSTERS};
 
 /// One axis of the observer per lane: the states [xi, eta_H, eta_L, nu_L, b].
 type Axis = [V; 5];
@@ -31,8 +31,7 @@ pub(super) struct DpLanes<'a> {
     phi_nonzero: [Vec<(usize, usize, f64)>; 3],
     obs: [Axis; 3],
     integral: [V; 3],
-    ring: Vec<[V; 3]>,
-    ring_at: usize,
+    delay: DelayLine<[V; 3]>,
     /// Commanded thrust (N), azimuth (rad) and direction (cos, sin) per thruster.
     cmd_thrust: Vec<V>,
     cmd_azimuth: Vec<V>,
@@ -83,8 +82,7 @@ impl<'a> DpLanes<'a> {
             filters,
             obs: std::array::from_fn(|k| std::array::from_fn(|j| per(&|s| s.observer[k].x[j]))),
             integral: std::array::from_fn(|k| per(&|s| s.integral[k])),
-            ring: Vec::new(),
-            ring_at: 0,
+            delay: DelayLine::default(),
             cmd_thrust: vec![V::zero(); n],
             cmd_azimuth: vec![V::zero(); n],
             cmd_dir: vec![[V::splat(1.0), V::zero()]; n],
@@ -126,16 +124,7 @@ impl<'a> DpLanes<'a> {
     #[inline(always)]
     pub fn delayed(&mut self, meas: [V; 3], dt: f64) -> [V; 3] {
         let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
-        if self.ring.is_empty() {
-            self.ring = vec![now; delay_steps(self.dp.control_delay, dt) + 1];
-        }
-        self.ring[self.ring_at] = now;
-        self.ring_at = if self.ring_at + 1 == self.ring.len() {
-            0
-        } else {
-            self.ring_at + 1
-        };
-        self.ring[self.ring_at]
+        self.delay.pass(now, delay_steps(self.dp.control_delay, dt))
     }
 
     /// Kalman update (or the true LF state), PD(+I) in body axes less the feedforward `ff`,
@@ -261,7 +250,8 @@ impl<'a> DpLanes<'a> {
                 self.cmd_thrust[f.thruster].0[i] = 0.0;
             }
         }
-        let before = self.azimuth.clone();
+        let mut before = [V::zero(); MAX_THRUSTERS];
+        before[..self.azimuth.len()].copy_from_slice(&self.azimuth);
         let reduce_on = self.dp.slew_policy == SlewPolicy::ReduceThrust;
         for (t, th) in vessel.thrusters.iter().enumerate() {
             let max_turn = V::splat(th.azimuth_rate * dt);
@@ -311,7 +301,7 @@ impl<'a> DpLanes<'a> {
             force[1] += fy;
             force[2] += th.x * fy - th.y * fx;
         }
-        self.record_thrusters(&before, vessel, recs);
+        self.record_thrusters(&before[..self.azimuth.len()], vessel, recs);
         force
     }
 

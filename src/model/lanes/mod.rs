@@ -203,6 +203,7 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
         let r_psi = Rot::of(eta[2]);
         let meas = sense(&eta, &r_psi, rmp, motion);
         let wind = hull.wind_load(wind_speed, &r_psi, &nu);
+        let nu_r = hull.relative_velocity(&r_psi, &nu);
         let (hold, station_force) = match (&cond.holding, dp.as_mut()) {
             (Holding::Mooring { stiffness }, _) => {
                 let f = mooring(stiffness, &eta, rest, &r_psi);
@@ -215,7 +216,6 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
                 l.allocate(tau, vessel, step, recording);
                 if l.inflow.is_some() {
                     let wf = inflow_velocity(motion, prev_motion, step, dt);
-                    let nu_r = hull.relative_velocity(&r_psi, &nu);
                     thruster_velocities(vessel, nu_r, wf, rmp, l.inflow.as_mut().expect("inflow on"));
                 }
                 let delivered = l.thrusters(vessel, dt, step, &mut recs);
@@ -226,7 +226,6 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
         let delivered = if dp.is_some() { hold } else { [V::zero(); 3] };
         prev_motion = motion;
         let drift = [sig[signal::DRIFT], sig[signal::DRIFT + 1], sig[signal::DRIFT + 2]];
-        let nu_r = hull.relative_velocity(&r_psi, &nu);
         let hl = hull.hull_load(&nu_r, &nu);
         let cor = coriolis(vessel, &nu, &nu_r);
         let f: [V; 3] =
