@@ -98,6 +98,16 @@ impl Backend for CpuBackend {
         (self.threads() * 8).max(16)
     }
 
+    /// Blocks of [`lanes::LANES`] seeds, every case of a block before the next block, the cases
+    /// of one sea (`Scenario::sea_groups`: the same waves and hull under other methods, winds
+    /// or gains) one after the other: a lane group fills with one case's seeds, and while the
+    /// run shares signal tables (`model::synthesis::share_signals_within`) the next case of the
+    /// sea finds them still held, so each sea is made once.
+    fn arrange(&self, scenario: &Scenario, todo: &mut [Realisation]) {
+        let sea = scenario.sea_groups();
+        todo.sort_by_key(|r| (r.seed / lanes::LANES as u32, sea[r.case], r.case, r.seed));
+    }
+
     fn run(
         &self,
         scenario: &Scenario,

@@ -38,6 +38,10 @@ pub trait Backend: Send + Sync {
     /// How many realisations the runner should hand over at a time (results are written to disk
     /// after each batch).
     fn preferred_batch(&self) -> usize;
+    /// Put `todo` (realisations of `scenario`) in the order this backend runs fastest (results
+    /// do not depend on it: the run writes and summarises in index order). Matrix order by
+    /// default.
+    fn arrange(&self, _scenario: &Scenario, _todo: &mut [Realisation]) {}
     /// Faults met so far and what was done about them, for the manifest (none by default).
     fn events(&self) -> Vec<String> {
         Vec::new()
@@ -89,6 +93,10 @@ impl Backend for WithFallback {
 
     fn preferred_batch(&self) -> usize {
         self.primary.preferred_batch()
+    }
+
+    fn arrange(&self, scenario: &Scenario, todo: &mut [Realisation]) {
+        self.primary.arrange(scenario, todo)
     }
 
     fn events(&self) -> Vec<String> {

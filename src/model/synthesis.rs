@@ -9,6 +9,7 @@
 
 use std::cell::RefCell;
 use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use rustfft::num_complex::Complex64;
@@ -78,18 +79,21 @@ pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
 /// A record's signals, one `[f64; SIGNALS]` per step, shared where realisations have the same.
 pub type Table = Arc<Vec<[f64; SIGNALS]>>;
 
-/// The most bytes of signal tables kept for sharing (2 MB is a 3-hour model-scale record).
-const SHARED_BYTES: usize = 512 << 20;
+/// The most bytes of signal tables a diagnosis keeps for sharing (2 MB is a 3-hour model-scale
+/// record).
+pub const SHARED_BYTES: usize = 512 << 20;
 
 /// Signal tables kept while some caller shares them ([`share_signals`]): a diagnosis simulates
 /// the same seas (same seed and wave coefficients) under every candidate that leaves the waves
 /// alone (wind, current, damping, thrusters, control), so their transforms are done once.
 /// Keyed by the content of the inputs (a 128-bit hash of every coefficient's bits, the grid and
 /// the length), a table is only found again for bit-identical inputs: results do not depend on
-/// it. The least recently used tables go first past [`SHARED_BYTES`].
+/// it. The least recently used tables go first past the cap ([`share_signals_within`]).
 #[derive(Default)]
 struct Shared {
     users: usize,
+    /// The byte caps of the live users; the largest is kept.
+    caps: Vec<usize>,
     bytes: usize,
     tables: HashMap<u128, Table>,
     order: VecDeque<u128>,
@@ -102,18 +106,29 @@ fn shared() -> &'static Mutex<Shared> {
 
 /// While one of these lives, [`signals_of`] shares signal tables between realisations with the
 /// same inputs; when the last is dropped the tables are freed.
-pub struct ShareSignals(());
+pub struct ShareSignals(usize);
 
-/// Start sharing signal tables (see [`ShareSignals`]).
+/// Start sharing signal tables (see [`ShareSignals`]), up to [`SHARED_BYTES`].
 pub fn share_signals() -> ShareSignals {
-    shared().lock().expect("signal tables lock").users += 1;
-    ShareSignals(())
+    share_signals_within(SHARED_BYTES)
+}
+
+/// Start sharing signal tables, keeping at most `bytes` of them (while several sharers live,
+/// the largest cap holds).
+pub fn share_signals_within(bytes: usize) -> ShareSignals {
+    let mut s = shared().lock().expect("signal tables lock");
+    s.users += 1;
+    s.caps.push(bytes);
+    ShareSignals(bytes)
 }
 
 impl Drop for ShareSignals {
     fn drop(&mut self) {
         let mut s = shared().lock().expect("signal tables lock");
         s.users -= 1;
+        if let Some(at) = s.caps.iter().position(|&c| c == self.0) {
+            s.caps.swap_remove(at);
+        }
         if s.users == 0 {
             *s = Shared::default();
         }
@@ -142,6 +157,19 @@ fn feed<const K: usize>(h: &mut xxhash_rust::xxh3::Xxh3, harmonics: Option<&Harm
     }
 }
 
+/// Signal tables made and found again while shared, since the process started.
+static SHARED_MADE: AtomicU64 = AtomicU64::new(0);
+static SHARED_REUSED: AtomicU64 = AtomicU64::new(0);
+
+/// How many signal tables were transformed and how many found in the shared tables while some
+/// [`ShareSignals`] lived, over the whole process (what a run's sharing saved).
+pub fn shared_counts() -> (u64, u64) {
+    (
+        SHARED_MADE.load(Ordering::Relaxed),
+        SHARED_REUSED.load(Ordering::Relaxed),
+    )
+}
+
 /// The signals of a record ([`synthesise`]), from the shared tables while a [`ShareSignals`]
 /// lives and the same inputs were seen before.
 pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> Table {
@@ -158,14 +186,17 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
                 s.order.remove(at);
             }
             s.order.push_back(k);
+            SHARED_REUSED.fetch_add(1, Ordering::Relaxed);
             return t;
         }
     }
     let table = Arc::new(synthesise(n_fft, steps, waves, gust));
+    SHARED_MADE.fetch_add(1, Ordering::Relaxed);
     let mut s = shared().lock().expect("signal tables lock");
     let bytes = table.len() * std::mem::size_of::<[f64; SIGNALS]>();
-    if s.users > 0 && bytes <= SHARED_BYTES && !s.tables.contains_key(&k) {
-        while s.bytes + bytes > SHARED_BYTES {
+    let cap = s.caps.iter().copied().max().unwrap_or(0);
+    if s.users > 0 && bytes <= cap && !s.tables.contains_key(&k) {
+        while s.bytes + bytes > cap {
             let Some(old) = s.order.pop_front() else { break };
             if let Some(t) = s.tables.remove(&old) {
                 s.bytes -= t.len() * std::mem::size_of::<[f64; SIGNALS]>();

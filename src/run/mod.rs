@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::backend::{Backend, BackendError};
 use crate::io::{fingerprint, write_atomic, ReadError, Sources, WriteError};
+use crate::model::synthesis;
 use crate::outcome::Outcome;
 use crate::progress::{self, Progress};
 use crate::report::rows as report;
@@ -462,6 +463,15 @@ pub fn run_to_target(
     run_rounds(scenario, &sources, &matrix, cap, backend, opts, progress, Some(target))
 }
 
+/// The bytes of signal tables a run keeps for reuse by the cases that share a sea, for records
+/// of `steps` steps: the backend runs those cases one after the other (`Backend::arrange`), so a
+/// lane block's seeds with and without gusts are what must be held; room for four tables a
+/// seed of a block of 8 (a 3-hour model-scale record's table is 2.3 MB: 75 MB), within 16-512 MiB.
+fn run_shared_bytes(steps: u64) -> usize {
+    let table = steps as usize * std::mem::size_of::<[f64; synthesis::SIGNALS]>();
+    (4 * 8 * table).clamp(16 << 20, synthesis::SHARED_BYTES)
+}
+
 /// Compute the unfinished realisations of `matrix` (all of them, or round by round to a
 /// target), appending each batch to the run store, then write every output.
 #[allow(clippy::too_many_arguments)]
@@ -491,11 +501,18 @@ fn run_rounds(
     // Seeds in use per case: all of them, or a target's first look (grown round by round).
     let mut active: Vec<u32> = vec![target.map_or(seeds, |t| t.start.clamp(1, seeds)); scenario.cases.len()];
     let todo_of = |active: &[u32], finished: &[bool]| -> Vec<Realisation> {
-        mine.iter()
+        let mut todo: Vec<Realisation> = mine
+            .iter()
             .filter(|r| !finished[r.index as usize] && r.seed < active[r.case])
             .copied()
-            .collect()
+            .collect();
+        backend.arrange(scenario, &mut todo);
+        todo
     };
+    // Cases that differ only in method, wind, current or gains simulate the same seas: made
+    // once and shared while they are in use (content-keyed, so the results are the same bits).
+    let _seas = (scenario.cases.len() > 1)
+        .then(|| synthesis::share_signals_within(run_shared_bytes(scenario.settings.total_steps())));
     let mut todo = todo_of(&active, &finished);
     progress.planned(&progress::Plan {
         name: scenario.name.clone(),

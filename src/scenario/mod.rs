@@ -131,6 +131,21 @@ impl Scenario {
         &self.vessels[self.cases[case].vessel]
     }
 
+    /// Per case, the first case with the same vessel and waves: cases with the same number may
+    /// simulate the same seas (their signal tables then differ at most by the gusts), so a
+    /// backend can run them one after the other.
+    pub fn sea_groups(&self) -> Vec<usize> {
+        let mut first: std::collections::HashMap<String, usize> = Default::default();
+        (0..self.cases.len())
+            .map(|i| {
+                let c = &self.cases[i];
+                *first
+                    .entry(format!("{} {:?}", c.vessel, c.condition.waves))
+                    .or_insert(i)
+            })
+            .collect()
+    }
+
     /// Check the references and limits a hand-built scenario could get wrong.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         for (i, c) in self.cases.iter().enumerate() {
