@@ -6,8 +6,9 @@
 //! TWINS (default 100) twins from index FIRST (default 0) on CAMPAIGN (default
 //! `tests/data/twin-small.toml`, the paper's items on DP and mooring S2, short records, on the
 //! FPSO vessel file; `tests/data/twin-own-hull.toml` is the same on the drillship's own hull),
-//! 4 diagnosis seeds. FOCUS (effect names or candidate labels, e.g. `current heading_offset`):
-//! every twin hides one of those alone. Every finished twin is
+//! 8 diagnosis seeds (`dpmc diagnose`'s default; another eight for every twin). FOCUS (effect
+//! names or candidate labels, e.g. `current heading_offset`): every twin hides one of those alone;
+//! `nothing`: every twin hides nothing (the false-positive rate on many null twins). Every finished twin is
 //! appended to OUT/twins.jsonl (default results/diagnosis-benchmark) with the build that scored
 //! it (a hash of this executable), and a rerun by the same build skips the indices already
 //! there, so an interrupted benchmark resumes (another build's journal is refused); `benchmark.md` and
@@ -70,10 +71,8 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let backend = CpuBackend::new(0)?;
-    let opts = Options {
-        seeds: (0..4).collect(),
-        ..Default::default()
-    };
+    // The diagnosis as `dpmc diagnose` runs it by default (8 seeds, each twin its own).
+    let opts = Options::default();
     // DIAGNOSES=1: each twin's diagnosis.md as OUT/diagnoses/twin-INDEX.md, to see what it fitted.
     let diagnoses = std::env::var_os("DIAGNOSES").map(|_| out.join("diagnoses"));
     if let Some(dir) = &diagnoses {

@@ -6,7 +6,8 @@
 //! 10^U(-1.3, 0) of the way from the no-effect value to a bound, so sizes near the
 //! detectability limit are common), its seed offset and whether the paper's measurement noise
 //! is drawn in. The data are `twin::independent_records` (each record its own sea, as the
-//! basin's). Scored per twin: what was named, whether the hidden candidate (or a family or
+//! basin's), and the diagnosis runs on seeds of the twin's own (as many as the options name),
+//! so the rates average over the diagnosis's Monte Carlo draw too. Scored per twin: what was named, whether the hidden candidate (or a family or
 //! confounded partner of it) was, whether each 95% interval of a hidden parameter that was
 //! named covers the truth, and the hidden size against the diagnosis's own detectability.
 
@@ -20,6 +21,13 @@ use super::compare::CompareError;
 use super::diagnose::{candidates, diagnose, Candidate, Diagnosis, Options};
 use super::measured::{Item, Uncertainties};
 use super::twin::independent_records;
+
+/// A twin's diagnosis seeds start this far after its data's first seed.
+const DIAGNOSIS_SEEDS_AFTER: u32 = 50_000;
+
+/// The focus that makes every twin a null twin (nothing hidden): the false-positive rate
+/// measured on many.
+pub const NOTHING: &str = "nothing";
 
 /// What a twin hides.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -51,6 +59,10 @@ pub struct TwinScore {
     pub noise: bool,
     pub verdict: String,
     pub named: Vec<String>,
+    /// Per named effect: its QAICc gain after the design effect (`Fit::adjusted_gain`), the
+    /// evidence that named it (what a stricter threshold would keep).
+    #[serde(default)]
+    pub named_gain: Vec<f64>,
     /// Per hidden candidate: named itself, or in a family or confounded pair with a named one.
     pub right: Vec<bool>,
     /// Per hidden parameter whose candidate was named itself: (covered by the sandwich interval,
@@ -175,7 +187,9 @@ fn names(d: &Diagnosis, label: &str) -> bool {
 
 /// Run twin `index` of the benchmark. With a non-empty `focus` (effect names or candidate
 /// labels) every twin hides one candidate drawn from those alone (a focused benchmark of effects
-/// too rare in the full draw to state their recovery); the draws stay keyed to `index`.
+/// too rare in the full draw to state their recovery); the draws stay keyed to `index`. A focus
+/// of [`NOTHING`] makes every twin a null twin. The
+/// diagnosis runs `opts` on as many seeds as `opts.seeds` names, its own for this twin.
 #[allow(clippy::too_many_arguments)]
 pub fn run_twin(
     base: &Scenario,
@@ -190,7 +204,9 @@ pub fn run_twin(
 ) -> Result<(TwinScore, Diagnosis), CompareError> {
     let mut u = uniforms(seed, index);
     let r = u();
-    let kind = if !focus.is_empty() {
+    let kind = if focus.iter().any(|f| f == NOTHING) {
+        Kind::Null
+    } else if !focus.is_empty() {
         Kind::Single
     } else if r < 0.2 {
         Kind::Null
@@ -238,7 +254,17 @@ pub fn run_twin(
         (apply_all(base, &applied), String::new())
     };
     let data = independent_records(&truth, items, first_seed, 4, noise, backend)?;
-    let d = diagnose(base, &data, unc, backend, opts, progress)?;
+    // The diagnosis's own seeds, another draw for every twin (disjoint from its data's, which
+    // are `first_seed + 100 k + j` for fewer than 500 records): with the same seeds for every
+    // twin, every diagnosis would share one draw of its Monte Carlo error, and the rates would
+    // be of that draw (seeds 0-3 realise 4-5% less drift than the mean of 100 at 3-hour records,
+    // 2 of their standard errors: every null twin then saw a drift scale).
+    let diagnosis_first = first_seed + DIAGNOSIS_SEEDS_AFTER;
+    let opts = Options {
+        seeds: (diagnosis_first..diagnosis_first + opts.seeds.len() as u32).collect(),
+        ..opts.clone()
+    };
+    let d = diagnose(base, &data, unc, backend, &opts, progress)?;
     let mut covered = Vec::new();
     let mut size_over_detectable = Vec::new();
     for (h, c) in hidden.iter().zip(&hidden_c) {
@@ -272,6 +298,7 @@ pub fn run_twin(
         noise,
         verdict: d.verdict.clone(),
         named: d.effects.iter().map(|f| f.candidate.clone()).collect(),
+        named_gain: d.effects.iter().map(|f| f.adjusted_gain).collect(),
         covered,
         size_over_detectable,
         confident: confident(&d),

@@ -22,8 +22,11 @@ use crate::scenario::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
 pub struct Options {
     /// Seeds every candidate is simulated with.
     pub seeds: Vec<u32>,
-    /// A candidate must lower QAICc by at least this much to be supported.
+    /// A candidate must lower QAICc by at least this much to be ranked, refined and pooled.
     pub min_aicc_gain: f64,
+    /// The family-wise false-naming rate: on data with no effect, the chance that any of the
+    /// candidates screened in the three stages is named (see [`naming_gain`]).
+    pub family_alpha: f64,
     /// Grid points of the coarse scan before the golden-section refinement.
     pub grid: usize,
     /// Golden-section iterations.
@@ -35,6 +38,7 @@ impl Default for Options {
         Self {
             seeds: (0..8).collect(),
             min_aicc_gain: 4.0,
+            family_alpha: 0.05,
             grid: 7,
             refine: 10,
         }
@@ -145,6 +149,8 @@ pub struct Diagnosis {
     pub rivals: Vec<Rival>,
     /// Per candidate parameter, the smallest size the stage's items could detect.
     pub detectability: Vec<Detectability>,
+    /// The family-wise false-naming rate the names were judged at (`Options::family_alpha`).
+    pub family_alpha: f64,
     /// The uncertainty file's facility floor: forces (N) and positions (m), model scale.
     pub facility_floor: [f64; 2],
     pub gap_before: f64,
@@ -299,9 +305,10 @@ pub fn rivals(
 
 /// The smallest size of one candidate parameter the stage's items could detect: the distance
 /// from the no-effect value at which the change it makes, d_i = (S_i - S_i,0) / u_i, moves the
-/// least-squares score along itself by d'd / sqrt(d'Cd) = 1.96 + 0.84 standard deviations (a 5%
-/// two-sided test with 80% power; C the residuals' correlation with shared seas, so a change
-/// common to items that share a sea counts once), searched toward `toward`.
+/// least-squares score along itself by d'd / sqrt(d'Cd) = [`detectable_z`] standard deviations
+/// (the family-wise naming test of one parameter with 80% power; C the residuals' correlation
+/// with shared seas, so a change common to items that share a sea counts once), searched
+/// toward `toward`.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Detectability {
     pub stage: Stage,
@@ -378,6 +385,40 @@ fn qaicc_gain_adjusted(s0: f64, k0: usize, s1: f64, k1: usize, n: usize, kappa: 
     let c = (s1 / (n as f64 - k1 as f64).max(1.0)).max(1.0);
     let penalty = aicc(0.0, k1, n) - aicc(0.0, k0, n);
     (s0 - s1) / (c * kappa) - penalty
+}
+
+/// The root noncentrality at which a one-parameter change is named with 80% power: the root of
+/// the family-wise naming quantile, chi-square(1) at 1 - alpha / m ([`naming_gain`]), plus 0.84
+/// (2.94 + 0.84 = 3.78 at alpha = 5% and m = 15).
+pub fn detectable_z(alpha: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal};
+    let m = family_size().max(1) as f64;
+    Normal::standard().inverse_cdf(1.0 - alpha / (2.0 * m)) + 0.84
+}
+
+/// Candidates the diagnosis screens, all stages together: the size of the family that
+/// [`naming_gain`] guards.
+pub fn family_size() -> usize {
+    Stage::ALL.iter().map(|s| candidates(*s).len()).sum()
+}
+
+/// The QAICc gain after the design effect ([`qaicc_gain_adjusted`]) that names a candidate with
+/// `k` parameters on top of `k0` on `n` items: its adjusted fall in misfit must pass the
+/// chi-square(k) quantile at 1 - `alpha` / m, m = [`family_size`] (a Bonferroni bound on the
+/// family-wise error: with no effect in the data, any of the m candidates is named with
+/// probability at most `alpha`; Bonferroni 1936, Holm 1979, Scand. J. Statist. 6). Each
+/// candidate at QAICc gain 4 alone passes at about 1.3% (chi-square(1) above 6.2), which over
+/// the 15 candidates named something in 3 of 16 null twins of the benchmark
+/// (docs/diagnosis-benchmark.md); at m = 15 and alpha = 5% the fall must pass 8.6 (k = 1) or
+/// 11.4 (k = 2). Never below `floor` (the ranking's own threshold).
+pub fn naming_gain(k: usize, k0: usize, n: usize, alpha: f64, floor: f64) -> f64 {
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    let m = family_size().max(1) as f64;
+    let q = ChiSquared::new(k.max(1) as f64)
+        .map(|d| d.inverse_cdf(1.0 - alpha / m))
+        .unwrap_or(f64::INFINITY);
+    let penalty = aicc(0.0, k0 + k, n) - aicc(0.0, k0, n);
+    (q - penalty).max(floor)
 }
 
 fn aicc(sum_z2: f64, k: usize, n: usize) -> f64 {
@@ -1137,6 +1178,7 @@ pub fn diagnose_with(
         families,
         rivals: rivals_found,
         detectability,
+        family_alpha: opts.family_alpha,
         facility_floor: [unc.facility_force_n, unc.facility_position_m],
         gap_before: before.chi2,
         gap_after: after.chi2,
@@ -1352,7 +1394,7 @@ impl StageFit<'_, '_> {
     ) -> Result<Vec<Detectability>, CompareError> {
         let (ev, stage, idx) = (self.ev, self.stage, &self.idx);
         let corr = residual_covariance(ev, idx, start, start_seeds);
-        let threshold = 1.96 + 0.84;
+        let threshold = detectable_z(self.opts.family_alpha);
         let mut out = Vec::new();
         for c in candidates(stage) {
             for name in &c.free {
@@ -1555,16 +1597,20 @@ impl StageFit<'_, '_> {
         // Items simulated on the same seeds (and twin or basin items from the same records)
         // share their errors: a fall in misfit that correlated error alone would give is not
         // evidence of an effect.
-        if fit.adjusted_gain <= opts.min_aicc_gain {
+        let needed = naming_gain(c.free.len(), k_before, idx.len(), opts.family_alpha, opts.min_aicc_gain);
+        if fit.adjusted_gain <= needed {
             fit.supported = false;
             partial.push(format!(
                 "{} lowers the {} gap (QAICc gain {:.1}) but not beyond what the items' shared errors \
-                 give (gain {:.1} after their design effect {:.2})",
+                 and the {} candidates screened give (gain {:.1} after their design effect {:.2}; \
+                 {needed:.1} names at a family-wise {:.0}%)",
                 fit.candidate,
                 stage_name(stage),
                 fit.aicc_gain,
+                family_size(),
                 fit.adjusted_gain,
-                fit.design_effect
+                fit.design_effect,
+                100.0 * opts.family_alpha
             ));
             return Ok(false);
         }
@@ -1875,8 +1921,12 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             r.toward
         );
     }
-    s += "\n(A 5% two-sided test with 80% power: the change the parameter makes, in units of u and with the shared seas' \
-          correlations, reaches a noncentrality of 2.8^2.)\n\n";
+    s += &format!(
+        "\n(The naming test, family-wise over the {} candidates screened, with 80% power: the change the parameter \
+         makes, in units of u and with the shared seas' correlations, reaches a root noncentrality of {:.2}.)\n\n",
+        family_size(),
+        detectable_z(d.family_alpha)
+    );
     s += "## Candidates, best first per stage\n\n(grid only): screened out by its coarse grid, which could not reach support; its values are the grid's best point.\n\n| stage | candidate | parameters | sum z^2 before | after | QAICc gain |\n|---|---|---|---|---|---|\n";
     for f in &d.ranking {
         let p: Vec<String> = f
@@ -1939,6 +1989,22 @@ mod tests {
         }
     }
 
+    /// Standard normals from SplitMix64 and Box-Muller, seeded.
+    fn standard_normals(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        let mut uniform = move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 + 1e-18
+        };
+        move || {
+            let (a, b) = (uniform(), uniform());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        }
+    }
+
     /// Null twins of a fit to correlated errors: 24 items whose z share a sea in a block of 6
     /// (correlation 0.8; the moorings' position SDs simulated on the same seeds), a
     /// one-parameter effect that moves that block, and 20,000 draws of pure error. Judged as
@@ -1968,22 +2034,11 @@ mod tests {
         let (inv1, k1) = design(&one);
         let (inv2, k2) = design(&two);
         assert!(k1 > 3.0, "{k1}");
-        // Standard normals from SplitMix64 and Box-Muller.
-        let mut state = 2026u64;
-        let mut uniform = || {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 + 1e-18
-        };
+        let mut normal = standard_normals(2026);
         let draws = 20_000;
         let (mut naive, mut adjusted, mut mean2) = (0, 0, 0.0);
         for _ in 0..draws {
-            let e = DVector::from_fn(n, |_, _| {
-                let (a, b) = (uniform(), uniform());
-                (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-            });
+            let e = DVector::from_fn(n, |_, _| normal());
             let z = &l * e;
             // The least-squares fall in sum z^2: z'J (J'J)^-1 J'z.
             let fall = |jac: &DMatrix<f64>, inv: &DMatrix<f64>| {
@@ -2047,5 +2102,51 @@ mod tests {
         assert!(rivals(Stage::Environment, &fits, &[], &[], &[]).is_empty());
         let clear = vec![fit("wind_scale", "wind_scale", 12.0), fit("current", "current", 4.0)];
         assert!(rivals(Stage::Environment, &clear, &clear[..1], &[], &[]).is_empty());
+    }
+
+    /// The family-wise naming gain: the adjusted fall it asks for is the chi-square quantile at
+    /// 1 - 5% / 15 (8.61 for one parameter, 11.41 for two), and on 20,000 draws of pure error
+    /// (24 independent items, every candidate of the library a least-squares fit along its own
+    /// random directions, as many as it has parameters) it names something in at most 5% of
+    /// them, where the gain of 4 alone named something in more than 10%.
+    #[test]
+    fn the_naming_gain_bounds_the_family_wise_false_names() {
+        use nalgebra::{DMatrix, DVector};
+        let n = 24;
+        let penalty = |k: usize| aicc(0.0, k, n) - aicc(0.0, 0, n);
+        assert_eq!(family_size(), 15);
+        assert!((naming_gain(1, 0, n, 0.05, 0.0) + penalty(1) - 8.614).abs() < 0.01);
+        assert!((naming_gain(2, 0, n, 0.05, 0.0) + penalty(2) - 11.408).abs() < 0.01);
+        assert_eq!(naming_gain(1, 0, n, 0.9, 4.0), 4.0);
+        assert!((detectable_z(0.05) - (2.935 + 0.84)).abs() < 0.01);
+        let mut normal = standard_normals(7);
+        let family: Vec<(usize, DMatrix<f64>)> = Stage::ALL
+            .iter()
+            .flat_map(|s| candidates(*s))
+            .map(|c| {
+                let jac = DMatrix::from_fn(n, c.free.len(), |_, _| normal());
+                let proj = &jac * (jac.transpose() * &jac).try_inverse().unwrap() * jac.transpose();
+                (c.free.len(), proj)
+            })
+            .collect();
+        let draws = 20_000;
+        let (mut bonferroni, mut gain4) = (0, 0);
+        for _ in 0..draws {
+            let z = DVector::from_fn(n, |_, _| normal());
+            let s0 = z.norm_squared();
+            let (mut named, mut named4) = (false, false);
+            for (k, proj) in &family {
+                let s1 = s0 - (z.transpose() * proj * &z)[(0, 0)];
+                let gain = qaicc_gain(s0, 0, s1, *k, n);
+                named |= gain > naming_gain(*k, 0, n, 0.05, 4.0);
+                named4 |= gain > 4.0;
+            }
+            bonferroni += usize::from(named);
+            gain4 += usize::from(named4);
+        }
+        let (b, g) = (bonferroni as f64 / draws as f64, gain4 as f64 / draws as f64);
+        eprintln!("family-wise false names: naming gain {b:.4}, gain 4 alone {g:.4}");
+        assert!(b <= 0.05 && b > 0.02, "{b}");
+        assert!(g > 0.10, "{g}");
     }
 }
