@@ -75,8 +75,13 @@ fn twin_from(c: &Campaign, items: &[Item], hidden: &[&str], noise: bool, first_s
 }
 
 fn run(c: &Campaign, data: &[Item], unc: &Uncertainties) -> Diagnosis {
+    run_on(c, data, unc, (0..4).collect())
+}
+
+/// [`run`] on the diagnosis seeds `seeds`.
+fn run_on(c: &Campaign, data: &[Item], unc: &Uncertainties, seeds: Vec<u32>) -> Diagnosis {
     let opts = Options {
-        seeds: (0..4).collect(),
+        seeds,
         ..Default::default()
     };
     diagnose(
@@ -191,15 +196,18 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
 }
 
 /// The false-positive rate: 20 twins with nothing hidden, each from its own seeds (offsets
-/// 20,000 + 1,000 k), diagnosed as any data: at most 2 of 20 (10%) may name an effect. The rate
-/// measured when written is stated in docs/physics.md section 10.
+/// 20,000 + 1,000 k) and each diagnosed on 8 seeds of its own (`dpmc diagnose`'s default;
+/// 500,000 + 8 k on, disjoint from every twin's data; with the
+/// same diagnosis seeds for all, the 20 would share one draw of the diagnosis's Monte Carlo
+/// error): at most 2 of 20 (10%) may name an effect. The rate measured when written is stated
+/// in docs/physics.md section 10.
 #[test]
 fn nothing_hidden_names_nothing_in_at_least_90_percent_of_20_null_twins() {
     let (c, items, unc) = setup();
     let mut named = Vec::new();
     for k in 0..20u32 {
         let data = twin_from(&c, &items, &[], false, 20_000 + 1_000 * k);
-        let d = run(&c, &data, &unc);
+        let d = run_on(&c, &data, &unc, (500_000 + 8 * k..500_008 + 8 * k).collect());
         if !d.effects.is_empty() {
             named.push((k, d.effects.iter().map(|f| f.candidate.clone()).collect::<Vec<_>>()));
         }
