@@ -197,10 +197,9 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
 
 /// The false-positive rate: 20 twins with nothing hidden, each from its own seeds (offsets
 /// 20,000 + 1,000 k) and each diagnosed on 8 seeds of its own (`dpmc diagnose`'s default;
-/// 500,000 + 8 k on, disjoint from every twin's data; with the
-/// same diagnosis seeds for all, the 20 would share one draw of the diagnosis's Monte Carlo
-/// error): at most 2 of 20 (10%) may name an effect. The rate measured when written is stated
-/// in docs/physics.md section 10.
+/// 500,000 + 8 k on, disjoint from every twin's data; with the same diagnosis seeds for all, the
+/// 20 would share one draw of the diagnosis's Monte Carlo error): at most 2 of 20 (10%) may name
+/// an effect. The rate measured when written is stated in docs/physics.md section 10.
 #[test]
 fn nothing_hidden_names_nothing_in_at_least_90_percent_of_20_null_twins() {
     let (c, items, unc) = setup();

@@ -7,9 +7,10 @@
 //! detectability limit are common), its seed offset and whether the paper's measurement noise
 //! is drawn in. The data are `twin::independent_records` (each record its own sea, as the
 //! basin's), and the diagnosis runs on seeds of the twin's own (as many as the options name),
-//! so the rates average over the diagnosis's Monte Carlo draw too. Scored per twin: what was named, whether the hidden candidate (or a family or
-//! confounded partner of it) was, whether each 95% interval of a hidden parameter that was
-//! named covers the truth, and the hidden size against the diagnosis's own detectability.
+//! so the rates average over the diagnosis's Monte Carlo draw too. Scored per twin: what was
+//! named, whether the hidden candidate (or a family or confounded partner of it) was, whether
+//! each 95% interval of a hidden parameter that was named covers the truth, and the hidden size
+//! against the diagnosis's own detectability.
 
 use crate::backend::Backend;
 use crate::progress::Progress;
@@ -188,8 +189,8 @@ fn names(d: &Diagnosis, label: &str) -> bool {
 /// Run twin `index` of the benchmark. With a non-empty `focus` (effect names or candidate
 /// labels) every twin hides one candidate drawn from those alone (a focused benchmark of effects
 /// too rare in the full draw to state their recovery); the draws stay keyed to `index`. A focus
-/// of [`NOTHING`] makes every twin a null twin. The
-/// diagnosis runs `opts` on as many seeds as `opts.seeds` names, its own for this twin.
+/// of [`NOTHING`] makes every twin a null twin. The diagnosis runs `opts` on as many seeds as
+/// `opts.seeds` names, its own for this twin.
 #[allow(clippy::too_many_arguments)]
 pub fn run_twin(
     base: &Scenario,
