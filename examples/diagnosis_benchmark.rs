@@ -8,7 +8,8 @@
 //! FPSO vessel file; `tests/data/twin-own-hull.toml` is the same on the drillship's own hull),
 //! 8 diagnosis seeds (`dpmc diagnose`'s default; another eight for every twin). FOCUS (effect
 //! names or candidate labels, e.g. `current heading_offset`): every twin hides one of those alone;
-//! `nothing`: every twin hides nothing (the false-positive rate on many null twins). Every
+//! `nothing`: every twin hides nothing (the false-positive rate on many null twins); `outside`:
+//! every twin hides an effect outside the library (the rate of confident wrong names on many). Every
 //! finished twin is appended to OUT/twins.jsonl (default results/diagnosis-benchmark) with the build that scored
 //! it (a hash of this executable), and a rerun by the same build skips the indices already
 //! there, so an interrupted benchmark resumes (another build's journal is refused); `benchmark.md` and

@@ -30,6 +30,10 @@ const DIAGNOSIS_SEEDS_AFTER: u32 = 50_000;
 /// measured on many.
 pub const NOTHING: &str = "nothing";
 
+/// The focus that makes every twin hide an effect outside the library (the rate of confident
+/// wrong names measured on many).
+pub const OUTSIDE: &str = "outside";
+
 /// What a twin hides.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -186,11 +190,32 @@ fn names(d: &Diagnosis, label: &str) -> bool {
             .any(|(a, b, _)| (a == label && named.contains(&b.as_str())) || (b == label && named.contains(&a.as_str())))
 }
 
+/// What a twin hides, from its first uniform draw `r`: 20% null, 50% one effect, 15% a pair,
+/// 15% outside the library; a focus overrides the draw ([`NOTHING`], [`OUTSIDE`], or effects:
+/// one of them alone).
+fn kind_of(r: f64, focus: &[String]) -> Kind {
+    if focus.iter().any(|f| f == NOTHING) {
+        Kind::Null
+    } else if focus.iter().any(|f| f == OUTSIDE) {
+        Kind::OutsideLibrary
+    } else if !focus.is_empty() {
+        Kind::Single
+    } else if r < 0.2 {
+        Kind::Null
+    } else if r < 0.7 {
+        Kind::Single
+    } else if r < 0.85 {
+        Kind::Pair
+    } else {
+        Kind::OutsideLibrary
+    }
+}
+
 /// Run twin `index` of the benchmark. With a non-empty `focus` (effect names or candidate
 /// labels) every twin hides one candidate drawn from those alone (a focused benchmark of effects
 /// too rare in the full draw to state their recovery); the draws stay keyed to `index`. A focus
-/// of [`NOTHING`] makes every twin a null twin. The diagnosis runs `opts` on as many seeds as
-/// `opts.seeds` names, its own for this twin.
+/// of [`NOTHING`] makes every twin a null twin, one of [`OUTSIDE`] an out-of-library twin. The
+/// diagnosis runs `opts` on as many seeds as `opts.seeds` names, its own for this twin.
 #[allow(clippy::too_many_arguments)]
 pub fn run_twin(
     base: &Scenario,
@@ -204,20 +229,7 @@ pub fn run_twin(
     progress: &dyn Progress,
 ) -> Result<(TwinScore, Diagnosis), CompareError> {
     let mut u = uniforms(seed, index);
-    let r = u();
-    let kind = if focus.iter().any(|f| f == NOTHING) {
-        Kind::Null
-    } else if !focus.is_empty() {
-        Kind::Single
-    } else if r < 0.2 {
-        Kind::Null
-    } else if r < 0.7 {
-        Kind::Single
-    } else if r < 0.85 {
-        Kind::Pair
-    } else {
-        Kind::OutsideLibrary
-    };
+    let kind = kind_of(u(), focus);
     let noise = u() < 0.5;
     let first_seed = 100_000 + (u() * 1e6) as u32 * 10;
     let pick = |stage: Option<Stage>, u: &mut dyn FnMut() -> f64| {
@@ -328,9 +340,11 @@ pub struct Summary {
     pub outside_twins: usize,
     pub confident_wrong: usize,
     /// Twins hiding library effects that name something, and of those the ones named
-    /// confidently (no flag) with none of their hidden effects right.
+    /// confidently (no flag) with none of their hidden effects right, and those named
+    /// confidently with one right (what a wider rival window costs).
     pub library_named: usize,
     pub library_confident_wrong: usize,
+    pub library_confident_right: usize,
     pub hidden: usize,
     pub detected: usize,
     pub right: usize,
@@ -362,7 +376,9 @@ impl Summary {
                     s.right += t.right.iter().filter(|r| **r).count();
                     if !t.named.is_empty() {
                         s.library_named += 1;
-                        s.library_confident_wrong += usize::from(t.confident && !t.right.iter().any(|r| *r));
+                        let any_right = t.right.iter().any(|r| *r);
+                        s.library_confident_wrong += usize::from(t.confident && !any_right);
+                        s.library_confident_right += usize::from(t.confident && any_right);
                     }
                 }
             }
@@ -401,6 +417,7 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
          | twins | {} |\n| false positives on null twins | {} |\n\
          | confident single wrong names on out-of-library twins | {} of {} |\n\
          | confident wrong names (no flag, no hidden effect right) on library twins that name something | {} of {} |\n\
+         | confident right names (no flag, a hidden effect right) on library twins that name something | {} of {} |\n\
          | hidden effects named (itself, or its family or confounded partner) | {} |\n\
          | hidden effects in twins where anything was named | {} of {} |\n\
          | 95% profile intervals covering the truth (named hidden parameters) | {} |\n\
@@ -410,6 +427,8 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         s.confident_wrong,
         s.outside_twins,
         s.library_confident_wrong,
+        s.library_named,
+        s.library_confident_right,
         s.library_named,
         rate(s.right, s.hidden),
         s.detected,
@@ -539,4 +558,38 @@ pub fn to_csv(scores: &[TwinScore]) -> Result<Vec<u8>, crate::report::ReportErro
         ])?;
     }
     Ok(w.into_inner()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The draw's shares (20% null, 50% single, 15% pair, 15% outside) and the focuses that
+    /// override it.
+    #[test]
+    fn a_twin_kind_follows_its_draw_unless_a_focus_names_it() {
+        let none: [String; 0] = [];
+        let kinds: Vec<Kind> = [0.1, 0.3, 0.75, 0.9].iter().map(|r| kind_of(*r, &none)).collect();
+        assert_eq!(kinds, [Kind::Null, Kind::Single, Kind::Pair, Kind::OutsideLibrary]);
+        let n = 10_000;
+        let share = |k: Kind| {
+            (0..n)
+                .filter(|i| kind_of((*i as f64 + 0.5) / n as f64, &none) == k)
+                .count()
+        };
+        assert_eq!(
+            [
+                share(Kind::Null),
+                share(Kind::Single),
+                share(Kind::Pair),
+                share(Kind::OutsideLibrary)
+            ],
+            [2000, 5000, 1500, 1500]
+        );
+        for r in [0.1, 0.9] {
+            assert_eq!(kind_of(r, &[NOTHING.to_string()]), Kind::Null);
+            assert_eq!(kind_of(r, &[OUTSIDE.to_string()]), Kind::OutsideLibrary);
+            assert_eq!(kind_of(r, &["current".to_string()]), Kind::Single);
+        }
+    }
 }

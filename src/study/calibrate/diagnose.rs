@@ -334,10 +334,15 @@ pub const FAMILY_AICC: f64 = 4.0;
 pub const SCREEN_MARGIN: f64 = 2.0;
 /// Signature correlation above which two candidates change the items alike.
 pub const FAMILY_COS: f64 = 0.9;
-/// QAICc difference within which another candidate fits as well as a named one (Burnham &
-/// Anderson 2002, Model Selection and Multimodel Inference, section 2.6: a difference up to 2
-/// is substantial support for both).
-pub const RIVAL_AICC: f64 = 2.0;
+/// QAICc difference within which another candidate is a rival of a named one: 2 ln 9 = 4.39,
+/// where the evidence ratio exp(delta / 2) of the pair reaches 9 to 1 (the named one's Akaike
+/// weight within the pair 0.9; Burnham & Anderson 2002, Model Selection and Multimodel
+/// Inference, sections 2.6 and 2.9: differences up to 2 leave substantial support for both, 4
+/// to 7 considerably less). A name is confident only where the items favour it at least 9 to 1
+/// over each other explanation. Until 2026-12-21 this was 2 (evidence ratio 2.7), which let a
+/// wrong name through at 3 to 1 (the benchmark's twin 217: `wind_scale` 2.2 ahead of `current`
+/// on a twin hiding neither).
+pub const RIVAL_AICC: f64 = 4.394_449_154_672_439;
 
 /// Items a stage is judged on.
 fn stage_keep(stage: Stage) -> impl Fn(&Item) -> bool {
@@ -1870,7 +1875,7 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
     }
     for r in &d.rivals {
         s += &format!(
-            "- fits alike: `{}` fits the {} stage's items as well as the named `{}` (QAICc gain {:+.2} against it, within {RIVAL_AICC}) but changes them differently; these items cannot choose between the two\n",
+            "- fits alike: `{}` fits the {} stage's items nearly as well as the named `{}` (QAICc gain {:+.2} against it, within {RIVAL_AICC:.2}: the items favour the name less than 9 to 1) but changes them differently; these items cannot choose between the two\n",
             r.rival,
             stage_name(r.stage),
             r.named,
@@ -2061,27 +2066,32 @@ mod tests {
     }
 
     /// The focused benchmark's twin 2 (a current from 29 deg named `wave_direction_offset`):
-    /// its ranking gives the drift scale (+0.02) and the current (-1.93) as rivals, each effect
-    /// once by its best variant; a candidate more than 2 below, one without gain, a family
-    /// member and a confounded partner are not rivals.
+    /// its ranking gives the drift scale (+0.02), the current (-1.93) and the wind scale (-2.58)
+    /// as rivals, each effect once by its best variant; a candidate more than 2 ln 9 below
+    /// (`wave_drift_damping`, -4.82), one without gain, a family member and a
+    /// confounded partner are not rivals.
     #[test]
-    fn rivals_are_other_effects_within_two_of_a_name() {
+    fn rivals_are_other_effects_within_nine_to_one_of_a_name() {
+        assert!((RIVAL_AICC - 2.0 * 9f64.ln()).abs() < 1e-12);
         let fits = vec![
             fit("drift_scale(value)", "drift_scale", 6.34),
             fit("wave_direction_offset", "wave_direction_offset", 6.32),
             fit("current", "current", 4.39),
             fit("drift_scale(surge,sway)", "drift_scale", 4.37),
             fit("wind_scale", "wind_scale", 3.74),
+            fit("wave_drift_damping", "wave_drift_damping", 1.50),
             fit("lf_damping", "lf_damping", -1.0),
         ];
         let chosen = vec![fits[1].clone()];
         let r = rivals(Stage::Environment, &fits, &chosen, &[], &[]);
         let got: Vec<(&str, f64)> = r.iter().map(|r| (r.rival.as_str(), r.gain_difference)).collect();
-        assert_eq!(got.len(), 2, "{got:?}");
+        assert_eq!(got.len(), 3, "{got:?}");
         assert_eq!(got[0].0, "drift_scale(value)");
         assert!((got[0].1 - 0.02).abs() < 1e-9);
         assert_eq!(got[1].0, "current");
         assert!((got[1].1 + 1.93).abs() < 1e-9);
+        assert_eq!(got[2].0, "wind_scale");
+        assert!((got[2].1 + 2.58).abs() < 1e-9);
         // Held together already: not rivals.
         let confounded = vec![("wave_direction_offset".to_string(), "current".to_string(), 0.97)];
         let family = Family {
@@ -2095,7 +2105,7 @@ mod tests {
         let r = rivals(Stage::Environment, &fits, &chosen, &[family], &confounded);
         assert_eq!(
             r.iter().map(|r| r.rival.as_str()).collect::<Vec<_>>(),
-            ["drift_scale(surge,sway)"],
+            ["drift_scale(surge,sway)", "wind_scale"],
             "the other drift-scale variant is still a rival when its sibling is family"
         );
         // Nothing named, nothing rivals; a clear winner has no rival.
