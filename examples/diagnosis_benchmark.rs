@@ -14,7 +14,9 @@
 //! it (a hash of this executable), and a rerun by the same build skips the indices already
 //! there, so an interrupted benchmark resumes (another build's journal is refused); `benchmark.md` and
 //! `benchmark.csv` are rewritten from all finished twins. With `DIAGNOSES=1` in the environment
-//! each twin's diagnosis is written too, as OUT/diagnoses/twin-INDEX.md.
+//! each twin's diagnosis is written too, as OUT/diagnoses/twin-INDEX.md. With `MEAN_HEADING=1`
+//! the items gain the vessel's mean heading of every record (`measured::with_mean_heading`: what
+//! a basin that reports it would give; the paper does not publish it).
 use std::io::Write;
 
 use dpmc::backend::cpu::CpuBackend;
@@ -46,6 +48,9 @@ fn main() -> anyhow::Result<()> {
     };
     let mut items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false)?;
     items.retain(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok());
+    if std::env::var_os("MEAN_HEADING").is_some() {
+        items = measured::with_mean_heading(&items, &unc);
+    }
     std::fs::create_dir_all(&out)?;
     let journal = out.join("twins.jsonl");
     let mut scores: Vec<TwinScore> = Vec::new();
@@ -123,7 +128,12 @@ fn main() -> anyhow::Result<()> {
         .map(serde_json::from_str)
         .collect::<Result<_, _>>()?;
     let command = format!(
-        "cargo run --release --example diagnosis_benchmark -- {twins} {} {first}{}",
+        "{}cargo run --release --example diagnosis_benchmark -- {twins} {} {first}{}",
+        if std::env::var_os("MEAN_HEADING").is_some() {
+            "MEAN_HEADING=1 "
+        } else {
+            ""
+        },
         out.display(),
         args.get(3).map_or(String::new(), |c| format!(" {c}"))
             + &focus.iter().map(|f| format!(" {f}")).collect::<String>()

@@ -12,7 +12,12 @@ use dpmc::study::calibrate::measured::{self, DataScale, Item, Uncertainties};
 use dpmc::study::calibrate::twin::independent_records;
 
 fn setup() -> (Campaign, Vec<Item>, Uncertainties) {
-    let c = Campaign::load(&common::repo().join("tests/data/twin-small.toml")).unwrap();
+    setup_on("tests/data/twin-small.toml")
+}
+
+/// The paper's items on DP and mooring S2 of the twin campaign `path` (relative to the repository).
+fn setup_on(path: &str) -> (Campaign, Vec<Item>, Uncertainties) {
+    let c = Campaign::load(&common::repo().join(path)).unwrap();
     let data = common::repo().join("data/drillship-1to40");
     let unc = Uncertainties::load(&data.join("uncertainty.csv")).unwrap();
     let scale = DataScale {
@@ -344,6 +349,104 @@ fn measured_units_convert_as_the_paper_defines_them() {
         }
     }
     assert!(checked >= 20, "{checked}");
+}
+
+/// A mean heading row reads in degrees at either scale, stated to the tracking's rotation
+/// uncertainty (Table 23: 0.05 deg) when it gives no u; a heading in metres is refused by line.
+/// `with_mean_heading` adds one such item per record, none where the record has one.
+#[test]
+fn mean_heading_items_read_in_degrees_with_the_tracking_uncertainty() {
+    let (_, items, unc) = setup();
+    assert!((unc.tracking_deg - 0.05).abs() < 1e-12, "{}", unc.tracking_deg);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("heading.csv");
+    let scale = DataScale {
+        lambda: 40.0,
+        g: 9.808,
+        density_ratio: 1.025,
+    };
+    std::fs::write(
+        &path,
+        "source_table,method,wind,wave_heading,quantity,value,unit,scale
+X,dp,none,beam,mean_heading,0.80,deg,full
+X,dp,beam,beam,mean_heading,-0.4,deg,model
+",
+    )
+    .unwrap();
+    let read = measured::load(&path, &unc, scale, false).unwrap();
+    assert_eq!(read.len(), 2);
+    assert_eq!(read[0].quantity, measured::Quantity::MeanHeading);
+    assert_eq!(
+        (read[0].value, read[1].value),
+        (0.80, -0.4),
+        "degrees are the same at any scale"
+    );
+    // The rounding of "0.80" (half-width 0.005 deg, uniform: / sqrt 3) and the tracking's 0.05
+    // deg in quadrature; no facility floor.
+    let rounding = 0.005 / 3f64.sqrt();
+    assert!(
+        (read[0].u_measurement - 0.05f64.hypot(rounding)).abs() < 1e-12,
+        "{}",
+        read[0].u_measurement
+    );
+    std::fs::write(
+        &path,
+        "source_table,method,wind,wave_heading,quantity,value,unit,scale
+X,dp,none,beam,mean_heading,0.8,m,model
+",
+    )
+    .unwrap();
+    let e = measured::load(&path, &unc, scale, false).unwrap_err().to_string();
+    assert!(
+        e.contains("line 2") && e.contains("mean_heading") && e.contains("headings: deg"),
+        "{e}"
+    );
+    let with = measured::with_mean_heading(&items, &unc);
+    let records: std::collections::BTreeSet<_> = items
+        .iter()
+        .map(|i| (i.method.clone(), i.wind.clone(), i.wave_heading.clone()))
+        .collect();
+    assert_eq!(with.len(), items.len() + records.len());
+    let added: Vec<&Item> = with[items.len()..].iter().collect();
+    assert!(added
+        .iter()
+        .all(|i| i.quantity == measured::Quantity::MeanHeading && i.u_measurement == 0.05 && i.single_record));
+    assert_eq!(measured::with_mean_heading(&with, &unc).len(), with.len(), "added once");
+}
+
+/// A heading-sensor offset of 1.5 deg: the DP holds its sensed heading, so the vessel sits 1.5
+/// deg off. On the paper's items (mean forces, position SDs) that changes nothing beyond their
+/// uncertainties and nothing is named; with the mean heading of every record among the items
+/// (`with_mean_heading`, the tracking's 0.05 deg) the offset is named, its 95% intervals cover
+/// 1.5, and its detectability limit is a fraction of a degree.
+#[test]
+fn a_heading_sensor_offset_is_seen_by_the_mean_heading() {
+    let (c, items, unc) = setup();
+    let hidden = ["heading_offset=1.5"];
+    let d = run(&c, &twin(&c, &items, &hidden, false), &unc);
+    assert!(
+        !d.effects.iter().any(|f| f.applied.name == "heading_offset"),
+        "{:?}",
+        d.effects.iter().map(|f| &f.candidate).collect::<Vec<_>>()
+    );
+    let limit = detectable(&d, "heading_offset");
+    assert!(limit.is_nan() || limit.abs() > 1.5, "paper items detect {limit} deg");
+    let with = measured::with_mean_heading(&items, &unc);
+    let d = run(&c, &twin(&c, &with, &hidden, false), &unc);
+    eprintln!(
+        "{}",
+        dpmc::study::calibrate::diagnose::to_markdown(&d, "heading offset")
+    );
+    let f = d
+        .effects
+        .iter()
+        .find(|f| f.applied.name == "heading_offset")
+        .expect("heading_offset named");
+    for iv in [&f.interval["deg"], &f.profile_interval["deg"]] {
+        assert!(iv[0] < 1.5 && 1.5 < iv[1], "interval {iv:?}");
+    }
+    let limit = detectable(&d, "heading_offset");
+    assert!(limit.abs() < 0.5, "with mean headings the limit is {limit} deg");
 }
 
 #[test]
@@ -788,6 +891,47 @@ fn the_reduced_recovery_benchmark_keeps_its_bounds() {
         s.profile_covered,
         s.profile_intervals
     );
+}
+
+/// The recovery benchmark's twin 217 on the own hull (docs/diagnosis-benchmark.md): it hides a
+/// head-sea wave direction 12 deg off, outside the library. `wind_scale` fits best (QAICc 2.2
+/// ahead of a current that fits the items as closely: sum z^2 22.1 against 22.3), which the
+/// rival window of 2 let through as a confident wrong name; with the window at 2 ln 9 (an
+/// evidence ratio under 9 to 1) the current is its rival and the name is not confident.
+#[test]
+fn the_head_sea_direction_twin_gets_a_rival_not_a_confident_name() {
+    use dpmc::study::calibrate::benchmark::{run_twin, Kind};
+    let (c, items, unc) = setup_on("tests/data/twin-own-hull.toml");
+    let backend = CpuBackend::new(2).unwrap();
+    let (t, d) = run_twin(
+        &c.scenario,
+        &items,
+        &unc,
+        &backend,
+        &Options::default(),
+        2026,
+        217,
+        &[],
+        &dpmc::progress::Silent,
+    )
+    .unwrap();
+    eprintln!("{:?} {} -> {:?} rivals {:?}", t.kind, t.outside, t.named, d.rivals);
+    assert_eq!(t.kind, Kind::OutsideLibrary);
+    assert!(t.outside.starts_with("head seas"), "{}", t.outside);
+    assert!(!t.confident, "twin 217 confidently named {:?}", t.named);
+    for r in &d.rivals {
+        assert!(
+            r.gain_difference > -dpmc::study::calibrate::diagnose::RIVAL_AICC,
+            "{r:?}"
+        );
+    }
+    if t.named == ["wind_scale"] {
+        assert!(
+            d.rivals.iter().any(|r| r.named == "wind_scale" && r.rival == "current"),
+            "{:?}",
+            d.rivals
+        );
+    }
 }
 
 /// Sets the stop flag at the fifth progress message (as SIGINT would, mid-search).

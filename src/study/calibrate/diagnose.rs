@@ -12,7 +12,7 @@ use crate::progress::Progress;
 use crate::scenario::{Method, Scenario};
 
 use super::compare::{compare, mean_sd_n, CompareError, Comparison};
-use super::measured::{Item, Uncertainties};
+use super::measured::{Item, Quantity, Uncertainties};
 use super::memo::Memo;
 use super::search;
 use crate::scenario::effects::{apply_all, Applied, Effect, Stage, LIBRARY};
@@ -185,7 +185,7 @@ pub struct Discrepancy {
 /// [`Discrepancy`] per quantity of `after`'s items, in the order of first appearance.
 pub fn discrepancy(after: &Comparison, items: &[Item], to_full: crate::units::Froude) -> Vec<Discrepancy> {
     let mut out: Vec<Discrepancy> = Vec::new();
-    let mut quantities: Vec<super::measured::Quantity> = Vec::new();
+    let mut quantities: Vec<Quantity> = Vec::new();
     for it in items {
         if !quantities.contains(&it.quantity) {
             quantities.push(it.quantity);
@@ -206,11 +206,11 @@ pub fn discrepancy(after: &Comparison, items: &[Item], to_full: crate::units::Fr
             metric: q.metric().to_string(),
             items: excess.len(),
             sd,
-            unit: if q.is_force() { "N" } else { "m" }.to_string(),
-            sd_full_scale: if q.is_force() {
-                to_full.force(sd)
-            } else {
-                to_full.length(sd)
+            unit: q.unit().to_string(),
+            sd_full_scale: match q {
+                Quantity::SdPosition => to_full.length(sd),
+                Quantity::MeanHeading => sd,
+                _ => to_full.force(sd),
             },
         });
     }
@@ -348,8 +348,8 @@ pub const RIVAL_AICC: f64 = 4.394_449_154_672_439;
 fn stage_keep(stage: Stage) -> impl Fn(&Item) -> bool {
     move |it: &Item| match stage {
         Stage::Environment => Method::is_mooring(&it.method),
-        Stage::Propulsion => Method::is_dp(&it.method) && it.quantity.is_force(),
-        Stage::Control => Method::is_dp(&it.method) && !it.quantity.is_force(),
+        Stage::Propulsion => Method::is_dp(&it.method) && it.quantity != Quantity::SdPosition,
+        Stage::Control => Method::is_dp(&it.method) && it.quantity == Quantity::SdPosition,
     }
 }
 

@@ -20,6 +20,11 @@ pub enum Quantity {
     MeanForce,
     /// Standard deviation of the horizontal position of the measurement point.
     SdPosition,
+    /// Mean heading of the vessel by the basin's tracking (deg, relative to the set heading; the
+    /// same at any scale). Not among the paper's published items: where a basin reports it, it
+    /// is what sees a heading-sensor offset (a DP system holds its sensed heading, so the true
+    /// mean heading is off by the offset).
+    MeanHeading,
 }
 
 impl Quantity {
@@ -29,6 +34,7 @@ impl Quantity {
             "mean_fy" => Self::MeanFy,
             "mean_force" => Self::MeanForce,
             "sd_position" => Self::SdPosition,
+            "mean_heading" => Self::MeanHeading,
             _ => return None,
         })
     }
@@ -39,6 +45,7 @@ impl Quantity {
             Self::MeanFy => "mean_fy",
             Self::MeanForce => "mean_force",
             Self::SdPosition => "sd_position",
+            Self::MeanHeading => "mean_heading",
         }
     }
 
@@ -49,11 +56,21 @@ impl Quantity {
             Self::MeanFy => "mean_fy_n",
             Self::MeanForce => "mean_force_n",
             Self::SdPosition => "sd_position_m",
+            Self::MeanHeading => "mean_heading_deg",
         }
     }
 
     pub fn is_force(self) -> bool {
-        !matches!(self, Self::SdPosition)
+        matches!(self, Self::MeanFx | Self::MeanFy | Self::MeanForce)
+    }
+
+    /// The unit of the quantity in campaign units: N, m or deg.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::SdPosition => "m",
+            Self::MeanHeading => "deg",
+            _ => "N",
+        }
     }
 
     /// The simulated value of one realisation (campaign units).
@@ -63,8 +80,41 @@ impl Quantity {
             Self::MeanFy => o.mean_force[1],
             Self::MeanForce => crate::outcome::mean_force_magnitude(o),
             Self::SdPosition => o.sd_position,
+            Self::MeanHeading => o.mean_heading_deg,
         }
     }
+}
+
+/// `items` with one [`Quantity::MeanHeading`] item added per record (method, wind, wave heading)
+/// that has none: what a basin that reports the vessel's mean heading gives the diagnosis (the
+/// paper does not publish it). Each added item is one record (its scatter over seeds part of
+/// its uncertainty), stated to the tracking's rotation uncertainty (`qualisys,rotation`, deg);
+/// its value is 0 deg (the set heading) until a twin writes the simulated one.
+pub fn with_mean_heading(items: &[Item], unc: &Uncertainties) -> Vec<Item> {
+    let mut out = items.to_vec();
+    for it in items {
+        let same_record = |o: &Item| o.method == it.method && o.wind == it.wind && o.wave_heading == it.wave_heading;
+        if out
+            .iter()
+            .any(|o| same_record(o) && o.quantity == Quantity::MeanHeading)
+        {
+            continue;
+        }
+        out.push(Item {
+            quantity: Quantity::MeanHeading,
+            value: 0.0,
+            u_measurement: unc.tracking_deg,
+            u_facility: 0.0,
+            as_published: "not published: the mean heading added for a twin".into(),
+            line: 0,
+            single_record: true,
+            unit: "deg".into(),
+            scale: "model".into(),
+            to_model: 1.0,
+            ..it.clone()
+        });
+    }
+    out
 }
 
 /// How the holding system of an item is named in the data.
@@ -135,8 +185,9 @@ pub enum MeasuredError {
 pub struct Uncertainties {
     /// (measurement, component) -> percent of reading.
     pub percent: Vec<(String, String, f64)>,
-    /// Position tracking, translation (m, model scale).
+    /// Position tracking, translation (m, model scale) and rotation (deg).
     pub tracking_m: f64,
+    pub tracking_deg: f64,
     /// Wave height and wind speed, percent (input uncertainties).
     pub wave_hs_percent: f64,
     pub wind_speed_percent: f64,
@@ -177,6 +228,7 @@ impl Uncertainties {
                 ("wave", _, _) => {}
                 ("wind", "speed", "percent") => out.wind_speed_percent = value,
                 ("qualisys", "translation", "mm_model") => out.tracking_m = value / 1000.0,
+                ("qualisys", "rotation", "deg") => out.tracking_deg = value,
                 ("qualisys", _, _) => {}
                 ("facility", "force", "N_model") => out.facility_force_n = value,
                 ("facility", "position", "m_model") => out.facility_position_m = value,
@@ -202,12 +254,13 @@ impl Uncertainties {
         Ok(out)
     }
 
-    /// The facility floor of a quantity (campaign units at model scale).
+    /// The facility floor of a quantity (campaign units at model scale; none is stated for
+    /// headings).
     pub fn facility(&self, quantity: Quantity) -> f64 {
-        if quantity.is_force() {
-            self.facility_force_n
-        } else {
-            self.facility_position_m
+        match quantity {
+            Quantity::SdPosition => self.facility_position_m,
+            Quantity::MeanHeading => 0.0,
+            _ => self.facility_force_n,
         }
     }
 
@@ -297,7 +350,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
         let quantity = Quantity::parse(&rec[cq]).ok_or_else(|| {
             bad(
                 format!("unknown quantity `{}`", &rec[cq]),
-                "use mean_fx, mean_fy, mean_force or sd_position",
+                "use mean_fx, mean_fy, mean_force, sd_position or mean_heading",
             )
         })?;
         let wave_heading = rec[ch].to_string();
@@ -319,11 +372,12 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             (true, "N", "model") => 1.0,
             (true, "t", "full") => 1000.0 * scale.g / l3,
             (true, "kN", "full") => 1000.0 / (l3 * scale.density_ratio),
-            (false, "m", "model") => 1.0,
-            (false, "m", "full") => 1.0 / scale.lambda,
+            (false, "m", "model") if quantity == Quantity::SdPosition => 1.0,
+            (false, "m", "full") if quantity == Quantity::SdPosition => 1.0 / scale.lambda,
+            (false, "deg", "model" | "full") if quantity == Quantity::MeanHeading => 1.0,
             _ => return Err(bad(
                 format!("unit `{unit}` at scale `{sc}` for {}", quantity.name()),
-                "forces: N model, t full (the paper's tonnes, no density ratio) or kN full; positions: m model or full",
+                "forces: N model, t full (the paper's tonnes, no density ratio) or kN full; positions: m model or full; headings: deg",
             )),
         };
         let value = raw * to_model;
@@ -359,6 +413,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
                 Quantity::MeanFy => unc.load_cell(&method, "fy") / 100.0 * value.abs(),
                 Quantity::MeanForce => unc.load_cell(&method, "both") / 100.0 * value.abs(),
                 Quantity::SdPosition => unc.tracking_m,
+                Quantity::MeanHeading => unc.tracking_deg,
             };
             (res * res + instrument * instrument).sqrt()
         });
