@@ -401,7 +401,8 @@ pub struct DataArgs {
     /// Effects applied before comparing (NAME=VALUE or NAME.PARAM=VALUE).
     #[arg(long = "effect")]
     pub effects: Vec<String>,
-    /// Use only these quantities (repeatable: mean_fx, mean_fy, mean_force, sd_position); default all.
+    /// Use only these quantities (repeatable: mean_fx, mean_fy, mean_force, sd_position,
+    /// mean_heading); default all.
     #[arg(long = "quantity")]
     pub quantities: Vec<String>,
 }

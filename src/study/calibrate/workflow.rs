@@ -63,7 +63,7 @@ pub struct Data {
 impl Data {
     /// The items of `measured` (long format) at `scale`, with the uncertainties of
     /// `uncertainty` (default: `uncertainty.csv` beside the measured file), only of
-    /// `quantities` (mean_fx, mean_fy, mean_force, sd_position; all when empty).
+    /// `quantities` (mean_fx, mean_fy, mean_force, sd_position, mean_heading; all when empty).
     pub fn load(
         measured: &Path,
         uncertainty: Option<&Path>,
@@ -77,7 +77,7 @@ impl Data {
         let mut items = measured::load(measured, &uncertainties, scale, false)?;
         if let Some(q) = quantities.iter().find(|q| Quantity::parse(q).is_none()) {
             return Err(WorkflowError::Invalid(format!(
-                "--quantity {q}: use mean_fx, mean_fy, mean_force or sd_position"
+                "--quantity {q}: use mean_fx, mean_fy, mean_force, sd_position or mean_heading"
             )));
         }
         if !quantities.is_empty() {
