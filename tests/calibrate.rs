@@ -919,19 +919,17 @@ fn the_head_sea_direction_twin_gets_a_rival_not_a_confident_name() {
     assert_eq!(t.kind, Kind::OutsideLibrary);
     assert!(t.outside.starts_with("head seas"), "{}", t.outside);
     assert!(!t.confident, "twin 217 confidently named {:?}", t.named);
-    for r in &d.rivals {
-        assert!(
-            r.gain_difference > -dpmc::study::calibrate::diagnose::RIVAL_AICC,
-            "{r:?}"
-        );
-    }
-    if t.named == ["wind_scale"] {
-        assert!(
-            d.rivals.iter().any(|r| r.named == "wind_scale" && r.rival == "current"),
-            "{:?}",
-            d.rivals
-        );
-    }
+    assert_eq!(t.named, ["wind_scale"]);
+    let rival = d
+        .rivals
+        .iter()
+        .find(|r| r.named == "wind_scale" && r.rival == "current")
+        .unwrap_or_else(|| panic!("no current rival: {:?}", d.rivals));
+    // Between the old window and the new: the case the change is for.
+    assert!(
+        (-dpmc::study::calibrate::diagnose::RIVAL_AICC..-2.0).contains(&rival.gain_difference),
+        "{rival:?}"
+    );
 }
 
 /// Sets the stop flag at the fifth progress message (as SIGINT would, mid-search).

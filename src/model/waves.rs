@@ -190,42 +190,6 @@ impl Spreading {
     }
 }
 
-/// The components' mean squares 2 S(w_i) dw, the same for every seed of a sea: computed once
-/// per spectrum and grid and kept in a small process-wide cache (the spectrum's exp and pow were
-/// about 2% of a DP realisation). The same arithmetic as computed in place, so the same bits.
-fn mean_squares(spectrum: &Jonswap, freqs: &FrequencyGrid) -> std::sync::Arc<Vec<f64>> {
-    use std::collections::HashMap;
-    use std::sync::{Arc, Mutex, OnceLock};
-    type Key = ([u64; 4], [u64; 2], u64, usize);
-    // The entry keeps its bins, compared on a hit: a hash collision cannot give another grid's.
-    static CACHE: OnceLock<Mutex<HashMap<Key, (Vec<usize>, Arc<Vec<f64>>)>>> = OnceLock::new();
-    let key: Key = (
-        [spectrum.hs, spectrum.tp, spectrum.gamma, spectrum.norm].map(f64::to_bits),
-        [freqs.d_omega, freqs.bin_width].map(f64::to_bits),
-        freqs.bins.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &k| {
-            (h ^ k as u64).wrapping_mul(0x0000_0100_0000_01b3)
-        }),
-        freqs.bins.len(),
-    );
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some((bins, m)) = cache.lock().expect("mean-square cache").get(&key) {
-        if *bins == freqs.bins {
-            return m.clone();
-        }
-    }
-    let m: Arc<Vec<f64>> = Arc::new(
-        (0..freqs.len())
-            .map(|i| 2.0 * spectrum.density(freqs.omega(i)) * freqs.bin_width)
-            .collect(),
-    );
-    let mut c = cache.lock().expect("mean-square cache");
-    if c.len() >= 256 {
-        c.clear();
-    }
-    c.insert(key, (freqs.bins.clone(), m.clone()));
-    m
-}
-
 /// One realisation's sea: per component amplitude, phase and direction.
 #[derive(Clone, Debug)]
 pub struct SeaRealisation {
@@ -254,9 +218,10 @@ impl SeaRealisation {
             phase: Vec::with_capacity(n),
             direction: Vec::with_capacity(n),
         };
-        let mean_squares = mean_squares(spectrum, freqs);
-        for (i, mean_square) in mean_squares.iter().enumerate() {
+        for i in 0..n {
+            let w = freqs.omega(i);
             let r = draw(campaign_seed, wave_seed, Stream::WaveComponents, i as u32);
+            let mean_square = 2.0 * spectrum.density(w) * freqs.bin_width;
             out.amplitude.push((mean_square * -uniform_open(r[0]).ln()).sqrt());
             out.phase.push(2.0 * PI * uniform_open(r[1]));
             out.direction

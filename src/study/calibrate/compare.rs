@@ -149,7 +149,9 @@ pub fn simulate_seeds(
 }
 
 /// Stated input uncertainty of a simulated value: the wave height's (drift ~ Hs^2, motion ~ Hs)
-/// and, with wind, the wind speed's (load ~ V^2), from Table 23.
+/// and, with wind, the wind speed's (load ~ V^2), from Table 23. A mean heading is taken as a
+/// load (a moored vessel's mean yaw is its yaw moment over the yaw stiffness; on DP it is held
+/// near zero, where this term vanishes with the value).
 fn input_uncertainty(item: &Item, simulated: f64, unc: &Uncertainties) -> f64 {
     let hs = unc.wave_hs_percent / 100.0;
     let v = if item.wind == "none" {
@@ -159,7 +161,9 @@ fn input_uncertainty(item: &Item, simulated: f64, unc: &Uncertainties) -> f64 {
     };
     let rel = match item.quantity {
         Quantity::SdPosition => hs,
-        _ => ((2.0 * hs).powi(2) + (2.0 * v).powi(2)).sqrt(),
+        Quantity::MeanFx | Quantity::MeanFy | Quantity::MeanForce | Quantity::MeanHeading => {
+            ((2.0 * hs).powi(2) + (2.0 * v).powi(2)).sqrt()
+        }
     };
     rel * simulated.abs()
 }
