@@ -29,7 +29,10 @@ pub(super) struct DpLanes<'a> {
     /// Per axis, the transition matrix's non-zero entries (i, j, phi_ij) in row order: the time
     /// update skips the products that are zero in every lane.
     phi_nonzero: [Vec<(usize, usize, f64)>; 3],
-    obs: [Axis; 3],
+    /// The observer's state, double-buffered: `obs[cur]` is the present one, and the time
+    /// update writes the other (no copy of the 5 x 3 lane vectors a step).
+    obs: [[Axis; 3]; 2],
+    cur: usize,
     integral: [V; 3],
     delay: DelayLine<[V; 3]>,
     /// Commanded thrust (N), azimuth (rad) and direction (cos, sin) per thruster.
@@ -80,7 +83,8 @@ impl<'a> DpLanes<'a> {
                     .collect()
             }),
             filters,
-            obs: std::array::from_fn(|k| std::array::from_fn(|j| per(&|s| s.observer[k].x[j]))),
+            obs: [std::array::from_fn(|k| std::array::from_fn(|j| per(&|s| s.observer[k].x[j]))); 2],
+            cur: 0,
             integral: std::array::from_fn(|k| per(&|s| s.integral[k])),
             delay: DelayLine::default(),
             cmd_thrust: vec![V::zero(); n],
@@ -135,17 +139,18 @@ impl<'a> DpLanes<'a> {
             (truth.position, truth.velocity)
         } else {
             for k in 0..3 {
-                let x = &mut self.obs[k];
+                let x = &mut self.obs[self.cur][k];
                 let mut innov = sensed[k] - (x[1] + x[2]);
                 if k == 2 {
                     innov = wrap(innov);
                 }
                 let gain = self.filters[k].2;
                 for (s, g) in x.iter_mut().zip(gain) {
-                    *s += g * innov;
+                    *s = V::splat(g).mul_add(innov, *s);
                 }
             }
-            (vecs(|k| self.obs[k][2]), vecs(|k| self.obs[k][3]))
+            let x = &self.obs[self.cur];
+            (vecs(|k| x[k][2]), vecs(|k| x[k][3]))
         };
         let r_hat = Rot::of(position[2]);
         let e = r_hat.apply_t([-position[0], -position[1]]);
@@ -164,15 +169,22 @@ impl<'a> DpLanes<'a> {
         if !self.dp.ideal_observer {
             let te = r_hat.apply([tau[0], tau[1]]);
             let te = [te[0], te[1], tau[2]];
+            let [first, second] = &mut self.obs;
+            let (x, next) = if self.cur == 0 {
+                (&*first, second)
+            } else {
+                (&*second, first)
+            };
             for k in 0..3 {
                 let gamma = &self.filters[k].1;
-                let x = self.obs[k];
-                let mut next: Axis = vecs(|i| gamma[i] * te[k]);
-                for &(i, j, phi) in &self.phi_nonzero[k] {
-                    next[i] += phi * x[j];
+                for i in 0..5 {
+                    next[k][i] = gamma[i] * te[k];
                 }
-                self.obs[k] = next;
+                for &(i, j, phi) in &self.phi_nonzero[k] {
+                    next[k][i] = V::splat(phi).mul_add(x[k][j], next[k][i]);
+                }
             }
+            self.cur ^= 1;
         }
         tau
     }
@@ -184,7 +196,7 @@ impl<'a> DpLanes<'a> {
     pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, recording: bool) {
         for (t, th) in vessel.thrusters.iter().enumerate() {
             let p = &self.free_map[t];
-            let f: [V; 2] = vecs(|r| p[r][0] * tau[0] + p[r][1] * tau[1] + p[r][2] * tau[2]);
+            let f: [V; 2] = vecs(|r| V::dot3(p[r], tau));
             let norm = V::hypot2(f[0], f[1]).sqrt();
             let thrust = norm.min(V::splat(th.max_thrust));
             let on = thrust.gt(V::splat(1e-9 * th.max_thrust));
@@ -207,7 +219,7 @@ impl<'a> DpLanes<'a> {
             }
         }
         for (t, th) in vessel.thrusters.iter().enumerate() {
-            let u = self.cmd_thrust[t] / th.max_thrust;
+            let u = self.cmd_thrust[t] * (1.0 / th.max_thrust);
             self.util_max = self.util_max.max(u);
             if recording {
                 self.util_sum[t] += u;
@@ -271,7 +283,7 @@ impl<'a> DpLanes<'a> {
             let (ct, st) = self.turn_sc[t];
             let st = turn.negative().select(V::splat(-st), V::splat(st));
             let [c0, s0] = self.direction[t];
-            let turned = [c0 * ct - s0 * st, s0 * ct + c0 * st];
+            let turned = [c0.mul_add(V::splat(ct), -(s0 * st)), s0.mul_add(V::splat(ct), c0 * st)];
             self.direction[t] = [
                 arrived.select(self.cmd_dir[t][0], turned[0]),
                 arrived.select(self.cmd_dir[t][1], turned[1]),
@@ -285,7 +297,7 @@ impl<'a> DpLanes<'a> {
             }
             let n_cmd = (self.cmd_thrust[t] * reduce * (1.0 / th.bollard_k)).sqrt();
             let rps = self.rps[t];
-            self.rps[t] = rps + (n_cmd - rps) * self.lag[t];
+            self.rps[t] = (n_cmd - rps).mul_add(V::splat(self.lag[t]), rps);
             self.bollard[t] = th.bollard_k * self.rps[t] * self.rps[t];
         }
         let mut force = [V::zero(); 3];
@@ -299,7 +311,7 @@ impl<'a> DpLanes<'a> {
             let (fx, fy) = (thrust * c, thrust * s);
             force[0] += fx;
             force[1] += fy;
-            force[2] += th.x * fy - th.y * fx;
+            force[2] += V::splat(th.x).mul_add(fy, -(th.y * fx));
         }
         self.record_thrusters(&before[..self.azimuth.len()], vessel, recs);
         force

@@ -22,12 +22,18 @@ impl Rot {
     /// Body to earth.
     #[inline(always)]
     pub fn apply(&self, v: [V; 2]) -> [V; 2] {
-        [self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]]
+        [
+            self.c.mul_add(v[0], -(self.s * v[1])),
+            self.s.mul_add(v[0], self.c * v[1]),
+        ]
     }
     /// Earth to body.
     #[inline(always)]
     pub fn apply_t(&self, v: [V; 2]) -> [V; 2] {
-        [self.c * v[0] + self.s * v[1], -self.s * v[0] + self.c * v[1]]
+        [
+            self.c.mul_add(v[0], self.s * v[1]),
+            self.c.mul_add(v[1], -(self.s * v[0])),
+        ]
     }
 }
 
@@ -133,8 +139,8 @@ impl<'a> Hull<'a> {
             let xs = xi * half;
             let vl = nu_r[1] + xs * nu_r[2];
             let q = vl * vl.abs();
-            y += wi * q;
-            n += (wi * xs) * q;
+            y = V::splat(wi).mul_add(q, y);
+            n = V::splat(wi * xs).mul_add(q, n);
         }
         let drag = [x, k * y * half, k * n * half];
         let d = self.vessel.linear_damping;

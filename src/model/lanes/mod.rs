@@ -42,17 +42,18 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &
         "lanes::simulate takes 1 to {LANES} seeds of an FFT-synthesised case"
     );
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2, checked just above.
         return unsafe { simulate_avx2(vessel, cond, settings, seeds) };
     }
     run(vessel, cond, settings, seeds)
 }
 
-/// The engine compiled for AVX2 (4 f64 a register, two a lane vector); the same IEEE operations as the portable
-/// build, so the same results (no fused multiply-adds are formed).
+/// The engine compiled for AVX2 and FMA (4 f64 a register, two a lane vector); the same IEEE
+/// operations as the portable build, so the same results (the fused multiply-adds are the
+/// explicit `V::mul_add`s, which the portable build computes by libm's exact `fma`).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn simulate_avx2(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
     run(vessel, cond, settings, seeds)
 }
@@ -328,7 +329,7 @@ fn thruster_velocities(vessel: &Vessel, nu_r: [V; 3], wf: [V; 3], rmp: [f64; 2],
 #[inline(always)]
 fn integrate(eta: &mut [V; 3], nu: &mut [V; 3], f: [V; 3], m_inv: &[[f64; 3]; 3], r: &Rot, dt: f64) {
     for k in 0..3 {
-        nu[k] += dt * (m_inv[k][0] * f[0] + m_inv[k][1] * f[1] + m_inv[k][2] * f[2]);
+        nu[k] = V::splat(dt).mul_add(V::dot3(m_inv[k], f), nu[k]);
     }
     let v = r.apply([nu[0], nu[1]]);
     eta[0] += dt * v[0];

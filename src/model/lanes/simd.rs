@@ -6,9 +6,11 @@
 //!
 //! The transcendentals are Cephes' double-precision approximations (S. L. Moshier, "Methods and
 //! Programs for Mathematical Functions", 1989; the same coefficients as Cephes `sin.c`, `atan.c`,
-//! `log.c`), evaluated with plain IEEE operations: within 2 ulp of the correctly rounded value
-//! over the arguments the engine gives them (tests below against the platform's libm), and
-//! identical on every x86-64 CPU, whatever SIMD width runs them (no fused multiply-adds).
+//! `log.c`), evaluated with IEEE operations and fused multiply-adds where written
+//! (`V::mul_add`: one rounding, as IEEE 754 defines it, so the same bits whether a CPU's FMA
+//! unit or libm's `fma` computes it): within 2 ulp of the correctly rounded value over the
+//! arguments the engine gives them (tests below against the platform's libm), and identical on
+//! every CPU, whatever SIMD width runs them (no multiply-add is contracted by the compiler).
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -72,6 +74,20 @@ impl V {
     #[inline(always)]
     pub fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
         V(each2(self.0, o.0, f))
+    }
+    /// self * a + b with one rounding (IEEE fused multiply-add: the same bits on every CPU).
+    #[inline(always)]
+    pub fn mul_add(self, a: Self, b: Self) -> Self {
+        let mut r = [0.0; LANES];
+        for i in 0..LANES {
+            r[i] = self.0[i].mul_add(a.0[i], b.0[i]);
+        }
+        V(r)
+    }
+    /// c[0] a[0] + c[1] a[1] + c[2] a[2], by fused multiply-adds.
+    #[inline(always)]
+    pub fn dot3(c: [f64; 3], a: [V; 3]) -> Self {
+        V::splat(c[2]).mul_add(a[2], V::splat(c[1]).mul_add(a[1], c[0] * a[0]))
     }
     #[inline(always)]
     pub fn sqrt(self) -> Self {
@@ -252,7 +268,7 @@ impl Neg for V {
 fn poly(x: V, c: &[f64]) -> V {
     let mut p = V::splat(c[0]);
     for &k in &c[1..] {
-        p = p * x + k;
+        p = p.mul_add(x, V::splat(k));
     }
     p
 }
@@ -285,10 +301,13 @@ const PIO2: [f64; 3] = [
 #[inline(always)]
 pub fn sin_cos(x: V) -> (V, V) {
     let k = (x * (2.0 / PI)).round();
-    let r = ((x - k * PIO2[0]) - k * PIO2[1]) - k * PIO2[2];
+    let r = k.mul_add(
+        V::splat(-PIO2[2]),
+        k.mul_add(V::splat(-PIO2[1]), k.mul_add(V::splat(-PIO2[0]), x)),
+    );
     let z = r * r;
-    let s = r + r * z * poly(z, &SIN);
-    let c = (1.0 - 0.5 * z) + z * z * poly(z, &COS);
+    let s = (r * z).mul_add(poly(z, &SIN), r);
+    let c = (z * z).mul_add(poly(z, &COS), 1.0 - 0.5 * z);
     // Quadrant k mod 4: (s, c), (c, -s), (-s, -c), (-c, s).
     let q = k - 4.0 * (k * 0.25).floor();
     let swap = q.eq(V::splat(1.0)).or(q.eq(V::splat(3.0)));
@@ -331,7 +350,7 @@ pub fn atan2(y: V, x: V) -> V {
         .eq(V::zero())
         .select(V::zero(), num / den.eq(V::zero()).select(V::splat(1.0), den));
     let z = u * u;
-    let a = u + u * z * poly(z, &ATAN_P) / poly(z, &ATAN_Q);
+    let a = (u * z).mul_add(poly(z, &ATAN_P) / poly(z, &ATAN_Q), u);
     let a = big.select(a + FRAC_PI_4, a);
     let a = ay.gt(ax).select(FRAC_PI_2 - a, a);
     let a = x.negative().select(PI - a, a);
