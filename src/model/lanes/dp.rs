@@ -35,36 +35,47 @@ pub(super) struct DpLanes<'a> {
     cur: usize,
     integral: [V; 3],
     delay: DelayLine<[V; 3]>,
-    /// Commanded thrust (N), azimuth (rad) and direction (cos, sin) per thruster.
-    cmd_thrust: Vec<V>,
-    cmd_azimuth: Vec<V>,
-    cmd_dir: Vec<[V; 2]>,
-    /// Thruster state: shaft speed (rps), azimuth (rad), bollard and delivered thrust (N).
-    rps: Vec<V>,
-    azimuth: Vec<V>,
-    bollard: Vec<V>,
-    /// (cos, sin) of each thruster's azimuth, turned with it (by the step's rate-limited turn,
-    /// whose sine and cosine are `turn_sc`) instead of taken from the angle each step.
-    direction: Vec<[V; 2]>,
-    turn_sc: Vec<(f64, f64)>,
-    reversal_negative: Vec<M>,
-    lag: Vec<f64>,
-    /// Commanded utilisation per lane: the peak over the whole record, and the sum and peak
-    /// per thruster over the recorded steps (`Record::utilisation`, kept here as vectors).
+    /// Per thruster: its command, state and statistics as lane vectors, and what its step
+    /// needs of it, taken once (one record per thruster, walked together with the vessel's:
+    /// no index and no bounds check a quantity).
+    th: Vec<ThrusterLanes>,
+    /// Commanded utilisation per lane: the peak over the whole record.
     util_max: V,
-    util_sum: Vec<V>,
-    util_peak: Vec<V>,
     /// Each thruster's velocity through the water (body axes, m/s) when an inflow loss is on.
     pub inflow: Option<Vec<[V; 2]>>,
     failure: [Option<FailureSteps>; LANES],
-    free_map: Vec<[[f64; 3]; 2]>,
     keepouts: bool,
     scratch: Allocation,
 }
 
-/// Lane `i` of each vector.
-fn lane(v: &[V], i: usize) -> Vec<f64> {
-    v.iter().map(|x| x.0[i]).collect()
+/// One thruster of a lane vector of realisations.
+#[derive(Clone)]
+struct ThrusterLanes {
+    /// Commanded thrust (N), azimuth (rad) and direction (cos, sin).
+    cmd_thrust: V,
+    cmd_azimuth: V,
+    cmd_dir: [V; 2],
+    /// State: shaft speed (rps), azimuth (rad), bollard thrust (N).
+    rps: V,
+    azimuth: V,
+    bollard: V,
+    /// (cos, sin) of the azimuth, turned with it (by the step's rate-limited turn, whose sine
+    /// and cosine are `turn_sc`) instead of taken from the angle each step.
+    direction: [V; 2],
+    reversal_negative: M,
+    /// Commanded utilisation over the recorded steps: sum and peak (`Record::utilisation`).
+    util_sum: V,
+    util_peak: V,
+    /// The free least-squares map's two rows (force x, y from tau), the turn's (cos, sin), the
+    /// shaft's first-order lag factor.
+    free_map: [[f64; 3]; 2],
+    turn_sc: (f64, f64),
+    lag: f64,
+}
+
+/// Lane `i` of each thruster's `f`.
+fn lane(th: &[ThrusterLanes], i: usize, f: impl Fn(&ThrusterLanes) -> V) -> Vec<f64> {
+    th.iter().map(|t| f(t).0[i]).collect()
 }
 
 impl<'a> DpLanes<'a> {
@@ -87,38 +98,33 @@ impl<'a> DpLanes<'a> {
             cur: 0,
             integral: std::array::from_fn(|k| per(&|s| s.integral[k])),
             delay: DelayLine::default(),
-            cmd_thrust: vec![V::zero(); n],
-            cmd_azimuth: vec![V::zero(); n],
-            cmd_dir: vec![[V::splat(1.0), V::zero()]; n],
-            rps: (0..n).map(|t| per(&|s| s.thrusters.rps[t])).collect(),
-            azimuth: (0..n).map(|t| per(&|s| s.thrusters.azimuth[t])).collect(),
-            bollard: vec![V::zero(); n],
-            direction: (0..n)
-                .map(|t| {
-                    let (s, c) = sin_cos(per(&|s| s.thrusters.azimuth[t]));
-                    [c, s]
-                })
-                .collect(),
-            turn_sc: vessel
-                .thrusters
-                .iter()
-                .map(|t| {
-                    let (s, c) = (t.azimuth_rate * dt).sin_cos();
-                    (c, s)
+            th: (0..n)
+                .zip(&vessel.thrusters)
+                .zip(dp.allocator.free_map())
+                .map(|((t, spec), free_map)| {
+                    let azimuth = per(&|s| s.thrusters.azimuth[t]);
+                    let (sn, cs) = sin_cos(azimuth);
+                    let (st, ct) = (spec.azimuth_rate * dt).sin_cos();
+                    ThrusterLanes {
+                        cmd_thrust: V::zero(),
+                        cmd_azimuth: V::zero(),
+                        cmd_dir: [V::splat(1.0), V::zero()],
+                        rps: per(&|s| s.thrusters.rps[t]),
+                        azimuth,
+                        bollard: V::zero(),
+                        direction: [cs, sn],
+                        reversal_negative: M::splat(reversal[t]),
+                        util_sum: V::zero(),
+                        util_peak: V::zero(),
+                        free_map,
+                        turn_sc: (ct, st),
+                        lag: 1.0 - (-dt / spec.rpm_time_constant).exp(),
+                    }
                 })
                 .collect(),
             util_max: V::zero(),
-            util_sum: vec![V::zero(); n],
-            util_peak: vec![V::zero(); n],
-            reversal_negative: reversal.iter().map(|&r| M::splat(r)).collect(),
-            lag: vessel
-                .thrusters
-                .iter()
-                .map(|t| 1.0 - (-dt / t.rpm_time_constant).exp())
-                .collect(),
             inflow: inflow_on.then(|| vec![[V::zero(); 2]; n]),
             failure: std::array::from_fn(|i| starts[i].failure),
-            free_map: dp.allocator.free_map(),
             keepouts: !dp.allocator.keepouts().is_empty(),
             scratch: Allocation::default(),
         }
@@ -194,23 +200,23 @@ impl<'a> DpLanes<'a> {
     /// by the reference allocator.
     #[inline(always)]
     pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, recording: bool) {
-        for (t, th) in vessel.thrusters.iter().enumerate() {
-            let p = &self.free_map[t];
+        for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
+            let p = &s.free_map;
             let f: [V; 2] = vecs(|r| V::dot3(p[r], tau));
             let norm = V::hypot2(f[0], f[1]).sqrt();
-            let thrust = norm.min(V::splat(th.max_thrust));
-            let on = thrust.gt(V::splat(1e-9 * th.max_thrust));
+            let thrust = norm.min(V::splat(spec.max_thrust));
+            let on = thrust.gt(V::splat(1e-9 * spec.max_thrust));
             let inv = 1.0 / on.select(norm, V::splat(1.0));
             let mut dir = [f[0] * inv, f[1] * inv];
             let mut az = atan2(f[1], f[0]);
             if on.not().any() {
-                let [c, s] = self.direction[t];
-                dir = [on.select(dir[0], c), on.select(dir[1], s)];
-                az = on.select(az, self.azimuth[t]);
+                let [c, s0] = s.direction;
+                dir = [on.select(dir[0], c), on.select(dir[1], s0)];
+                az = on.select(az, s.azimuth);
             }
-            self.cmd_thrust[t] = thrust;
-            self.cmd_azimuth[t] = az;
-            self.cmd_dir[t] = dir;
+            s.cmd_thrust = thrust;
+            s.cmd_azimuth = az;
+            s.cmd_dir = dir;
         }
         for i in 0..LANES {
             let excluded = self.failure[i].filter(|f| step >= f.detected).map(|f| f.thruster);
@@ -218,12 +224,12 @@ impl<'a> DpLanes<'a> {
                 self.allocate_lane(i, tau, excluded);
             }
         }
-        for (t, th) in vessel.thrusters.iter().enumerate() {
-            let u = self.cmd_thrust[t] * (1.0 / th.max_thrust);
+        for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
+            let u = s.cmd_thrust * (1.0 / spec.max_thrust);
             self.util_max = self.util_max.max(u);
             if recording {
-                self.util_sum[t] += u;
-                self.util_peak[t] = self.util_peak[t].max(u);
+                s.util_sum += u;
+                s.util_peak = s.util_peak.max(u);
             }
         }
     }
@@ -231,24 +237,25 @@ impl<'a> DpLanes<'a> {
     /// Hand each lane's utilisation statistics to its record (at the end of the run).
     pub fn finish_utilisation(&self, recs: &mut [Record]) {
         for (i, rec) in recs.iter_mut().enumerate() {
-            let lane_of = |v: &[V]| lane(v, i);
-            rec.add_utilisation(self.util_max.0[i], &lane_of(&self.util_sum), &lane_of(&self.util_peak));
+            let (sum, peak) = (lane(&self.th, i, |t| t.util_sum), lane(&self.th, i, |t| t.util_peak));
+            rec.add_utilisation(self.util_max.0[i], &sum, &peak);
         }
     }
 
     /// Lane `i` by the reference allocator.
     fn allocate_lane(&mut self, i: usize, tau: [V; 3], excluded: Option<usize>) {
         let tau = tau.map(|v| v.0[i]);
-        let previous = lane(&self.azimuth, i);
+        let previous = lane(&self.th, i, |t| t.azimuth);
         self.dp
             .allocator
             .allocate_without(tau, &previous, excluded, &mut self.scratch);
-        for t in 0..self.cmd_thrust.len() {
-            self.cmd_thrust[t].0[i] = self.scratch.thrust[t];
-            self.cmd_azimuth[t].0[i] = self.scratch.azimuth[t];
-            let (c, s) = self.scratch.direction[t];
-            self.cmd_dir[t][0].0[i] = c;
-            self.cmd_dir[t][1].0[i] = s;
+        let a = &self.scratch;
+        for (((s, &thrust), &azimuth), &(c, sn)) in self.th.iter_mut().zip(&a.thrust).zip(&a.azimuth).zip(&a.direction)
+        {
+            s.cmd_thrust.0[i] = thrust;
+            s.cmd_azimuth.0[i] = azimuth;
+            s.cmd_dir[0].0[i] = c;
+            s.cmd_dir[1].0[i] = sn;
         }
     }
 
@@ -258,35 +265,38 @@ impl<'a> DpLanes<'a> {
     pub fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, recs: &mut [Record]) -> [V; 3] {
         for i in 0..LANES {
             if let Some(f) = self.failure[i].filter(|f| step >= f.step) {
-                self.rps[f.thruster].0[i] = 0.0;
-                self.cmd_thrust[f.thruster].0[i] = 0.0;
+                let s = &mut self.th[f.thruster];
+                s.rps.0[i] = 0.0;
+                s.cmd_thrust.0[i] = 0.0;
             }
         }
         let mut before = [V::zero(); MAX_THRUSTERS];
-        before[..self.azimuth.len()].copy_from_slice(&self.azimuth);
+        for (b, s) in before.iter_mut().zip(&self.th) {
+            *b = s.azimuth;
+        }
         let reduce_on = self.dp.slew_policy == SlewPolicy::ReduceThrust;
-        for (t, th) in vessel.thrusters.iter().enumerate() {
-            let max_turn = V::splat(th.azimuth_rate * dt);
-            let mut delta = wrap_near(self.cmd_azimuth[t] - self.azimuth[t]);
+        for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
+            let max_turn = V::splat(spec.azimuth_rate * dt);
+            let mut delta = wrap_near(s.cmd_azimuth - s.azimuth);
             let reversal = delta.abs().gt(V::splat(PI - 1e-6));
             if reversal.any() {
-                let neg = self.reversal_negative[t];
+                let neg = s.reversal_negative;
                 delta = reversal.select(neg.select(V::splat(-PI), V::splat(PI)), delta);
-                self.reversal_negative[t] = neg.xor(reversal);
+                s.reversal_negative = neg.xor(reversal);
             }
             let arrived = delta.abs().le(max_turn);
             let turn = delta.clamp(-max_turn, max_turn);
-            let moved = wrap_near(self.azimuth[t] + turn);
-            self.azimuth[t] = arrived.select(self.cmd_azimuth[t], moved);
+            let moved = wrap_near(s.azimuth + turn);
+            s.azimuth = arrived.select(s.cmd_azimuth, moved);
             // Arrived: the allocated force's direction (as the reference); turning: the last
             // direction turned by +-max_turn.
-            let (ct, st) = self.turn_sc[t];
+            let (ct, st) = s.turn_sc;
             let st = turn.negative().select(V::splat(-st), V::splat(st));
-            let [c0, s0] = self.direction[t];
+            let [c0, s0] = s.direction;
             let turned = [c0.mul_add(V::splat(ct), -(s0 * st)), s0.mul_add(V::splat(ct), c0 * st)];
-            self.direction[t] = [
-                arrived.select(self.cmd_dir[t][0], turned[0]),
-                arrived.select(self.cmd_dir[t][1], turned[1]),
+            s.direction = [
+                arrived.select(s.cmd_dir[0], turned[0]),
+                arrived.select(s.cmd_dir[1], turned[1]),
             ];
             let error = arrived.select(V::zero(), delta - turn);
             let mut reduce = V::splat(1.0);
@@ -295,25 +305,25 @@ impl<'a> DpLanes<'a> {
                 let (_, c) = sin_cos(error);
                 reduce = slewing.select(c.max(V::zero()), reduce);
             }
-            let n_cmd = (self.cmd_thrust[t] * reduce * (1.0 / th.bollard_k)).sqrt();
-            let rps = self.rps[t];
-            self.rps[t] = (n_cmd - rps).mul_add(V::splat(self.lag[t]), rps);
-            self.bollard[t] = th.bollard_k * self.rps[t] * self.rps[t];
+            let n_cmd = (s.cmd_thrust * reduce * (1.0 / spec.bollard_k)).sqrt();
+            let rps = s.rps;
+            s.rps = (n_cmd - rps).mul_add(V::splat(s.lag), rps);
+            s.bollard = spec.bollard_k * s.rps * s.rps;
         }
         let mut force = [V::zero(); 3];
-        for (t, th) in vessel.thrusters.iter().enumerate() {
-            let [c, s] = self.direction[t];
+        for (t, (s, spec)) in self.th.iter().zip(&vessel.thrusters).enumerate() {
+            let [c, sn] = s.direction;
             let mut f = V::splat(1.0);
             for l in &self.dp.losses {
-                f *= self.loss_factor(l, t, vessel, [s, c]);
+                f *= self.loss_factor(l, t, vessel, [sn, c]);
             }
-            let thrust = self.bollard[t] * f;
-            let (fx, fy) = (thrust * c, thrust * s);
+            let thrust = s.bollard * f;
+            let (fx, fy) = (thrust * c, thrust * sn);
             force[0] += fx;
             force[1] += fy;
-            force[2] += V::splat(th.x).mul_add(fy, -(th.y * fx));
+            force[2] += V::splat(spec.x).mul_add(fy, -(spec.y * fx));
         }
-        self.record_thrusters(&before[..self.azimuth.len()], vessel, recs);
+        self.record_thrusters(&before, vessel, recs);
         force
     }
 
@@ -328,8 +338,9 @@ impl<'a> DpLanes<'a> {
             ThrustLoss::ThrusterInteraction { pairs } => {
                 let mut f = V::splat(1.0);
                 for p in pairs.iter().filter(|p| p.downstream == t) {
-                    let running = self.bollard[p.upstream].gt(V::zero());
-                    let phi = wrap_near(self.azimuth[p.upstream] + PI - p.bearing) * (180.0 / PI);
+                    let up = &self.th[p.upstream];
+                    let running = up.bollard.gt(V::zero());
+                    let phi = wrap_near(up.azimuth + PI - p.bearing) * (180.0 / PI);
                     let p3 = phi.abs();
                     let p3 = p3 * p3 * p3;
                     let tf = p.axial_factor;
@@ -343,7 +354,7 @@ impl<'a> DpLanes<'a> {
                     return V::splat(1.0);
                 };
                 let va = v[t][0] * sc[1] + v[t][1] * sc[0];
-                let n_d = self.rps[t] * vessel.thrusters[t].diameter;
+                let n_d = self.th[t].rps * vessel.thrusters[t].diameter;
                 let idle = n_d.le(V::zero());
                 let j = (va / idle.select(V::splat(1.0), n_d)).clamp(V::splat(-1.0), V::splat(1.0));
                 let k = (1.0 - *kt_slope * j).max(V::zero());
@@ -360,10 +371,10 @@ impl<'a> DpLanes<'a> {
         }
         let mut travel = V::zero();
         let mut power = V::zero();
-        for ((t, b0), th) in before.iter().enumerate().zip(&vessel.thrusters) {
-            travel += wrap_near(self.azimuth[t] - *b0).abs() * (180.0 / PI);
+        for ((s, b0), spec) in self.th.iter().zip(before).zip(&vessel.thrusters) {
+            travel += wrap_near(s.azimuth - *b0).abs() * (180.0 / PI);
             // (k n^2)^1.5 = k n^2 sqrt(k) |n|: no square root per lane.
-            power += self.bollard[t] * (th.bollard_k.sqrt() * self.rps[t].abs());
+            power += s.bollard * (spec.bollard_k.sqrt() * s.rps.abs());
         }
         for (i, rec) in recs.iter_mut().enumerate() {
             rec.thruster_step(travel.0[i], power.0[i]);
