@@ -342,30 +342,57 @@ struct DrawnWaves {
     drift_damping: [[f64; 2]; 3],
 }
 
-fn draw_waves(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) -> DrawnWaves {
-    let steps = settings.total_steps();
+/// What every wave seed of a case shares: the record's frequency grid, its frequencies (rad/s)
+/// and the spectrum's mean square on it (m^2), made once for the seeds started together.
+pub struct SeaGrid {
+    grid: FrequencyGrid,
+    omega: Vec<f64>,
+    mean_squares: Vec<f64>,
+}
+
+impl SeaGrid {
+    /// The case's grid and spectrum, if it has waves.
+    fn of(cond: &Condition, settings: &Settings) -> Option<Self> {
+        cond.waves.as_ref().map(|w| {
+            let grid = FrequencyGrid::new(
+                w.band[0],
+                w.band[1],
+                settings.dt,
+                settings.total_steps(),
+                w.components,
+                settings.campaign_seed,
+                GridUse::Waves,
+            );
+            Self {
+                omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
+                mean_squares: w.spectrum.mean_squares(&grid),
+                grid,
+            }
+        })
+    }
+}
+
+fn draw_waves(
+    vessel: &Vessel,
+    cond: &Condition,
+    settings: &Settings,
+    seed: u32,
+    n_fft: usize,
+    sea_grid: Option<&SeaGrid>,
+) -> DrawnWaves {
     let mut sea = None;
     let mut mean_drift = [0.0; 3];
     let mut drift_damping = [[0.0; 2]; 3];
-    let waves = cond.waves.as_ref().map(|w| {
-        let grid = FrequencyGrid::new(
-            w.band[0],
-            w.band[1],
-            settings.dt,
-            steps,
-            w.components,
-            settings.campaign_seed,
-            GridUse::Waves,
-        );
-        let s = SeaRealisation::draw(
-            &w.spectrum,
-            &grid,
+    let waves = cond.waves.as_ref().zip(sea_grid).map(|(w, g)| {
+        let s = SeaRealisation::draw_from(
+            &g.mean_squares,
+            &g.grid,
             w.direction,
             w.spreading.as_ref(),
             settings.campaign_seed,
             seed,
         );
-        let omega: Vec<f64> = (0..grid.len()).map(|i| grid.omega(i)).collect();
+        let omega = g.omega.clone();
         let factors = sea_factors(vessel, &omega, &s.direction, w.spreading.is_none());
         let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
             .map(|i| {
@@ -395,7 +422,7 @@ fn draw_waves(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32,
         Harmonics {
             n_fft,
             omega,
-            bins: grid.bins,
+            bins: g.grid.bins.clone(),
             coefs,
         }
     });
@@ -501,13 +528,26 @@ pub fn mean_environment_load(vessel: &Vessel, cond: &Condition, settings: &Setti
 /// Draw the sea and gusts of wave seed `seed` and put the vessel at the static equilibrium of
 /// the mean loads (mean drift sum a_i^2 T_i, mean wind, current), with the DP already holding it.
 pub fn start(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32) -> Start {
+    start_on(vessel, cond, settings, seed, SeaGrid::of(cond, settings).as_ref())
+}
+
+/// [`start`] of each of `seeds`, the case's sea grid made once.
+pub fn starts(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Start> {
+    let sea_grid = SeaGrid::of(cond, settings);
+    seeds
+        .iter()
+        .map(|&s| start_on(vessel, cond, settings, s, sea_grid.as_ref()))
+        .collect()
+}
+
+fn start_on(vessel: &Vessel, cond: &Condition, settings: &Settings, seed: u32, sea_grid: Option<&SeaGrid>) -> Start {
     let n_fft = fft_len(settings.total_steps());
     let DrawnWaves {
         sea,
         waves,
         mean_drift,
         drift_damping,
-    } = draw_waves(vessel, cond, settings, seed, n_fft);
+    } = draw_waves(vessel, cond, settings, seed, n_fft, sea_grid);
     let gust = draw_gusts(cond, settings, seed, n_fft);
     let steady = steady_loads(vessel, cond);
     let mut mean_env = mean_drift;

@@ -46,6 +46,14 @@ impl Jonswap {
     }
 
     /// Spectral density S(w) (m^2 s / rad).
+    /// The mean square 2 S(w_i) dw_i of each component of a grid (m^2): a component's
+    /// amplitude is its square root times a unit Rayleigh draw (docs/physics.md section 2).
+    pub fn mean_squares(&self, freqs: &FrequencyGrid) -> Vec<f64> {
+        (0..freqs.len())
+            .map(|i| 2.0 * self.density(freqs.omega(i)) * freqs.bin_width)
+            .collect()
+    }
+
     pub fn density(&self, w: f64) -> f64 {
         if w <= 0.0 {
             return 0.0;
@@ -212,6 +220,27 @@ impl SeaRealisation {
         campaign_seed: u64,
         wave_seed: u32,
     ) -> Self {
+        let mean_squares = spectrum.mean_squares(freqs);
+        Self::draw_from(
+            &mean_squares,
+            freqs,
+            mean_direction,
+            spreading,
+            campaign_seed,
+            wave_seed,
+        )
+    }
+
+    /// [`SeaRealisation::draw`] from the spectrum's mean squares on the grid
+    /// ([`Jonswap::mean_squares`], the same for every seed of a case).
+    pub fn draw_from(
+        mean_squares: &[f64],
+        freqs: &FrequencyGrid,
+        mean_direction: f64,
+        spreading: Option<&Spreading>,
+        campaign_seed: u64,
+        wave_seed: u32,
+    ) -> Self {
         let n = freqs.len();
         let mut out = Self {
             amplitude: Vec::with_capacity(n),
@@ -219,10 +248,8 @@ impl SeaRealisation {
             direction: Vec::with_capacity(n),
         };
         for i in 0..n {
-            let w = freqs.omega(i);
             let r = draw(campaign_seed, wave_seed, Stream::WaveComponents, i as u32);
-            let mean_square = 2.0 * spectrum.density(w) * freqs.bin_width;
-            out.amplitude.push((mean_square * -uniform_open(r[0]).ln()).sqrt());
+            out.amplitude.push((mean_squares[i] * -uniform_open(r[0]).ln()).sqrt());
             out.phase.push(2.0 * PI * uniform_open(r[1]));
             out.direction
                 .push(mean_direction + spreading.map_or(0.0, |s| s.sample(uniform_open(r[2]))));

@@ -24,7 +24,7 @@ use dp::{DpLanes, LfState};
 use loads::{coriolis, diverged, mooring, Hull, Rot};
 use simd::{vecs, M, V};
 
-use super::sim::{inverse3, start, Record, Start, StepSums};
+use super::sim::{inverse3, starts, Record, Start, StepSums};
 use super::synthesis::{signal, signals_of, Table, SIGNALS};
 use super::{Condition, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::Outcome;
@@ -156,7 +156,7 @@ fn at(v: &[V; 3], i: usize) -> [f64; 3] {
 fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
     let dt = settings.dt;
     let steps = settings.total_steps() as usize;
-    let mut starts: Vec<Start> = seeds.iter().map(|&s| start(vessel, cond, settings, s)).collect();
+    let mut starts: Vec<Start> = starts(vessel, cond, settings, seeds);
     let mut tables: Vec<Table> = starts
         .iter()
         .map(|s| signals_of(s.n_fft, steps, s.waves.as_ref(), s.gust.as_ref()))
