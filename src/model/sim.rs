@@ -495,25 +495,14 @@ const SPREAD_QUANTILES: usize = 64;
 /// (DNV-ST-0111 Level 1-style) capability calculation balances (docs/physics.md section 11).
 pub fn mean_environment_load(vessel: &Vessel, cond: &Condition, settings: &Settings) -> [f64; 3] {
     let mut load = steady_loads(vessel, cond);
-    if let Some(w) = &cond.waves {
-        let grid = FrequencyGrid::new(
-            w.band[0],
-            w.band[1],
-            settings.dt,
-            settings.total_steps(),
-            w.components,
-            settings.campaign_seed,
-            GridUse::Waves,
-        );
+    if let (Some(w), Some(g)) = (&cond.waves, SeaGrid::of(cond, settings)) {
         let directions: Vec<f64> = match &w.spreading {
             None => vec![w.direction],
             Some(sp) => (0..SPREAD_QUANTILES)
                 .map(|k| w.direction + sp.sample((k as f64 + 0.5) / SPREAD_QUANTILES as f64))
                 .collect(),
         };
-        for i in 0..grid.len() {
-            let omega = grid.omega(i);
-            let mean_square = 2.0 * w.spectrum.density(omega) * grid.bin_width;
+        for (&omega, &mean_square) in g.omega.iter().zip(&g.mean_squares) {
             for th in &directions {
                 let t = drift_coefficient(vessel, omega, *th);
                 for k in 0..3 {
