@@ -101,8 +101,9 @@ impl<'a> Hull<'a> {
         let cdl = bow.select(V::splat(w.cd_longitudinal_bow), V::splat(w.cd_longitudinal_stern));
         let sin_2g = 2.0 * sin_g * cos_g;
         let d = 1.0 - 0.5 * w.delta * (1.0 - cdl / w.cd_transverse) * (sin_2g * sin_2g);
-        let cy = -w.cd_transverse * sin_g / d;
-        let cx = -cdl * cos_g / d;
+        let inv_d = 1.0 / d;
+        let cy = -w.cd_transverse * sin_g * inv_d;
+        let cx = -cdl * cos_g * inv_d;
         let cn = (w.lateral_centroid / w.length_overall - 0.18 * (g - FRAC_PI_2)) * cy;
         let f = [
             q * cx * w.frontal_area,

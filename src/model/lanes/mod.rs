@@ -119,11 +119,11 @@ impl LaneSums {
         self.n += 1.0;
         for k in 0..10 {
             self.sum[k] += x[k];
-            self.sum2[k] += x[k] * x[k];
+            self.sum2[k] = x[k].mul_add(x[k], self.sum2[k]);
         }
-        let r2 = meas[0] * meas[0] + meas[1] * meas[1];
+        let r2 = V::hypot2(meas[0], meas[1]);
         let m = [
-            (force[0] * force[0] + force[1] * force[1]).sqrt(),
+            V::hypot2(force[0], force[1]).sqrt(),
             r2.sqrt(),
             heading.abs(),
             meas[0].abs(),

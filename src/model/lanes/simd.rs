@@ -154,7 +154,7 @@ impl V {
     /// x^2 + y^2.
     #[inline(always)]
     pub fn hypot2(x: Self, y: Self) -> Self {
-        x * x + y * y
+        x.mul_add(x, y * y)
     }
 }
 
