@@ -96,6 +96,30 @@ fn a_lane_does_not_depend_on_its_neighbours() {
     }
 }
 
+/// The portable build of the engine (libm's `fma` for its fused multiply-adds) gives the bits
+/// of the AVX2+FMA build for every case of every feature: one rounding per multiply-add either
+/// way, so results do not depend on the CPU.
+#[test]
+fn the_portable_build_gives_the_simd_builds_bits() {
+    use dpmc::model::lanes;
+    let s = every_feature(3, 20.0, &common::vessel_path());
+    let seeds = [0, 1, 2];
+    let mut compared = 0;
+    for (i, case) in s.cases.iter().enumerate() {
+        let (v, c) = (s.vessel_of(i), &case.condition);
+        let simd = lanes::simulate(v, c, &s.settings, &seeds);
+        let portable = lanes::simulate_portable(v, c, &s.settings, &seeds);
+        for (a, b) in simd.iter().zip(&portable) {
+            for col in columns_for(s.max_thrusters()) {
+                let (x, y) = (col.get(a), col.get(b));
+                assert!(x.to_bits() == y.to_bits(), "{}: {x} {y}", col.name);
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 100, "compared {compared} values");
+}
+
 /// A diverging case (a mooring a million times too stiff for the step) diverges on both engines
 /// within a step of each other (the instability amplifies the engines' round-off, 1e-15 rad of
 /// heading, about 1,600-fold a step), and the case beside it agrees as every case does.

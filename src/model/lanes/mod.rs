@@ -49,6 +49,12 @@ pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &
     run(vessel, cond, settings, seeds)
 }
 
+/// [`simulate`] by the portable build (baseline x86-64 or any other target; its fused
+/// multiply-adds by libm's `fma`): the same bits as the AVX2+FMA build, which a test checks.
+pub fn simulate_portable(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    run(vessel, cond, settings, seeds)
+}
+
 /// The engine compiled for AVX2 and FMA (4 f64 a register, two a lane vector); the same IEEE
 /// operations as the portable build, so the same results (the fused multiply-adds are the
 /// explicit `V::mul_add`s, which the portable build computes by libm's exact `fma`).
