@@ -344,7 +344,7 @@ struct DrawnWaves {
 
 /// What every wave seed of a case shares: the record's frequency grid, its frequencies (rad/s)
 /// and the spectrum's mean square on it (m^2), made once for the seeds started together.
-pub struct SeaGrid {
+struct SeaGrid {
     grid: FrequencyGrid,
     omega: Vec<f64>,
     mean_squares: Vec<f64>,
