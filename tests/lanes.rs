@@ -102,6 +102,21 @@ fn a_lane_does_not_depend_on_its_neighbours() {
 #[test]
 fn the_portable_build_gives_the_simd_builds_bits() {
     use dpmc::model::lanes;
+    #[cfg(target_arch = "x86_64")]
+    if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+        // Without AVX2+FMA both calls run the portable build: nothing would be compared.
+        assert!(
+            std::env::var_os("DPMC_CI").is_none(),
+            "DPMC_CI is set but this CPU lacks AVX2 or FMA: the SIMD build cannot be checked"
+        );
+        eprintln!("skipped: this CPU lacks AVX2 or FMA, so the lanes engine's SIMD build does not run here");
+        return;
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        eprintln!("skipped: the lanes engine has a SIMD build on x86-64 only; elsewhere there is one build");
+        return;
+    }
     let s = every_feature(3, 20.0, &common::vessel_path());
     let seeds = [0, 1, 2];
     let mut compared = 0;

@@ -383,6 +383,11 @@ fn draw_waves(
     let mut sea = None;
     let mut mean_drift = [0.0; 3];
     let mut drift_damping = [[0.0; 2]; 3];
+    debug_assert_eq!(
+        cond.waves.is_some(),
+        sea_grid.is_some(),
+        "a sea grid for every case with waves"
+    );
     let waves = cond.waves.as_ref().zip(sea_grid).map(|(w, g)| {
         let s = SeaRealisation::draw_from(
             &g.mean_squares,

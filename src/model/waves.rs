@@ -45,7 +45,6 @@ impl Jonswap {
         2.0 * PI / self.tp
     }
 
-    /// Spectral density S(w) (m^2 s / rad).
     /// The mean square 2 S(w_i) dw_i of each component of a grid (m^2): a component's
     /// amplitude is its square root times a unit Rayleigh draw (docs/physics.md section 2).
     pub fn mean_squares(&self, freqs: &FrequencyGrid) -> Vec<f64> {
@@ -54,6 +53,7 @@ impl Jonswap {
             .collect()
     }
 
+    /// Spectral density S(w) (m^2 s / rad).
     pub fn density(&self, w: f64) -> f64 {
         if w <= 0.0 {
             return 0.0;
