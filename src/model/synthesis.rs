@@ -97,6 +97,9 @@ struct Shared {
     bytes: usize,
     tables: HashMap<u128, Table>,
     order: VecDeque<u128>,
+    /// Tables being transformed now, by the thread that first asked: another thread that asks
+    /// for the same inputs waits for it instead of transforming them again.
+    making: HashMap<u128, Arc<OnceLock<Table>>>,
 }
 
 fn shared() -> &'static Mutex<Shared> {
@@ -177,7 +180,7 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
         return Arc::new(synthesise(n_fft, steps, waves, gust));
     }
     let k = key(n_fft, steps, waves, gust);
-    {
+    let cell = {
         let mut s = shared().lock().expect("signal tables lock");
         if let Some(t) = s.tables.get(&k).cloned() {
             // Least recently used goes first: the seas every candidate reuses stay, the one-off
@@ -189,10 +192,23 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
             SHARED_REUSED.fetch_add(1, Ordering::Relaxed);
             return t;
         }
+        s.making.entry(k).or_default().clone()
+    };
+    // The first thread here transforms (outside the lock); one that asks meanwhile waits.
+    let mut made = false;
+    let table = cell
+        .get_or_init(|| {
+            made = true;
+            Arc::new(synthesise(n_fft, steps, waves, gust))
+        })
+        .clone();
+    if !made {
+        SHARED_REUSED.fetch_add(1, Ordering::Relaxed);
+        return table;
     }
-    let table = Arc::new(synthesise(n_fft, steps, waves, gust));
     SHARED_MADE.fetch_add(1, Ordering::Relaxed);
     let mut s = shared().lock().expect("signal tables lock");
+    s.making.remove(&k);
     let bytes = table.len() * std::mem::size_of::<[f64; SIGNALS]>();
     let cap = s.caps.iter().copied().max().unwrap_or(0);
     if s.users > 0 && bytes <= cap && !s.tables.contains_key(&k) {
