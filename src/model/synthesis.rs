@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
-/// Index of each signal in a step's `[f64; SIGNALS]`.
+/// Index of each signal in a step's [`Row`].
 pub mod signal {
     /// Slowly varying drift X, Y, N (N, N, N m), body axes: 3 entries.
     pub const DRIFT: usize = 0;
@@ -27,6 +27,19 @@ pub mod signal {
     pub const GUST: usize = 7;
 }
 pub const SIGNALS: usize = 8;
+
+/// One step's signals, on a cache line of its own (64 bytes): reading a step touches one line,
+/// where a row 16 bytes past a line (glibc's placement of a large table) touched two.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Row(pub [f64; SIGNALS]);
+
+impl std::ops::Deref for Row {
+    type Target = [f64; SIGNALS];
+    fn deref(&self) -> &[f64; SIGNALS] {
+        &self.0
+    }
+}
 
 /// Complex coefficients of one realisation's components on an FFT grid of `n_fft` bins: per
 /// component its bin and K complex coefficients.
@@ -53,9 +66,43 @@ fn plan(n: usize) -> Arc<dyn Fft<f64>> {
 /// six spectra, the FFT's scratch, and signal tables handed back by [`recycle`].
 #[derive(Default)]
 struct Workspace {
-    spectra: [Vec<Complex64>; 6],
-    scratch: Vec<Complex64>,
-    tables: Vec<Vec<[f64; SIGNALS]>>,
+    spectra: [Aligned; 6],
+    scratch: Aligned,
+    tables: Vec<Vec<Row>>,
+}
+
+/// Four complex numbers on a cache line (64 bytes).
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct Line([Complex64; 4]);
+
+/// A buffer of complex numbers that starts on a cache line, so that the FFT's 32-byte loads and
+/// stores never straddle two lines (glibc puts a large allocation 16 bytes past a line; on
+/// 64-byte-aligned buffers the transforms took 18% fewer profile samples, BENCHMARKS.md).
+#[derive(Default)]
+struct Aligned {
+    lines: Vec<Line>,
+    len: usize,
+}
+
+impl Aligned {
+    /// `n` zeros.
+    fn zeroed(&mut self, n: usize) {
+        self.lines.clear();
+        self.lines.resize(n.div_ceil(4), Line::default());
+        self.len = n;
+    }
+
+    fn as_slice(&self) -> &[Complex64] {
+        // SAFETY: `Line` is `repr(C)`, four `Complex64` (themselves `repr(C)`) with no padding
+        // (64 bytes, the alignment), so the lines are `4 * lines.len() >= len` contiguous values.
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), self.len) }
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [Complex64] {
+        // SAFETY: as `as_slice`, through the unique borrow of the lines.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast(), self.len) }
+    }
 }
 
 thread_local! {
@@ -66,7 +113,7 @@ thread_local! {
 const KEEP_TABLES: usize = 9;
 
 /// Give a signal table of [`synthesise`] back to this thread for the next realisation.
-pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
+pub fn recycle(mut table: Vec<Row>) {
     table.clear();
     WORKSPACE.with(|w| {
         let mut w = w.borrow_mut();
@@ -76,8 +123,8 @@ pub fn recycle(mut table: Vec<[f64; SIGNALS]>) {
     });
 }
 
-/// A record's signals, one `[f64; SIGNALS]` per step, shared where realisations have the same.
-pub type Table = Arc<Vec<[f64; SIGNALS]>>;
+/// A record's signals, one [`Row`] per step, shared where realisations have the same.
+pub type Table = Arc<Vec<Row>>;
 
 /// The most bytes of signal tables a diagnosis keeps for sharing (2 MB is a 3-hour model-scale
 /// record).
@@ -209,13 +256,13 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
     SHARED_MADE.fetch_add(1, Ordering::Relaxed);
     let mut s = shared().lock().expect("signal tables lock");
     s.making.remove(&k);
-    let bytes = table.len() * std::mem::size_of::<[f64; SIGNALS]>();
+    let bytes = table.len() * std::mem::size_of::<Row>();
     let cap = s.caps.iter().copied().max().unwrap_or(0);
     if s.users > 0 && bytes <= cap && !s.tables.contains_key(&k) {
         while s.bytes + bytes > cap {
             let Some(old) = s.order.pop_front() else { break };
             if let Some(t) = s.tables.remove(&old) {
-                s.bytes -= t.len() * std::mem::size_of::<[f64; SIGNALS]>();
+                s.bytes -= t.len() * std::mem::size_of::<Row>();
             }
         }
         s.bytes += bytes;
@@ -231,12 +278,7 @@ fn c(v: [f64; 2]) -> Complex64 {
 
 /// The signals of `steps` steps (steps <= n_fft) from the wave coefficients (7 per component:
 /// elevation, drift X, Y, N, WF motion x, y, psi) and the gust coefficients (1 per component).
-pub fn synthesise(
-    n_fft: usize,
-    steps: usize,
-    waves: Option<&Harmonics<7>>,
-    gust: Option<&Harmonics<1>>,
-) -> Vec<[f64; SIGNALS]> {
+pub fn synthesise(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> Vec<Row> {
     assert!(
         steps <= n_fft,
         "a record of {steps} steps needs an FFT of at least that length"
@@ -253,19 +295,17 @@ pub fn synthesise(
 /// The six inverse transforms of the coefficients into `spectra` (each `n_fft` long; a
 /// transform whose coefficients are all absent is left zero).
 fn fill(
-    spectra: &mut [Vec<Complex64>; 6],
-    scratch: &mut Vec<Complex64>,
+    spectra: &mut [Aligned; 6],
+    scratch: &mut Aligned,
     n_fft: usize,
     waves: Option<&Harmonics<7>>,
     gust: Option<&Harmonics<1>>,
 ) {
-    let zero = Complex64::new(0.0, 0.0);
     let i = Complex64::new(0.0, 1.0);
-    for buf in spectra.iter_mut() {
-        buf.clear();
-        buf.resize(n_fft, zero);
-    }
-    let s = spectra;
+    let mut s = spectra.each_mut().map(|buf| {
+        buf.zeroed(n_fft);
+        buf.as_mut_slice()
+    });
     if let Some(h) = waves {
         assert_eq!(h.n_fft, n_fft);
         for (&k, cf) in h.bins.iter().zip(&h.coefs) {
@@ -288,8 +328,8 @@ fn fill(
         }
     }
     let fft = plan(n_fft);
-    scratch.clear();
-    scratch.resize(fft.get_inplace_scratch_len(), zero);
+    scratch.zeroed(fft.get_inplace_scratch_len());
+    let scratch = scratch.as_mut_slice();
     let active = [
         waves.is_some(),
         waves.is_some(),
@@ -307,11 +347,12 @@ fn fill(
 
 /// Each step's signals from the transforms `s`: the Newman drift products, the WF motions, the
 /// elevation and the gust.
-fn signals(s: &[Vec<Complex64>; 6], steps: usize) -> impl Iterator<Item = [f64; SIGNALS]> + '_ {
+fn signals(spectra: &[Aligned; 6], steps: usize) -> impl Iterator<Item = Row> + '_ {
+    let s = spectra.each_ref().map(Aligned::as_slice);
     (0..steps).map(move |n| {
         let s0 = s[0][n];
         let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
-        [
+        Row([
             newman(s[1][n]),
             newman(s[2][n]),
             newman(s[3][n]),
@@ -320,6 +361,6 @@ fn signals(s: &[Vec<Complex64>; 6], steps: usize) -> impl Iterator<Item = [f64; 
             s[5][n].re,
             s0.re,
             s[5][n].im,
-        ]
+        ])
     })
 }
