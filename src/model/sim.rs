@@ -372,6 +372,28 @@ impl SeaGrid {
     }
 }
 
+/// Wave coefficient buffers a thread keeps: a lane vector's eight and one more.
+const KEEP_WAVE_COEFS: usize = 9;
+
+thread_local! {
+    /// Wave coefficient buffers handed back by [`recycle_waves`] (0.7 MB a seed of a 3-hour
+    /// record, which glibc maps fresh each time: half the page faults of a lanes run).
+    static WAVE_COEFS: std::cell::RefCell<Vec<Vec<[[f64; 2]; 7]>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Give the wave coefficients of a start whose signals are made back to this thread, for the
+/// next [`start`] it draws (at most [`KEEP_WAVE_COEFS`] are kept).
+pub fn recycle_waves(start: &mut Start) {
+    if let Some(h) = start.waves.take() {
+        WAVE_COEFS.with(|c| {
+            let mut c = c.borrow_mut();
+            if c.len() < KEEP_WAVE_COEFS {
+                c.push(h.coefs);
+            }
+        });
+    }
+}
+
 fn draw_waves(
     vessel: &Vessel,
     cond: &Condition,
@@ -399,23 +421,23 @@ fn draw_waves(
         );
         let omega = g.omega.clone();
         let factors = sea_factors(vessel, &omega, &s.direction, w.spreading.is_none());
-        let coefs: Vec<[[f64; 2]; 7]> = (0..s.amplitude.len())
-            .map(|i| {
-                let (sn, cs) = s.phase[i].sin_cos();
-                let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
-                let (t, h) = factors[i];
-                let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
-                [
-                    c0,
-                    [c0[0] * t[0], c0[1] * t[0]],
-                    [c0[0] * t[1], c0[1] * t[1]],
-                    [c0[0] * t[2], c0[1] * t[2]],
-                    cm(c0, h[0]),
-                    cm(c0, h[1]),
-                    cm(c0, h[2]),
-                ]
-            })
-            .collect();
+        let mut coefs = WAVE_COEFS.with(|c| c.borrow_mut().pop()).unwrap_or_default();
+        coefs.clear();
+        coefs.extend((0..s.amplitude.len()).map(|i| {
+            let (sn, cs) = s.phase[i].sin_cos();
+            let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
+            let (t, h) = factors[i];
+            let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
+            [
+                c0,
+                [c0[0] * t[0], c0[1] * t[0]],
+                [c0[0] * t[1], c0[1] * t[1]],
+                [c0[0] * t[2], c0[1] * t[2]],
+                cm(c0, h[0]),
+                cm(c0, h[1]),
+                cm(c0, h[2]),
+            ]
+        }));
         if w.drift_damping != 0.0 {
             drift_damping = wave_drift_damping(vessel, &omega, &s).map(|r| r.map(|x| x * w.drift_damping));
         }

@@ -24,7 +24,7 @@ use dp::{DpLanes, LfState};
 use loads::{coriolis, diverged, mooring, Hull, Rot};
 use simd::{vecs, M, V};
 
-use super::sim::{inverse3, starts, Record, Start, StepSums};
+use super::sim::{inverse3, recycle_waves, starts, Record, Start, StepSums};
 use super::synthesis::{signal, signals_of, Table, SIGNALS};
 use super::{Condition, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::Outcome;
@@ -167,6 +167,10 @@ fn run(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) ->
         .iter()
         .map(|s| signals_of(s.n_fft, steps, s.waves.as_ref(), s.gust.as_ref()))
         .collect();
+    // The coefficients are in the tables now: their buffers go to the next vector's draws.
+    for s in &mut starts {
+        recycle_waves(s);
+    }
     while starts.len() < LANES {
         starts.push(starts[seeds.len() - 1].clone());
         tables.push(tables[seeds.len() - 1].clone());
