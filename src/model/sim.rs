@@ -160,7 +160,7 @@ impl Signals {
     fn next(&mut self) -> [f64; SIGNALS] {
         match self {
             Signals::Record { steps, next } => {
-                let v = steps.get(*next).map_or([0.0; SIGNALS], |r| r.0);
+                let v = steps.get(*next).copied().unwrap_or([0.0; SIGNALS]);
                 *next += 1;
                 v
             }

@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
-/// Index of each signal in a step's [`Row`].
+/// Index of each signal in a step's row of [`Rows`].
 pub mod signal {
     /// Slowly varying drift X, Y, N (N, N, N m), body axes: 3 entries.
     pub const DRIFT: usize = 0;
@@ -28,16 +28,42 @@ pub mod signal {
 }
 pub const SIGNALS: usize = 8;
 
-/// One step's signals, on a cache line of its own (64 bytes): reading a step touches one line,
-/// where a row 16 bytes past a line (glibc's placement of a large table) touched two.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C, align(64))]
-pub struct Row(pub [f64; SIGNALS]);
+/// A record's signals, one `[f64; SIGNALS]` row (64 bytes) per step, the first row on a cache
+/// line so that every row is on one line (glibc puts a large allocation 16 bytes past a line,
+/// where each row touched two). The buffer is an ordinary allocation read from its first line
+/// boundary: an over-aligned type would make glibc `memalign` it, and the heap's fragments
+/// from those raised a run's peak RSS by 60-100 MB (BENCHMARKS.md).
+#[derive(Debug, Default)]
+pub struct Rows {
+    values: Vec<f64>,
+    start: usize,
+}
 
-impl std::ops::Deref for Row {
-    type Target = [f64; SIGNALS];
-    fn deref(&self) -> &[f64; SIGNALS] {
-        &self.0
+impl Rows {
+    /// Empty, with room for `steps` rows from a line boundary.
+    fn reset(&mut self, steps: usize) {
+        self.values.clear();
+        self.values.reserve(SIGNALS * steps + SIGNALS - 1);
+        let past_line = (self.values.as_ptr() as usize / std::mem::size_of::<f64>()) % SIGNALS;
+        self.start = (SIGNALS - past_line) % SIGNALS;
+        self.values.resize(self.start, 0.0);
+    }
+
+    fn push(&mut self, row: [f64; SIGNALS]) {
+        self.values.extend_from_slice(&row);
+    }
+}
+
+impl std::ops::Deref for Rows {
+    type Target = [[f64; SIGNALS]];
+    fn deref(&self) -> &[[f64; SIGNALS]] {
+        bytemuck::cast_slice(&self.values[self.start..])
+    }
+}
+
+impl PartialEq for Rows {
+    fn eq(&self, other: &Self) -> bool {
+        **self == **other
     }
 }
 
@@ -68,7 +94,7 @@ fn plan(n: usize) -> Arc<dyn Fft<f64>> {
 struct Workspace {
     spectra: [Aligned; 6],
     scratch: Aligned,
-    tables: Vec<Vec<Row>>,
+    tables: Vec<Rows>,
 }
 
 /// Four complex numbers on a cache line (64 bytes).
@@ -113,8 +139,7 @@ thread_local! {
 const KEEP_TABLES: usize = 9;
 
 /// Give a signal table of [`synthesise`] back to this thread for the next realisation.
-pub fn recycle(mut table: Vec<Row>) {
-    table.clear();
+pub fn recycle(table: Rows) {
     WORKSPACE.with(|w| {
         let mut w = w.borrow_mut();
         if w.tables.len() < KEEP_TABLES {
@@ -123,8 +148,8 @@ pub fn recycle(mut table: Vec<Row>) {
     });
 }
 
-/// A record's signals, one [`Row`] per step, shared where realisations have the same.
-pub type Table = Arc<Vec<Row>>;
+/// A record's signals ([`Rows`]), shared where realisations have the same.
+pub type Table = Arc<Rows>;
 
 /// The most bytes of signal tables a diagnosis keeps for sharing (2 MB is a 3-hour model-scale
 /// record).
@@ -256,13 +281,13 @@ pub fn signals_of(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
     SHARED_MADE.fetch_add(1, Ordering::Relaxed);
     let mut s = shared().lock().expect("signal tables lock");
     s.making.remove(&k);
-    let bytes = table.len() * std::mem::size_of::<Row>();
+    let bytes = table.len() * std::mem::size_of::<[f64; SIGNALS]>();
     let cap = s.caps.iter().copied().max().unwrap_or(0);
     if s.users > 0 && bytes <= cap && !s.tables.contains_key(&k) {
         while s.bytes + bytes > cap {
             let Some(old) = s.order.pop_front() else { break };
             if let Some(t) = s.tables.remove(&old) {
-                s.bytes -= t.len() * std::mem::size_of::<Row>();
+                s.bytes -= t.len() * std::mem::size_of::<[f64; SIGNALS]>();
             }
         }
         s.bytes += bytes;
@@ -278,7 +303,7 @@ fn c(v: [f64; 2]) -> Complex64 {
 
 /// The signals of `steps` steps (steps <= n_fft) from the wave coefficients (7 per component:
 /// elevation, drift X, Y, N, WF motion x, y, psi) and the gust coefficients (1 per component).
-pub fn synthesise(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> Vec<Row> {
+pub fn synthesise(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust: Option<&Harmonics<1>>) -> Rows {
     assert!(
         steps <= n_fft,
         "a record of {steps} steps needs an FFT of at least that length"
@@ -286,8 +311,11 @@ pub fn synthesise(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
     WORKSPACE.with(|w| {
         let w = &mut *w.borrow_mut();
         let mut table = w.tables.pop().unwrap_or_default();
+        table.reset(steps);
         fill(&mut w.spectra, &mut w.scratch, n_fft, waves, gust);
-        table.extend(signals(&w.spectra, steps));
+        for row in signals(&w.spectra, steps) {
+            table.push(row);
+        }
         table
     })
 }
@@ -347,12 +375,12 @@ fn fill(
 
 /// Each step's signals from the transforms `s`: the Newman drift products, the WF motions, the
 /// elevation and the gust.
-fn signals(spectra: &[Aligned; 6], steps: usize) -> impl Iterator<Item = Row> + '_ {
+fn signals(spectra: &[Aligned; 6], steps: usize) -> impl Iterator<Item = [f64; SIGNALS]> + '_ {
     let s = spectra.each_ref().map(Aligned::as_slice);
     (0..steps).map(move |n| {
         let s0 = s[0][n];
         let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
-        Row([
+        [
             newman(s[1][n]),
             newman(s[2][n]),
             newman(s[3][n]),
@@ -361,6 +389,36 @@ fn signals(spectra: &[Aligned; 6], steps: usize) -> impl Iterator<Item = Row> + 
             s[5][n].re,
             s0.re,
             s[5][n].im,
-        ])
+        ]
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tables of several lengths, fresh and recycled, start on a cache line and hold the rows
+    /// pushed; the spectra and scratch do too.
+    #[test]
+    fn rows_and_spectra_start_on_a_cache_line() {
+        for (k, steps) in [1usize, 7, 1000, 34_152, 50, 34_153].into_iter().enumerate() {
+            let mut rows = Rows::default();
+            for round in 0..2 {
+                rows.reset(steps);
+                for n in 0..steps {
+                    rows.push([(n + k + round) as f64; SIGNALS]);
+                }
+                assert_eq!(rows.as_ptr() as usize % 64, 0, "{steps} steps, round {round}");
+                assert_eq!(rows.len(), steps);
+                assert!(rows
+                    .iter()
+                    .enumerate()
+                    .all(|(n, r)| r[SIGNALS - 1] == (n + k + round) as f64));
+            }
+            let mut a = Aligned::default();
+            a.zeroed(steps);
+            assert_eq!(a.as_slice().as_ptr() as usize % 64, 0);
+            assert!(a.as_slice().len() == steps && a.as_slice().iter().all(|c| c.re == 0.0 && c.im == 0.0));
+        }
+    }
 }

@@ -468,7 +468,7 @@ pub fn run_to_target(
 /// lane block's seeds with and without gusts are what must be held; room for four tables a
 /// seed of a block of 8 (a 3-hour model-scale record's table is 2.3 MB: 75 MB), within 16-512 MiB.
 fn run_shared_bytes(steps: u64) -> usize {
-    let table = steps as usize * std::mem::size_of::<synthesis::Row>();
+    let table = steps as usize * std::mem::size_of::<[f64; synthesis::SIGNALS]>();
     (4 * 8 * table).clamp(16 << 20, synthesis::SHARED_BYTES)
 }
 
