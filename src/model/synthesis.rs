@@ -28,36 +28,54 @@ pub mod signal {
 }
 pub const SIGNALS: usize = 8;
 
-/// A record's signals, one `[f64; SIGNALS]` row (64 bytes) per step, the first row on a cache
-/// line so that every row is on one line (glibc puts a large allocation 16 bytes past a line,
-/// where each row touched two). The buffer is an ordinary allocation read from its first line
-/// boundary: an over-aligned type would make glibc `memalign` it, and the heap's fragments
-/// from those raised a run's peak RSS by 60-100 MB (BENCHMARKS.md).
+/// Values read from the first cache-line (64-byte) boundary of an ordinary allocation, so that
+/// a buffer's 32- and 64-byte accesses never straddle two lines: glibc puts a large allocation
+/// 16 bytes past a line (on line-aligned buffers the FFT took 18% fewer profile samples), and
+/// an over-aligned element type would make it `memalign` each buffer, whose heap fragments
+/// raised a run's peak RSS by 60-100 MB (BENCHMARKS.md).
 #[derive(Debug, Default)]
-pub struct Rows {
-    values: Vec<f64>,
+struct OnLine<T> {
+    values: Vec<T>,
     start: usize,
 }
 
-impl Rows {
-    /// Empty, with room for `steps` rows from a line boundary.
-    fn reset(&mut self, steps: usize) {
+impl<T: Copy> OnLine<T> {
+    /// Empty, with room for `n` values from a line boundary (from the allocation's start where
+    /// no whole number of values reaches one).
+    fn reset(&mut self, n: usize, pad: T) {
+        let size = std::mem::size_of::<T>();
         self.values.clear();
-        self.values.reserve(SIGNALS * steps + SIGNALS - 1);
-        let past_line = (self.values.as_ptr() as usize / std::mem::size_of::<f64>()) % SIGNALS;
-        self.start = (SIGNALS - past_line) % SIGNALS;
-        self.values.resize(self.start, 0.0);
+        self.values.reserve(n + 64 / size);
+        let past = self.values.as_ptr() as usize % 64;
+        self.start = if past % size == 0 { (64 - past) % 64 / size } else { 0 };
+        self.values.resize(self.start, pad);
+    }
+
+    fn as_slice(&self) -> &[T] {
+        &self.values[self.start..]
+    }
+}
+
+/// A record's signals, one `[f64; SIGNALS]` row (64 bytes) per step, each row on one cache
+/// line ([`OnLine`]).
+#[derive(Debug, Default)]
+pub struct Rows(OnLine<f64>);
+
+impl Rows {
+    /// Empty, with room for `steps` rows.
+    fn reset(&mut self, steps: usize) {
+        self.0.reset(SIGNALS * steps, 0.0);
     }
 
     fn push(&mut self, row: [f64; SIGNALS]) {
-        self.values.extend_from_slice(&row);
+        self.0.values.extend_from_slice(&row);
     }
 }
 
 impl std::ops::Deref for Rows {
     type Target = [[f64; SIGNALS]];
     fn deref(&self) -> &[[f64; SIGNALS]] {
-        bytemuck::cast_slice(&self.values[self.start..])
+        bytemuck::cast_slice(self.0.as_slice())
     }
 }
 
@@ -92,42 +110,24 @@ fn plan(n: usize) -> Arc<dyn Fft<f64>> {
 /// six spectra, the FFT's scratch, and signal tables handed back by [`recycle`].
 #[derive(Default)]
 struct Workspace {
-    spectra: [Aligned; 6],
-    scratch: Aligned,
+    spectra: [Spectrum; 6],
+    scratch: Spectrum,
     tables: Vec<Rows>,
 }
 
-/// Four complex numbers on a cache line (64 bytes).
-#[derive(Clone, Copy, Default)]
-#[repr(C, align(64))]
-struct Line([Complex64; 4]);
+/// A spectrum or the FFT's scratch: complex values from a cache line ([`OnLine`]).
+type Spectrum = OnLine<Complex64>;
 
-/// A buffer of complex numbers that starts on a cache line, so that the FFT's 32-byte loads and
-/// stores never straddle two lines (glibc puts a large allocation 16 bytes past a line; on
-/// 64-byte-aligned buffers the transforms took 18% fewer profile samples, BENCHMARKS.md).
-#[derive(Default)]
-struct Aligned {
-    lines: Vec<Line>,
-    len: usize,
-}
-
-impl Aligned {
+impl Spectrum {
     /// `n` zeros.
     fn zeroed(&mut self, n: usize) {
-        self.lines.clear();
-        self.lines.resize(n.div_ceil(4), Line::default());
-        self.len = n;
-    }
-
-    fn as_slice(&self) -> &[Complex64] {
-        // SAFETY: `Line` is `repr(C)`, four `Complex64` (themselves `repr(C)`) with no padding
-        // (64 bytes, the alignment), so the lines are `4 * lines.len() >= len` contiguous values.
-        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), self.len) }
+        let zero = Complex64::new(0.0, 0.0);
+        self.reset(n, zero);
+        self.values.resize(self.start + n, zero);
     }
 
     fn as_mut_slice(&mut self) -> &mut [Complex64] {
-        // SAFETY: as `as_slice`, through the unique borrow of the lines.
-        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast(), self.len) }
+        &mut self.values[self.start..]
     }
 }
 
@@ -323,8 +323,8 @@ pub fn synthesise(n_fft: usize, steps: usize, waves: Option<&Harmonics<7>>, gust
 /// The six inverse transforms of the coefficients into `spectra` (each `n_fft` long; a
 /// transform whose coefficients are all absent is left zero).
 fn fill(
-    spectra: &mut [Aligned; 6],
-    scratch: &mut Aligned,
+    spectra: &mut [Spectrum; 6],
+    scratch: &mut Spectrum,
     n_fft: usize,
     waves: Option<&Harmonics<7>>,
     gust: Option<&Harmonics<1>>,
@@ -375,8 +375,8 @@ fn fill(
 
 /// Each step's signals from the transforms `s`: the Newman drift products, the WF motions, the
 /// elevation and the gust.
-fn signals(spectra: &[Aligned; 6], steps: usize) -> impl Iterator<Item = [f64; SIGNALS]> + '_ {
-    let s = spectra.each_ref().map(Aligned::as_slice);
+fn signals(spectra: &[Spectrum; 6], steps: usize) -> impl Iterator<Item = [f64; SIGNALS]> + '_ {
+    let s = spectra.each_ref().map(Spectrum::as_slice);
     (0..steps).map(move |n| {
         let s0 = s[0][n];
         let newman = |z: Complex64| z.re * s0.re + z.im * s0.im;
@@ -415,7 +415,7 @@ mod tests {
                     .enumerate()
                     .all(|(n, r)| r[SIGNALS - 1] == (n + k + round) as f64));
             }
-            let mut a = Aligned::default();
+            let mut a = Spectrum::default();
             a.zeroed(steps);
             assert_eq!(a.as_slice().as_ptr() as usize % 64, 0);
             assert!(a.as_slice().len() == steps && a.as_slice().iter().all(|c| c.re == 0.0 && c.im == 0.0));
