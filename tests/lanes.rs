@@ -96,43 +96,56 @@ fn a_lane_does_not_depend_on_its_neighbours() {
     }
 }
 
-/// The portable build of the engine (libm's `fma` for its fused multiply-adds) gives the bits
-/// of the AVX2+FMA build for every case of every feature: one rounding per multiply-add either
-/// way, so results do not depend on the CPU.
+/// Every SIMD build of the engine this CPU runs (AVX2+FMA, AVX-512) gives the bits of the
+/// portable build (libm's `fma` for its fused multiply-adds) for every case of every feature:
+/// the same IEEE operations and one rounding per multiply-add, so results do not depend on the
+/// CPU. In CI the AVX2 build must be compared; a CPU without AVX-512 says so and skips that one.
 #[test]
-fn the_portable_build_gives_the_simd_builds_bits() {
-    use dpmc::model::lanes;
-    #[cfg(target_arch = "x86_64")]
-    if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
-        // Without AVX2+FMA both calls run the portable build: nothing would be compared.
+fn every_simd_build_gives_the_portable_builds_bits() {
+    use dpmc::model::lanes::{self, Build};
+    let simd: Vec<Build> = [Build::Avx2, Build::Avx512]
+        .into_iter()
+        .filter(|b| {
+            let on = b.available();
+            if !on {
+                eprintln!("skipped: this CPU does not run the lanes engine's {} build", b.name());
+            }
+            on
+        })
+        .collect();
+    if simd.is_empty() {
         assert!(
-            std::env::var_os("DPMC_CI").is_none(),
-            "DPMC_CI is set but this CPU lacks AVX2 or FMA: the SIMD build cannot be checked"
+            std::env::var_os("DPMC_CI").is_none() || !cfg!(target_arch = "x86_64"),
+            "DPMC_CI is set but this x86-64 CPU lacks AVX2 or FMA: the SIMD builds cannot be checked"
         );
-        eprintln!("skipped: this CPU lacks AVX2 or FMA, so the lanes engine's SIMD build does not run here");
-        return;
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        eprintln!("skipped: the lanes engine has a SIMD build on x86-64 only; elsewhere there is one build");
+        eprintln!("skipped: no SIMD build of the lanes engine runs here, so nothing is compared");
         return;
     }
     let s = every_feature(3, 20.0, &common::vessel_path());
     let seeds = [0, 1, 2];
-    let mut compared = 0;
+    let mut compared = vec![0; simd.len()];
     for (i, case) in s.cases.iter().enumerate() {
         let (v, c) = (s.vessel_of(i), &case.condition);
-        let simd = lanes::simulate(v, c, &s.settings, &seeds);
-        let portable = lanes::simulate_portable(v, c, &s.settings, &seeds);
-        for (a, b) in simd.iter().zip(&portable) {
-            for col in columns_for(s.max_thrusters()) {
-                let (x, y) = (col.get(a), col.get(b));
-                assert!(x.to_bits() == y.to_bits(), "{}: {x} {y}", col.name);
-                compared += 1;
+        let portable = lanes::simulate_on(Build::Portable, v, c, &s.settings, &seeds);
+        for (n, &build) in compared.iter_mut().zip(&simd) {
+            let fast = lanes::simulate_on(build, v, c, &s.settings, &seeds);
+            for (a, b) in fast.iter().zip(&portable) {
+                for col in columns_for(s.max_thrusters()) {
+                    let (x, y) = (col.get(a), col.get(b));
+                    assert!(
+                        x.to_bits() == y.to_bits(),
+                        "{} build, {}: {x} {y}",
+                        build.name(),
+                        col.name
+                    );
+                    *n += 1;
+                }
             }
         }
     }
-    assert!(compared > 100, "compared {compared} values");
+    for (n, build) in compared.iter().zip(&simd) {
+        assert!(*n > 100, "{}: compared {n} values", build.name());
+    }
 }
 
 /// A diverging case (a mooring a million times too stiff for the step) diverges on both engines

@@ -26,6 +26,8 @@ pub enum CpuEngine {
 pub struct CpuBackend {
     pool: rayon::ThreadPool,
     engine: CpuEngine,
+    /// The lanes engine's compilation (the widest the CPU runs unless one is asked for).
+    build: lanes::Build,
 }
 
 impl CpuBackend {
@@ -55,7 +57,26 @@ impl CpuBackend {
                 .build()
                 .map_err(|e| BackendError::Pool(e.to_string()))?,
             engine,
+            build: lanes::Build::best(),
         })
+    }
+
+    /// The lanes engine on its build `build` (`dpmc bench --simd`); an error where this CPU
+    /// does not run it.
+    pub fn on_build(mut self, build: lanes::Build) -> Result<Self, BackendError> {
+        if !build.available() {
+            return Err(BackendError::Pool(format!(
+                "--simd {}: this CPU lacks its instruction set; use auto (here: {})",
+                build.name(),
+                lanes::Build::best().name()
+            )));
+        }
+        self.build = build;
+        Ok(self)
+    }
+
+    pub fn build(&self) -> lanes::Build {
+        self.build
     }
 
     pub fn threads(&self) -> usize {
@@ -88,7 +109,7 @@ fn lane_groups(batch: &[Realisation]) -> Vec<Vec<usize>> {
 impl Backend for CpuBackend {
     fn describe(&self) -> String {
         let engine = match self.engine {
-            CpuEngine::Lanes => format!("lanes x{}", lanes::LANES),
+            CpuEngine::Lanes => format!("lanes x{} {}", lanes::LANES, self.build.name()),
             CpuEngine::Reference => "reference".to_string(),
         };
         format!("cpu (rayon, {} threads, {engine})", self.threads())
@@ -137,7 +158,8 @@ impl Backend for CpuBackend {
                 .map(|g| {
                     let case = batch[g[0]].case;
                     let seeds: Vec<u32> = g.iter().map(|&p| batch[p].seed).collect();
-                    let o = lanes::simulate(
+                    let o = lanes::simulate_on(
+                        self.build,
                         scenario.vessel_of(case),
                         &scenario.cases[case].condition,
                         settings,

@@ -311,6 +311,19 @@ pub struct BenchArgs {
     /// radix-2 stage), or `auto` (four-step on a hardware GPU, Stockham on a software adapter).
     #[arg(long, value_enum, default_value_t = GpuFft::Auto)]
     pub gpu_fft: GpuFft,
+    /// The CPU lanes engine's build: `auto` (the widest this CPU runs), `avx512`, `avx2` or
+    /// `portable`. Every build gives the same bits; this compares their speed.
+    #[arg(long, value_enum, default_value_t = Simd::Auto)]
+    pub simd: Simd,
+}
+
+/// The lanes engine's build (`dpmc bench --simd`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    Auto,
+    Avx512,
+    Avx2,
+    Portable,
 }
 
 /// The FFT of the GPU's signals pass (`dpmc bench --gpu-fft`).

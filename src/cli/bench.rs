@@ -1,9 +1,10 @@
 //! `dpmc bench`: throughput of the reference configuration, with its baseline in the same run.
 
-use super::args::{BackendChoice, BenchArgs, GpuFft};
+use super::args::{BackendChoice, BenchArgs, GpuFft, Simd};
 use super::progress::CliProgress;
 use dpmc::backend::gpu::AdapterChoice;
 use dpmc::campaign::Campaign;
+use dpmc::model::lanes::Build;
 use dpmc::study::bench;
 
 pub fn run(a: BenchArgs) -> super::Done {
@@ -24,6 +25,12 @@ pub fn run(a: BenchArgs) -> super::Done {
             GpuFft::Auto => None,
             GpuFft::FourStep => Some(dpmc::backend::gpu::signals::TILE),
             GpuFft::Stockham => Some(1),
+        },
+        lanes_build: match a.simd {
+            Simd::Auto => None,
+            Simd::Avx512 => Some(Build::Avx512),
+            Simd::Avx2 => Some(Build::Avx2),
+            Simd::Portable => Some(Build::Portable),
         },
     };
     for line in bench::run(&reference, &opts, &CliProgress::new())? {

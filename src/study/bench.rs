@@ -180,6 +180,8 @@ pub struct Options {
     /// The GPU's FFT: the longest transform in workgroup memory (`GpuContext::fft_tile`; 1 for
     /// the Stockham stages); `None`: the adapter's default.
     pub fft_tile: Option<usize>,
+    /// The lanes engine's build (`None`: the widest this CPU runs).
+    pub lanes_build: Option<crate::model::lanes::Build>,
 }
 
 /// Run the benchmark of `reference` (the scenario of [`reference_campaign`]): the lines to
@@ -191,7 +193,10 @@ pub fn run(
 ) -> Result<Vec<String>, BackendError> {
     let base = baseline(reference);
     let (comps, base_comps) = (components(reference), components(&base));
-    let cpu = crate::backend::cpu::CpuBackend::new(opts.threads)?;
+    let mut cpu = crate::backend::cpu::CpuBackend::new(opts.threads)?;
+    if let Some(build) = opts.lanes_build {
+        cpu = cpu.on_build(build)?;
+    }
     let mut lines = Vec::new();
     let Some(pick) = &opts.gpu else {
         let r = opts.realisations.unwrap_or(48 * cpu.threads() as u32);
@@ -209,7 +214,11 @@ pub fn run(
             ));
         }
         let t = time_backend(reference, &cpu, r, opts.repeats)?;
-        lines.push(format!("{} engine=lanes", line("cpu", cpu.threads(), comps, &t)));
+        lines.push(format!(
+            "{} engine=lanes build={}",
+            line("cpu", cpu.threads(), comps, &t),
+            cpu.build().name()
+        ));
         return Ok(lines);
     };
     let mut ctx = crate::backend::gpu::GpuContext::new(pick)?;

@@ -34,33 +34,111 @@ pub fn runs(settings: &Settings) -> bool {
     settings.synthesis == Synthesis::Fft
 }
 
-/// Simulate wave seeds `seeds` (1 to [`LANES`]) of one case together; the outcomes in the
-/// seeds' order. A vector not full is padded with the last seed (its result discarded).
+/// A compilation of the engine: the same IEEE operations (and the same explicit fused
+/// multiply-adds) for an instruction set, so every build gives the same bits (`tests/lanes.rs`
+/// compares them); a wider one only runs faster.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Build {
+    /// Any target; the multiply-adds by libm's exact `fma`.
+    Portable,
+    /// x86-64 AVX2 and FMA: a lane vector is two 256-bit registers.
+    Avx2,
+    /// x86-64 AVX-512 (F, DQ, VL) and FMA: a lane vector is one 512-bit register, and 32
+    /// registers hold the step's state with fewer spills (on a Zen 4 core, which splits 512-bit
+    /// operations in two, about 12% less CPU time a bench than AVX2: BENCHMARKS.md).
+    Avx512,
+}
+
+impl Build {
+    /// Every build, narrowest first.
+    pub const ALL: [Build; 3] = [Build::Portable, Build::Avx2, Build::Avx512];
+
+    /// Whether this CPU runs it.
+    pub fn available(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::is_x86_feature_detected as has;
+            match self {
+                Build::Portable => true,
+                Build::Avx2 => has!("avx2") && has!("fma"),
+                Build::Avx512 => has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("fma"),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == Build::Portable
+        }
+    }
+
+    /// The widest build this CPU runs (what [`simulate`] uses).
+    pub fn best() -> Build {
+        static BEST: std::sync::OnceLock<Build> = std::sync::OnceLock::new();
+        *BEST.get_or_init(|| {
+            Build::ALL
+                .into_iter()
+                .rev()
+                .find(|b| b.available())
+                .unwrap_or(Build::Portable)
+        })
+    }
+
+    /// Its name on the command line (`dpmc bench --simd`) and in bench lines.
+    pub fn name(self) -> &'static str {
+        match self {
+            Build::Portable => "portable",
+            Build::Avx2 => "avx2",
+            Build::Avx512 => "avx512",
+        }
+    }
+}
+
+/// Simulate wave seeds `seeds` (1 to [`LANES`]) of one case together on the widest build
+/// ([`Build::best`]); the outcomes in the seeds' order. A vector not full is padded with the
+/// last seed (its result discarded).
 pub fn simulate(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    simulate_on(Build::best(), vessel, cond, settings, seeds)
+}
+
+/// [`simulate`] on the build `build`, which must be [`Build::available`].
+pub fn simulate_on(
+    build: Build,
+    vessel: &Vessel,
+    cond: &Condition,
+    settings: &Settings,
+    seeds: &[u32],
+) -> Vec<Outcome> {
     assert!(
         !seeds.is_empty() && seeds.len() <= LANES && runs(settings),
         "lanes::simulate takes 1 to {LANES} seeds of an FFT-synthesised case"
     );
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { simulate_avx2(vessel, cond, settings, seeds) };
+    assert!(
+        build.available(),
+        "this CPU does not run the lanes engine's {} build",
+        build.name()
+    );
+    match build {
+        Build::Portable => run(vessel, cond, settings, seeds),
+        // SAFETY: the CPU has the build's instruction set, asserted just above.
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx2 => unsafe { simulate_avx2(vessel, cond, settings, seeds) },
+        #[cfg(target_arch = "x86_64")]
+        Build::Avx512 => unsafe { simulate_avx512(vessel, cond, settings, seeds) },
+        #[cfg(not(target_arch = "x86_64"))]
+        _ => unreachable!("only the portable build is available off x86-64"),
     }
-    run(vessel, cond, settings, seeds)
 }
 
-/// [`simulate`] by the portable build (baseline x86-64 or any other target; its fused
-/// multiply-adds by libm's `fma`): the same bits as the AVX2+FMA build, which a test checks.
-pub fn simulate_portable(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
-    run(vessel, cond, settings, seeds)
-}
-
-/// The engine compiled for AVX2 and FMA (4 f64 a register, two a lane vector); the same IEEE
-/// operations as the portable build, so the same results (the fused multiply-adds are the
-/// explicit `V::mul_add`s, which the portable build computes by libm's exact `fma`).
+/// The engine compiled for AVX2 and FMA (4 f64 a register, two a lane vector).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn simulate_avx2(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
+    run(vessel, cond, settings, seeds)
+}
+
+/// The engine compiled for AVX-512 F/DQ/VL and FMA (8 f64 a register: one a lane vector).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn simulate_avx512(vessel: &Vessel, cond: &Condition, settings: &Settings, seeds: &[u32]) -> Vec<Outcome> {
     run(vessel, cond, settings, seeds)
 }
 

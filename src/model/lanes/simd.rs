@@ -15,7 +15,8 @@
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// Realisations stepped together: 8 f64, two AVX2 registers a vector (two independent chains
+/// Realisations stepped together: 8 f64, one AVX-512 register or two AVX2 registers a vector
+/// (16 lanes measured no faster on AVX-512, with more page faults; on AVX2 two independent chains
 /// hide the latency of the DP step's long dependency chains; measured 3.4e6 against 2.5-3.2e6
 /// realisation-steps/s for 4 lanes on one core, BENCHMARKS.md).
 pub const LANES: usize = 8;
