@@ -83,6 +83,14 @@ pub struct Timing {
     pub realisations: u32,
     pub steps: u64,
     pub seconds: Vec<f64>,
+    /// Per repeat, where the OS reports it: this process's CPU seconds (user + system, all its
+    /// threads) and the seconds the hypervisor took from this machine's CPUs (`steal`).
+    pub clock: Vec<Option<CpuSpent>>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 impl Timing {
@@ -90,13 +98,79 @@ impl Timing {
         self.seconds.iter().cloned().fold(f64::INFINITY, f64::min)
     }
     pub fn median(&self) -> f64 {
-        let mut v = self.seconds.clone();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+        median(self.seconds.clone())
     }
     /// Realisation-steps per second at a given time.
     pub fn rate(&self, seconds: f64) -> f64 {
         self.realisations as f64 * self.steps as f64 / seconds
+    }
+    /// Median over the repeats of the process's CPU seconds and of the share (%) of the
+    /// machine's CPU time the hypervisor stole; `None` where the OS does not say.
+    pub fn cpu(&self) -> Option<(f64, f64)> {
+        let c: Vec<CpuSpent> = self.clock.iter().copied().collect::<Option<_>>()?;
+        if c.is_empty() {
+            return None;
+        }
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+        let stolen = c
+            .iter()
+            .zip(&self.seconds)
+            .map(|(c, &s)| 100.0 * c.steal_s / (s * cpus));
+        Some((
+            median(c.iter().map(|c| c.process_s).collect()),
+            median(stolen.collect()),
+        ))
+    }
+}
+
+/// CPU time spent between two readings of [`cpu_now`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CpuSpent {
+    pub process_s: f64,
+    pub steal_s: f64,
+}
+
+/// This process's CPU seconds so far (`getrusage`: user + system of every thread) and the
+/// machine's steal seconds so far (the `steal` column of `/proc/stat`'s `cpu` line, in clock
+/// ticks, summed over its CPUs: time a virtual machine's CPUs were ready to run and the
+/// hypervisor ran something else). `None` off Linux.
+pub fn cpu_now() -> Option<CpuSpent> {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: getrusage writes one plain struct that we own.
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+            return None;
+        }
+        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        // SAFETY: sysconf reads a constant.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+        let stat = std::fs::read_to_string("/proc/stat").ok()?;
+        Some(CpuSpent {
+            process_s: secs(u.ru_utime) + secs(u.ru_stime),
+            steal_s: steal_ticks(&stat)? as f64 / hz.max(1) as f64,
+        })
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
+}
+
+/// The steal ticks of `/proc/stat`'s aggregate `cpu` line (its 8th number: user nice system
+/// idle iowait irq softirq steal, proc(5)); 0 where a kernel too old to count steal stops sooner.
+fn steal_ticks(stat: &str) -> Option<u64> {
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let n: Vec<u64> = line.split_whitespace().skip(1).map_while(|x| x.parse().ok()).collect();
+    (n.len() >= 4).then(|| n.get(7).copied().unwrap_or(0))
+}
+
+impl CpuSpent {
+    fn since(self, start: CpuSpent) -> CpuSpent {
+        CpuSpent {
+            process_s: self.process_s - start.process_s,
+            steal_s: self.steal_s - start.steal_s,
+        }
     }
 }
 
@@ -108,16 +182,18 @@ pub fn time_backend(
     repeats: usize,
 ) -> Result<Timing, BackendError> {
     let batch = reference_batch(realisations);
-    let mut seconds = Vec::new();
+    let (mut seconds, mut clock) = (Vec::new(), Vec::new());
     for _ in 0..repeats.max(1) {
-        let start = Instant::now();
+        let (start, cpu) = (Instant::now(), cpu_now());
         backend.run(scenario, &batch, &|_| {})?;
         seconds.push(start.elapsed().as_secs_f64());
+        clock.push(cpu.zip(cpu_now()).map(|(a, b)| b.since(a)));
     }
     Ok(Timing {
         realisations,
         steps: scenario.settings.total_steps(),
         seconds,
+        clock,
     })
 }
 
@@ -130,10 +206,12 @@ pub fn time_gpu(
     repeats: usize,
 ) -> Result<(Timing, &'static str, f64), BackendError> {
     let batch = reference_batch(realisations);
-    let (mut seconds, mut signals) = (Vec::new(), Vec::new());
+    let (mut seconds, mut signals, mut clock) = (Vec::new(), Vec::new(), Vec::new());
     let mut how = "wall";
     for _ in 0..repeats.max(1) {
+        let cpu = cpu_now();
         let (_, t) = ctx.run_timed(scenario, &batch)?;
+        clock.push(cpu.zip(cpu_now()).map(|(a, b)| b.since(a)));
         seconds.push(t.seconds);
         signals.push(t.signals_seconds);
         how = t.how;
@@ -145,16 +223,22 @@ pub fn time_gpu(
             realisations,
             steps: scenario.settings.total_steps(),
             seconds,
+            clock,
         },
         how,
         signals_median,
     ))
 }
 
-/// A benchmark line: median and min throughput.
+/// A benchmark line: median and min throughput, then (where the OS says) the median CPU
+/// seconds of the process and the median share of the machine's CPU time stolen by a
+/// hypervisor: a virtual machine's wall-clock throughput falls with its steal, not with the code.
 pub fn line(backend: &str, threads: usize, components: usize, t: &Timing) -> String {
+    let cpu = t.cpu().map_or(String::new(), |(process, steal)| {
+        format!(" cpu_seconds_median={process:.3} steal_percent_median={steal:.1}")
+    });
     format!(
-        "bench backend={backend} threads={threads} realisations={} steps={} components={components} repeats={} seconds_median={:.3} seconds_min={:.3} realisation_steps_per_s={:.4e} realisation_steps_per_s_best={:.4e}",
+        "bench backend={backend} threads={threads} realisations={} steps={} components={components} repeats={} seconds_median={:.3} seconds_min={:.3} realisation_steps_per_s={:.4e} realisation_steps_per_s_best={:.4e}{cpu}",
         t.realisations,
         t.steps,
         t.seconds.len(),
@@ -249,4 +333,41 @@ pub fn run(
         t.median() - signals
     ));
     Ok(lines)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The steal column is the 8th number of the aggregate line, whatever follows it; a kernel
+    /// that lists only four columns counts no steal.
+    #[test]
+    fn steal_is_read_from_the_aggregate_cpu_line() {
+        let stat = "cpu  4705 150 1120 16250 520 0 26 377 0 0\ncpu0 2300 70 560 8100 260 0 13 190 0 0\nintr 1\n";
+        assert_eq!(steal_ticks(stat), Some(377));
+        assert_eq!(steal_ticks("cpu  1 2 3 4\n"), Some(0));
+        assert_eq!(steal_ticks("cpu0 1 2 3 4 5 6 7 8\n"), None);
+    }
+
+    /// A thread that spins for 0.2 s of its own CPU time shows at least that in the process's
+    /// CPU seconds, and no more CPU than the wall clock allows the machine's cores.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn the_process_cpu_clock_counts_a_busy_thread() {
+        let (t0, c0) = (Instant::now(), cpu_now().expect("getrusage and /proc/stat on Linux"));
+        let mut x = 1.0f64;
+        while cpu_now().unwrap().since(c0).process_s < 0.2 {
+            for _ in 0..10_000 {
+                x = std::hint::black_box(x * 1.000_000_1);
+            }
+        }
+        let spent = cpu_now().unwrap().since(c0);
+        let wall = t0.elapsed().as_secs_f64();
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+        assert!(
+            spent.process_s >= 0.2 && spent.process_s <= wall * cores + 0.02,
+            "{spent:?} in {wall} s"
+        );
+        assert!(spent.steal_s >= 0.0, "{spent:?}");
+    }
 }
