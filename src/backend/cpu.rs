@@ -115,8 +115,16 @@ impl Backend for CpuBackend {
         format!("cpu (rayon, {} threads, {engine})", self.threads())
     }
 
+    /// Eight tasks a thread, so that cases of unequal cost (DP against a mooring) balance
+    /// across the threads within a batch: a task is one realisation on the reference engine and
+    /// a lane group of up to [`lanes::LANES`] on the lanes engine (the runner also caps a batch
+    /// at `commit_seconds` of work).
     fn preferred_batch(&self) -> usize {
-        (self.threads() * 8).max(16)
+        let per_task = match self.engine {
+            CpuEngine::Lanes => lanes::LANES,
+            CpuEngine::Reference => 1,
+        };
+        (self.threads() * 8 * per_task).max(16)
     }
 
     /// Blocks of [`lanes::LANES`] seeds, every case of a block before the next block, the cases
