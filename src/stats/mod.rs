@@ -192,24 +192,43 @@ impl Gumbel {
 
 /// 95% percentile-bootstrap interval of `stat` over `x`: `resamples` resamples with replacement,
 /// drawn by Philox keyed on `key` (so the same data give the same interval).
-pub fn bootstrap_ci95(x: &[f64], stat: impl Fn(&[f64]) -> f64, resamples: u32, key: u64) -> [f64; 2] {
+pub fn bootstrap_ci95(x: &[f64], stat: impl Fn(&[f64]) -> f64 + Sync, resamples: u32, key: u64) -> [f64; 2] {
+    bootstrap_ci95_each(x, |v| [stat(v)], resamples, key)[0]
+}
+
+/// [`bootstrap_ci95`] of `K` statistics computed together on each resample (one Gumbel fit for
+/// its MPM and its P90): the same resamples, so each interval is the one `bootstrap_ci95` gives
+/// for that statistic alone. Resamples run in parallel on the caller's rayon pool; each is
+/// drawn from its own index, so the intervals do not depend on the thread count.
+pub fn bootstrap_ci95_each<const K: usize>(
+    x: &[f64],
+    stat: impl Fn(&[f64]) -> [f64; K] + Sync,
+    resamples: u32,
+    key: u64,
+) -> [[f64; 2]; K] {
+    use rayon::prelude::*;
     if x.len() < 2 {
-        return [f64::NAN, f64::NAN];
+        return [[f64::NAN, f64::NAN]; K];
     }
     let n = x.len();
-    let mut buf = vec![0.0; n];
-    let mut stats: Vec<f64> = (0..resamples)
-        .map(|b| {
-            for (i, slot) in buf.iter_mut().enumerate() {
-                let r = crate::rng::draw(key, b, crate::rng::Stream::Bootstrap, i as u32);
-                *slot = x[(crate::rng::uniform_open(r[0]) * n as f64) as usize % n];
-            }
-            stat(&buf)
-        })
-        .filter(|v| v.is_finite())
+    let values: Vec<[f64; K]> = (0..resamples)
+        .into_par_iter()
+        .map_init(
+            || vec![0.0; n],
+            |buf, b| {
+                for (i, slot) in buf.iter_mut().enumerate() {
+                    let r = crate::rng::draw(key, b, crate::rng::Stream::Bootstrap, i as u32);
+                    *slot = x[(crate::rng::uniform_open(r[0]) * n as f64) as usize % n];
+                }
+                stat(buf)
+            },
+        )
         .collect();
-    stats.sort_by(f64::total_cmp);
-    [quantile(&stats, 0.025), quantile(&stats, 0.975)]
+    std::array::from_fn(|k| {
+        let mut stats: Vec<f64> = values.iter().map(|v| v[k]).filter(|v| v.is_finite()).collect();
+        stats.sort_by(f64::total_cmp);
+        [quantile(&stats, 0.025), quantile(&stats, 0.975)]
+    })
 }
 
 /// Most probable maximum of a zero-mean narrow-band Gaussian process of standard deviation
@@ -281,6 +300,27 @@ mod tests {
         assert_eq!(bootstrap_ci95(&x, |v| mean_sd(v).0, 2000, 11), [lo, hi]);
     }
 
+    /// Statistics bootstrapped together get the intervals each gets alone (the same
+    /// resamples), and the intervals are the same bits on one thread as on four.
+    #[test]
+    fn bootstrapped_together_or_alone_on_any_threads_the_intervals_agree() {
+        let x = gumbel_samples(3.0, 0.5, 300);
+        let mpm = |v: &[f64]| Gumbel::fit(v).mpm();
+        let p90 = |v: &[f64]| Gumbel::fit(v).quantile(0.9);
+        let both = |v: &[f64]| [mpm(v), p90(v)];
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| bootstrap_ci95_each(&x, both, 500, 7))
+        };
+        let together = on(1);
+        assert_eq!(together, on(4));
+        assert_eq!(together[0], bootstrap_ci95(&x, mpm, 500, 7));
+        assert_eq!(together[1], bootstrap_ci95(&x, p90, 500, 7));
+        assert!(
+            together[0][0] < together[0][1] && together[0][1] < together[1][1],
+            "{together:?}"
+        );
+    }
     /// The largest of N independent Rayleigh peaks (a narrow-band Gaussian process) has its
     /// mode at sigma sqrt(2 ln N): the Gumbel MPM of simulated per-record maxima agrees.
     #[test]

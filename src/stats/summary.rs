@@ -8,7 +8,7 @@ use crate::model::Holding;
 use crate::outcome::{column, Outcome};
 use crate::scenario::matrix::Realisation;
 use crate::scenario::{CaseLabels, Scenario};
-use crate::stats::{bootstrap_ci95, distribution, mean_ci95, narrow_band_mpm, Distribution, Gumbel};
+use crate::stats::{bootstrap_ci95_each, distribution, mean_ci95, narrow_band_mpm, Distribution, Gumbel};
 
 /// Outcome columns whose distribution over seeds is summarised (quantiles and histogram).
 pub const DISTRIBUTION_COLUMNS: [&str; 6] = [
@@ -329,9 +329,12 @@ fn case_summary(
 /// The extremes of case `ci` from its per-seed maximum radii and its outcome columns.
 fn extremes(scenario: &Scenario, ci: usize, radius: &[f64], values: &dyn Fn(&str) -> Vec<f64>) -> Extremes {
     let case = &scenario.cases[ci];
-    let stat_mpm = |v: &[f64]| Gumbel::fit(v).mpm();
-    let stat_p90 = |v: &[f64]| Gumbel::fit(v).quantile(0.9);
+    let mpm_and_p90 = |v: &[f64]| {
+        let g = Gumbel::fit(v);
+        [g.mpm(), g.quantile(0.9)]
+    };
     let key = scenario.settings.campaign_seed ^ ((ci as u64) << 40);
+    let [mpm_ci95, p90_ci95] = bootstrap_ci95_each(radius, mpm_and_p90, BOOTSTRAP_RESAMPLES, key);
     let gumbel = Gumbel::fit(radius);
     let enough = radius.len() >= 2;
     let vessel = &scenario.vessels[case.vessel];
@@ -370,9 +373,9 @@ fn extremes(scenario: &Scenario, ci: usize, radius: &[f64], values: &dyn Fn(&str
     Extremes {
         gumbel,
         mpm_m: if enough { gumbel.mpm() } else { f64::NAN },
-        mpm_ci95_m: bootstrap_ci95(radius, stat_mpm, BOOTSTRAP_RESAMPLES, key),
+        mpm_ci95_m: mpm_ci95,
         p90_m: if enough { gumbel.quantile(0.9) } else { f64::NAN },
-        p90_ci95_m: bootstrap_ci95(radius, stat_p90, BOOTSTRAP_RESAMPLES, key),
+        p90_ci95_m: p90_ci95,
         narrow_band,
     }
 }
