@@ -284,22 +284,30 @@ pub fn run(
     let mut lines = Vec::new();
     let Some(pick) = &opts.gpu else {
         let r = opts.realisations.unwrap_or(48 * cpu.threads() as u32);
+        let mut baselines = Vec::new();
         if opts.baseline {
             let t = time_backend(&base, &cpu, r, opts.repeats)?;
             lines.push(format!(
                 "baseline (previous engine: 200 components summed every step): {}",
                 line("cpu", cpu.threads(), base_comps, &t)
             ));
+            baselines.push(("previous_engine", t));
             let scalar = crate::backend::cpu::CpuBackend::reference(opts.threads)?;
             let t = time_backend(reference, &scalar, r, opts.repeats)?;
             lines.push(format!(
                 "baseline (reference engine: one realisation at a time, scalar f64): {}",
                 line("cpu-reference", scalar.threads(), comps, &t)
             ));
+            baselines.push(("reference_engine", t));
         }
         let t = time_backend(reference, &cpu, r, opts.repeats)?;
+        // Same-run ratios of the medians: what survives a machine whose speed wanders.
+        let ratios: String = baselines
+            .iter()
+            .map(|(name, b)| format!(" vs_{name}={:.2}x", t.rate(t.median()) / b.rate(b.median())))
+            .collect();
         lines.push(format!(
-            "{} engine=lanes build={}",
+            "{} engine=lanes build={}{ratios}",
             line("cpu", cpu.threads(), comps, &t),
             cpu.build().name()
         ));
