@@ -198,7 +198,7 @@ struct WaveStep {
 /// Everything a realisation starts from, shared by the CPU loop and the GPU setup.
 #[derive(Clone, Debug)]
 pub struct Start {
-    pub sea: Option<SeaRealisation>,
+    pub sea: Option<Arc<SeaRealisation>>,
     /// Wave components on the record's grid: per component, the elevation, Newman drift X, Y, N
     /// and WF motion x, y, psi coefficients.
     pub waves: Option<Harmonics<7>>,
@@ -336,7 +336,7 @@ fn wave_drift_damping(vessel: &Vessel, omega: &[f64], sea: &SeaRealisation) -> [
 /// The drawn sea of wave seed `seed`: the realisation, its components on the record's grid,
 /// the mean drift load sum a_i^2 T_i and the wave-drift damping (body axes).
 struct DrawnWaves {
-    sea: Option<SeaRealisation>,
+    sea: Option<Arc<SeaRealisation>>,
     waves: Option<Harmonics<7>>,
     mean_drift: [f64; 3],
     drift_damping: [[f64; 2]; 3],
@@ -411,7 +411,7 @@ fn draw_waves(
         "a sea grid for every case with waves"
     );
     let waves = cond.waves.as_ref().zip(sea_grid).map(|(w, g)| {
-        let s = SeaRealisation::draw_from(
+        let drawn = SeaRealisation::drawn(
             &g.mean_squares,
             &g.grid,
             w.direction,
@@ -419,13 +419,13 @@ fn draw_waves(
             settings.campaign_seed,
             seed,
         );
+        let s = &*drawn.sea;
         let omega = g.omega.clone();
         let factors = sea_factors(vessel, &omega, &s.direction, w.spreading.is_none());
         let mut coefs = WAVE_COEFS.with(|c| c.borrow_mut().pop()).unwrap_or_default();
         coefs.clear();
         coefs.extend((0..s.amplitude.len()).map(|i| {
-            let (sn, cs) = s.phase[i].sin_cos();
-            let c0 = [s.amplitude[i] * cs, s.amplitude[i] * sn];
+            let c0 = drawn.phasor[i];
             let (t, h) = factors[i];
             let cm = |a: [f64; 2], b: [f64; 2]| [a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]];
             [
@@ -439,9 +439,9 @@ fn draw_waves(
             ]
         }));
         if w.drift_damping != 0.0 {
-            drift_damping = wave_drift_damping(vessel, &omega, &s).map(|r| r.map(|x| x * w.drift_damping));
+            drift_damping = wave_drift_damping(vessel, &omega, s).map(|r| r.map(|x| x * w.drift_damping));
         }
-        sea = Some(s);
+        sea = Some(drawn.sea.clone());
         mean_drift = (0..omega.len()).fold([0.0; 3], |acc, i| {
             let a2 = sea.as_ref().map_or(0.0, |x| x.amplitude[i] * x.amplitude[i]);
             std::array::from_fn(|k| acc[k] + a2 * factors[i].0[k])

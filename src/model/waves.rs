@@ -1,7 +1,10 @@
 //! Irregular waves: JONSWAP spectrum, random-frequency synthesis, Rayleigh amplitudes, random
 //! phases and cos-2s directional spreading (`docs/physics.md` section 2).
 
+use std::cell::RefCell;
+use std::collections::VecDeque;
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 use crate::rng::{draw, uniform_open, Stream};
 
@@ -198,6 +201,49 @@ impl Spreading {
     }
 }
 
+/// A seed's sea and each component's complex amplitude a_i e^{i eps_i} = [a cos eps, a sin eps]
+/// (m), shared between the cases that draw it ([`SeaRealisation::drawn`]).
+#[derive(Clone, Debug)]
+pub struct DrawnSea {
+    pub sea: Arc<SeaRealisation>,
+    pub phasor: Arc<Vec<[f64; 2]>>,
+}
+
+/// Draws a thread remembers: two blocks of 8 seeds, which the CPU backend runs through every
+/// case of a sea before the next block (about 0.25 MB a seed of a 3-hour record).
+const KEEP_SEAS: usize = 16;
+
+thread_local! {
+    static SEAS: RefCell<VecDeque<(u128, DrawnSea)>> = const { RefCell::new(VecDeque::new()) };
+}
+
+/// The content key of a draw: every argument of [`SeaRealisation::draw_from`] (the grid by its
+/// component count, the only part of it the draw reads).
+fn draw_key(
+    mean_squares: &[f64],
+    freqs: &FrequencyGrid,
+    mean_direction: f64,
+    spreading: Option<&Spreading>,
+    campaign_seed: u64,
+    wave_seed: u32,
+) -> u128 {
+    let mut h = xxhash_rust::xxh3::Xxh3::new();
+    h.update(&(freqs.len() as u64).to_le_bytes());
+    h.update(bytemuck::cast_slice(mean_squares));
+    h.update(&mean_direction.to_bits().to_le_bytes());
+    match spreading {
+        Some(sp) => {
+            h.update(&[1]);
+            h.update(&sp.s.to_bits().to_le_bytes());
+            h.update(bytemuck::cast_slice(&sp.cdf));
+        }
+        None => h.update(&[0]),
+    }
+    h.update(&campaign_seed.to_le_bytes());
+    h.update(&wave_seed.to_le_bytes());
+    h.digest128()
+}
+
 /// One realisation's sea: per component amplitude, phase and direction.
 #[derive(Clone, Debug)]
 pub struct SeaRealisation {
@@ -257,6 +303,48 @@ impl SeaRealisation {
         out
     }
 
+    /// [`SeaRealisation::draw_from`] and each component's complex amplitude a e^{i eps} (m),
+    /// remembered by this thread for its last [`KEEP_SEAS`] draws under a 128-bit hash of every
+    /// argument. The draw is a pure function of them, so a case that shares another's sea (another
+    /// method, wind or gain set, run after it on the CPU) gets the same bits without the
+    /// logarithm, sine and cosine of every component again.
+    pub fn drawn(
+        mean_squares: &[f64],
+        freqs: &FrequencyGrid,
+        mean_direction: f64,
+        spreading: Option<&Spreading>,
+        campaign_seed: u64,
+        wave_seed: u32,
+    ) -> DrawnSea {
+        let key = draw_key(mean_squares, freqs, mean_direction, spreading, campaign_seed, wave_seed);
+        let known = SEAS.with(|m| m.borrow().iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone()));
+        if let Some(d) = known {
+            return d;
+        }
+        let sea = Self::draw_from(mean_squares, freqs, mean_direction, spreading, campaign_seed, wave_seed);
+        let phasor = sea
+            .amplitude
+            .iter()
+            .zip(&sea.phase)
+            .map(|(a, p)| {
+                let (sn, cs) = p.sin_cos();
+                [a * cs, a * sn]
+            })
+            .collect();
+        let d = DrawnSea {
+            sea: Arc::new(sea),
+            phasor: Arc::new(phasor),
+        };
+        SEAS.with(|m| {
+            let mut m = m.borrow_mut();
+            if m.len() == KEEP_SEAS {
+                m.pop_front();
+            }
+            m.push_back((key, d.clone()));
+        });
+        d
+    }
+
     /// Zeroth moment of the realised sea, sum a_i^2 / 2 (m^2).
     pub fn m0(&self) -> f64 {
         self.amplitude.iter().map(|a| a * a / 2.0).sum()
@@ -287,6 +375,37 @@ mod tests {
             .max_by(|x, y| s.density(*x).total_cmp(&s.density(*y)))
             .unwrap();
         assert!((peak / wp - 1.0).abs() < 2e-3, "peak at {peak}, wp {wp}");
+    }
+
+    /// A remembered draw is the fresh draw to the bit (its phasors are a cos eps, a sin eps), a
+    /// second call with the same arguments returns the same buffers, and any other seed,
+    /// direction or spreading is drawn anew.
+    #[test]
+    fn a_remembered_sea_is_the_draw_of_its_arguments() {
+        let grid = FrequencyGrid::new(0.3, 2.5, 0.3, 4000, None, 5, GridUse::Waves);
+        let ms = Jonswap::new(3.0, 9.0, 3.3).mean_squares(&grid);
+        let spread = Spreading::new(4.0);
+        let d = SeaRealisation::drawn(&ms, &grid, 0.2, Some(&spread), 5, 3);
+        let fresh = SeaRealisation::draw_from(&ms, &grid, 0.2, Some(&spread), 5, 3);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&d.sea.amplitude), bits(&fresh.amplitude));
+        assert_eq!(bits(&d.sea.phase), bits(&fresh.phase));
+        assert_eq!(bits(&d.sea.direction), bits(&fresh.direction));
+        for ((p, a), e) in d.phasor.iter().zip(&fresh.amplitude).zip(&fresh.phase) {
+            assert_eq!(p[0].to_bits(), (a * e.cos()).to_bits());
+            assert_eq!(p[1].to_bits(), (a * e.sin()).to_bits());
+        }
+        let again = SeaRealisation::drawn(&ms, &grid, 0.2, Some(&spread), 5, 3);
+        assert!(Arc::ptr_eq(&d.sea, &again.sea) && Arc::ptr_eq(&d.phasor, &again.phasor));
+        let other_seed = SeaRealisation::drawn(&ms, &grid, 0.2, Some(&spread), 5, 4);
+        let other_dir = SeaRealisation::drawn(&ms, &grid, 0.3, Some(&spread), 5, 3);
+        let other_spread = SeaRealisation::drawn(&ms, &grid, 0.2, Some(&Spreading::new(8.0)), 5, 3);
+        let long_crested = SeaRealisation::drawn(&ms, &grid, 0.2, None, 5, 3);
+        for o in [&other_seed, &other_dir, &other_spread, &long_crested] {
+            assert!(!Arc::ptr_eq(&d.sea, &o.sea));
+        }
+        assert_ne!(bits(&other_seed.sea.phase), bits(&d.sea.phase));
+        assert_ne!(bits(&other_dir.sea.direction), bits(&d.sea.direction));
     }
 
     #[test]
