@@ -217,33 +217,6 @@ thread_local! {
     static SEAS: RefCell<VecDeque<(u128, DrawnSea)>> = const { RefCell::new(VecDeque::new()) };
 }
 
-/// The content key of a draw: every argument of [`SeaRealisation::draw_from`] (the grid by its
-/// component count, the only part of it the draw reads).
-fn draw_key(
-    mean_squares: &[f64],
-    freqs: &FrequencyGrid,
-    mean_direction: f64,
-    spreading: Option<&Spreading>,
-    campaign_seed: u64,
-    wave_seed: u32,
-) -> u128 {
-    let mut h = xxhash_rust::xxh3::Xxh3::new();
-    h.update(&(freqs.len() as u64).to_le_bytes());
-    h.update(bytemuck::cast_slice(mean_squares));
-    h.update(&mean_direction.to_bits().to_le_bytes());
-    match spreading {
-        Some(sp) => {
-            h.update(&[1]);
-            h.update(&sp.s.to_bits().to_le_bytes());
-            h.update(bytemuck::cast_slice(&sp.cdf));
-        }
-        None => h.update(&[0]),
-    }
-    h.update(&campaign_seed.to_le_bytes());
-    h.update(&wave_seed.to_le_bytes());
-    h.digest128()
-}
-
 /// One realisation's sea: per component amplitude, phase and direction.
 #[derive(Clone, Debug)]
 pub struct SeaRealisation {
@@ -316,7 +289,22 @@ impl SeaRealisation {
         campaign_seed: u64,
         wave_seed: u32,
     ) -> DrawnSea {
-        let key = draw_key(mean_squares, freqs, mean_direction, spreading, campaign_seed, wave_seed);
+        // The key: every argument (the grid by its component count, all the draw reads of it).
+        let mut h = xxhash_rust::xxh3::Xxh3::new();
+        h.update(&(freqs.len() as u64).to_le_bytes());
+        h.update(bytemuck::cast_slice(mean_squares));
+        h.update(&mean_direction.to_bits().to_le_bytes());
+        match spreading {
+            Some(sp) => {
+                h.update(&[1]);
+                h.update(&sp.s.to_bits().to_le_bytes());
+                h.update(bytemuck::cast_slice(&sp.cdf));
+            }
+            None => h.update(&[0]),
+        }
+        h.update(&campaign_seed.to_le_bytes());
+        h.update(&wave_seed.to_le_bytes());
+        let key = h.digest128();
         let known = SEAS.with(|m| m.borrow().iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone()));
         if let Some(d) = known {
             return d;
