@@ -102,6 +102,42 @@ fn every_shipped_campaign_runs() {
 }
 
 /// `dpmc run CAMPAIGN --out OUT --seeds 2 --threads THREADS`.
+/// The memory benchmark's campaign (campaigns/memory-scale.toml, BENCHMARKS.md "Peak memory
+/// against the realisation count") is what that section says it is, one condition of 300 steps a
+/// realisation, and runs unshortened; its outputs are the same bytes whether the batches are
+/// the CPU backend's own (eight lane groups a thread) or three realisations each.
+#[test]
+fn the_memory_benchmark_campaign_runs_the_same_in_any_batches() {
+    let c = Campaign::load(&common::repo().join("campaigns/memory-scale.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let settings = &c.scenario.settings;
+    assert_eq!(c.scenario.cases.len(), 1);
+    assert_eq!(settings.warmup_steps() + settings.record_steps(), 300);
+    let seeds = 60;
+    let outputs = |max_batch: Option<usize>| {
+        let out = tempfile::tempdir().unwrap();
+        run(
+            &c,
+            &CpuBackend::new(2).unwrap(),
+            &RunOptions {
+                seeds: Some(seeds),
+                max_batch,
+                ..RunOptions::new(out.path().to_path_buf())
+            },
+            &Silent,
+        )
+        .unwrap();
+        ["realisations.csv", "summary.json"].map(|f| std::fs::read(out.path().join(f)).unwrap())
+    };
+    let own = outputs(None);
+    let threes = outputs(Some(3));
+    let rows = std::str::from_utf8(&own[0]).unwrap().lines().count();
+    assert_eq!(rows, seeds as usize + 1, "a header and a row a seed");
+    assert!(
+        own == threes,
+        "realisations.csv or summary.json depends on the batch size"
+    );
+}
+
 fn run_seeds2(campaign: &std::path::Path, out: &std::path::Path, threads: &str) -> std::process::Output {
     let (c, o) = (campaign.to_str().unwrap(), out.to_str().unwrap());
     dpmc()

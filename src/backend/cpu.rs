@@ -65,8 +65,8 @@ impl CpuBackend {
     /// does not run it.
     pub fn on_build(mut self, build: lanes::Build) -> Result<Self, BackendError> {
         if !build.available() {
-            return Err(BackendError::Pool(format!(
-                "--simd {}: this CPU lacks its instruction set; use auto (here: {})",
+            return Err(BackendError::Simd(format!(
+                "--simd {}: this CPU lacks its instruction set; use --simd auto (here: {})",
                 build.name(),
                 lanes::Build::best().name()
             )));

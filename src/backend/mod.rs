@@ -29,6 +29,9 @@ pub enum BackendError {
     /// The CPU thread pool could not be built.
     #[error("CPU thread pool: {0}")]
     Pool(String),
+    /// A lanes-engine build this CPU does not run was asked for (`dpmc bench --simd`).
+    #[error("{0}")]
+    Simd(String),
 }
 
 /// A way to run realisations.

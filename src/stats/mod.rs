@@ -321,6 +321,7 @@ mod tests {
             "{together:?}"
         );
     }
+
     /// The largest of N independent Rayleigh peaks (a narrow-band Gaussian process) has its
     /// mode at sigma sqrt(2 ln N): the Gumbel MPM of simulated per-record maxima agrees.
     #[test]

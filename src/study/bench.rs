@@ -111,11 +111,10 @@ impl Timing {
         if c.is_empty() {
             return None;
         }
-        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
         let stolen = c
             .iter()
             .zip(&self.seconds)
-            .map(|(c, &s)| 100.0 * c.steal_s / (s * cpus));
+            .map(|(c, &s)| 100.0 * c.steal_s / (s * c.cpus.max(1) as f64));
         Some((
             median(c.iter().map(|c| c.process_s).collect()),
             median(stolen.collect()),
@@ -128,6 +127,9 @@ impl Timing {
 pub struct CpuSpent {
     pub process_s: f64,
     pub steal_s: f64,
+    /// The machine's CPUs that `/proc/stat` counts steal over (its `cpuN` lines; a cgroup's or
+    /// an affinity mask's share of them is not what the hypervisor steals from).
+    pub cpus: usize,
 }
 
 /// This process's CPU seconds so far (`getrusage`: user + system of every thread) and the
@@ -146,9 +148,11 @@ pub fn cpu_now() -> Option<CpuSpent> {
         // SAFETY: sysconf reads a constant.
         let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
         let stat = std::fs::read_to_string("/proc/stat").ok()?;
+        let (steal, cpus) = steal_ticks(&stat)?;
         Some(CpuSpent {
             process_s: secs(u.ru_utime) + secs(u.ru_stime),
-            steal_s: steal_ticks(&stat)? as f64 / hz.max(1) as f64,
+            steal_s: steal as f64 / hz.max(1) as f64,
+            cpus,
         })
     }
     #[cfg(not(target_os = "linux"))]
@@ -158,11 +162,19 @@ pub fn cpu_now() -> Option<CpuSpent> {
 }
 
 /// The steal ticks of `/proc/stat`'s aggregate `cpu` line (its 8th number: user nice system
-/// idle iowait irq softirq steal, proc(5)); 0 where a kernel too old to count steal stops sooner.
-fn steal_ticks(stat: &str) -> Option<u64> {
+/// idle iowait irq softirq steal, proc(5); 0 where a kernel too old to count steal stops sooner)
+/// and the number of CPUs it sums (the `cpuN` lines).
+fn steal_ticks(stat: &str) -> Option<(u64, usize)> {
     let line = stat.lines().find(|l| l.starts_with("cpu "))?;
     let n: Vec<u64> = line.split_whitespace().skip(1).map_while(|x| x.parse().ok()).collect();
-    (n.len() >= 4).then(|| n.get(7).copied().unwrap_or(0))
+    let cpus = stat
+        .lines()
+        .filter(|l| {
+            l.strip_prefix("cpu")
+                .is_some_and(|r| r.starts_with(|c: char| c.is_ascii_digit()))
+        })
+        .count();
+    (n.len() >= 4).then(|| (n.get(7).copied().unwrap_or(0), cpus))
 }
 
 impl CpuSpent {
@@ -170,6 +182,7 @@ impl CpuSpent {
         CpuSpent {
             process_s: self.process_s - start.process_s,
             steal_s: self.steal_s - start.steal_s,
+            cpus: self.cpus,
         }
     }
 }
@@ -347,13 +360,13 @@ pub fn run(
 mod tests {
     use super::*;
 
-    /// The steal column is the 8th number of the aggregate line, whatever follows it; a kernel
-    /// that lists only four columns counts no steal.
+    /// The steal column is the 8th number of the aggregate line, whatever follows it, summed
+    /// over the `cpuN` lines; a kernel that lists only four columns counts no steal.
     #[test]
     fn steal_is_read_from_the_aggregate_cpu_line() {
-        let stat = "cpu  4705 150 1120 16250 520 0 26 377 0 0\ncpu0 2300 70 560 8100 260 0 13 190 0 0\nintr 1\n";
-        assert_eq!(steal_ticks(stat), Some(377));
-        assert_eq!(steal_ticks("cpu  1 2 3 4\n"), Some(0));
+        let stat = "cpu  4705 150 1120 16250 520 0 26 377 0 0\ncpu0 2300 70 560 8100 260 0 13 190 0 0\ncpu1 2405 80 560 8150 260 0 13 187 0 0\nintr 1\ncpufreq 0\n";
+        assert_eq!(steal_ticks(stat), Some((377, 2)));
+        assert_eq!(steal_ticks("cpu  1 2 3 4\ncpu0 1 2 3 4\n"), Some((0, 1)));
         assert_eq!(steal_ticks("cpu0 1 2 3 4 5 6 7 8\n"), None);
     }
 

@@ -44,8 +44,9 @@ pub enum Build {
     /// x86-64 AVX2 and FMA: a lane vector is two 256-bit registers.
     Avx2,
     /// x86-64 AVX-512 (F, DQ, VL) and FMA: a lane vector is one 512-bit register, and 32
-    /// registers hold the step's state with fewer spills (on a Zen 4 core, which splits 512-bit
-    /// operations in two, about 12% less CPU time a bench than AVX2: BENCHMARKS.md).
+    /// registers hold the step's state with fewer spills (on the Zen 4 VM, which splits 512-bit
+    /// operations in two: about 12% less CPU time a bench than AVX2 in its slow hours, the same
+    /// in its fast ones; BENCHMARKS.md).
     Avx512,
 }
 
