@@ -1,66 +1,83 @@
-//! The diagnosis recovery benchmark (`docs/diagnosis-benchmark.md`): twins with effects hidden
-//! at random (`study::calibrate::benchmark`), diagnosed and scored.
+//! The diagnosis benchmark on the user's case (`docs/diagnosis-benchmark.md`,
+//! `study::calibrate::benchmark`): basin-like twins of the default campaign, diagnosed as
+//! `dpmc diagnose` does by default, and scored.
 //!
-//!   cargo run --release --example diagnosis_benchmark -- [TWINS] [OUT] [FIRST] [CAMPAIGN] [FOCUS...]
+//!   cargo run --release --example diagnosis_benchmark -- [TWINS] [FIRST] [OUT] [CAMPAIGN]
 //!
-//! TWINS (default 100) twins from index FIRST (default 0) on CAMPAIGN (default
-//! `tests/data/twin-small.toml`, the paper's items on DP and mooring S2, short records, on the
-//! FPSO vessel file; `tests/data/twin-own-hull.toml` is the same on the drillship's own hull),
-//! 8 diagnosis seeds (`dpmc diagnose`'s default; another eight for every twin). FOCUS (effect
-//! names or candidate labels, e.g. `current heading_offset`): every twin hides one of those alone;
-//! `nothing`: every twin hides nothing (the false-positive rate on many null twins); `outside`:
-//! every twin hides an effect outside the library (the rate of confident wrong names on many). Every
-//! finished twin is appended to OUT/twins.jsonl (default results/diagnosis-benchmark) with the build that scored
-//! it (a hash of this executable), and a rerun by the same build skips the indices already
-//! there, so an interrupted benchmark resumes (another build's journal is refused); `benchmark.md` and
-//! `benchmark.csv` are rewritten from all finished twins. With `DIAGNOSES=1` in the environment
-//! each twin's diagnosis is written too, as OUT/diagnoses/twin-INDEX.md. With `MEAN_HEADING=1`
-//! the items gain the vessel's mean heading of every record (`measured::with_mean_heading`: what
-//! a basin that reports it would give; the paper does not publish it).
+//! TWINS (default 300) twins from index FIRST (default 1000) on CAMPAIGN (default
+//! `campaigns/drillship-1to40.toml`, the paper's 96 items). The detectability limits the sizes
+//! are drawn from come from a reference diagnosis of a noise-free twin with nothing hidden,
+//! written once to OUT/limits.json (default OUT results/diagnosis-benchmark) and reused.
+//! Every finished twin is appended to OUT/twins.jsonl with the build that scored it (a hash of
+//! this executable); a rerun by the same build skips the indices already there, so an
+//! interrupted benchmark resumes (another build's journal is refused). `benchmark.md` is
+//! rewritten from all finished twins.
 use std::io::Write;
 
 use dpmc::backend::cpu::CpuBackend;
 use dpmc::campaign::Campaign;
-use dpmc::study::calibrate::benchmark::{run_twin, to_csv, to_markdown, TwinScore};
-use dpmc::study::calibrate::diagnose::{self, Options};
-use dpmc::study::calibrate::measured::{self, DataScale, Uncertainties};
+use dpmc::study::calibrate::benchmark::{run_twin, to_markdown, TwinScore, DATA_SEED};
+use dpmc::study::calibrate::diagnose::{diagnose_with, Detectability, Options};
+use dpmc::study::calibrate::memo::Memo;
+use dpmc::study::calibrate::twin::{as_read, basin_values};
+use dpmc::study::calibrate::workflow::Data;
 
 /// The benchmark's draws are keyed by this seed.
 const SEED: u64 = 2026;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let twins: u32 = args.first().map_or(Ok(100), |s| s.parse())?;
-    let out = std::path::PathBuf::from(args.get(1).map_or("results/diagnosis-benchmark", |s| s.as_str()));
-    let first: u32 = args.get(2).map_or(Ok(0), |s| s.parse())?;
+    let twins: u32 = args.first().map_or(Ok(300), |s| s.parse())?;
+    let first: u32 = args.get(1).map_or(Ok(1000), |s| s.parse())?;
+    let out = std::path::PathBuf::from(args.get(2).map_or("results/diagnosis-benchmark", |s| s.as_str()));
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let campaign = args
         .get(3)
-        .map_or(repo.join("tests/data/twin-small.toml"), std::path::PathBuf::from);
-    let focus: Vec<String> = args.iter().skip(4).cloned().collect();
+        .map_or(repo.join("campaigns/drillship-1to40.toml"), std::path::PathBuf::from);
     let c = Campaign::load(&campaign)?;
-    let data = repo.join("data/drillship-1to40");
-    let unc = Uncertainties::load(&data.join("uncertainty.csv"))?;
-    let scale = DataScale {
-        lambda: 40.0,
-        g: 9.808,
-        density_ratio: 1.025,
-    };
-    let mut items = measured::load(&data.join("stationkeeping.csv"), &unc, scale, false)?;
-    items.retain(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok());
-    if std::env::var_os("MEAN_HEADING").is_some() {
-        items = measured::with_mean_heading(&items, &unc);
-    }
+    let data = Data::load(
+        &repo.join("data/drillship-1to40/stationkeeping.csv"),
+        None,
+        c.data_scale(),
+        &[],
+    )?;
+    let items: Vec<_> = data
+        .items
+        .iter()
+        .filter(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok())
+        .cloned()
+        .collect();
+    let unc = &data.uncertainties;
     std::fs::create_dir_all(&out)?;
+    let backend = CpuBackend::new(0)?;
+    let memo = Memo::new();
+    // The limits, once: a noise-free null twin's diagnosis.
+    let limits_file = out.join("limits.json");
+    let limits: Vec<Detectability> = match std::fs::read_to_string(&limits_file) {
+        Ok(text) => serde_json::from_str(&text)?,
+        Err(_) => {
+            eprintln!("reference diagnosis for the detectability limits");
+            let values = basin_values(&c.scenario, &items, unc, DATA_SEED - 10, None, &backend)?;
+            let reference = as_read(&items, &values, unc);
+            let d = diagnose_with(
+                &c.scenario,
+                &reference,
+                unc,
+                &backend,
+                &Options::default(),
+                &memo,
+                &dpmc::progress::Silent,
+            )?;
+            std::fs::write(&limits_file, serde_json::to_vec_pretty(&d.detectability)?)?;
+            d.detectability
+        }
+    };
     let journal = out.join("twins.jsonl");
-    let mut scores: Vec<TwinScore> = Vec::new();
-    let mut done = std::collections::BTreeSet::new();
-    // The build that scores: a hash of this executable. A journal written by another build is
-    // refused rather than resumed (its scores would be counted beside this build's).
     let build = format!(
         "{:016x}",
         xxhash_rust::xxh3::xxh3_64(&std::fs::read(std::env::current_exe()?)?)
     );
+    let mut done = std::collections::BTreeSet::new();
     if let Ok(text) = std::fs::read_to_string(&journal) {
         for line in text.lines().filter(|l| !l.trim().is_empty()) {
             let v: serde_json::Value = serde_json::from_str(line)?;
@@ -76,70 +93,49 @@ fn main() -> anyhow::Result<()> {
             done.insert(v["index"].as_u64().unwrap_or(u64::MAX) as u32);
         }
     }
-    let backend = CpuBackend::new(0)?;
-    // The diagnosis as `dpmc diagnose` runs it by default (8 seeds, each twin its own).
-    let opts = Options::default();
-    // DIAGNOSES=1: each twin's diagnosis.md as OUT/diagnoses/twin-INDEX.md, to see what it fitted.
-    let diagnoses = std::env::var_os("DIAGNOSES").map(|_| out.join("diagnoses"));
-    if let Some(dir) = &diagnoses {
-        std::fs::create_dir_all(dir)?;
-    }
     let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&journal)?;
     let start = std::time::Instant::now();
     for index in first..first + twins {
         if done.contains(&index) {
             continue;
         }
-        let (t, diagnosis) = run_twin(
+        let (t, _) = run_twin(
             &c.scenario,
             &items,
-            &unc,
+            unc,
             &backend,
-            &opts,
+            &memo,
             SEED,
             index,
-            &focus,
+            &limits,
             &dpmc::progress::Silent,
         )?;
-        if let Some(dir) = &diagnoses {
-            let title = format!("twin {index}: hidden {:?}", t.hidden);
-            std::fs::write(
-                dir.join(format!("twin-{index}.md")),
-                diagnose::to_markdown(&diagnosis, &title),
-            )?;
-        }
         let mut line = serde_json::to_value(&t)?;
         line["build"] = serde_json::Value::String(build.clone());
         writeln!(file, "{line}")?;
         file.flush()?;
         eprintln!(
-            "twin {index} ({:?}): hidden {:?} named {:?} ({:.0} s)",
-            t.kind,
-            t.hidden.iter().map(|h| &h.candidate).collect::<Vec<_>>(),
+            "twin {index}: {:?} {} x{:.2} ({}) -> {} {:?} ({:.0} s)",
+            t.draw.candidate,
+            t.draw.parameter,
+            t.multiple_clamped,
+            t.draw.variant,
+            t.verdict,
             t.named,
             start.elapsed().as_secs_f64()
         );
-        scores.push(t);
     }
-    // Every finished twin, from the journal (this run's and earlier runs').
     let all: Vec<TwinScore> = std::fs::read_to_string(&journal)?
         .lines()
         .filter(|l| !l.trim().is_empty())
         .map(serde_json::from_str)
         .collect::<Result<_, _>>()?;
     let command = format!(
-        "{}cargo run --release --example diagnosis_benchmark -- {twins} {} {first}{}",
-        if std::env::var_os("MEAN_HEADING").is_some() {
-            "MEAN_HEADING=1 "
-        } else {
-            ""
-        },
+        "cargo run --release --example diagnosis_benchmark -- {twins} {first} {}{}",
         out.display(),
         args.get(3).map_or(String::new(), |c| format!(" {c}"))
-            + &focus.iter().map(|f| format!(" {f}")).collect::<String>()
     );
     std::fs::write(out.join("benchmark.md"), to_markdown(&all, &command))?;
-    std::fs::write(out.join("benchmark.csv"), to_csv(&all)?)?;
     println!("{}", to_markdown(&all, &command));
     Ok(())
 }

@@ -249,15 +249,25 @@ pub struct TwinArgs {
     /// Effects hidden in the twin (NAME=VALUE or NAME.PARAM=VALUE; see `dpmc effects`).
     #[arg(long = "effect")]
     pub effects: Vec<String>,
-    /// Wave seeds per case the twin's values average.
-    #[arg(long, default_value_t = 8)]
+    /// Wave seeds per item. 1 (the default): one record per item as a basin gives it, each sea
+    /// state (heading) one seed shared by its methods and winds, read back with the uncertainty
+    /// file as measured data. More: each value the mean over these seeds (with `u_abs` and
+    /// `sea`).
+    #[arg(long, default_value_t = 1)]
     pub seeds: u32,
     /// First wave seed (use seeds disjoint from those `diagnose` uses).
     #[arg(long, default_value_t = 10_000)]
     pub seed_offset: u32,
-    /// `paper`: add Gaussian noise at each item's stated measurement uncertainty.
+    /// `paper`: the errors a basin's data carry, drawn from the uncertainty file: per item its
+    /// stated measurement uncertainty; with one record per item also a load-cell factor per
+    /// instrument, the tracking's heading offset, and Hs and Tp per sea state and the wind speed
+    /// (the truth simulated at the drawn inputs).
     #[arg(long, default_value = "none")]
     pub noise: String,
+    /// A structural difference of the twin's truth from the campaign diagnosed (repeatable):
+    /// short-crested, pierson-moskowitz, half-step, steady-wind.
+    #[arg(long = "variant")]
+    pub variants: Vec<String>,
     /// The twin file to write (measured format).
     #[arg(long)]
     pub out: PathBuf,

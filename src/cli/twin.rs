@@ -28,9 +28,31 @@ pub fn run(a: TwinArgs) -> super::Done {
         "paper" => Some(a.seed_offset),
         other => bail!("--noise {other}: use `none` or `paper`"),
     };
-    let seeds: Vec<u32> = (a.seed_offset..a.seed_offset + a.seeds).collect();
+    let mut truth = c.scenario.clone();
+    for v in &a.variants {
+        let Some(variant) = dpmc::study::calibrate::twin::Variant::parse(v) else {
+            bail!(
+                "--variant {v}: use one of {}",
+                dpmc::study::calibrate::twin::Variant::ALL.map(|v| v.name()).join(", ")
+            );
+        };
+        truth = variant.apply(&truth);
+    }
     let backend = a.engine.backend()?;
-    dpmc::study::calibrate::workflow::twin_to_disk(&c.scenario, &data.items, &seeds, noise, backend.as_ref(), &a.out)?;
+    if a.seeds <= 1 {
+        dpmc::study::calibrate::workflow::basin_twin_to_disk(
+            &truth,
+            &data.items,
+            &data.uncertainties,
+            a.seed_offset,
+            noise,
+            backend.as_ref(),
+            &a.out,
+        )?;
+    } else {
+        let seeds: Vec<u32> = (a.seed_offset..a.seed_offset + a.seeds).collect();
+        dpmc::study::calibrate::workflow::twin_to_disk(&truth, &data.items, &seeds, noise, backend.as_ref(), &a.out)?;
+    }
     eprintln!("dpmc: wrote {} twin items to {}", data.items.len(), a.out.display());
     Ok(())
 }

@@ -15,7 +15,7 @@ use crate::scenario::{set_param, Scenario};
 /// items against the moorings' load (thrust losses; a heading-sensor offset, which rotates the
 /// load the DP counters; the azimuth slew rate, which loses thrust while turning). Control effects
 /// act on DP cases and are judged on the DP position-SD items (observer, delay).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
     Environment,

@@ -105,6 +105,7 @@ pub fn with_mean_heading(items: &[Item], unc: &Uncertainties) -> Vec<Item> {
             value: 0.0,
             u_measurement: unc.tracking_deg,
             u_facility: 0.0,
+            u_shared: unc.tracking_deg,
             as_published: "not published: the mean heading added for a twin".into(),
             line: 0,
             single_record: true,
@@ -138,6 +139,13 @@ pub struct Item {
     pub u_measurement: f64,
     /// The facility floor included in `u_measurement` (campaign units).
     pub u_facility: f64,
+    /// The part of `u_measurement` that is the instrument's calibration bias (Table 23, Type B),
+    /// shared by every item the instrument measures (campaign units): the load cells' percent of
+    /// the reading on forces, the tracking's rotation on a mean heading; 0 where the row states
+    /// its own `u_abs`/`u_rel` or the quantity has none (a position SD). The diagnosis takes it
+    /// as a nuisance parameter per instrument, not as independent per-item error
+    /// (docs/physics.md section 10).
+    pub u_shared: f64,
     /// The row as written: value, unit, scale, table.
     pub as_published: String,
     pub line: usize,
@@ -191,6 +199,8 @@ pub struct Uncertainties {
     /// Wave height and wind speed, percent (input uncertainties).
     pub wave_hs_percent: f64,
     pub wind_speed_percent: f64,
+    /// The peak period's calibration, percent (a shared input error per sea state).
+    pub wave_tp_percent: f64,
     /// The facility's repeatability floor (Type A), absolute at model scale: forces (N) and
     /// positions (m). Rows `facility,force,A,VALUE,N_model` and `facility,position,A,VALUE,m_model`;
     /// 0 when absent. Added in quadrature to every item's measurement uncertainty.
@@ -225,6 +235,7 @@ impl Uncertainties {
             })?;
             match (&rec[m], &rec[c], &rec[u]) {
                 ("wave", "hs", "percent") => out.wave_hs_percent = value,
+                ("wave", "tp", "percent") => out.wave_tp_percent = value,
                 ("wave", _, _) => {}
                 ("wind", "speed", "percent") => out.wind_speed_percent = value,
                 ("qualisys", "translation", "mm_model") => out.tracking_m = value / 1000.0,
@@ -265,7 +276,7 @@ impl Uncertainties {
     }
 
     /// Load-cell percent for a method's force component (DP: the bollard load cells).
-    fn load_cell(&self, method: &str, component: &str) -> f64 {
+    pub fn load_cell(&self, method: &str, component: &str) -> f64 {
         let meas = if Method::is_dp(method) { "dp_bollard" } else { method };
         self.percent
             .iter()
@@ -406,17 +417,23 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             ),
             _ => None,
         };
+        let instrument = match quantity {
+            Quantity::MeanFx => unc.load_cell(&method, "fx") / 100.0 * value.abs(),
+            Quantity::MeanFy => unc.load_cell(&method, "fy") / 100.0 * value.abs(),
+            Quantity::MeanForce => unc.load_cell(&method, "both") / 100.0 * value.abs(),
+            Quantity::SdPosition => unc.tracking_m,
+            Quantity::MeanHeading => unc.tracking_deg,
+        };
         let u_measurement = stated.unwrap_or_else(|| {
             let res = resolution(text_value) * to_model;
-            let instrument = match quantity {
-                Quantity::MeanFx => unc.load_cell(&method, "fx") / 100.0 * value.abs(),
-                Quantity::MeanFy => unc.load_cell(&method, "fy") / 100.0 * value.abs(),
-                Quantity::MeanForce => unc.load_cell(&method, "both") / 100.0 * value.abs(),
-                Quantity::SdPosition => unc.tracking_m,
-                Quantity::MeanHeading => unc.tracking_deg,
-            };
             (res * res + instrument * instrument).sqrt()
         });
+        // A bias shared by the instrument's items: the load cells' calibration and the tracking's
+        // rotation (a position SD is not biased by an offset; its 1 mm stays per item).
+        let u_shared = match (stated, quantity) {
+            (Some(_), _) | (None, Quantity::SdPosition) => 0.0,
+            (None, _) => instrument,
+        };
         // The floor is absolute at model scale; model-scale campaigns only (DataScale converts
         // the values, the floor is stated where the paper measured).
         let u_facility = unc.facility(quantity);
@@ -430,6 +447,7 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             value,
             u_measurement,
             u_facility,
+            u_shared,
             as_published: format!(
                 "{text_value} {unit} ({sc} scale{})",
                 c_table

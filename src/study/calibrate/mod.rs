@@ -8,6 +8,7 @@ pub mod compare;
 pub mod damping;
 pub mod decay;
 pub mod diagnose;
+pub mod inputs;
 pub mod measured;
 pub mod memo;
 pub mod search;

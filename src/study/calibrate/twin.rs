@@ -116,3 +116,269 @@ pub fn independent_records(
     }
     Ok(out)
 }
+
+/// A structural difference between the twin's truth and the model diagnosed (the model error a
+/// basin's data carry): `dpmc twin --variant`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Variant {
+    /// Short-crested seas: cos-2s spreading with s = 8 about each sea's direction (the campaign
+    /// diagnosed has long-crested ones).
+    ShortCrested,
+    /// The Pierson-Moskowitz shape (JONSWAP gamma 1) for the campaign's gamma.
+    PiersonMoskowitz,
+    /// Half the campaign's time step.
+    HalfStep,
+    /// No gusts: the wind steady.
+    SteadyWind,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 4] = [
+        Variant::ShortCrested,
+        Variant::PiersonMoskowitz,
+        Variant::HalfStep,
+        Variant::SteadyWind,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::ShortCrested => "short-crested",
+            Variant::PiersonMoskowitz => "pierson-moskowitz",
+            Variant::HalfStep => "half-step",
+            Variant::SteadyWind => "steady-wind",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.name() == text)
+    }
+
+    /// `s` as the twin's truth under this variant.
+    pub fn apply(self, s: &Scenario) -> Scenario {
+        let mut s = s.clone();
+        match self {
+            Variant::HalfStep => s.settings.dt *= 0.5,
+            _ => {
+                for c in &mut s.cases {
+                    match self {
+                        Variant::ShortCrested => {
+                            if let Some(w) = c.condition.waves.as_mut() {
+                                w.spreading = Some(crate::model::waves::Spreading::new(8.0));
+                            }
+                        }
+                        Variant::PiersonMoskowitz => {
+                            if let Some(w) = c.condition.waves.as_mut() {
+                                let j = &w.spectrum;
+                                w.spectrum = crate::model::waves::Jonswap::new(j.hs, j.tp, 1.0);
+                            }
+                        }
+                        Variant::SteadyWind => {
+                            if let Some(w) = c.condition.wind.as_mut() {
+                                w.gust = None;
+                            }
+                        }
+                        Variant::HalfStep => {}
+                    }
+                }
+            }
+        }
+        s
+    }
+}
+
+/// A standard normal from the twin's noise stream: key `noise_seed`, index `index`.
+fn normal(scenario: &Scenario, noise_seed: u32, index: u32) -> f64 {
+    let r = draw(
+        scenario.settings.campaign_seed,
+        noise_seed,
+        Stream::MeasurementNoise,
+        index,
+    );
+    let (u1, u2) = (uniform_open(r[0]), uniform_open(r[1]));
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Twin items as a basin gives them (docs/physics.md section 10, "Twins that look like a
+/// basin"): one record per item, each sea state (heading) one wave seed, `first_seed + k` for
+/// the k-th heading, shared by every method and wind of it (the basin repeats its wave train);
+/// with `noise` (its key), the errors a basin's data carry, drawn from their stated
+/// uncertainties `unc`:
+///
+/// - the inputs: Hs and Tp per sea state and the wind speed, the truth simulated at the drawn
+///   values;
+/// - a load-cell factor per instrument (method), shared by its Fx, Fy and force magnitude, and
+///   the tracking's heading offset;
+/// - per item, the rest of its stated measurement uncertainty (resolution, facility floor,
+///   the tracking's 1 mm).
+///
+/// Values in campaign units, in the order of `items`.
+pub fn basin_values(
+    scenario: &Scenario,
+    items: &[Item],
+    unc: &super::measured::Uncertainties,
+    first_seed: u32,
+    noise: Option<u32>,
+    backend: &dyn Backend,
+) -> Result<Vec<f64>, CompareError> {
+    use super::inputs::{perturbed, Input};
+    use super::measured::Quantity;
+    let mut headings: Vec<f64> = Vec::new();
+    for it in items {
+        if !headings.iter().any(|h| (h - it.heading_deg).abs() < 1e-9) {
+            headings.push(it.heading_deg);
+        }
+    }
+    let mut truth = scenario.clone();
+    if let Some(k) = noise {
+        for (j, &h) in headings.iter().enumerate() {
+            let j = j as u32;
+            truth = perturbed(
+                &truth,
+                Input::Hs(h),
+                1.0 + unc.wave_hs_percent / 100.0 * normal(scenario, k, 2_000_000 + 2 * j),
+            );
+            truth = perturbed(
+                &truth,
+                Input::Tp(h),
+                1.0 + unc.wave_tp_percent / 100.0 * normal(scenario, k, 2_000_001 + 2 * j),
+            );
+        }
+        truth = perturbed(
+            &truth,
+            Input::Wind,
+            1.0 + unc.wind_speed_percent / 100.0 * normal(scenario, k, 2_100_000),
+        );
+    }
+    let mut values = vec![0.0; items.len()];
+    for (j, &h) in headings.iter().enumerate() {
+        let pick: Vec<usize> = (0..items.len())
+            .filter(|&i| (items[i].heading_deg - h).abs() < 1e-9)
+            .collect();
+        let subset: Vec<Item> = pick.iter().map(|&i| items[i].clone()).collect();
+        let sim = simulate(&truth, &subset, &[first_seed + j as u32], backend, &|_| {})?;
+        for (&i, (s, _, _)) in pick.iter().zip(&sim) {
+            values[i] = *s;
+        }
+    }
+    if let Some(k) = noise {
+        let mut instruments: Vec<String> = Vec::new();
+        for (i, it) in items.iter().enumerate() {
+            let instrument = match it.quantity {
+                Quantity::MeanHeading => "tracking".to_string(),
+                _ => it.method.clone(),
+            };
+            let m = instruments.iter().position(|x| *x == instrument).unwrap_or_else(|| {
+                instruments.push(instrument);
+                instruments.len() - 1
+            });
+            let bias = normal(scenario, k, 1_000_000 + m as u32);
+            // The rest of the stated uncertainty, less the reporting resolution: the file is
+            // written to the published digits, so its rounding is that part.
+            let res = published_resolution(it) * it.to_model;
+            let own = (it.u_measurement.powi(2) - it.u_shared.powi(2) - res * res)
+                .max(0.0)
+                .sqrt();
+            let e = normal(scenario, k, i as u32) * own;
+            values[i] = match it.quantity {
+                Quantity::SdPosition => values[i] + e,
+                Quantity::MeanHeading => values[i] + bias * it.u_shared + e,
+                // The shared share is a percent of the reading: scale the value.
+                _ => {
+                    let rel = if it.value != 0.0 {
+                        it.u_shared / it.value.abs()
+                    } else {
+                        0.0
+                    };
+                    values[i] * (1.0 + bias * rel) + e
+                }
+            };
+        }
+    }
+    Ok(values)
+}
+
+/// The decimals of an item's published value (6 where it was not published).
+fn published_decimals(it: &Item) -> usize {
+    match it.line {
+        0 => 6,
+        _ => it
+            .as_published
+            .split_whitespace()
+            .next()
+            .and_then(|t| t.split_once('.'))
+            .map_or(0, |(_, d)| d.len()),
+    }
+}
+
+/// The reporting resolution of an item's published value (published units): half its last
+/// digit / sqrt 3, as `measured::load` takes it.
+fn published_resolution(it: &Item) -> f64 {
+    0.5 * 10f64.powi(-(published_decimals(it) as i32)) / 3f64.sqrt()
+}
+
+/// A basin-like twin file: the measured format without `u_abs` or `sea`, each value to the
+/// digits its item was published with, so `diagnose` reads each value as one record with the
+/// uncertainty file's stated uncertainties, as it reads a basin's.
+pub fn basin_csv(items: &[Item], values: &[f64]) -> Result<Vec<u8>, crate::report::ReportError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "source_table",
+        "method",
+        "wind",
+        "wave_heading",
+        "quantity",
+        "value",
+        "unit",
+        "scale",
+    ])?;
+    for (it, v) in items.iter().zip(values) {
+        w.write_record([
+            "twin",
+            &it.method,
+            &it.wind,
+            &it.wave_heading,
+            it.quantity.name(),
+            &format!("{:.*}", published_decimals(it), v / it.to_model),
+            &it.unit,
+            &it.scale,
+        ])?;
+    }
+    Ok(w.into_inner()?)
+}
+
+/// `items` with the basin-like twin `values` (campaign units) as `measured::load` reads them
+/// from [`basin_csv`]: each value to its published digits, one record, the stated measurement
+/// uncertainty of the uncertainty file `unc` at the new value (the load cells' percent of the
+/// reading, the resolution of the digits, the facility floor).
+pub fn as_read(items: &[Item], values: &[f64], unc: &super::measured::Uncertainties) -> Vec<Item> {
+    use super::measured::Quantity;
+    items
+        .iter()
+        .zip(values)
+        .map(|(it, &v)| {
+            let decimals = published_decimals(it) as i32;
+            let published = (v / it.to_model * 10f64.powi(decimals)).round() / 10f64.powi(decimals);
+            let value = published * it.to_model;
+            let res = published_resolution(it) * it.to_model;
+            let instrument = match it.quantity {
+                Quantity::MeanFx => unc.load_cell(&it.method, "fx") / 100.0 * value.abs(),
+                Quantity::MeanFy => unc.load_cell(&it.method, "fy") / 100.0 * value.abs(),
+                Quantity::MeanForce => unc.load_cell(&it.method, "both") / 100.0 * value.abs(),
+                Quantity::SdPosition => unc.tracking_m,
+                Quantity::MeanHeading => unc.tracking_deg,
+            };
+            Item {
+                value,
+                u_measurement: (res * res + instrument * instrument + it.u_facility.powi(2)).sqrt(),
+                u_shared: if it.quantity == Quantity::SdPosition {
+                    0.0
+                } else {
+                    instrument
+                },
+                single_record: true,
+                sea: String::new(),
+                ..it.clone()
+            }
+        })
+        .collect()
+}

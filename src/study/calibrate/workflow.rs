@@ -164,6 +164,21 @@ pub fn twin_to_disk(
     Ok(())
 }
 
+/// A basin-like twin (one record per item, see [`twin::basin_values`]) written to `path`.
+pub fn basin_twin_to_disk(
+    scenario: &Scenario,
+    items: &[Item],
+    unc: &super::measured::Uncertainties,
+    first_seed: u32,
+    noise_seed: Option<u32>,
+    backend: &dyn Backend,
+    path: &Path,
+) -> Result<(), WorkflowError> {
+    let values = twin::basin_values(scenario, items, unc, first_seed, noise_seed, backend)?;
+    write_atomic(path, &twin::basin_csv(items, &values)?)?;
+    Ok(())
+}
+
 /// How a diagnosis on disk survives interruption: its simulated realisations are journaled in
 /// the output folder (`diagnosis.partial`, see [`super::memo::Memo`]); a rerun of the same
 /// command resumes from it unless `fresh`; once `stop` is set the diagnosis stops at its next
