@@ -118,7 +118,7 @@ fn main() -> anyhow::Result<()> {
             "twin {index}: {:?} {} x{:.2} ({}) -> {} {:?} ({:.0} s)",
             t.draw.candidate,
             t.draw.parameter,
-            t.multiple_clamped,
+            t.multiple_clamped.unwrap_or(0.0),
             t.draw.variant,
             t.verdict,
             t.named,

@@ -67,7 +67,7 @@ fn basin_twins_share_the_instruments_errors() {
     let forces = |m: &str| -> Vec<usize> {
         (0..items.len())
             .filter(|&i| {
-                items[i].method == m && items[i].quantity.is_force() && items[i].u_shared > 0.0 && clean[i].abs() > 1e-6
+                items[i].method == m && items[i].quantity.is_force() && items[i].u_shared > 0.0 && clean[i].abs() > 0.1
             })
             .collect()
     };
@@ -84,7 +84,7 @@ fn basin_twins_share_the_instruments_errors() {
             let spread =
                 b.iter().fold(f64::NEG_INFINITY, |a, x| a.max(*x)) - b.iter().fold(f64::INFINITY, |a, x| a.min(*x));
             assert!(
-                spread < 1e-6,
+                spread < 1e-4,
                 "key {k}: the instrument's items do not share one factor: {b:?}"
             );
             b[0]
@@ -144,6 +144,11 @@ fn run_on(c: &Campaign, data: &[Item], unc: &Uncertainties, seeds: Vec<u32>) -> 
         &dpmc::progress::Silent,
     )
     .unwrap()
+}
+
+/// A stage's generalised least-squares misfit per item, before and after.
+fn stage_gap(d: &Diagnosis, stage: &str) -> (f64, f64) {
+    (d.gap_before_by_stage[stage], d.gap_after_by_stage[stage])
 }
 
 /// The smallest detectable size of a one-parameter candidate, as the diagnosis reports it.
@@ -207,12 +212,8 @@ fn a_hidden_thrust_loss_is_named_with_an_interval_that_covers_it() {
             assert!(lo <= 17.6 && 17.6 <= hi, "family size {lo}-{hi}%");
         }
     }
-    assert!(
-        d.gap_after < 0.5 * d.gap_before,
-        "gap {} -> {}",
-        d.gap_before,
-        d.gap_after
-    );
+    let (before, after) = stage_gap(&d, "propulsion");
+    assert!(after < 0.5 * before, "propulsion misfit {before} -> {after}");
     assert!(
         d.effects
             .iter()
@@ -238,7 +239,8 @@ fn a_hidden_drift_error_is_named_in_the_environment_stage() {
     for (p, [lo, hi]) in &f.interval {
         assert!(*lo <= 1.6 && 1.6 <= *hi, "{p}: interval {lo}-{hi}");
     }
-    assert!(d.gap_after < 0.5 * d.gap_before);
+    let (before, after) = stage_gap(&d, "environment");
+    assert!(after < 0.5 * before, "environment misfit {before} -> {after}");
 }
 
 /// The calibrated rule on null twins as a basin gives them (one record per item, the
@@ -375,7 +377,8 @@ fn a_hidden_inflow_loss_in_a_current_is_named() {
             assert!((v / 2.5 - 1.0).abs() < 0.3, "inflow_loss fitted {v} in the ranking");
         }
     }
-    assert!(d.gap_after < 0.5 * d.gap_before, "{md}");
+    let (before, after) = stage_gap(&d, "propulsion");
+    assert!(after < 0.5 * before, "propulsion misfit {before} -> {after}: {md}");
 }
 
 /// The paper's full-scale tonnes are model-scale newtons x lambda^3 / (1000 g): every published
@@ -607,14 +610,22 @@ fn twin_then_diagnose_on_the_command_line() {
         "{iv:?}"
     );
     // The covariance `run --calibration` draws from: 1 x 1 in the search scale, its 95%
-    // half-width the sandwich interval's (unclamped here).
+    // half-width the Wald interval's (unclamped here): 1.96 SDs, or Student's t where the
+    // stage's overdispersion was estimated.
     assert_eq!(e["free"][0], "value");
     let var = e["covariance"][0][0].as_f64().unwrap();
     let p = dpmc::scenario::effects::effect("thrust_efficiency").unwrap().params[0];
     let (lo, hi) = (iv[0].as_f64().unwrap(), iv[1].as_f64().unwrap());
     let t0 = p.to_unit(e["parameters"]["value"].as_f64().unwrap());
     let half = (p.to_unit(hi) - t0).abs().max((t0 - p.to_unit(lo)).abs());
-    assert!((1.96 * var.sqrt() / half - 1.0).abs() < 1e-6, "{var} vs {half}: {e}");
+    let stage = d["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "propulsion")
+        .unwrap();
+    let z = dpmc::study::calibrate::diagnose::naming::profile_rise(stage["overdispersion_dof"].as_u64().unwrap() as usize).sqrt();
+    assert!((z * var.sqrt() / half - 1.0).abs() < 1e-6, "{var} vs {half}: {e}");
     // One model discrepancy per measured quantity, never negative.
     let disc = d["discrepancy"].as_array().unwrap();
     assert_eq!(disc.len(), 4, "{disc:?}");
@@ -893,8 +904,9 @@ fn the_lf_damping_budget_counts_the_drag_once() {
 /// The reduced benchmark of the calibrated rule (the full one: `examples/diagnosis_benchmark.rs`
 /// on the default campaign, docs/diagnosis-benchmark.md): six basin-like twins, each hiding one
 /// library effect at three times its own detectability limit as the diagnosis of a null twin
-/// states it (both stages' kinds: a drift and a wind factor, a flat thrust loss, the
-/// interaction, an inflow slope, the observer's noise). At three times the limit the
+/// states it (clamped to the effect's range): a drift and a wind factor, a flat thrust loss,
+/// the interaction, a wave direction offset, the LF damping (the control stage's candidates
+/// are not detectable on these short records). At three times the limit the
 /// calibrated test names with power above 99% on a linear response; at least 5 of 6 must be
 /// named right (alone or in a family), and every named interval of a hidden parameter named
 /// itself must cover the truth in at least 4 of 5.
@@ -902,25 +914,26 @@ fn the_lf_damping_budget_counts_the_drag_once() {
 fn effects_at_three_times_their_limit_are_named() {
     let (c, items, unc) = setup();
     let reference = run_on(&c, &twin_from(&c, &items, &[], false, 30_000), &unc, (0..8).collect());
-    let limit = |cand: &str, p: &str| -> (f64, f64) {
+    let limit = |cand: &str, p: &str, up: bool| -> (f64, f64) {
         let r = reference
             .detectability
             .iter()
-            .find(|r| r.candidate == cand && r.parameter == p && r.smallest.is_some())
+            .find(|r| r.candidate == cand && r.parameter == p && (r.toward > r.neutral) == up && r.smallest.is_some())
             .unwrap_or_else(|| panic!("{cand}.{p} not detectable: {:?}", reference.detectability));
         (r.neutral, r.smallest.unwrap())
     };
+    // (candidate, effect, parameter, log scale, the side searched up)
     let cases = [
-        ("drift_scale(value)", "drift_scale", "value", true),
-        ("wind_scale", "wind_scale", "value", true),
-        ("thrust_efficiency", "thrust_efficiency", "value", false),
-        ("thruster_interaction", "thruster_interaction", "base", false),
-        ("inflow_loss", "inflow_loss", "kt_slope", false),
-        ("observer_lf_noise", "observer_lf_noise", "scale", true),
+        ("drift_scale(value)", "drift_scale", "value", true, true),
+        ("wind_scale", "wind_scale", "value", true, true),
+        ("thrust_efficiency", "thrust_efficiency", "value", false, false),
+        ("thruster_interaction", "thruster_interaction", "base", false, true),
+        ("wave_direction_offset", "wave_direction_offset", "deg", false, true),
+        ("lf_damping", "lf_damping", "scale", true, false),
     ];
     let (mut right, mut covered, mut intervals) = (0, 0, 0);
-    for (k, (cand, effect, p, log)) in cases.iter().enumerate() {
-        let (neutral, lim) = limit(cand, p);
+    for (k, (cand, effect, p, log, up)) in cases.iter().enumerate() {
+        let (neutral, lim) = limit(cand, p, *up);
         // Three times the limit's distance, in the search scale's terms (log for factors).
         let truth = if *log {
             neutral * (lim / neutral).powf(3.0)

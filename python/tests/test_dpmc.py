@@ -68,7 +68,7 @@ def test_diagnose_returns_the_diagnosis_it_writes(tmp_path):
         uncertainty=str(REPO / "data/drillship-1to40/uncertainty.csv"),
         seeds=2,
     )
-    assert d["verdict"] in ("named", "none", "unexplained")
+    assert d["verdict"] in ("named", "none", "unexplained", "inconsistent input")
     assert {"effects", "ranking", "detectability", "families"} <= set(d)
     assert (out / "diagnosis.md").exists() and (out / "calibrated.toml").exists()
     assert not (out / "diagnosis.partial").exists()

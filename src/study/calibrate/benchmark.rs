@@ -122,9 +122,9 @@ pub fn hidden_effect(d: &Draw, limits: &[Detectability]) -> Option<(Applied, f64
 pub struct TwinScore {
     #[serde(flatten)]
     pub draw: Draw,
-    /// The hidden value and its multiple of the limit after clamping (NaN for a null twin).
-    pub truth: f64,
-    pub multiple_clamped: f64,
+    /// The hidden value and its multiple of the limit after clamping (None for a null twin).
+    pub truth: Option<f64>,
+    pub multiple_clamped: Option<f64>,
     pub verdict: String,
     pub named: Vec<String>,
     /// The hidden effect named alone or in a family (or confounded pair) with a named one.
@@ -225,8 +225,8 @@ fn score(d: Draw, hidden: Option<&(Applied, f64, f64)>, g: &Diagnosis, seconds: 
         }
     }
     TwinScore {
-        truth: hidden.map_or(f64::NAN, |h| h.1),
-        multiple_clamped: hidden.map_or(f64::NAN, |h| h.2),
+        truth: hidden.map(|h| h.1),
+        multiple_clamped: hidden.map(|h| h.2),
         draw: d,
         verdict: g.verdict.clone(),
         named,
@@ -325,7 +325,7 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         // Unconditional: named with an interval that covers, or not named below 1x the limit.
         let uncond = effects(v)
             .into_iter()
-            .filter(|t| t.covered_profile == Some(true) || (t.named.is_empty() && t.multiple_clamped < 1.0))
+            .filter(|t| t.covered_profile == Some(true) || (t.named.is_empty() && t.multiple_clamped.is_some_and(|m| m < 1.0)))
             .count();
         s += &format!(
             "| {} | {} | {} | {} | {} | {} |\n",
@@ -349,7 +349,7 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
                 let pick: Vec<&TwinScore> = effects(Some("none"))
                     .into_iter()
                     .filter(|t| l == "all" || t.draw.candidate.as_deref() == Some(l.as_str()))
-                    .filter(|t| t.multiple_clamped >= a && t.multiple_clamped < b)
+                    .filter(|t| t.multiple_clamped.is_some_and(|m| m >= a && m < b))
                     .collect();
                 pct(pick.iter().filter(|t| t.right).count(), pick.len())
             })

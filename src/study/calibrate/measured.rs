@@ -275,6 +275,19 @@ impl Uncertainties {
         }
     }
 
+    /// The instrument's Table 23 uncertainty of an item of `method` and `quantity` measuring
+    /// `value` (campaign units): the load cells' percent of the reading on forces, the
+    /// tracking's translation on a position SD and its rotation on a mean heading.
+    pub fn instrument(&self, method: &str, quantity: Quantity, value: f64) -> f64 {
+        match quantity {
+            Quantity::MeanFx => self.load_cell(method, "fx") / 100.0 * value.abs(),
+            Quantity::MeanFy => self.load_cell(method, "fy") / 100.0 * value.abs(),
+            Quantity::MeanForce => self.load_cell(method, "both") / 100.0 * value.abs(),
+            Quantity::SdPosition => self.tracking_m,
+            Quantity::MeanHeading => self.tracking_deg,
+        }
+    }
+
     /// Load-cell percent for a method's force component (DP: the bollard load cells).
     pub fn load_cell(&self, method: &str, component: &str) -> f64 {
         let meas = if Method::is_dp(method) { "dp_bollard" } else { method };
@@ -417,23 +430,14 @@ pub fn load(path: &Path, unc: &Uncertainties, scale: DataScale, numerical: bool)
             ),
             _ => None,
         };
-        let instrument = match quantity {
-            Quantity::MeanFx => unc.load_cell(&method, "fx") / 100.0 * value.abs(),
-            Quantity::MeanFy => unc.load_cell(&method, "fy") / 100.0 * value.abs(),
-            Quantity::MeanForce => unc.load_cell(&method, "both") / 100.0 * value.abs(),
-            Quantity::SdPosition => unc.tracking_m,
-            Quantity::MeanHeading => unc.tracking_deg,
-        };
+        let instrument = unc.instrument(&method, quantity, value);
         let u_measurement = stated.unwrap_or_else(|| {
             let res = resolution(text_value) * to_model;
             (res * res + instrument * instrument).sqrt()
         });
-        // A bias shared by the instrument's items: the load cells' calibration and the tracking's
-        // rotation (a position SD is not biased by an offset; its 1 mm stays per item).
-        let u_shared = match (stated, quantity) {
-            (Some(_), _) | (None, Quantity::SdPosition) => 0.0,
-            (None, _) => instrument,
-        };
+        // Shared by the instrument's items: the load cells' calibration, the tracking's rotation.
+        let shared = stated.is_none() && quantity != Quantity::SdPosition;
+        let u_shared = if shared { instrument } else { 0.0 };
         // The floor is absolute at model scale; model-scale campaigns only (DataScale converts
         // the values, the floor is stated where the paper measured).
         let u_facility = unc.facility(quantity);

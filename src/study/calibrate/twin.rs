@@ -360,13 +360,7 @@ pub fn as_read(items: &[Item], values: &[f64], unc: &super::measured::Uncertaint
             let published = (v / it.to_model * 10f64.powi(decimals)).round() / 10f64.powi(decimals);
             let value = published * it.to_model;
             let res = published_resolution(it) * it.to_model;
-            let instrument = match it.quantity {
-                Quantity::MeanFx => unc.load_cell(&it.method, "fx") / 100.0 * value.abs(),
-                Quantity::MeanFy => unc.load_cell(&it.method, "fy") / 100.0 * value.abs(),
-                Quantity::MeanForce => unc.load_cell(&it.method, "both") / 100.0 * value.abs(),
-                Quantity::SdPosition => unc.tracking_m,
-                Quantity::MeanHeading => unc.tracking_deg,
-            };
+            let instrument = unc.instrument(&it.method, it.quantity, value);
             Item {
                 value,
                 u_measurement: (res * res + instrument * instrument + it.u_facility.powi(2)).sqrt(),

@@ -273,132 +273,43 @@ pub fn diagnose_with(
         .filter(|&i| Method::is_mooring(&items[i].method))
         .collect();
     let before = ev.run(&[], &all)?;
-    let mut chosen: Vec<Fit> = Vec::new();
-    let mut fixed: Vec<Applied> = Vec::new();
-    let mut ranking = Vec::new();
-    let mut confounded = Vec::new();
-    let mut partial = Vec::new();
-    let mut gap_before_by_stage = BTreeMap::new();
-    let mut gap_after_by_stage = BTreeMap::new();
-    let mut families = Vec::new();
-    let mut rivals_found = Vec::new();
-    let mut detectability = Vec::new();
-    let mut inconsistent = Vec::new();
-    let mut summaries = Vec::new();
     let active: Vec<Stage> = Stage::ALL
         .into_iter()
         .filter(|s| items.iter().any(stage_keep(*s)))
         .collect();
+    let mut acc = Judged::default();
     for &stage in &active {
-        let keep = stage_keep(stage);
-        let idx: Vec<usize> = all.iter().copied().filter(|&i| keep(&items[i])).collect();
-        let n = idx.len();
+        let idx: Vec<usize> = all.iter().copied().filter(|&i| stage_keep(stage)(&items[i])).collect();
         if stage == Stage::Propulsion {
-            ev.set_load_reference(&fixed, &moorings)?;
+            ev.set_load_reference(&acc.fixed, &moorings)?;
         }
-        ev.frozen_scatter.borrow_mut().clear();
-        let (start, start_seeds) = ev.run_seeds(&fixed, &idx)?;
-        ev.freeze(&idx, &start);
-        let nuisance = nuisance::columns(&ev, &idx, &fixed, &start)?;
-        let v = ev.stage_covariance(&idx, &start, &start_seeds, &nuisance);
-        *ev.stage.borrow_mut() = Some(likelihood::StageCovariance::new(idx.clone(), v, nuisance));
-        let e0 = ev.whiten(&idx, &start);
-        let s0: f64 = e0.iter().map(|e| e * e).sum();
-        gap_before_by_stage.insert(stage.name().to_string(), s0 / n as f64);
-        let rule = stage::calibrate_rule(&ev, stage, &idx, &fixed, &e0, active.len(), opts)?;
-        let st = stage::StageFit {
-            ev: &ev,
-            stage,
-            idx: idx.clone(),
-            opts,
-            rule,
-        };
-        let mut current = s0;
-        let stage_fixed = fixed.clone();
-        let ranked = st.rank(&fixed, &start, s0)?;
-        confounded.extend(families::confounded_pairs(&ranked.fits, &ranked.signatures, opts));
-        detectability.extend(st.detectability(&stage_fixed, &e0)?);
-        st.greedy(&ranked.fits, &mut fixed, &mut chosen, &mut current, &mut partial)?;
-        let stage_families = st.families(&ranked, &stage_fixed, &chosen, &start)?;
-        rivals_found.extend(rivals(stage, &ranked.fits, &chosen, &stage_families, &confounded));
-        families.extend(stage_families);
-        let end = ev.run(&fixed, &idx)?;
-        let s_end: f64 = ev.whiten(&idx, &end).iter().map(|e| e * e).sum();
-        gap_after_by_stage.insert(stage.name().to_string(), s_end / n as f64);
-        let k_named: usize = chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum();
-        let dof = n.saturating_sub(k_named);
-        let significant = naming::gap_significant(s_end, dof, active.len());
-        if significant {
-            let cov = ev.stage.borrow();
-            let cov = cov.as_ref().expect("set above");
-            let labels: Vec<String> = end
-                .items
-                .iter()
-                .map(|r| format!("{} {} wind, {} seas, {}", r.method, r.wind, r.wave_heading, r.quantity))
-                .collect();
-            let r: Vec<f64> = end.items.iter().map(|r| r.error).collect();
-            let u: Vec<f64> = end.items.iter().map(|r| r.u).collect();
-            inconsistent.extend(nuisance::inconsistencies(stage, &cov.nuisance, &cov.v, &r, &labels, &u));
-            let named: Vec<String> = chosen
-                .iter()
-                .filter(|f| f.stage == stage)
-                .map(|f| f.candidate.clone())
-                .collect();
-            partial.push(format!(
-                "the {} stage's misfit is beyond what a correct model leaves{} (Q {:.1} on {dof} degrees of freedom, {n} items)",
-                stage.name(),
-                if named.is_empty() {
-                    String::new()
-                } else {
-                    format!(" after {}", named.join(" + "))
-                },
-                s_end
-            ));
-        }
-        summaries.push(StageSummary {
-            stage,
-            items: n,
-            misfit_before: s0,
-            misfit_after: s_end,
-            dof_after: dof,
-            gap_significant: significant,
-            overdispersion: st.rule.scale.0,
-            overdispersion_dof: st.rule.scale.1,
-            critical_p: st.rule.critical_p,
-            spans: st.rule.spans.iter().map(|(l, u)| (l.clone(), u.ncols())).collect(),
-            nuisance: ev
-                .stage
-                .borrow()
-                .as_ref()
-                .map_or(Vec::new(), |c| c.nuisance.names.clone()),
-        });
-        ranking.extend(ranked.fits);
+        judge_stage(&ev, stage, idx, active.len(), opts, &mut acc)?;
     }
     *ev.load_reference.borrow_mut() = None;
     *ev.stage.borrow_mut() = None;
     ev.frozen_scatter.borrow_mut().clear();
     ev.freeze(&all, &before);
-    let after = ev.run(&fixed, &all)?;
-    let significant_left = summaries.iter().any(|s| s.gap_significant);
-    let verdict = if significant_left && !inconsistent.is_empty() {
+    let after = ev.run(&acc.fixed, &all)?;
+    let significant_left = acc.stages.iter().any(|s| s.gap_significant);
+    let verdict = if significant_left && acc.inconsistent.iter().any(|i| i.explains_gap) {
         "inconsistent input"
     } else if significant_left {
         "unexplained"
-    } else if chosen.is_empty() {
+    } else if acc.chosen.is_empty() {
         "none"
     } else {
         "named"
     };
     Ok(Diagnosis {
         verdict: verdict.to_string(),
-        effects: chosen,
-        ranking,
-        confounded,
-        families,
-        rivals: rivals_found,
-        detectability,
-        inconsistent,
-        stages: summaries,
+        effects: acc.chosen,
+        ranking: acc.ranking,
+        confounded: acc.confounded,
+        families: acc.families,
+        rivals: acc.rivals,
+        detectability: acc.detectability,
+        inconsistent: acc.inconsistent,
+        stages: acc.stages,
         family_alpha: naming::FAMILY_ALPHA,
         gap_alpha: naming::GAP_ALPHA,
         seeds: ev.seeds.len(),
@@ -406,11 +317,128 @@ pub fn diagnose_with(
         facility_floor: [unc.facility_force_n, unc.facility_position_m],
         gap_before: before.chi2,
         gap_after: after.chi2,
-        gap_before_by_stage,
-        gap_after_by_stage,
-        partial,
+        gap_before_by_stage: acc.gap_before_by_stage,
+        gap_after_by_stage: acc.gap_after_by_stage,
+        partial: acc.partial,
         discrepancy: discrepancy(&after, items, base.to_full_scale),
         before,
         after,
     })
+}
+
+/// What the stages have judged so far: the named fits and their effects, and every finding.
+#[derive(Default)]
+struct Judged {
+    chosen: Vec<Fit>,
+    fixed: Vec<Applied>,
+    ranking: Vec<Fit>,
+    confounded: Vec<(String, String, f64)>,
+    partial: Vec<String>,
+    gap_before_by_stage: BTreeMap<String, f64>,
+    gap_after_by_stage: BTreeMap<String, f64>,
+    families: Vec<Family>,
+    rivals: Vec<Rival>,
+    detectability: Vec<Detectability>,
+    inconsistent: Vec<Inconsistency>,
+    stages: Vec<StageSummary>,
+}
+
+/// One stage on its items `idx` (of `stages` in the diagnosis): its covariance and rule from
+/// its start, the ranking, detectability, greedy naming, families and rivals, and its gap
+/// after, with the inputs judged where a gap is left; into `acc`.
+fn judge_stage(
+    ev: &likelihood::Evaluator,
+    stage: Stage,
+    idx: Vec<usize>,
+    stages: usize,
+    opts: &Options,
+    acc: &mut Judged,
+) -> Result<(), CompareError> {
+    let n = idx.len();
+    ev.frozen_scatter.borrow_mut().clear();
+    let (start, start_seeds) = ev.run_seeds(&acc.fixed, &idx)?;
+    ev.freeze(&idx, &start);
+    let nuisance = nuisance::columns(ev, &idx, &acc.fixed, &start)?;
+    let v = ev.stage_covariance(&idx, &start, &start_seeds, &nuisance);
+    *ev.stage.borrow_mut() = Some(likelihood::StageCovariance::new(idx.clone(), v, nuisance));
+    let e0 = ev.whiten(&idx, &start);
+    let s0: f64 = e0.iter().map(|e| e * e).sum();
+    acc.gap_before_by_stage.insert(stage.name().to_string(), s0 / n as f64);
+    let rule = stage::calibrate_rule(ev, stage, &idx, &acc.fixed, &e0, stages, opts)?;
+    let st = stage::StageFit {
+        ev,
+        stage,
+        idx: idx.clone(),
+        opts,
+        rule,
+    };
+    let mut current = s0;
+    let stage_fixed = acc.fixed.clone();
+    let ranked = st.rank(&acc.fixed, &start, s0)?;
+    acc.confounded
+        .extend(families::confounded_pairs(&ranked.fits, &ranked.signatures, opts));
+    acc.detectability.extend(st.detectability(&stage_fixed, &e0)?);
+    st.greedy(&ranked.fits, &mut acc.fixed, &mut acc.chosen, &mut current, &mut acc.partial)?;
+    let stage_families = st.families(&ranked, &stage_fixed, &acc.chosen, &start)?;
+    acc.rivals
+        .extend(rivals(stage, &ranked.fits, &acc.chosen, &stage_families, &acc.confounded));
+    acc.families.extend(stage_families);
+    // The gap after is judged with the covariance of the fitted model (a named effect changes
+    // the scatter of the records and the items' sensitivity to the inputs).
+    if acc.chosen.iter().any(|f| f.stage == stage) {
+        let (fitted, fitted_seeds) = ev.run_seeds(&acc.fixed, &idx)?;
+        let nuisance = nuisance::columns(ev, &idx, &acc.fixed, &fitted)?;
+        let v = ev.stage_covariance(&idx, &fitted, &fitted_seeds, &nuisance);
+        *ev.stage.borrow_mut() = Some(likelihood::StageCovariance::new(idx.clone(), v, nuisance));
+    }
+    let end = ev.run(&acc.fixed, &idx)?;
+    let s_end: f64 = ev.whiten(&idx, &end).iter().map(|e| e * e).sum();
+    acc.gap_after_by_stage.insert(stage.name().to_string(), s_end / n as f64);
+    let named: Vec<String> = acc
+        .chosen
+        .iter()
+        .filter(|f| f.stage == stage)
+        .map(|f| f.candidate.clone())
+        .collect();
+    let k_named: usize = acc.chosen.iter().filter(|f| f.stage == stage).map(|f| f.k).sum();
+    let dof = n.saturating_sub(k_named);
+    let significant = naming::gap_significant(s_end, dof, stages);
+    let cov = ev.stage.borrow();
+    let cov = cov.as_ref().expect("set above");
+    if significant {
+        let labels: Vec<String> = end
+            .items
+            .iter()
+            .map(|r| format!("{} {} wind, {} seas, {}", r.method, r.wind, r.wave_heading, r.quantity))
+            .collect();
+        let r: Vec<f64> = end.items.iter().map(|r| r.error).collect();
+        let u: Vec<f64> = end.items.iter().map(|r| r.u).collect();
+        acc.inconsistent
+            .extend(nuisance::inconsistencies(stage, &cov.nuisance, &cov.v, &r, &labels, &u, dof, stages));
+        acc.partial.push(format!(
+            "the {} stage's misfit is beyond what a correct model leaves{} (Q {:.1} on {dof} degrees of freedom, {n} items)",
+            stage.name(),
+            if named.is_empty() {
+                String::new()
+            } else {
+                format!(" after {}", named.join(" + "))
+            },
+            s_end
+        ));
+    }
+    acc.stages.push(StageSummary {
+        stage,
+        items: n,
+        misfit_before: s0,
+        misfit_after: s_end,
+        dof_after: dof,
+        gap_significant: significant,
+        overdispersion: st.rule.scale.0,
+        overdispersion_dof: st.rule.scale.1,
+        critical_p: st.rule.critical_p,
+        spans: st.rule.spans.iter().map(|(l, u)| (l.clone(), u.ncols())).collect(),
+        nuisance: cov.nuisance.names.clone(),
+    });
+    acc.ranking.extend(ranked.fits);
+    Ok(())
 }

@@ -26,8 +26,8 @@ use super::likelihood::Evaluator;
 /// The relative change of an input the sensitivities are simulated with.
 const STEP: f64 = 0.05;
 
-/// A nuisance's size in prior standard deviations beyond which the fit's need of it makes the
-/// verdict `inconsistent input` (where a gap is left): 3 sigma.
+/// A nuisance's size in prior standard deviations beyond which the fit's need of it is listed,
+/// and makes the verdict `inconsistent input` where it alone explains the gap left: 3 sigma.
 pub const INCONSISTENT_SIGMA: f64 = 3.0;
 
 /// The shared errors of a stage's items: their names, their stated standard uncertainties (as
@@ -54,6 +54,9 @@ pub struct Inconsistency {
     pub conflict: f64,
     /// The items that carry it most (largest |g| / u).
     pub items: Vec<String>,
+    /// Whether the stage's gap is within what a correct model leaves once this error is free:
+    /// the input, not the model, explains the gap.
+    pub explains_gap: bool,
 }
 
 /// The nuisance columns of the stage's items `idx` at the stage's start (`fixed`, comparison
@@ -166,6 +169,7 @@ pub(super) fn columns(
 /// generalised least-squares estimate from r without its own prior (the covariance without
 /// g_k g_k'), in prior SDs, against the prior (Evans & Moshonov 2006, Bayesian Anal. 1: prior-
 /// data conflict). `labels` name the items.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn inconsistencies(
     stage: crate::scenario::effects::Stage,
     nuisance: &Nuisance,
@@ -173,6 +177,8 @@ pub(super) fn inconsistencies(
     r: &[f64],
     labels: &[String],
     u: &[f64],
+    dof: usize,
+    stages: usize,
 ) -> Vec<Inconsistency> {
     let r = DVector::from_column_slice(r);
     let mut out = Vec::new();
@@ -191,6 +197,8 @@ pub(super) fn inconsistencies(
         let se = 1.0 / info.sqrt();
         let conflict = sigma / (1.0 + se * se).sqrt();
         if conflict.abs() > INCONSISTENT_SIGMA {
+            let left = (r.transpose() * &w * &r)[(0, 0)] - (g.transpose() * &w * &r)[(0, 0)].powi(2) / info;
+            let explains_gap = !super::naming::gap_significant(left, dof.saturating_sub(1), stages);
             let mut carry: Vec<(usize, f64)> = (0..g.len()).map(|a| (a, (g[a] / u[a]).abs())).collect();
             carry.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
             out.push(Inconsistency {
@@ -201,6 +209,7 @@ pub(super) fn inconsistencies(
                 standard_error: se,
                 conflict,
                 items: carry.iter().take(4).map(|(a, _)| labels[*a].clone()).collect(),
+                explains_gap,
             });
         }
     }

@@ -90,7 +90,12 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
     }
     for i in &d.inconsistent {
         s += &format!(
-            "- inconsistent input ({} stage): the items ask the {} for {:+.1} times its stated uncertainty ({}; +- {:.1}, conflict {:.1} sigma), most at {}\n",
+            "- {} ({} stage): the items ask the {} for {:+.1} times its stated uncertainty ({}; +- {:.1}, conflict {:.1} sigma), most at {}\n",
+            if i.explains_gap {
+                "inconsistent input, which alone explains the gap left"
+            } else {
+                "input far from its calibration (the gap is not its alone)"
+            },
             i.stage.name(),
             i.nuisance,
             i.sigma,
@@ -191,6 +196,13 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
         );
     }
     s += "\n";
+    s += &tables(d);
+    s
+}
+
+/// The discrepancy, detectability, ranking and item tables of `diagnosis.md`.
+fn tables(d: &Diagnosis) -> String {
+    let mut s = String::new();
     s += "## Model discrepancy: what the named effects leave unexplained\n\n\
           sigma_d^2 = max(0, mean(e^2 - u^2)) over each quantity's items after the fit; `dpmc run --calibration \
           diagnosis.json --discrepancy` adds it to the predictive intervals of the same summary metric.\n\n\
