@@ -325,7 +325,9 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         // Unconditional: named with an interval that covers, or not named below 1x the limit.
         let uncond = effects(v)
             .into_iter()
-            .filter(|t| t.covered_profile == Some(true) || (t.named.is_empty() && t.multiple_clamped.is_some_and(|m| m < 1.0)))
+            .filter(|t| {
+                t.covered_profile == Some(true) || (t.named.is_empty() && t.multiple_clamped.is_some_and(|m| m < 1.0))
+            })
             .count();
         s += &format!(
             "| {} | {} | {} | {} | {} | {} |\n",

@@ -378,10 +378,21 @@ fn judge_stage(
     acc.confounded
         .extend(families::confounded_pairs(&ranked.fits, &ranked.signatures, opts));
     acc.detectability.extend(st.detectability(&stage_fixed, &e0)?);
-    st.greedy(&ranked.fits, &mut acc.fixed, &mut acc.chosen, &mut current, &mut acc.partial)?;
+    st.greedy(
+        &ranked.fits,
+        &mut acc.fixed,
+        &mut acc.chosen,
+        &mut current,
+        &mut acc.partial,
+    )?;
     let stage_families = st.families(&ranked, &stage_fixed, &acc.chosen, &start)?;
-    acc.rivals
-        .extend(rivals(stage, &ranked.fits, &acc.chosen, &stage_families, &acc.confounded));
+    acc.rivals.extend(rivals(
+        stage,
+        &ranked.fits,
+        &acc.chosen,
+        &stage_families,
+        &acc.confounded,
+    ));
     acc.families.extend(stage_families);
     // The gap after is judged with the covariance of the fitted model (a named effect changes
     // the scatter of the records and the items' sensitivity to the inputs).
@@ -393,7 +404,8 @@ fn judge_stage(
     }
     let end = ev.run(&acc.fixed, &idx)?;
     let s_end: f64 = ev.whiten(&idx, &end).iter().map(|e| e * e).sum();
-    acc.gap_after_by_stage.insert(stage.name().to_string(), s_end / n as f64);
+    acc.gap_after_by_stage
+        .insert(stage.name().to_string(), s_end / n as f64);
     let named: Vec<String> = acc
         .chosen
         .iter()
@@ -413,8 +425,16 @@ fn judge_stage(
             .collect();
         let r: Vec<f64> = end.items.iter().map(|r| r.error).collect();
         let u: Vec<f64> = end.items.iter().map(|r| r.u).collect();
-        acc.inconsistent
-            .extend(nuisance::inconsistencies(stage, &cov.nuisance, &cov.v, &r, &labels, &u, dof, stages));
+        acc.inconsistent.extend(nuisance::inconsistencies(
+            stage,
+            &cov.nuisance,
+            &cov.v,
+            &r,
+            &labels,
+            &u,
+            dof,
+            stages,
+        ));
         acc.partial.push(format!(
             "the {} stage's misfit is beyond what a correct model leaves{} (Q {:.1} on {dof} degrees of freedom, {n} items)",
             stage.name(),
