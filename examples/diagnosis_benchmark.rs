@@ -11,7 +11,8 @@
 //! Every finished twin is appended to OUT/twins.jsonl with the build that scored it (a hash of
 //! this executable); a rerun by the same build skips the indices already there, so an
 //! interrupted benchmark resumes (another build's journal is refused). `benchmark.md` is
-//! rewritten from all finished twins.
+//! rewritten from all finished twins; `diagnosis_benchmark render OUT "COMMAND"` rewrites it
+//! from the journal alone (of any build), saying COMMAND made it.
 use std::io::Write;
 
 use dpmc::backend::cpu::CpuBackend;
@@ -25,8 +26,24 @@ use dpmc::study::calibrate::workflow::Data;
 /// The benchmark's draws are keyed by this seed.
 const SEED: u64 = 2026;
 
+/// Every finished twin of the journal in `out`.
+fn journal(out: &std::path::Path) -> anyhow::Result<Vec<TwinScore>> {
+    Ok(std::fs::read_to_string(out.join("twins.jsonl"))?
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(serde_json::from_str)
+        .collect::<Result<_, _>>()?)
+}
+
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("render") {
+        let out = std::path::PathBuf::from(args.get(1).map_or("results/diagnosis-benchmark", |s| s.as_str()));
+        let md = to_markdown(&journal(&out)?, args.get(2).map_or("", |s| s.as_str()));
+        std::fs::write(out.join("benchmark.md"), &md)?;
+        println!("{md}");
+        return Ok(());
+    }
     let twins: u32 = args.first().map_or(Ok(300), |s| s.parse())?;
     let first: u32 = args.get(1).map_or(Ok(1000), |s| s.parse())?;
     let out = std::path::PathBuf::from(args.get(2).map_or("results/diagnosis-benchmark", |s| s.as_str()));
@@ -125,11 +142,7 @@ fn main() -> anyhow::Result<()> {
             start.elapsed().as_secs_f64()
         );
     }
-    let all: Vec<TwinScore> = std::fs::read_to_string(&journal)?
-        .lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(serde_json::from_str)
-        .collect::<Result<_, _>>()?;
+    let all = self::journal(&out)?;
     let command = format!(
         "cargo run --release --example diagnosis_benchmark -- {twins} {first} {}{}",
         out.display(),

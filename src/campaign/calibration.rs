@@ -2,7 +2,7 @@
 //! with their fitted values and the covariance of the fitted parameters, and its `discrepancy`
 //! per quantity. A diagnosis written before the covariance was recorded gives each parameter an
 //! independent normal in the search scale whose 95% interval is the file's `interval` (the
-//! sandwich interval, made in that scale). Errors name the file, the key and the fix.
+//! Wald interval, made in that scale). Errors name the file, the key and the fix.
 
 use std::path::Path;
 

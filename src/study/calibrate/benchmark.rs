@@ -282,11 +282,14 @@ fn pct(a: usize, b: usize) -> String {
     }
 }
 
-/// The twins with (or without) an effect hidden, of one model error (all: None).
+/// The twins with an effect hidden at a size (or with none hidden), of one model error (all:
+/// None). A drawn effect these items cannot detect on either side (no limit, so no size) hides
+/// nothing and is counted apart.
 fn pick<'a>(scores: &'a [TwinScore], hidden: bool, variant: Option<&str>) -> Vec<&'a TwinScore> {
     scores
         .iter()
-        .filter(|t| t.draw.candidate.is_some() == hidden && variant.is_none_or(|v| t.draw.variant == v))
+        .filter(|t| t.draw.candidate.is_some() == hidden && (!hidden || t.multiple_clamped.is_some()))
+        .filter(|t| variant.is_none_or(|v| t.draw.variant == v))
         .collect()
 }
 
@@ -339,6 +342,19 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
             pct(uncond, r.twins)
         );
     }
+    let undetectable: Vec<String> = scores
+        .iter()
+        .filter(|t| t.draw.candidate.is_some() && t.multiple_clamped.is_none())
+        .map(|t| format!("{} ({})", t.draw.index, t.draw.candidate.as_deref().unwrap_or("")))
+        .collect();
+    s += &format!(
+        "\nDrawn effects these items cannot detect on either side (no limit, nothing hidden; left out above): {}.\n",
+        if undetectable.is_empty() {
+            "none".to_string()
+        } else {
+            undetectable.join(", ")
+        }
+    );
     s += "\n## Power against size (multiples of the detectability limit), no model error\n\n| effect | 0.5-1 | 1-2 | 2-3 | 3-4 |\n|---|---|---|---|---|\n";
     let bins = [(0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.01)];
     let mut labels: Vec<String> = scores.iter().filter_map(|t| t.draw.candidate.clone()).collect();

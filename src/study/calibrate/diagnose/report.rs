@@ -56,6 +56,15 @@ pub fn discrepancy(after: &Comparison, items: &[Item], to_full: crate::units::Fr
     out
 }
 
+/// Whether parameter `p` of effect `effect` at `x` sits on a bound of its (non-periodic) range.
+pub fn at_bound(effect: &str, p: &str, x: f64) -> bool {
+    crate::scenario::effects::LIBRARY
+        .iter()
+        .find(|e| e.name == effect)
+        .and_then(|e| e.params.iter().find(|q| q.name == p))
+        .is_some_and(|q| !q.periodic && q.neutral != x && ((x - q.lo).abs() < 1e-9 * (q.hi - q.lo) || (q.hi - x).abs() < 1e-9 * (q.hi - q.lo)))
+}
+
 /// `diagnosis.md`: the verdict, the names and why others were not named, the stages' rule and
 /// gap, the discrepancy, the detectability and the ranking.
 pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
@@ -66,9 +75,17 @@ pub fn to_markdown(d: &Diagnosis, title: &str) -> String {
             .iter()
             .map(|(k, [lo, hi])| {
                 let x = f.applied.parameters[k];
+                let at_bound = if at_bound(&f.applied.name, k, x) {
+                    " **at the bound of its range: the items ask for more than the library allows, so the value \
+                     and its interval are the bound's, not the data's**"
+                } else {
+                    ""
+                };
                 match f.profile_interval.get(k) {
-                    Some([a, b]) => format!("{k} = {x:.4} (95% profile {a:.4} to {b:.4}; Wald {lo:.4} to {hi:.4})"),
-                    None => format!("{k} = {x:.4} (95% Wald {lo:.4} to {hi:.4})"),
+                    Some([a, b]) => {
+                        format!("{k} = {x:.4}{at_bound} (95% profile {a:.4} to {b:.4}; Wald {lo:.4} to {hi:.4})")
+                    }
+                    None => format!("{k} = {x:.4}{at_bound} (95% Wald {lo:.4} to {hi:.4})"),
                 }
             })
             .collect();
