@@ -62,7 +62,11 @@ pub fn at_bound(effect: &str, p: &str, x: f64) -> bool {
         .iter()
         .find(|e| e.name == effect)
         .and_then(|e| e.params.iter().find(|q| q.name == p))
-        .is_some_and(|q| !q.periodic && q.neutral != x && ((x - q.lo).abs() < 1e-9 * (q.hi - q.lo) || (q.hi - x).abs() < 1e-9 * (q.hi - q.lo)))
+        .is_some_and(|q| {
+            !q.periodic
+                && q.neutral != x
+                && ((x - q.lo).abs() < 1e-9 * (q.hi - q.lo) || (q.hi - x).abs() < 1e-9 * (q.hi - q.lo))
+        })
 }
 
 /// `diagnosis.md`: the verdict, the names and why others were not named, the stages' rule and
