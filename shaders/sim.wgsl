@@ -76,7 +76,9 @@ fn wind_coeff_load(speed: f32, angle: f32) -> vec3<f32> {
             cdl = conditions[cid].wind_cd.cd_longitudinal_bow;
         }
         let s2 = sin(2.0 * ga);
-        let d = 1.0 - 0.5 * conditions[cid].wind_cd.delta * (1.0 - cdl / conditions[cid].wind_cd.cd_transverse) * s2 * s2;
+        // CDl on the lateral-area basis in the denominator (WindCoefficients::load).
+        let cdl_lateral = cdl * (conditions[cid].wind_geom.frontal_area / conditions[cid].wind_geom.lateral_area);
+        let d = 1.0 - 0.5 * conditions[cid].wind_cd.delta * (1.0 - cdl_lateral / conditions[cid].wind_cd.cd_transverse) * s2 * s2;
         cx = -cdl * cos(ga) / d;
         cy = -conditions[cid].wind_cd.cd_transverse * sin(ga) / d;
         cn = (conditions[cid].wind_geom.lateral_centroid / conditions[cid].wind_geom.length_overall - 0.18 * (ga - PI / 2.0)) * cy;

@@ -40,6 +40,10 @@
 //!   `data/hydro/drillship.nc`, docs/hydrodynamics.md) instead of the stand-in FPSO database, and
 //!   no drift factor (`hydro.drift_scale` neutral; the FPSO and its factors stay as
 //!   `data/vessels/drillship-1to40-fpso.toml`).
+//! - cfa5acf7...: Blendermann's cross-force denominator takes the longitudinal coefficient on
+//!   the lateral-area basis, CDl = CDl_AF A_F / A_L (MSS `blendermann94.m`), on the CPU, the lanes
+//!   engine and the shader: oblique wind loads were 1.7% low at 45 deg; this campaign's beam wind
+//!   is oblique only by the vessel's yaw and the gusts, so its bits move and little else.
 
 mod common;
 
@@ -83,7 +87,7 @@ const GOLDEN_COLUMNS: &[&str] = &[
     "mean_force_fs_kn",
 ];
 
-const GOLDEN_SHA256: &str = "ec5a7f480c5dff7f87daf8e420fe90e147f8619310ae3cd78275fb2ee29407d4";
+const GOLDEN_SHA256: &str = "cfa5acf7dec5b0b21146999bfe981dc9aeb74bb744ba4ece458c44531c3f7777";
 
 /// SHA-256 of the golden columns of a realisations.csv, one line per row, fields joined by commas.
 fn table_hash(csv_text: &str) -> String {

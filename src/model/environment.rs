@@ -65,7 +65,10 @@ impl WindCoefficients {
                 } else {
                     self.cd_longitudinal_stern
                 };
-                let d = 1.0 - 0.5 * self.delta * (1.0 - cdl / self.cd_transverse) * (2.0 * g).sin().powi(2);
+                // Blendermann's cross-force denominator compares the longitudinal coefficient on
+                // the lateral-area basis, CDl = CDl_AF A_F / A_L, with CDt (MSS `blendermann94.m`).
+                let cdl_lateral = cdl * (self.frontal_area / self.lateral_area);
+                let d = 1.0 - 0.5 * self.delta * (1.0 - cdl_lateral / self.cd_transverse) * (2.0 * g).sin().powi(2);
                 let cy = -self.cd_transverse * g.sin() / d;
                 (
                     -cdl * g.cos() / d,
@@ -174,6 +177,21 @@ mod tests {
         let port = b.load(1.2, 2.0, -PI / 3.0);
         let stbd = b.load(1.2, 2.0, PI / 3.0);
         assert!((port[0] - stbd[0]).abs() < 1e-12 && (port[1] + stbd[1]).abs() < 1e-12);
+    }
+
+    /// At 45 deg the cross-force denominator uses the longitudinal coefficient on the lateral
+    /// area's basis, CDl = CDl_AF A_F / A_L (MSS `blendermann94.m`; 0.2125 here, not 0.85):
+    /// CY = -CDt sin g / (1 - delta/2 (1 - CDl/CDt) sin^2 2g), written out independently.
+    #[test]
+    fn blendermann_cross_force_on_the_lateral_basis() {
+        let b = drillship();
+        let g = PI / 4.0;
+        let q = 0.5 * 1.2 * 4.0;
+        let cdl = 0.85 * 1.0 / 4.0;
+        let d = 1.0 - 0.5 * 0.1 * (1.0 - cdl / 1.0) * 1.0;
+        let f = b.load(1.2, 2.0, g);
+        assert!((f[1] / (q * 4.0) + (g.sin() / d)).abs() < 1e-12, "{f:?}");
+        assert!((f[0] / (q * 1.0) + 0.85 * g.cos() / d).abs() < 1e-12, "{f:?}");
     }
 
     /// A table holding Blendermann's own values at 5 deg steps reproduces the formula at the

@@ -100,7 +100,9 @@ impl<'a> Hull<'a> {
         let bow = g.lt(V::splat(FRAC_PI_2));
         let cdl = bow.select(V::splat(w.cd_longitudinal_bow), V::splat(w.cd_longitudinal_stern));
         let sin_2g = 2.0 * sin_g * cos_g;
-        let d = 1.0 - 0.5 * w.delta * (1.0 - cdl / w.cd_transverse) * (sin_2g * sin_2g);
+        // CDl on the lateral-area basis in the denominator (model::environment::WindCoefficients::load).
+        let cdl_lateral = cdl * (w.frontal_area / w.lateral_area);
+        let d = 1.0 - 0.5 * w.delta * (1.0 - cdl_lateral / w.cd_transverse) * (sin_2g * sin_2g);
         let inv_d = 1.0 / d;
         let cy = -w.cd_transverse * sin_g * inv_d;
         let cx = -cdl * cos_g * inv_d;

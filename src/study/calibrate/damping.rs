@@ -111,17 +111,44 @@ pub fn to_markdown(scenario: &Scenario, rows: &[DampingShare]) -> String {
         );
     }
     if let Some(v) = scenario.vessels.first() {
-        let m = v.mass_matrix();
-        let present: [f64; 3] = std::array::from_fn(|k| m[k][k] / v.linear_damping[k]);
-        if let Some(r) = residual_time_constants(scenario, present, 0) {
-            s += &format!(
-                "\nFor a total LF damping of M/B = {:.1} / {:.1} / {:.1} s (surge / sway / yaw, the present linear term), the \
-                 linear term alone would be {:.1} / {:.1} / {:.1} s in the beam seas: the drag gives the rest.\n",
-                present[0], present[1], present[2], r[0], r[1], r[2]
-            );
-        }
+        s += &total_statement(v, rows);
     }
     s
+}
+
+/// The model's LF damping as it is: the linear term (M/B, the vessel's present constants) with
+/// the drag's equivalent on top, in total M / (B_lin + B_eq) = T_lin / (1 + share) per axis, the
+/// share averaged over the beam-sea rows. A measured total (a decay test's) is compared with the
+/// total, and matched by [`residual_time_constants`] of it: the linear constants are not the
+/// total, and the drag is not to be subtracted from them again.
+fn total_statement(v: &crate::model::Vessel, rows: &[DampingShare]) -> String {
+    let m = v.mass_matrix();
+    let linear: [f64; 3] = std::array::from_fn(|k| m[k][k] / v.linear_damping[k]);
+    let share = |axis: &str| {
+        let s: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.axis == axis && (r.wave_heading_deg - 90.0).abs() < 1e-9)
+            .map(|r| r.drag_share)
+            .collect();
+        if s.is_empty() {
+            0.0
+        } else {
+            s.iter().sum::<f64>() / s.len() as f64
+        }
+    };
+    let total: Vec<f64> = ["surge", "sway", "yaw"]
+        .iter()
+        .zip(linear)
+        .map(|(a, t)| t / (1.0 + share(a)))
+        .collect();
+    format!(
+        "\nThe model's LF damping is the linear term, M/B = {:.1} / {:.1} / {:.1} s (surge / sway / yaw), with the drag's \
+         equivalent on top: in total M/(B_lin + B_eq) = {:.1} / {:.1} / {:.1} s in the beam seas. A measured total (a decay \
+         test's) compares with the total; to match one, set the linear term to `damping::residual_time_constants` of it \
+         (the drag is already in the model and is not to be subtracted again). Table 25 publishes no surge, sway or yaw \
+         damping ratio.\n",
+        linear[0], linear[1], linear[2], total[0], total[1], total[2]
+    )
 }
 
 #[cfg(test)]
