@@ -71,7 +71,24 @@ fn compare_passes_other_seeds_and_fails_a_changed_gain() {
         "{text}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(text.contains("No statistic moved"), "{text}");
+    assert!(text.contains("Every check passed"), "{text}");
+    // A run with an effect is not the same conditions (its summary keys carry the effect's
+    // parameter): the gate fails instead of passing with nothing compared.
+    let effect = dir.path().join("effect");
+    assert!(run(
+        &campaign(dir.path(), 1, 1.0),
+        &effect,
+        &["--effect", "thrust_efficiency=0.8"]
+    )
+    .status
+    .success());
+    let o = dpmc(&["compare", base.to_str().unwrap(), effect.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("nothing was compared") && text.contains("Only in the new run"),
+        "{text}"
+    );
     // Softer sway gains: the watch circle grows beyond tolerance and noise.
     assert!(run(&campaign(dir.path(), 1, 0.25), &soft, &[]).status.success());
     let o = dpmc(&["compare", base.to_str().unwrap(), soft.to_str().unwrap()]);

@@ -127,6 +127,12 @@ failure_from!(
 /// What a subcommand returns.
 pub type Done = Result<(), Failure>;
 
+/// The command that resumes an interrupted one: the same arguments without `--fresh`, which
+/// would discard what the interrupted run kept.
+fn resume_command(args: impl Iterator<Item = String>) -> Vec<String> {
+    args.filter(|a| a != "--fresh").collect()
+}
+
 impl Failure {
     /// Say what happened on stderr and give the exit code.
     pub fn report(self) -> u8 {
@@ -136,8 +142,10 @@ impl Failure {
                 1
             }
             Failure::Stopped(i) => {
-                let cmd: Vec<String> = std::env::args().collect();
-                eprintln!("dpmc: {i}\ndpmc: resume with: {}", cmd.join(" "));
+                eprintln!(
+                    "dpmc: {i}\ndpmc: resume with: {}",
+                    resume_command(std::env::args()).join(" ")
+                );
                 STOPPED
             }
             Failure::Error(e) => {
@@ -189,4 +197,16 @@ fn calibrated(
 /// `--shard I/N|auto`, reading the scheduler's variables for `auto`.
 fn shard(arg: Option<&str>) -> anyhow::Result<Option<Shard>> {
     Ok(arg.map(|s| Shard::parse(s, &|k| std::env::var(k).ok())).transpose()?)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_resume_hint_drops_fresh() {
+        let args = ["dpmc", "run", "c.toml", "--fresh", "--out", "o"].map(String::from);
+        assert_eq!(
+            super::resume_command(args.into_iter()),
+            ["dpmc", "run", "c.toml", "--out", "o"]
+        );
+    }
 }

@@ -127,26 +127,52 @@ impl Comparison {
         self.rows.iter().filter(|r| r.moved)
     }
 
-    /// Statistics moved plus limits exceeded.
+    /// Conditions in one run only: they cannot be compared, so a gate cannot pass them.
+    pub fn unmatched(&self) -> usize {
+        self.only_in_base.len() + self.only_in_new.len()
+    }
+
+    /// Statistics moved, limits exceeded and conditions in one run only; and one more where
+    /// nothing at all was checked (a gate that checks nothing must not pass).
     pub fn failures(&self) -> usize {
-        self.moved().count() + self.limits.iter().filter(|l| l.exceeded).count()
+        let checked = self.rows.len() + self.limits.len();
+        self.moved().count()
+            + self.limits.iter().filter(|l| l.exceeded).count()
+            + self.unmatched()
+            + usize::from(checked == 0)
     }
 
     /// A readable table: what moved first, then everything else.
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
         let n = self.moved().count();
-        s += &if n == 0 {
+        let exceeded = self.limits.iter().filter(|l| l.exceeded).count();
+        s += &if self.failures() == 0 {
             format!(
-                "No statistic moved beyond its tolerance ({} checked).\n\n",
-                self.rows.len()
+                "Every check passed: {} statistics within their tolerance, {} limits held.\n\n",
+                self.rows.len(),
+                self.limits.len()
             )
         } else {
             format!(
-                "{n} of {} statistics moved beyond their tolerance.\n\n",
-                self.rows.len()
+                "{} check(s) failed: {n} of {} statistics moved beyond their tolerance, {exceeded} of {} limits exceeded, \
+                 {} conditions in one run only{}.\n\n",
+                self.failures(),
+                self.rows.len(),
+                self.limits.len(),
+                self.unmatched(),
+                if self.rows.is_empty() && self.limits.is_empty() {
+                    "; nothing was compared"
+                } else {
+                    ""
+                }
             )
         };
+        if self.unmatched() > 0 {
+            s += "The runs' conditions do not all match: a condition is keyed by its labels and its `param_` \
+                  columns, which an `--effect` or a sweep adds, so a run with an effect is not the same condition \
+                  as one without. Compare runs of the same conditions.\n\n";
+        }
         s += "| condition | statistic | baseline +- 95% | new +- 95% | change | allowed | verdict |\n|---|---|---|---|---|---|---|\n";
         let mut rows: Vec<&Row> = self.rows.iter().collect();
         rows.sort_by_key(|r| !r.moved);
@@ -362,6 +388,20 @@ mod tests {
         assert_eq!(c.only_in_base.len(), 1);
         assert_eq!(c.only_in_new.len(), 1);
         assert!(c.to_markdown().contains("Only in the new run"));
+        // The conditions in one run only fail the gate, each of them.
+        assert_eq!(c.failures(), 2);
+        assert!(c.to_markdown().starts_with("2 check(s) failed"), "{}", c.to_markdown());
+        // Nothing matching at all: nothing is checked, and that fails too.
+        let other = tempfile::tempdir().unwrap();
+        write(other.path(), &[("mooring_s2", 5.0, 0.1)]);
+        let none = compare(a.path(), other.path(), &checks).unwrap();
+        assert!(none.rows.is_empty());
+        assert_eq!(none.failures(), 2 + 1 + 1, "{}", none.to_markdown());
+        assert!(none.to_markdown().contains("nothing was compared"));
+        // Same conditions, nothing moved: passes.
+        let same = compare(a.path(), a.path(), &checks).unwrap();
+        assert_eq!(same.failures(), 0);
+        assert!(same.to_markdown().starts_with("Every check passed"));
         let e = compare(a.path(), b.path(), &[parse_check("nope", 0.0).unwrap()]).unwrap_err();
         assert!(e.to_string().contains("no column `nope`"), "{e}");
     }
