@@ -62,6 +62,21 @@ fn bad_campaign_files_are_refused_with_the_key_and_the_fix() {
     let g = good(&common::vessel_path());
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         (
+            "heading-twice-modulo-360",
+            edit(&g, "[45.0, 90.0]", "[270.0, -90.0]"),
+            vec!["headings_deg[1]", "modulo 360", "Fix"],
+        ),
+        (
+            "heading-405",
+            edit(&g, "[45.0, 90.0]", "[45.0, 405.0]"),
+            vec!["headings_deg[1]", "outside -180 to 360", "e.g. 45"],
+        ),
+        (
+            "heading-beyond-a-turn",
+            edit(&g, "[45.0, 90.0]", "[720.0, 90.0]"),
+            vec!["headings_deg[0]", "outside -180 to 360", "e.g. 0"],
+        ),
+        (
             "nan-heading",
             edit(&g, "[45.0, 90.0]", "[nan, 90.0]"),
             vec!["headings_deg[0]", "NaN", "Fix"],
@@ -156,6 +171,29 @@ fn bad_campaign_files_are_refused_with_the_key_and_the_fix() {
             n.push(&file);
         }
         refused(&path, &n);
+    }
+}
+
+/// Thrusters a vessel cannot have: off the hull (x = 60 m on a 5 m model, y = 25 m on its
+/// 0.7 m beam) or two with one id.
+#[test]
+fn thrusters_off_the_hull_or_with_one_id_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let vessel = vessel_copy(dir.path());
+    let original = std::fs::read_to_string(&vessel).unwrap();
+    let campaign = dir.path().join("c.toml");
+    std::fs::write(&campaign, good(&vessel)).unwrap();
+    for (from, to, needles) in [
+        ("y_m = -0.33", "y_m = 25.0", vec!["thruster[1].y_m", "half-beam"]),
+        (
+            "x_from_ap_m = 4.572",
+            "x_from_ap_m = 60.0",
+            vec!["thruster[0].x_from_ap_m", "off the hull"],
+        ),
+        ("id = 2", "id = 1", vec!["thruster[1].id", "its own id"]),
+    ] {
+        std::fs::write(&vessel, edit(&original, from, to)).unwrap();
+        refused(&campaign, &needles);
     }
 }
 

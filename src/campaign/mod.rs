@@ -781,11 +781,30 @@ fn check_lists(file: &Path, spec: &CampaignFile) -> Result<(), CampaignError> {
         }
     }
     for (i, h) in spec.headings_deg.iter().enumerate() {
-        if spec.headings_deg[..i].contains(h) {
+        if !(-180.0..360.0).contains(h) {
             return Err(invalid(
                 file,
                 &format!("headings_deg[{i}]"),
-                format!("heading {h} is listed twice"),
+                format!("heading {h} deg is outside -180 to 360 deg"),
+                &format!(
+                    "write it within one turn, e.g. {} (results and wave overrides are labelled by it)",
+                    h.rem_euclid(360.0)
+                ),
+            ));
+        }
+        let same = |o: &f64| (o - h).rem_euclid(360.0) < 1e-9 || (h - o).rem_euclid(360.0) < 1e-9;
+        if let Some(j) = spec.headings_deg[..i].iter().position(same) {
+            return Err(invalid(
+                file,
+                &format!("headings_deg[{i}]"),
+                if spec.headings_deg[j] == *h {
+                    format!("heading {h} is listed twice")
+                } else {
+                    format!(
+                        "heading {h} is listed twice: it is headings_deg[{j}] = {} modulo 360 deg",
+                        spec.headings_deg[j]
+                    )
+                },
                 "list each heading once (more seeds give more realisations of a heading)",
             ));
         }
