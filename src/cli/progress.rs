@@ -38,11 +38,16 @@ impl CliProgress {
         use std::io::IsTerminal;
         let start = Instant::now();
         if !std::io::stderr().is_terminal() {
-            let every = std::env::var("DPMC_PROGRESS_SECONDS")
-                .ok()
-                .and_then(|v| v.parse::<f64>().ok())
-                .filter(|v| *v > 0.0)
-                .unwrap_or(30.0);
+            let every = match std::env::var("DPMC_PROGRESS_SECONDS") {
+                Err(_) => 30.0,
+                Ok(v) => match v.trim().parse::<f64>() {
+                    Ok(s) if s > 0.0 && s.is_finite() => s,
+                    _ => {
+                        eprintln!("dpmc: DPMC_PROGRESS_SECONDS={v} is not a number of seconds above 0; progress lines every 30 s");
+                        30.0
+                    }
+                },
+            };
             return Self {
                 start,
                 bar: indicatif::ProgressBar::hidden(),

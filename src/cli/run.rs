@@ -31,6 +31,9 @@ pub fn run(a: RunArgs) -> super::Done {
     }
     let start = a.seeds.unwrap_or(campaign.scenario.seeds);
     if let Some(index) = a.trace {
+        if a.trace_every == 0 {
+            bail!("--trace-every 0: give 1 or more (the trace keeps every N-th step)");
+        }
         return trace(&campaign.scenario, start, index, a.trace_every, &out);
     }
     let cap = a.max_seeds.max(start);
