@@ -27,6 +27,30 @@ use crate::scenario::Scenario;
 pub struct Journal {
     pub path: PathBuf,
     file: std::fs::File,
+    /// An exclusive lock on `NAME.lock` beside the journal, held while the journal is open, so a
+    /// second process writing the same output refuses at once instead of racing this one.
+    _lock: std::fs::File,
+}
+
+/// Lock `dir/NAME.lock` for this process (an advisory exclusive lock, released when the file is
+/// closed, also by a crash); refused, naming the folder, where another process holds it.
+fn lock(dir: &Path, name: &str) -> Result<std::fs::File, RunError> {
+    let path = dir.join(format!("{name}.lock"));
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .or_refuse(|| format!("cannot open the lock {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Refused(format!(
+            "another dpmc is writing to {} (it holds {}); wait for it to finish, or give another --out",
+            dir.display(),
+            path.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(RunError::Refused(format!("cannot lock {}: {e}", path.display()))),
+    }
 }
 
 impl Journal {
@@ -42,6 +66,7 @@ impl Journal {
         parse: impl FnOnce(&str) -> Result<(T, Vec<u8>), RunError>,
     ) -> Result<(Self, T), RunError> {
         std::fs::create_dir_all(dir).or_refuse(|| format!("cannot create output folder {}", dir.display()))?;
+        let lock = lock(dir, name)?;
         let path = dir.join(name);
         let body = if path.exists() && !fresh {
             read_body(&path, fingerprint, inputs)?
@@ -56,7 +81,14 @@ impl Journal {
         bytes.extend(sealed(&kept));
         write_atomic(&path, &bytes)?;
         let file = std::fs::OpenOptions::new().append(true).open(&path)?;
-        Ok((Self { path, file }, value))
+        Ok((
+            Self {
+                path,
+                file,
+                _lock: lock,
+            },
+            value,
+        ))
     }
 
     /// Append finished work (whole lines) as one batch, sealed by its hash, and flush it to disk.
@@ -397,4 +429,23 @@ pub fn rows_of_csv(text: &str, matrix: &[Realisation]) -> Result<Vec<(Realisatio
         }
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A second writer of the same journal is refused while the first holds it (two runs into
+    /// one --out), and may open it once the first is closed.
+    #[test]
+    fn a_second_writer_of_a_journal_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let parse = |_: &str| Ok(((), Vec::new()));
+        let (first, ()) = Journal::open(dir.path(), "x.partial", "fp", &[], false, parse).unwrap();
+        let second = Journal::open(dir.path(), "x.partial", "fp", &[], false, parse);
+        let err = second.err().expect("refused while the first is open").to_string();
+        assert!(err.contains("another dpmc is writing to"), "{err}");
+        drop(first);
+        assert!(Journal::open(dir.path(), "x.partial", "fp", &[], false, parse).is_ok());
+    }
 }
