@@ -115,33 +115,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
     let mut thrusters = Vec::new();
     for (i, t) in v.thruster_list.iter().enumerate() {
         positive(path, &format!("thruster[{i}].bollard_k"), t.bollard_k)?;
-        if let Some(j) = v.thruster_list[..i].iter().position(|o| o.id == t.id) {
-            return Err(invalid(
-                path,
-                &format!("thruster[{i}].id"),
-                format!("id {} is also thruster[{j}]'s", t.id),
-                "give every [[thruster]] its own id (failures, groups and results name them by it)",
-            ));
-        }
-        // On the hull: within its overall length from the aft perpendicular (with a tenth of it
-        // either side for overhangs) and within its half-beam.
-        let (loa, half_beam) = (v.hull.length_overall_m, 0.5 * v.hull.beam_m);
-        if t.y_m.abs() > half_beam {
-            return Err(invalid(
-                path,
-                &format!("thruster[{i}].y_m"),
-                format!("{} m is outside the hull's half-beam of {half_beam} m", t.y_m),
-                "give the thruster's transverse position on the hull, from the centreline (starboard positive)",
-            ));
-        }
-        if t.x_from_ap_m < -0.1 * loa || t.x_from_ap_m > 1.1 * loa {
-            return Err(invalid(
-                path,
-                &format!("thruster[{i}].x_from_ap_m"),
-                format!("{} m is off the hull ({loa} m overall)", t.x_from_ap_m),
-                "give the thruster's longitudinal position from the aft perpendicular, on the hull",
-            ));
-        }
+        check_thruster(path, &v, i)?;
         thrusters.push(Thruster {
             x: x_rel(t.x_from_ap_m),
             y: f.length(t.y_m),
@@ -489,3 +463,38 @@ fn wave_leakage(o: &ObserverSpec, vessel_path: &Path) -> Result<f64, CampaignErr
 
 /// Default bound of the wave-filtering rule: 10% of wave-frequency motion at the peak.
 pub const DEFAULT_WAVE_LEAKAGE: f64 = 0.1;
+
+/// Thruster `i` of the vessel file `v` (at `path`) has its own id and sits on the hull: within
+/// the overall length from the aft perpendicular (a tenth of it either side for overhangs) and
+/// within the half-beam.
+fn check_thruster(path: &Path, v: &VesselFile, i: usize) -> Result<(), CampaignError> {
+    let t = &v.thruster_list[i];
+    if let Some(j) = v.thruster_list[..i].iter().position(|o| o.id == t.id) {
+        return Err(invalid(
+            path,
+            &format!("thruster[{i}].id"),
+            format!("id {} is also thruster[{j}]'s", t.id),
+            "give every [[thruster]] its own id (failures, groups and results name them by it)",
+        ));
+    }
+    // On the hull: within its overall length from the aft perpendicular (with a tenth of it
+    // either side for overhangs) and within its half-beam.
+    let (loa, half_beam) = (v.hull.length_overall_m, 0.5 * v.hull.beam_m);
+    if t.y_m.abs() > half_beam {
+        return Err(invalid(
+            path,
+            &format!("thruster[{i}].y_m"),
+            format!("{} m is outside the hull's half-beam of {half_beam} m", t.y_m),
+            "give the thruster's transverse position on the hull, from the centreline (starboard positive)",
+        ));
+    }
+    if t.x_from_ap_m < -0.1 * loa || t.x_from_ap_m > 1.1 * loa {
+        return Err(invalid(
+            path,
+            &format!("thruster[{i}].x_from_ap_m"),
+            format!("{} m is off the hull ({loa} m overall)", t.x_from_ap_m),
+            "give the thruster's longitudinal position from the aft perpendicular, on the hull",
+        ));
+    }
+    Ok(())
+}
