@@ -301,6 +301,7 @@ fn bad_command_lines_are_refused() {
         ),
         (vec!["run", c, "--shard", "4/3"], "--shard 4/3"),
         (vec!["run", c, "--trace", "0", "--trace-every", "0"], "--trace-every 0"),
+        (vec!["run", c, "--out", c], "is a file, not a folder"),
         (vec!["run", c, "--shard", "two"], "--shard two"),
         (
             vec!["check", "/no/such/campaign.toml"],

@@ -14,6 +14,12 @@ pub fn run(a: RunArgs) -> super::Done {
     let campaign = super::load(&path, &a.effects)?;
     let (campaign, discrepancy) = super::calibrated(campaign, &a.calibration)?;
     let out = a.out.unwrap_or_else(|| runner::default_out(&campaign.scenario.name));
+    if out.is_file() {
+        bail!(
+            "--out {}: is a file, not a folder. Fix: give a folder for the results (it is made if missing)",
+            out.display()
+        );
+    }
     let shard = super::shard(a.shard.as_deref())?;
     if shard.is_some() && a.baseline.is_some() {
         bail!("--baseline compares a whole run: merge the shards (dpmc merge), then dpmc compare BASE MERGED");
