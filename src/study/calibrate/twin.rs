@@ -28,11 +28,7 @@ pub fn twin_values(
         .zip(&sim)
         .enumerate()
         .map(|(i, (it, &(s, sd, n)))| {
-            let e = noise.map_or(0.0, |k| {
-                let r = draw(scenario.settings.campaign_seed, k, Stream::MeasurementNoise, i as u32);
-                let (u1, u2) = (uniform_open(r[0]), uniform_open(r[1]));
-                (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos() * it.u_measurement
-            });
+            let e = noise.map_or(0.0, |k| normal(scenario, k, i as u32) * it.u_measurement);
             let se = sd / (n.max(1) as f64).sqrt();
             // The stated measurement uncertainty (without the facility floor, which `diagnose`
             // adds from its uncertainty file) and the twin's own Monte Carlo error: a twin item
@@ -50,8 +46,21 @@ pub fn twin_values(
 /// `sea` names the seeds the values are means over: every item shares them, so `diagnose`
 /// treats their errors as correlated (column `sea`).
 pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> Result<Vec<u8>, crate::report::ReportError> {
+    long_format(items, &["u_abs", "sea"], |i| {
+        let (v, u) = values[i];
+        vec![format!("{v:.6}"), format!("{u:.6}"), sea.to_string()]
+    })
+}
+
+/// The measured long format of `items` written by `cells` (the value, then the columns
+/// `extra` names), each row labelled `twin`.
+fn long_format(
+    items: &[Item],
+    extra: &[&str],
+    cells: impl Fn(usize) -> Vec<String>,
+) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
+    let mut header = vec![
         "source_table",
         "method",
         "wind",
@@ -60,22 +69,23 @@ pub fn to_csv(items: &[Item], values: &[(f64, f64)], sea: &str) -> Result<Vec<u8
         "value",
         "unit",
         "scale",
-        "u_abs",
-        "sea",
-    ])?;
-    for (it, (v, u)) in items.iter().zip(values) {
-        w.write_record([
-            "twin",
-            &it.method,
-            &it.wind,
-            &it.wave_heading,
-            it.quantity.name(),
-            &format!("{v:.6}"),
-            &it.unit,
-            &it.scale,
-            &format!("{u:.6}"),
-            sea,
-        ])?;
+    ];
+    header.extend_from_slice(extra);
+    w.write_record(&header)?;
+    for (i, it) in items.iter().enumerate() {
+        let c = cells(i);
+        let mut row = vec![
+            "twin".to_string(),
+            it.method.clone(),
+            it.wind.clone(),
+            it.wave_heading.clone(),
+            it.quantity.name().to_string(),
+            c[0].clone(),
+            it.unit.clone(),
+            it.scale.clone(),
+        ];
+        row.extend(c[1..].iter().cloned());
+        w.write_record(&row)?;
     }
     Ok(w.into_inner()?)
 }
@@ -320,30 +330,13 @@ fn published_resolution(it: &Item) -> f64 {
 /// digits its item was published with, so `diagnose` reads each value as one record with the
 /// uncertainty file's stated uncertainties, as it reads a basin's.
 pub fn basin_csv(items: &[Item], values: &[f64]) -> Result<Vec<u8>, crate::report::ReportError> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
-        "source_table",
-        "method",
-        "wind",
-        "wave_heading",
-        "quantity",
-        "value",
-        "unit",
-        "scale",
-    ])?;
-    for (it, v) in items.iter().zip(values) {
-        w.write_record([
-            "twin",
-            &it.method,
-            &it.wind,
-            &it.wave_heading,
-            it.quantity.name(),
-            &format!("{:.*}", published_decimals(it), v / it.to_model),
-            &it.unit,
-            &it.scale,
-        ])?;
-    }
-    Ok(w.into_inner()?)
+    long_format(items, &[], |i| {
+        vec![format!(
+            "{:.*}",
+            published_decimals(&items[i]),
+            values[i] / items[i].to_model
+        )]
+    })
 }
 
 /// `items` with the basin-like twin `values` (campaign units) as `measured::load` reads them
