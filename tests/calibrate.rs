@@ -839,6 +839,34 @@ fn decay_periods_are_compared_and_the_inconsistency_is_stated() {
     assert!(dpmc::study::calibrate::decay::to_markdown(&rows).contains("less inertia than the dry mass"));
 }
 
+/// A period outside tolerance is flagged with the stiffness and the added inertia that would
+/// match it: S2 yaw (6.4 s against 12.1 s). Each change applied alone and the decay simulated
+/// again gives the measured period within 3% (T = 2 pi sqrt(M / K), closed loop through the
+/// simulator), and the stiffness ratio the periods imply is stated beside Table 10/11's.
+#[test]
+fn a_period_outside_tolerance_names_the_stiffness_and_inertia_that_match_it() {
+    use dpmc::study::calibrate::decay::{decay_tests, implied_scenario, stiffness_ratios, to_markdown};
+    let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
+    let file = common::repo().join("data/drillship-1to40/decay.csv");
+    let rows = decay_tests(&c.scenario, &file).unwrap();
+    let yaw = rows.iter().find(|r| r.method == "mooring_s2" && r.mode == "yaw").unwrap();
+    assert!(!yaw.within_tolerance && !yaw.inconsistent, "{yaw:?}");
+    assert!(rows.iter().any(|r| r.method == "mooring_s2" && r.mode == "sway" && r.within_tolerance));
+    for change in ["stiffness", "added inertia"] {
+        let s = implied_scenario(&c.scenario, yaw, change).unwrap();
+        let again = decay_tests(&s, &file).unwrap();
+        let r = again.iter().find(|r| r.method == "mooring_s2" && r.mode == "yaw").unwrap();
+        assert!((r.simulated_s / r.measured_s - 1.0).abs() < 0.03, "{change}: {r:?}");
+    }
+    assert!(implied_scenario(&c.scenario, rows.iter().find(|r| r.within_tolerance).unwrap(), "stiffness").is_none());
+    let ratio = stiffness_ratios(&rows)
+        .into_iter()
+        .find(|r| r.0 == "yaw")
+        .unwrap();
+    assert!((ratio.3 - (15.7f64 / 12.1).powi(2)).abs() < 1e-9 && ratio.4 > 2.5, "{ratio:?}");
+    assert!(to_markdown(&rows).contains("**outside**"));
+}
+
 /// The decay damping ratios: without the drag, the simulated decay's logarithmic decrement is the
 /// linear closed form zeta = D / (2 sqrt(K M)) (mooring S2, each axis, M with added mass; within
 /// 5%: the sway-yaw coupling of the added mass is left out); the drag only adds to it; Table 25

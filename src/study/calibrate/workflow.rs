@@ -133,7 +133,12 @@ pub fn validate_to_disk(
     let mut md = compare::to_markdown(&cmp, title);
     let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
     if decay_file.exists() {
-        md += &decay::to_markdown(&decay::decay_tests(scenario, &decay_file)?);
+        let decays = decay::decay_tests(scenario, &decay_file)?;
+        md += &decay::to_markdown(&decays);
+        let misfit = |s: &Scenario, method: Option<&str>| -> Result<(f64, usize), WorkflowError> {
+            Ok(comparison(s, data, seeds, backend)?.sum_z2(|i| method.is_none_or(|m| i.method == m)))
+        };
+        md += &decay::verdicts_markdown(&decay::items_verdicts(scenario, &decays, &misfit)?);
         md += &damping::to_markdown(scenario, &damping::damping_budget(scenario, 0));
     }
     let plots = compare::plots(&cmp, out, "validation", scale_label(scenario))?;

@@ -82,8 +82,12 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
 /// `capability.md`: the polar as a table (intact, worst single failure and which, static).
 pub fn to_markdown(c: &Capability, title: &str) -> String {
     let mut s = format!(
-        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation and with the capacity-optimal one.\n\n",
-        c.criteria_radius_fs_m, c.criteria_heading_deg, c.probability, c.realisations
+        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation (holds where the allocated thrust meets the command within {:.0}%) and with the capacity-optimal one (holds where a multiple of at least 1 of the command fits the thrusters' caps and keep-out zones).\n\n",
+        c.criteria_radius_fs_m,
+        c.criteria_heading_deg,
+        c.probability,
+        c.realisations,
+        100.0 * super::STATIC_TOLERANCE
     );
     s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();

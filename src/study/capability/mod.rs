@@ -400,9 +400,16 @@ pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability
     })
 }
 
+/// The static least-squares reference's tolerance (-): the allocated thrust meets the command
+/// within this fraction of the force (and of the moment), stated in `capability.md`. The
+/// capacity-optimal reference has none: it holds at a multiple of at least 1 of an inscribed
+/// polygon ([`crate::model::capacity`], at most 0.1% inside each thruster's disc), so it never
+/// holds what the thrusters cannot.
+pub const STATIC_TOLERANCE: f64 = 0.01;
+
 /// Whether the thrusters of case `ci` can deliver the command for the environment's mean load
 /// `load` (as [`static_holds`]) with the capacity-optimal allocation: the largest multiple of the
-/// command the thrusters can meet within their caps and keep-out zones reaches 1 (within 1%).
+/// command the thrusters can meet within their caps and keep-out zones is at least 1.
 pub fn static_optimal_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
     let case = &s.cases[ci];
     let Holding::Dp(dp) = &case.condition.holding else {
@@ -410,7 +417,7 @@ pub fn static_optimal_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
     };
     let tau = static_demand(dp, load);
     let vessel = &s.vessels[case.vessel];
-    crate::model::capacity::capacity_multiple(&vessel.thrusters, dp.allocator.keepouts(), tau, 2.0) >= 0.99
+    crate::model::capacity::capacity_multiple(&vessel.thrusters, dp.allocator.keepouts(), tau, 2.0) >= 1.0
 }
 
 /// The command that delivers the environment's mean load `load` after the flat losses (the
@@ -429,8 +436,8 @@ fn static_demand(dp: &crate::model::DpSystem, load: [f64; 3]) -> [f64; 3] {
 
 /// Whether the thrusters of case `ci` can meet the environment's mean load `load` (N, N, N m,
 /// body axes; [`crate::model::sim::mean_environment_load`]) statically: the command -load /
-/// (flat losses), the losses applied once, is allocated by the DP's allocator and met within 1%
-/// with every thruster at or below its cap (interaction losses are not in this reference).
+/// (flat losses), the losses applied once, is allocated by the DP's allocator and met within
+/// [`STATIC_TOLERANCE`] with every thruster at or below its cap (interaction losses are not in this reference).
 pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
     let case = &s.cases[ci];
     let Holding::Dp(dp) = &case.condition.holding else {
@@ -457,8 +464,8 @@ pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
         .map(|t| t.x.hypot(t.y))
         .fold(0.0, f64::max)
         .max(1e-9);
-    let ok_force = (got[0] - tau[0]).hypot(got[1] - tau[1]) <= 0.01 * force.max(tau[2].abs() / lever);
-    let ok_moment = (got[2] - tau[2]).abs() <= 0.01 * (force * lever).max(tau[2].abs());
+    let ok_force = (got[0] - tau[0]).hypot(got[1] - tau[1]) <= STATIC_TOLERANCE * force.max(tau[2].abs() / lever);
+    let ok_moment = (got[2] - tau[2]).abs() <= STATIC_TOLERANCE * (force * lever).max(tau[2].abs());
     ok_force && ok_moment
 }
 
