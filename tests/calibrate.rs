@@ -301,6 +301,46 @@ fn nothing_hidden_gives_none() {
     assert!(d.effects.is_empty());
 }
 
+/// The inputs the items ask for: a twin whose beam sea is 15% above its stated Hs (nothing else
+/// hidden, no noise; each item the mean of 8 records from seed 10,000, since one 120 s record
+/// of a soft mooring's beam drift is heavy-tailed: seed 10,000 alone gives -46 N where the
+/// 8-record mean is about -35 N) is read back by the diagnosis's input estimates as the beam
+/// sea's Hs about 15% high (within three of its standard errors, and at least 5 points above
+/// the head sea's), and the report's table states it against Table 23's 1.2%.
+#[test]
+fn a_beam_sea_above_its_stated_hs_is_read_back_as_its_hs_factor() {
+    use dpmc::study::calibrate::inputs::{perturbed, Input};
+    let (c, items, unc) = setup();
+    let truth = perturbed(&c.scenario, Input::Hs(90.0), 1.15);
+    let seeds: Vec<u32> = (10_000..10_008).collect();
+    let values =
+        dpmc::study::calibrate::twin::twin_values(&truth, &items, &seeds, &CpuBackend::new(2).unwrap(), None).unwrap();
+    // Published units back to campaign units, as `as_read` takes them.
+    let values: Vec<f64> = values.iter().zip(&items).map(|(v, it)| v.0 * it.to_model).collect();
+    let data = as_read(&items, &values, &unc);
+    let d = run(&c, &data, &unc);
+    let ask = |name: &str| {
+        d.input_estimates
+            .iter()
+            .find(|i| i.stage.name() == "environment" && i.nuisance == name)
+            .unwrap_or_else(|| panic!("no estimate of the {name}: {:#?}", d.input_estimates))
+            .clone()
+    };
+    let beam = ask("Hs of the beam sea");
+    let head = ask("Hs of the head sea");
+    let (pct, _) = beam.estimate.unwrap();
+    // The standard error in percent of Hs: sigma and its SE are in prior SDs, pct = sigma x SD.
+    let se = beam.standard_error * (pct / beam.sigma).abs();
+    let named: Vec<&str> = d.effects.iter().map(|f| f.applied.name.as_str()).collect();
+    assert!(
+        (pct - 15.0).abs() < 3.0 * se,
+        "beam Hs asked {pct:+.1}% +- {se:.1}; named {named:?}"
+    );
+    assert!(pct > head.estimate.unwrap().0 + 5.0, "{beam:?} against {head:?}");
+    let md = dpmc::study::calibrate::diagnose::to_markdown(&d, "beam Hs");
+    assert!(md.contains("## The inputs these items ask for") && md.contains("Hs of the beam sea"));
+}
+
 /// An effect the library has no term for (the beam wind doubled in the twin only, not the head
 /// or calm conditions; `wind_scale` scales every wind alike): never a confident wrong name.
 #[test]
@@ -849,22 +889,130 @@ fn a_period_outside_tolerance_names_the_stiffness_and_inertia_that_match_it() {
     let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
     let file = common::repo().join("data/drillship-1to40/decay.csv");
     let rows = decay_tests(&c.scenario, &file).unwrap();
-    let yaw = rows.iter().find(|r| r.method == "mooring_s2" && r.mode == "yaw").unwrap();
+    let yaw = rows
+        .iter()
+        .find(|r| r.method == "mooring_s2" && r.mode == "yaw")
+        .unwrap();
     assert!(!yaw.within_tolerance && !yaw.inconsistent, "{yaw:?}");
-    assert!(rows.iter().any(|r| r.method == "mooring_s2" && r.mode == "sway" && r.within_tolerance));
+    assert!(rows
+        .iter()
+        .any(|r| r.method == "mooring_s2" && r.mode == "sway" && r.within_tolerance));
     for change in ["stiffness", "added inertia"] {
         let s = implied_scenario(&c.scenario, yaw, change).unwrap();
         let again = decay_tests(&s, &file).unwrap();
-        let r = again.iter().find(|r| r.method == "mooring_s2" && r.mode == "yaw").unwrap();
+        let r = again
+            .iter()
+            .find(|r| r.method == "mooring_s2" && r.mode == "yaw")
+            .unwrap();
         assert!((r.simulated_s / r.measured_s - 1.0).abs() < 0.03, "{change}: {r:?}");
     }
-    assert!(implied_scenario(&c.scenario, rows.iter().find(|r| r.within_tolerance).unwrap(), "stiffness").is_none());
-    let ratio = stiffness_ratios(&rows)
-        .into_iter()
-        .find(|r| r.0 == "yaw")
-        .unwrap();
-    assert!((ratio.3 - (15.7f64 / 12.1).powi(2)).abs() < 1e-9 && ratio.4 > 2.5, "{ratio:?}");
+    assert!(implied_scenario(
+        &c.scenario,
+        rows.iter().find(|r| r.within_tolerance).unwrap(),
+        "stiffness"
+    )
+    .is_none());
+    let ratio = stiffness_ratios(&rows).into_iter().find(|r| r.0 == "yaw").unwrap();
+    assert!(
+        (ratio.3 - (15.7f64 / 12.1).powi(2)).abs() < 1e-9 && ratio.4 > 2.5,
+        "{ratio:?}"
+    );
     assert!(to_markdown(&rows).contains("**outside**"));
+}
+
+/// The per-axis LF damping, yaw inertia and mooring yaw stiffness effects change only what they
+/// name: `lf_damping_sway=2` halves the sway linear damping (time constant M/B doubled) and
+/// leaves surge and yaw; `yaw_added_inertia=3` triples A66 alone; `mooring_yaw_stiffness=0.25`
+/// quarters every mooring's yaw stiffness, leaves surge and sway, and doubles the simulated yaw
+/// decay period of each mooring (T = 2 pi sqrt(M / K), within 3%: light damping).
+#[test]
+fn the_axis_effects_change_only_what_they_name() {
+    use dpmc::model::Holding;
+    use dpmc::study::calibrate::decay::simulated_period;
+    let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
+    let with = |e: &str| apply_all(&c.scenario, &parse(&[e.to_string()]).unwrap());
+    let (v0, s) = (&c.scenario.vessels[0], with("lf_damping_sway.scale=2"));
+    let v = &s.vessels[0];
+    assert!((v.linear_damping[1] * 2.0 - v0.linear_damping[1]).abs() < 1e-9 * v0.linear_damping[1]);
+    assert_eq!(
+        (v.linear_damping[0], v.linear_damping[2]),
+        (v0.linear_damping[0], v0.linear_damping[2])
+    );
+    let s = with("yaw_added_inertia.scale=3");
+    let v = &s.vessels[0];
+    assert!((v.added_mass[2][2] - 3.0 * v0.added_mass[2][2]).abs() < 1e-9 * v0.added_mass[2][2].abs());
+    assert_eq!(
+        (v.added_mass[1][2], v.added_mass[1][1]),
+        (v0.added_mass[1][2], v0.added_mass[1][1])
+    );
+    let s = with("mooring_yaw_stiffness.scale=0.25");
+    let mut moored = 0;
+    for (a, b) in c.scenario.cases.iter().zip(&s.cases) {
+        match (&a.condition.holding, &b.condition.holding) {
+            (Holding::Mooring { stiffness: k0 }, Holding::Mooring { stiffness: k }) => {
+                moored += 1;
+                assert_eq!((k[0], k[1]), (k0[0], k0[1]));
+                assert!((4.0 * k[2] - k0[2]).abs() < 1e-9 * k0[2]);
+            }
+            (x, y) => assert_eq!(format!("{x:?}"), format!("{y:?}")),
+        }
+    }
+    assert!(moored >= 2);
+    for m in ["mooring_s1", "mooring_s2"] {
+        let (t0, t) = (
+            simulated_period(&c.scenario, m, 2, 10.0).unwrap(),
+            simulated_period(&s, m, 2, 20.0).unwrap(),
+        );
+        assert!((t / t0 / 2.0 - 1.0).abs() < 0.03, "{m}: {t0} -> {t}");
+    }
+}
+
+/// The decay periods as evidence, closed loop: yaw periods simulated with the vessel's yaw added
+/// inertia doubled, written to 0.1 s as Table 25 writes them, are read back as an added-inertia
+/// factor of 2 (within 5%) that the periods support; either mooring's yaw stiffness alone is
+/// contradicted (it moves one period, not both), and every mooring's stiffness scaled together
+/// fits as well at the factor 1 / (inertia ratio): the decays alone cannot tell the two apart,
+/// and the report says so.
+#[test]
+fn decay_periods_read_back_a_hidden_inertia_and_cannot_tell_it_from_a_shared_stiffness() {
+    use dpmc::study::calibrate::decay::{decay_tests, simulated_period};
+    use dpmc::study::calibrate::decay_fit::{fit_hypotheses, to_markdown};
+    let c = Campaign::load(&common::repo().join("campaigns/drillship-1to40.toml")).unwrap();
+    let hidden = c.scenario.map_vessels("test", 2.0, |v| v.added_mass[2][2] *= 2.0);
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("decay.csv");
+    let mut csv = String::from("condition,mode,period_ms_s\n");
+    for m in ["mooring_s1", "mooring_s2"] {
+        let t = simulated_period(&hidden, m, 2, 10.0).unwrap();
+        csv += &format!("{m},yaw,{:.1}\n", t);
+    }
+    std::fs::write(&file, &csv).unwrap();
+    let rows = decay_tests(&c.scenario, &file).unwrap();
+    assert!(rows.iter().any(|r| !r.within_tolerance), "{csv}: {rows:?}");
+    let h = fit_hypotheses(&c.scenario, &rows);
+    let get = |change: &str| {
+        h.iter()
+            .find(|x| x.change == change)
+            .unwrap_or_else(|| panic!("{change}: {h:?}"))
+    };
+    let inertia = get("added inertia");
+    assert!(
+        (inertia.factor / 2.0 - 1.0).abs() < 0.05 && inertia.verdict() == "supported",
+        "{inertia:?}"
+    );
+    assert_eq!(get("as stated").verdict(), "contradicted");
+    for m in ["mooring_s1", "mooring_s2"] {
+        assert_eq!(get(&format!("stiffness of {m}")).verdict(), "contradicted", "{h:?}");
+    }
+    let v = &c.scenario.vessels[0];
+    let total = v.mass_matrix()[2][2];
+    let ratio = (total + v.added_mass[2][2]) / total;
+    let all = get("stiffness of every mooring");
+    assert!(
+        (all.factor * ratio - 1.0).abs() < 0.05 && all.verdict() == "supported",
+        "{all:?} vs 1/{ratio}"
+    );
+    assert!(to_markdown(&h).contains("cannot tell"), "{}", to_markdown(&h));
 }
 
 /// The decay damping ratios: without the drag, the simulated decay's logarithmic decrement is the

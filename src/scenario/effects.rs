@@ -183,8 +183,43 @@ pub const LIBRARY: &[Effect] = &[
         name: "lf_damping",
         stage: Stage::Environment,
         params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
-        doc: "factor on the low-frequency damping time constants M/B (an ESTIMATE: the paper gives none)",
+        doc: "factor on the low-frequency damping time constants M/B of every axis together (an ESTIMATE: the paper gives none; `lf_damping_surge`, `_sway`, `_yaw` scale one axis each)",
         apply: apply_lf_damping,
+    },
+    Effect {
+        name: "lf_damping_surge",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
+        doc: "factor on the surge LF damping time constant M/B alone (an ESTIMATE): what the ITTC-57 friction drag does not give at model Reynolds number (laminar and transitional skin friction at the slow motion's speeds, Re ~ 1e5), LF radiation and wave-drift damping in head seas",
+        apply: apply_lf_damping_surge,
+    },
+    Effect {
+        name: "lf_damping_sway",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
+        doc: "factor on the sway LF damping time constant M/B alone (an ESTIMATE): cross-flow drag and eddy making beyond the quadratic drag's C_D (oscillating flow at low Keulegan-Carpenter number sheds vortices the steady C_D does not hold), LF radiation",
+        apply: apply_lf_damping_sway,
+    },
+    Effect {
+        name: "lf_damping_yaw",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.1, 10.0, true, "-")],
+        doc: "factor on the yaw LF damping time constant M/B alone (an ESTIMATE): the cross-flow drag and eddy making of the sway term, weighted by the lever arm along the hull",
+        apply: apply_lf_damping_yaw,
+    },
+    Effect {
+        name: "yaw_added_inertia",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.25, 10.0, true, "-")],
+        doc: "factor on the low-frequency yaw added inertia A66 (kg m^2; the hull's potential-flow value at zero frequency) alone: the yaw decay periods of Table 25 are longer than the model's on both moorings (docs/physics.md section 4, the decay periods as evidence)",
+        apply: apply_yaw_added_inertia,
+    },
+    Effect {
+        name: "mooring_yaw_stiffness",
+        stage: Stage::Environment,
+        params: &[p("scale", 1.0, 0.1, 3.0, true, "-")],
+        doc: "factor on every mooring's yaw stiffness (N m/rad; Tables 10/11 as the vessel file states them) alone: what a decay period set by the lines' real geometry, not the tabulated one, would show",
+        apply: apply_mooring_yaw_stiffness,
     },
     Effect {
         name: "wave_drift_damping",
@@ -439,6 +474,48 @@ fn apply_lf_damping(scenario: &Scenario, a: &Applied) -> Scenario {
             *b /= k;
         }
     })
+}
+
+/// `lf_damping_<axis>`: the linear LF damping of one axis divided by the scale (its time
+/// constant M/B times it).
+fn lf_damping_axis(scenario: &Scenario, a: &Applied, axis: usize) -> Scenario {
+    let k = a.get("scale");
+    scenario.map_vessels(&format!("{}.scale", a.name), k, |ves| {
+        ves.linear_damping[axis] /= k;
+    })
+}
+
+fn apply_lf_damping_surge(scenario: &Scenario, a: &Applied) -> Scenario {
+    lf_damping_axis(scenario, a, 0)
+}
+
+fn apply_lf_damping_sway(scenario: &Scenario, a: &Applied) -> Scenario {
+    lf_damping_axis(scenario, a, 1)
+}
+
+fn apply_lf_damping_yaw(scenario: &Scenario, a: &Applied) -> Scenario {
+    lf_damping_axis(scenario, a, 2)
+}
+
+/// `yaw_added_inertia`: A66 times the scale (the yaw row and column's diagonal only; the sway-yaw
+/// coupling terms stay as the hull gives them).
+fn apply_yaw_added_inertia(scenario: &Scenario, a: &Applied) -> Scenario {
+    let k = a.get("scale");
+    scenario.map_vessels(&format!("{}.scale", a.name), k, |ves| {
+        ves.added_mass[2][2] *= k;
+    })
+}
+
+/// `mooring_yaw_stiffness`: the yaw stiffness of every moored case times the scale.
+fn apply_mooring_yaw_stiffness(scenario: &Scenario, a: &Applied) -> Scenario {
+    let k = a.get("scale");
+    let mut s = tagged(scenario.clone(), &format!("{}.scale", a.name), k);
+    for c in &mut s.cases {
+        if let Holding::Mooring { stiffness } = &mut c.condition.holding {
+            stiffness[2] *= k;
+        }
+    }
+    s
 }
 
 fn apply_wave_drift_damping(scenario: &Scenario, a: &Applied) -> Scenario {

@@ -80,46 +80,15 @@ pub fn decay_tests(scenario: &Scenario, file: &Path) -> Result<Vec<DecayResult>,
             "yaw" => 2,
             _ => continue, // roll and pitch are outside the 3-DOF model
         };
-        let Some(case) = scenario.cases.iter().position(|c| c.labels.method == method) else {
-            continue;
-        };
         let measured: f64 = rec[cp]
             .parse()
             .map_err(|_| bad(format!("period_ms_s `{}` is not a number", &rec[cp])))?;
-        let vessel = scenario.vessel_of(case);
-        let mut cond = scenario.cases[case].condition.clone();
-        cond.waves = None;
-        cond.wind = None;
-        cond.current = None;
-        let Holding::Mooring { stiffness } = cond.holding else {
+        let Some(setup) = DecaySetup::of(scenario, &method, axis, measured) else {
             continue;
         };
-        let mut settings = scenario.settings.clone();
-        settings.warmup = 0.0;
-        settings.duration = 8.0 * measured.max(1.0);
-        let mut offset = [0.0; 3];
-        offset[axis] = if axis == 2 { 2f64.to_radians() } else { 0.05 };
-        settings.initial_offset = Some(offset);
-        let decay = |vessel: &crate::model::Vessel| {
-            let mut tr = Trace::every(1);
-            simulate(vessel, &cond, &settings, 0, Some(&mut tr));
-            let x: Vec<f64> = tr
-                .eta
-                .iter()
-                .map(|e| e[axis] - if axis == 2 { 0.0 } else { rest(vessel, axis) })
-                .collect();
-            (tr.t, x)
-        };
-        let (t, x) = decay(vessel);
-        let ups: Vec<f64> = (1..x.len())
-            .filter(|&i| x[i - 1] < 0.0 && x[i] >= 0.0)
-            .map(|i| t[i - 1] + (t[i] - t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]))
-            .collect();
-        let simulated = if ups.len() >= 2 {
-            (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64
-        } else {
-            f64::NAN
-        };
+        let (vessel, stiffness) = (scenario.vessel_of(setup.case), setup.stiffness);
+        let x = setup.trace(vessel);
+        let simulated = setup.period(vessel);
         let mut no_drag = vessel.clone();
         no_drag.current_drag.cross_flow_cd = 0.0;
         no_drag.current_drag.wetted_surface = 0.0;
@@ -144,11 +113,84 @@ pub fn decay_tests(scenario: &Scenario, file: &Path) -> Result<Vec<DecayResult>,
             dry_mass_bound_s: bound,
             inconsistent: measured < bound,
             measured_damping_ratio,
-            simulated_damping_ratio: decrement_ratio(&x),
-            linear_damping_ratio: decrement_ratio(&decay(&no_drag).1),
+            simulated_damping_ratio: decrement_ratio(&x.1),
+            linear_damping_ratio: decrement_ratio(&setup.trace(&no_drag).1),
         });
     }
     Ok(out)
+}
+
+/// One decay test as simulated: a mooring case in calm water, released from 0.05 m or 2 deg in
+/// one axis, run for 8 measured periods.
+struct DecaySetup {
+    case: usize,
+    axis: usize,
+    condition: crate::model::Condition,
+    settings: crate::model::Settings,
+    /// The mooring's stiffness per axis (N/m, N/m, N m/rad).
+    stiffness: [f64; 3],
+}
+
+impl DecaySetup {
+    /// The decay of `method`'s mooring case in `axis`; None where the scenario has no such moored
+    /// case.
+    fn of(scenario: &Scenario, method: &str, axis: usize, measured: f64) -> Option<DecaySetup> {
+        let case = scenario.cases.iter().position(|c| c.labels.method == method)?;
+        let mut condition = scenario.cases[case].condition.clone();
+        condition.waves = None;
+        condition.wind = None;
+        condition.current = None;
+        let Holding::Mooring { stiffness } = condition.holding else {
+            return None;
+        };
+        let mut settings = scenario.settings.clone();
+        settings.warmup = 0.0;
+        settings.duration = 8.0 * measured.max(1.0);
+        let mut offset = [0.0; 3];
+        offset[axis] = if axis == 2 { 2f64.to_radians() } else { 0.05 };
+        settings.initial_offset = Some(offset);
+        Some(DecaySetup {
+            case,
+            axis,
+            condition,
+            settings,
+            stiffness,
+        })
+    }
+
+    /// Time (s) and the offset from rest in the axis (m or rad) of the vessel's free decay.
+    fn trace(&self, vessel: &crate::model::Vessel) -> (Vec<f64>, Vec<f64>) {
+        let axis = self.axis;
+        let mut tr = Trace::every(1);
+        simulate(vessel, &self.condition, &self.settings, 0, Some(&mut tr));
+        let x: Vec<f64> = tr
+            .eta
+            .iter()
+            .map(|e| e[axis] - if axis == 2 { 0.0 } else { rest(vessel, axis) })
+            .collect();
+        (tr.t, x)
+    }
+
+    /// The mean period between up-crossings of the decay (s); NaN with fewer than two.
+    fn period(&self, vessel: &crate::model::Vessel) -> f64 {
+        let (t, x) = self.trace(vessel);
+        let ups: Vec<f64> = (1..x.len())
+            .filter(|&i| x[i - 1] < 0.0 && x[i] >= 0.0)
+            .map(|i| t[i - 1] + (t[i] - t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]))
+            .collect();
+        if ups.len() >= 2 {
+            (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// The simulated decay period (s) of `method`'s mooring in `axis` (0 surge, 1 sway, 2 yaw) on
+/// `scenario`, run for 8 periods of `measured` (s); None where no such moored case.
+pub fn simulated_period(scenario: &Scenario, method: &str, axis: usize, measured: f64) -> Option<f64> {
+    let setup = DecaySetup::of(scenario, method, axis, measured)?;
+    Some(setup.period(scenario.vessel_of(setup.case)))
 }
 
 /// The damping ratio of a free decay from its logarithmic decrement: delta = ln(x_k / x_{k+1})
@@ -328,11 +370,19 @@ pub fn to_markdown(rows: &[DecayResult]) -> String {
             .measured_damping_ratio
             .map_or("not published".to_string(), |z| format!("{z:.4}"));
         let (judged, stiff, added) = if r.within_tolerance {
-            ("within".to_string(), "-".to_string(), format!("- ({:.2})", r.model_added_of_dry))
+            (
+                "within".to_string(),
+                "-".to_string(),
+                format!("- ({:.2})", r.model_added_of_dry),
+            )
         } else {
             (
                 "**outside**".to_string(),
-                format!("{:.3e} ({:.2})", r.implied_stiffness, r.implied_stiffness / r.model_stiffness),
+                format!(
+                    "{:.3e} ({:.2})",
+                    r.implied_stiffness,
+                    r.implied_stiffness / r.model_stiffness
+                ),
                 format!("{:.2} ({:.2})", r.implied_added_of_dry, r.model_added_of_dry),
             )
         };
@@ -369,7 +419,11 @@ pub fn stiffness_ratios(rows: &[DecayResult]) -> Vec<(String, String, String, f6
             if a.mode != b.mode || a.method == b.method {
                 continue;
             }
-            let (a, b) = if a.model_stiffness >= b.model_stiffness { (a, b) } else { (b, a) };
+            let (a, b) = if a.model_stiffness >= b.model_stiffness {
+                (a, b)
+            } else {
+                (b, a)
+            };
             out.push((
                 a.mode.clone(),
                 a.method.clone(),

@@ -7,6 +7,7 @@ pub mod benchmark;
 pub mod compare;
 pub mod damping;
 pub mod decay;
+pub mod decay_fit;
 pub mod diagnose;
 pub mod inputs;
 pub mod measured;

@@ -9,7 +9,7 @@ use super::compare::{self, CompareError, Comparison};
 use super::diagnose::{self, Diagnosis};
 use super::measured::{self, DataScale, Item, MeasuredError, Quantity, Uncertainties};
 use super::memo::Memo;
-use super::{damping, decay, twin};
+use super::{damping, decay, decay_fit, twin};
 use crate::backend::Backend;
 use crate::io::{write_atomic, WriteError};
 use crate::progress::Progress;
@@ -135,6 +135,7 @@ pub fn validate_to_disk(
     if decay_file.exists() {
         let decays = decay::decay_tests(scenario, &decay_file)?;
         md += &decay::to_markdown(&decays);
+        md += &decay_fit::to_markdown(&decay_fit::fit_hypotheses(scenario, &decays));
         let misfit = |s: &Scenario, method: Option<&str>| -> Result<(f64, usize), WorkflowError> {
             Ok(comparison(s, data, seeds, backend)?.sum_z2(|i| method.is_none_or(|m| i.method == m)))
         };
@@ -257,12 +258,23 @@ pub fn diagnose_to_disk(
     let after = fresh_comparison(&calibrated)?;
     let mut json = serde_json::to_value(&d)?;
     json["fresh_seeds"] = serde_json::json!({ "gap_before": before.chi2, "gap_after": after.chi2 });
+    // The decay periods beside the stationkeeping items, when a decay.csv lies beside them.
+    let decay_file = data.measured.parent().unwrap_or(Path::new(".")).join("decay.csv");
+    let decay_md = if decay_file.exists() {
+        let decays = decay::decay_tests(scenario, &decay_file)?;
+        let hypotheses = decay_fit::fit_hypotheses(scenario, &decays);
+        json["decay_periods"] = serde_json::json!({ "periods": &decays, "hypotheses": &hypotheses });
+        decay::to_markdown(&decays) + &decay_fit::to_markdown(&hypotheses)
+    } else {
+        String::new()
+    };
     write_atomic(&out.join("diagnosis.json"), &serde_json::to_vec_pretty(&json)?)?;
     let mut md = diagnose::to_markdown(&d, title);
     md += &format!(
         "\n## Rerun of `calibrated.toml` with fresh seeds\n\nGap mean(z^2): {:.2} before, {:.2} after.\n",
         before.chi2, after.chi2
     );
+    md += &decay_md;
     let scale = scale_label(scenario);
     let mut plots = compare::plot_z(&before, &after, &out.join("gap-before-after"))?;
     plots.extend(compare::plots(&before, out, "before", scale)?);

@@ -158,8 +158,12 @@ pub struct Diagnosis {
     pub rivals: Vec<Rival>,
     /// Per candidate parameter and side, the smallest size the stage's items could name.
     pub detectability: Vec<Detectability>,
-    /// Shared errors the residuals ask far more of than their stated uncertainty.
+    /// Shared errors the residuals ask far more of than their stated uncertainty, in stages
+    /// with a gap left.
     pub inconsistent: Vec<Inconsistency>,
+    /// What each stage's residuals, after its names, ask of every shared error (each alone,
+    /// its prior left out): e.g. the Hs factor each heading's runs would need.
+    pub input_estimates: Vec<Inconsistency>,
     pub stages: Vec<StageSummary>,
     /// The family-wise false-naming rate and false-`unexplained` rate of the rule.
     pub family_alpha: f64,
@@ -309,6 +313,7 @@ pub fn diagnose_with(
         rivals: acc.rivals,
         detectability: acc.detectability,
         inconsistent: acc.inconsistent,
+        input_estimates: acc.input_estimates,
         stages: acc.stages,
         family_alpha: naming::FAMILY_ALPHA,
         gap_alpha: naming::GAP_ALPHA,
@@ -340,6 +345,7 @@ struct Judged {
     rivals: Vec<Rival>,
     detectability: Vec<Detectability>,
     inconsistent: Vec<Inconsistency>,
+    input_estimates: Vec<Inconsistency>,
     stages: Vec<StageSummary>,
 }
 
@@ -417,24 +423,20 @@ fn judge_stage(
     let significant = naming::gap_significant(s_end, dof, stages);
     let cov = ev.stage.borrow();
     let cov = cov.as_ref().expect("set above");
+    let labels: Vec<String> = end
+        .items
+        .iter()
+        .map(|r| format!("{} {} wind, {} seas, {}", r.method, r.wind, r.wave_heading, r.quantity))
+        .collect();
+    let r: Vec<f64> = end.items.iter().map(|r| r.error).collect();
+    let u: Vec<f64> = end.items.iter().map(|r| r.u).collect();
+    let estimates = nuisance::inconsistencies(stage, &cov.nuisance, &cov.v, &r, &labels, &u, dof, stages);
     if significant {
-        let labels: Vec<String> = end
-            .items
-            .iter()
-            .map(|r| format!("{} {} wind, {} seas, {}", r.method, r.wind, r.wave_heading, r.quantity))
-            .collect();
-        let r: Vec<f64> = end.items.iter().map(|r| r.error).collect();
-        let u: Vec<f64> = end.items.iter().map(|r| r.u).collect();
-        acc.inconsistent.extend(nuisance::inconsistencies(
-            stage,
-            &cov.nuisance,
-            &cov.v,
-            &r,
-            &labels,
-            &u,
-            dof,
-            stages,
-        ));
+        acc.inconsistent
+            .extend(estimates.iter().filter(|i| i.beyond_prior).cloned());
+    }
+    acc.input_estimates.extend(estimates);
+    if significant {
         acc.partial.push(format!(
             "the {} stage's misfit is beyond what a correct model leaves{} (Q {:.1} on {dof} degrees of freedom, {n} items)",
             stage.name(),

@@ -36,6 +36,9 @@ pub const INCONSISTENT_SIGMA: f64 = 3.0;
 pub struct Nuisance {
     pub names: Vec<String>,
     pub prior: Vec<String>,
+    /// The prior SD in the input's own unit ("%" of Hs, Tp or wind speed; "deg"), where one
+    /// number states it (a load cell's varies by component).
+    pub prior_sd: Vec<Option<(f64, &'static str)>>,
     pub g: DMatrix<f64>,
 }
 
@@ -57,6 +60,11 @@ pub struct Inconsistency {
     /// Whether the stage's gap is within what a correct model leaves once this error is free:
     /// the input, not the model, explains the gap.
     pub explains_gap: bool,
+    /// The estimate in the input's own unit (sigma x the prior SD: "%" or "deg") where one
+    /// number states the prior.
+    pub estimate: Option<(f64, &'static str)>,
+    /// |conflict| beyond [`INCONSISTENT_SIGMA`].
+    pub beyond_prior: bool,
 }
 
 /// The nuisance columns of the stage's items `idx` at the stage's start (`fixed`, comparison
@@ -70,6 +78,7 @@ pub(super) fn columns(
     let n = idx.len();
     let mut names = Vec::new();
     let mut prior = Vec::new();
+    let mut prior_sd = Vec::new();
     let mut cols: Vec<DVector<f64>> = Vec::new();
     // Instruments: the load cells of each method, the tracking's rotation.
     let mut instruments: Vec<String> = Vec::new();
@@ -103,6 +112,7 @@ pub(super) fn columns(
         } else {
             "Table 23 percent of reading".to_string()
         });
+        prior_sd.push(name.starts_with("tracking").then_some((ev.unc.tracking_deg, "deg")));
         names.push(name);
         cols.push(g);
     }
@@ -153,6 +163,7 @@ pub(super) fn columns(
         if g.amax() > 0.0 {
             names.push(name);
             prior.push(stated);
+            prior_sd.push(Some((100.0 * sd, "%")));
             cols.push(g);
         }
     }
@@ -161,11 +172,16 @@ pub(super) fn columns(
     } else {
         DMatrix::from_columns(&cols)
     };
-    Ok(Nuisance { names, prior, g })
+    Ok(Nuisance {
+        names,
+        prior,
+        prior_sd,
+        g,
+    })
 }
 
-/// The shared errors the residuals `r` (campaign units, the stage's items `idx`, covariance `v`
-/// with the nuisance in it) ask for beyond [`INCONSISTENT_SIGMA`]: for each nuisance k, its
+/// What the residuals `r` (campaign units, the stage's items `idx`, covariance `v` with the
+/// nuisance in it) ask of each shared error, flagged where beyond [`INCONSISTENT_SIGMA`]: its
 /// generalised least-squares estimate from r without its own prior (the covariance without
 /// g_k g_k'), in prior SDs, against the prior (Evans & Moshonov 2006, Bayesian Anal. 1: prior-
 /// data conflict). `labels` name the items.
@@ -196,22 +212,22 @@ pub(super) fn inconsistencies(
         let sigma = -(g.transpose() * &w * &r)[(0, 0)] / info;
         let se = 1.0 / info.sqrt();
         let conflict = sigma / (1.0 + se * se).sqrt();
-        if conflict.abs() > INCONSISTENT_SIGMA {
-            let left = (r.transpose() * &w * &r)[(0, 0)] - (g.transpose() * &w * &r)[(0, 0)].powi(2) / info;
-            let explains_gap = !super::naming::gap_significant(left, dof.saturating_sub(1), stages);
-            let mut carry: Vec<(usize, f64)> = (0..g.len()).map(|a| (a, (g[a] / u[a]).abs())).collect();
-            carry.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-            out.push(Inconsistency {
-                stage,
-                nuisance: nuisance.names[k].clone(),
-                prior: nuisance.prior[k].clone(),
-                sigma,
-                standard_error: se,
-                conflict,
-                items: carry.iter().take(4).map(|(a, _)| labels[*a].clone()).collect(),
-                explains_gap,
-            });
-        }
+        let left = (r.transpose() * &w * &r)[(0, 0)] - (g.transpose() * &w * &r)[(0, 0)].powi(2) / info;
+        let explains_gap = !super::naming::gap_significant(left, dof.saturating_sub(1), stages);
+        let mut carry: Vec<(usize, f64)> = (0..g.len()).map(|a| (a, (g[a] / u[a]).abs())).collect();
+        carry.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        out.push(Inconsistency {
+            stage,
+            nuisance: nuisance.names[k].clone(),
+            prior: nuisance.prior[k].clone(),
+            sigma,
+            standard_error: se,
+            conflict,
+            items: carry.iter().take(4).map(|(a, _)| labels[*a].clone()).collect(),
+            explains_gap,
+            estimate: nuisance.prior_sd[k].map(|(sd, unit)| (sigma * sd, unit)),
+            beyond_prior: conflict.abs() > INCONSISTENT_SIGMA,
+        });
     }
     out
 }

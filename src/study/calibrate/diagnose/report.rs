@@ -235,6 +235,7 @@ fn tables(d: &Diagnosis) -> String {
         );
     }
     s += "\n";
+    s += &input_table(&d.input_estimates);
     s += "## Detectability: the smallest size these items could detect\n\n| stage | candidate | parameter | no effect | smallest detectable | searched toward |\n|---|---|---|---|---|---|\n";
     for r in &d.detectability {
         let smallest = r
@@ -282,4 +283,43 @@ fn tables(d: &Diagnosis) -> String {
         );
     }
     s
+}
+
+/// The inputs the items ask for: every shared error, per stage, estimated alone from the
+/// residuals left after the stage's names with its own prior left out, against that prior.
+fn input_table(estimates: &[super::nuisance::Inconsistency]) -> String {
+    if estimates.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "## The inputs these items ask for\n\nEach shared error estimated alone from the stage's residuals after its names, \
+         its own prior left out (generalised least squares), against its stated uncertainty: the Hs factor each \
+         heading's runs would need, against Table 23's calibration. Beyond 3 sigma of conflict the input and the \
+         data disagree; `alone explains the gap` says whether freeing that input alone leaves no gap.\n\n| stage | \
+         input | stated | the items ask | in stated SDs | conflict (sigma) | alone explains the gap |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for i in estimates {
+        let ask = i.estimate.map_or("-".to_string(), |(x, unit)| {
+            format!(
+                "{x:+.1} {unit} (+- {:.1})",
+                i.standard_error * x.abs() / i.sigma.abs().max(1e-300)
+            )
+        });
+        s += &format!(
+            "| {} | {} | {} | {ask} | {:+.1} (+- {:.1}) | {} | {} |\n",
+            i.stage.name(),
+            i.nuisance,
+            i.prior,
+            i.sigma,
+            i.standard_error,
+            if i.beyond_prior {
+                format!("**{:+.1}**", i.conflict)
+            } else {
+                format!("{:+.1}", i.conflict)
+            },
+            if i.explains_gap { "yes" } else { "no" }
+        );
+    }
+    s + "\n"
 }
