@@ -445,6 +445,33 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
         serde_json::to_string(&b.results).unwrap()
     );
     assert!(!out.join(capability::JOURNAL).exists());
+    // One realisation count however the study ran, the resumed share and the rate in the
+    // manifest: the resumed units' realisations are those the journal held, above zero.
+    assert_eq!(a.realisations, b.realisations);
+    assert_eq!(
+        a.realisations,
+        a.results.iter().map(|r| r.realisations).sum::<u64>() + a.static_realisations
+    );
+    let manifest = |d: &std::path::Path| -> toml::Value {
+        toml::from_str(&std::fs::read_to_string(d.join("manifest.toml")).unwrap()).unwrap()
+    };
+    let kept: u64 = journal
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            serde_json::from_str::<capability::HeadingResult>(l)
+                .unwrap()
+                .realisations
+        })
+        .sum();
+    let (m0, m1) = (manifest(&single), manifest(&out));
+    assert!(kept > 0);
+    assert_eq!(m1["resumed_realisations"].as_integer(), Some(kept as i64), "{m1}");
+    assert_eq!(m0["resumed_realisations"].as_integer(), Some(0));
+    assert_eq!(m1["realisations"].as_integer(), Some(b.realisations as i64));
+    for m in [&m0, &m1] {
+        assert!(m["realisation_steps_per_second"].as_float().unwrap() > 0.0, "{m}");
+    }
 }
 
 /// `capability --dry-run`'s budget brackets what the study then runs: the realisations of the
@@ -494,4 +521,57 @@ fn the_dry_run_budget_brackets_the_study() {
         "{text}"
     );
     assert!(!out.exists(), "a dry run writes nothing");
+}
+
+/// `capability.md` names the worst failure as tied where failures tie: at a heading where both
+/// failures give the same number, "all 2 tie" with the hardest named (the lower P(hold)); where
+/// one is lower, that one alone.
+#[test]
+fn tied_failures_are_named_as_ties() {
+    use capability::{Capability, HeadingResult, Tally};
+    let tally = |held: u32| Tally {
+        seeds: 10,
+        held,
+        ..Tally::default()
+    };
+    let unit = |config, heading_deg, number, held| HeadingResult {
+        config,
+        heading_deg,
+        number,
+        at_number: Some(tally(held)),
+        at_next: None,
+        uncertain: false,
+        static_number: number,
+        static_optimal_number: number,
+        realisations: 10,
+    };
+    let c = Capability {
+        results: vec![
+            unit(Config::Intact, 0.0, 6, 10),
+            unit(Config::Intact, 90.0, 5, 10),
+            unit(Config::Failed(0), 0.0, 4, 10),
+            unit(Config::Failed(1), 0.0, 4, 9),
+            unit(Config::Failed(0), 90.0, 3, 10),
+            unit(Config::Failed(1), 90.0, 2, 10),
+        ],
+        probability: 0.9,
+        criteria_radius_fs_m: 5.0,
+        criteria_heading_deg: 3.0,
+        realisations: 60,
+        static_realisations: 0,
+    };
+    assert_eq!(c.worst_failure_ties(), vec![(2, 2), (1, 2)]);
+    let md = capability::to_markdown(&c, "ties");
+    let row = |h: &str| {
+        md.lines()
+            .find(|l| l.starts_with(&format!("| {h} |")))
+            .unwrap()
+            .to_string()
+    };
+    assert!(
+        row("0").contains("| 4 | all 2 tie (hardest: thruster 2 failed) |"),
+        "{}",
+        row("0")
+    );
+    assert!(row("90").contains("| 2 | thruster 2 failed |"), "{}", row("90"));
 }

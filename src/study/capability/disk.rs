@@ -60,6 +60,7 @@ pub fn run_to_disk(
             journal.path.display()
         ));
     }
+    let resumed: u64 = done.iter().map(|r| r.realisations).sum();
     let path = journal.path.clone();
     let mut record = |r: &HeadingResult| -> std::io::Result<()> {
         let mut line = serde_json::to_vec(r)?;
@@ -107,6 +108,11 @@ pub fn run_to_disk(
     );
     manifest.kind = Some(KIND.into());
     manifest.realisations = study.realisations as usize;
+    manifest.resumed_realisations = resumed as usize;
+    let steps = plan.scenario.settings.total_steps();
+    manifest.steps_per_realisation = steps;
+    manifest.realisation_steps_per_second =
+        (study.realisations.saturating_sub(resumed) * steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
     manifest.backend_events = backend.events();
     manifest.seals = seals;
     manifest.write(&dir)?;

@@ -92,13 +92,15 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
     s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
     let transient = c.worst_transient();
+    let (worst_ties, transient_ties) = (c.worst_failure_ties(), c.worst_transient_ties());
     for r in c.results.iter().filter(|r| r.config == Config::Intact) {
         let p = r.at_number.as_ref().map_or("-".into(), |t| {
             let [a, b] = t.interval();
             format!("{:.2} [{a:.2}, {b:.2}] of {}", t.probability(), t.seeds)
         });
-        let w = worst.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
-        let t = transient.iter().find(|w| (w.0 - r.heading_deg).abs() < 1e-9);
+        let at = |v: &[(f64, u32, Config)]| v.iter().position(|w| (w.0 - r.heading_deg).abs() < 1e-9);
+        let (wi, ti) = (at(&worst), at(&transient));
+        let (w, t) = (wi.map(|i| &worst[i]), ti.map(|i| &transient[i]));
         s += &format!(
             "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
@@ -107,9 +109,9 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
             p,
             r.at_next.as_ref().map_or("-", Tally::limiting),
             w.map_or("-".into(), |w| w.1.to_string()),
-            w.map_or("-".into(), |w| w.2.label()),
+            wi.map_or("-".into(), |i| which(&worst[i].2, worst_ties[i])),
             t.map_or("-".into(), |w| w.1.to_string()),
-            t.map_or("-".into(), |w| w.2.label()),
+            ti.map_or("-".into(), |i| which(&transient[i].2, transient_ties[i])),
             r.static_number,
             r.static_optimal_number
         );
@@ -128,6 +130,19 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         lowest(&transient)
     );
     s + &transient_markdown(c)
+}
+
+/// Which configuration gives a heading's worst number, saying where others tie with it: "all 6
+/// tie" where every failure gives it (the one named is the hardest at that number: the lowest
+/// P(hold), then the largest excursion), "thruster 1 failed (hardest of 3 tied)" where some do.
+fn which(config: &Config, (tied, of): (usize, usize)) -> String {
+    if tied > 1 && tied == of {
+        format!("all {of} tie (hardest: {})", config.label())
+    } else if tied > 1 {
+        format!("{} (hardest of {tied} tied)", config.label())
+    } else {
+        config.label()
+    }
 }
 
 /// The transient after each heading's worst failure: P(hold through it) at its number, and the
@@ -315,41 +330,17 @@ fn plot_transient(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>,
 /// The legend of the worst-failure line, saying where failures tie: the line shows the lowest
 /// number over the single failures, and which failure gives it is not unique where several do.
 fn worst_failure_label(c: &Capability) -> String {
-    let worst = c.worst_failure();
-    let failures: std::collections::BTreeSet<String> = c
-        .results
-        .iter()
-        .filter(|r| matches!(r.config, Config::Failed(_)))
-        .map(|r| r.config.label())
-        .collect();
-    let tied = worst
-        .iter()
-        .filter(|(h, n, _)| {
-            c.results
-                .iter()
-                .filter(|r| matches!(r.config, Config::Failed(_)) && (r.heading_deg - h).abs() < 1e-6 && r.number == *n)
-                .count()
-                > 1
-        })
-        .count();
-    let all_tie = worst.iter().all(|(h, n, _)| {
-        c.results
-            .iter()
-            .filter(|r| matches!(r.config, Config::Failed(_)) && (r.heading_deg - h).abs() < 1e-6)
-            .all(|r| r.number == *n)
-    });
-    if all_tie {
-        format!(
-            "worst single failure (all {} failures tie at every heading)",
-            failures.len()
-        )
-    } else if tied > 0 {
-        format!(
+    let ties = c.worst_failure_ties();
+    let tied = ties.iter().filter(|(t, _)| *t > 1).count();
+    match ties.iter().map(|(_, of)| *of).max() {
+        Some(of) if ties.iter().all(|&(t, n)| t > 1 && t == n) => {
+            format!("worst single failure (all {of} failures tie at every heading)")
+        }
+        _ if tied > 0 => format!(
             "worst single failure (failures tie at {tied} of {} headings)",
-            worst.len()
-        )
-    } else {
-        "worst single failure".to_string()
+            ties.len()
+        ),
+        _ => "worst single failure".to_string(),
     }
 }
 

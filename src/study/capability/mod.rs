@@ -274,6 +274,9 @@ pub struct HeadingResult {
     /// `static_number` but for the 1% tolerance both checks share.
     #[serde(default)]
     pub static_optimal_number: u32,
+    /// The realisations this unit's search ran, over every number it tried.
+    #[serde(default)]
+    pub realisations: u64,
 }
 
 /// The whole study (or one shard of it: the units `units(..)` assigns to the shard).
@@ -283,7 +286,9 @@ pub struct Capability {
     pub probability: f64,
     pub criteria_radius_fs_m: f64,
     pub criteria_heading_deg: f64,
-    /// Realisations run, and of them the static reference's (run by every shard alike).
+    /// Realisations the study's units ran (resumed ones included: the same number however the
+    /// study was interrupted or sharded), and of them the static reference's (run by every
+    /// shard alike).
     pub realisations: u64,
     #[serde(default)]
     pub static_realisations: u64,
@@ -292,12 +297,53 @@ pub struct Capability {
 impl Capability {
     /// Per heading, the intact number.
     pub fn intact(&self) -> Vec<(f64, u32, Config)> {
-        self.lowest(|r| matches!(r.config, Config::Intact).then_some(r.number))
+        self.lowest(|_, r| matches!(r.config, Config::Intact).then_some(r.number))
     }
 
     /// Per heading, the worst single failure: the lowest number over failure cases, and which.
     pub fn worst_failure(&self) -> Vec<(f64, u32, Config)> {
-        self.lowest(|r| matches!(r.config, Config::Failed(_)).then_some(r.number))
+        self.lowest(Self::failure_number)
+    }
+
+    /// Per heading of [`Capability::worst_failure`], in its order: how many single failures
+    /// give the worst number, of how many failures run there (all tie where the two are equal).
+    pub fn worst_failure_ties(&self) -> Vec<(usize, usize)> {
+        self.ties(Self::failure_number)
+    }
+
+    /// Per heading of [`Capability::worst_transient`]: how many transients tie, of how many.
+    pub fn worst_transient_ties(&self) -> Vec<(usize, usize)> {
+        self.ties(Self::transient_number)
+    }
+
+    fn failure_number(&self, r: &HeadingResult) -> Option<u32> {
+        matches!(r.config, Config::Failed(_)).then_some(r.number)
+    }
+
+    /// A transient's number: the lower of the transient's and the steady failure's.
+    fn transient_number(&self, r: &HeadingResult) -> Option<u32> {
+        let Config::Transient(i) = r.config else { return None };
+        let steady = self
+            .results
+            .iter()
+            .find(|s| s.config == Config::Failed(i) && (s.heading_deg - r.heading_deg).abs() < 1e-9);
+        Some(steady.map_or(r.number, |s| s.number.min(r.number)))
+    }
+
+    /// Per heading (in heading order), (results at the lowest `number_of`, results with one).
+    fn ties(&self, number_of: impl Fn(&Self, &HeadingResult) -> Option<u32>) -> Vec<(usize, usize)> {
+        let mut by: BTreeMap<i64, Vec<u32>> = BTreeMap::new();
+        for r in &self.results {
+            if let Some(n) = number_of(self, r) {
+                by.entry((r.heading_deg * 1000.0).round() as i64).or_default().push(n);
+            }
+        }
+        by.into_values()
+            .map(|v| {
+                let min = v.iter().min().copied().unwrap_or(0);
+                (v.iter().filter(|&&n| n == min).count(), v.len())
+            })
+            .collect()
     }
 
     /// Per heading, the worst failure through its transient: over the thrusters, the lowest
@@ -305,22 +351,15 @@ impl Capability {
     /// transient's and the steady failure's numbers), and which thruster. Never above
     /// [`Capability::worst_failure`].
     pub fn worst_transient(&self) -> Vec<(f64, u32, Config)> {
-        self.lowest(|r| {
-            let Config::Transient(i) = r.config else { return None };
-            let steady = self
-                .results
-                .iter()
-                .find(|s| s.config == Config::Failed(i) && (s.heading_deg - r.heading_deg).abs() < 1e-9);
-            Some(steady.map_or(r.number, |s| s.number.min(r.number)))
-        })
+        self.lowest(Self::transient_number)
     }
 
     /// Per heading, the lowest `number_of(result)` over the results it gives one for, and the
     /// configuration that gives it.
-    fn lowest(&self, number_of: impl Fn(&HeadingResult) -> Option<u32>) -> Vec<(f64, u32, Config)> {
+    fn lowest(&self, number_of: impl Fn(&Self, &HeadingResult) -> Option<u32>) -> Vec<(f64, u32, Config)> {
         let mut by: BTreeMap<i64, (f64, u32, Config, (f64, f64))> = BTreeMap::new();
         for r in &self.results {
-            let Some(n) = number_of(r) else { continue };
+            let Some(n) = number_of(self, r) else { continue };
             let key = (r.heading_deg * 1000.0).round() as i64;
             let e = by
                 .entry(key)

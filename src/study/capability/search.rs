@@ -176,22 +176,22 @@ impl Bisection {
                     uncertain: self.uncertain[h],
                     static_number: statics.0[h],
                     static_optimal_number: statics.1[h],
+                    realisations: self.tallies[h].values().map(|t| u64::from(t.seeds)).sum(),
                 }
             })
             .collect()
     }
 
     /// Decide the mid points `mid` (heading, number index) on scenario `s`, adding seeds until
-    /// each is decided or has `max_seeds`; returns the realisations run.
+    /// each is decided or has `max_seeds` (the tallies count the realisations run).
     fn decide(
         &mut self,
         mid: &[(usize, usize)],
         s: &Scenario,
         frame: &Frame,
         backend: &dyn Backend,
-    ) -> Result<u64, CapabilityError> {
+    ) -> Result<(), CapabilityError> {
         let spec = &frame.plan.spec;
-        let mut run = 0u64;
         let mut undecided: Vec<(usize, usize)> = mid.to_vec();
         while !undecided.is_empty() {
             let mut batch = Vec::new();
@@ -207,7 +207,6 @@ impl Bisection {
             }
             let real = numbered(batch.iter().map(|&(h, k, seed)| (frame.case_of[h][k], seed)));
             let outcomes = backend.run(s, &real, &|_| {})?;
-            run += real.len() as u64;
             for (&(h, k, _), o) in batch.iter().zip(&outcomes) {
                 let t = self.tallies[h].get_mut(&k).expect("tally made above");
                 t.seeds += 1;
@@ -227,7 +226,7 @@ impl Bisection {
             }
             undecided.retain(|&(h, k)| !self.settle(h, k, spec.probability, spec.max_seeds));
         }
-        Ok(run)
+        Ok(())
     }
 
     /// Whether number `k` at heading `h` is decided (its interval clear of the requirement, or
@@ -274,7 +273,6 @@ pub fn run_resumable(
     let frame = Frame::new(plan);
     let mean_load = frame.mean_loads(progress);
     let static_realisations = 0;
-    let mut realisations = 0;
     let configs = plan.configs();
     let n_head = frame.headings.len();
     let in_shard = |ci: usize, h: usize| shard.is_none_or(|s| s.holds_index((ci * n_head + h) as u64));
@@ -336,7 +334,7 @@ pub fn run_resumable(
                     .collect::<Vec<_>>()
                     .join(" ")
             ));
-            realisations += b.decide(&mid, &s, &frame, backend)?;
+            b.decide(&mid, &s, &frame, backend)?;
         }
     }
     // In unit order: configuration-major, then heading.
@@ -345,6 +343,7 @@ pub fn run_resumable(
         .into_iter()
         .filter_map(|(cfg, h)| finished.remove(&unit_key(cfg, h)))
         .collect();
+    let realisations = static_realisations + results.iter().map(|r| r.realisations).sum::<u64>();
     Ok(Capability {
         results,
         probability: spec.probability,
