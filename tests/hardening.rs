@@ -352,7 +352,19 @@ fn completions_man_page_and_schemas_are_generated_from_the_definitions() {
     ] {
         assert!(bash.contains(sub), "completions lack `{sub}`");
         assert!(man.contains(sub), "the man page lacks `{sub}`");
+        // Every page the main one cites, dpmc-SUB(1), exists: `dpmc man SUB`.
+        if man.contains(&format!("dpmc\\-{sub}(1)")) || man.contains(&format!("dpmc-{sub}(1)")) {
+            let page = String::from_utf8(common::dpmc_ok(&["man", sub]).stdout).unwrap();
+            assert!(
+                page.contains(&format!(".TH dpmc-{sub}")),
+                "dpmc man {sub}: {}",
+                &page[..200.min(page.len())]
+            );
+        }
     }
+    assert!(man.contains("(1)"), "the main page cites no subcommand page");
+    let e = common::dpmc_refused(&["man", "sail"]);
+    assert!(e.contains("`sail`") && e.contains("run"), "{e}");
     for (file, keys) in [
         ("campaign", ["vessel", "methods", "headings_deg", "wave_override"]),
         ("vessel", ["thruster", "mooring", "hydro", "observer"]),
@@ -428,8 +440,8 @@ fn a_trace_is_the_time_series_of_one_realisation() {
 
 /// Plots that do not mislead: with two headings the per-heading statistics are charts against
 /// heading (a polar of two headings reads as a shape that is not there); every condition has a
-/// histogram (six to a page) with its P90 and Gumbel MPM marked; report.md states the
-/// environments and the vessel it ran.
+/// histogram (six to a page) with its P90 and Gumbel MPM marked, the values in the axis's unit;
+/// report.md states the environments and the vessel it ran, the gains with their units.
 #[test]
 fn plots_and_report_show_every_condition_and_what_was_run() {
     let dir = tempfile::tempdir().unwrap();
@@ -450,7 +462,7 @@ fn plots_and_report_show_every_condition_and_what_was_run() {
     ]);
     let force = read(out.join("plots/force-dp.svg"));
     assert!(
-        force.contains("wave heading (deg, from the bow)"),
+        force.contains("wave heading (deg, from the bow"),
         "two headings drawn as a polar"
     );
     // 2 methods x 2 headings x 2 environments = 8 conditions: two pages, every one titled.
@@ -462,7 +474,7 @@ fn plots_and_report_show_every_condition_and_what_was_run() {
     for method in ["dp", "mooring_s1"] {
         for env in ["calm", "beam"] {
             for h in ["45 deg", "90 deg"] {
-                let title = format!("{method} / {env} / ");
+                let title = format!("{method}, environment {env}, gains ");
                 assert!(
                     pages.contains(&title) && pages.contains(h),
                     "no histogram of {method} {env} {h}"
@@ -470,7 +482,8 @@ fn plots_and_report_show_every_condition_and_what_was_run() {
             }
         }
     }
-    assert_eq!(pages.matches("Gumbel MPM").count(), 8);
+    assert_eq!(pages.matches("Gumbel MPM = ").count(), 8);
+    assert!(pages.contains(" m\n</text>"), "legend values without their unit");
     let report = read(out.join("report.md"));
     for needle in [
         "## Environments",
@@ -479,7 +492,29 @@ fn plots_and_report_show_every_condition_and_what_was_run() {
         "## Vessel",
         "springs",
         "Kp",
+        " N s/m",
     ] {
         assert!(report.contains(needle), "`{needle}` not in report.md");
+    }
+}
+
+/// A wave override matches its heading modulo 360: one at 315 deg holds for a heading written
+/// -45, and leaves the 90 deg heading as the campaign's waves.
+#[test]
+fn a_wave_override_matches_its_heading_modulo_360() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = small_campaign_text("override", &common::vessel_path(), 1, 20.0)
+        .replace("headings_deg = [45.0, 90.0]", "headings_deg = [-45.0, 90.0]")
+        + "\n[[wave_override]]\nheading_deg = 315.0\nhs_m = 0.12\ntp_s = 1.6\n";
+    let campaign = write(dir.path(), "c.toml", &text);
+    let c = dpmc::campaign::Campaign::load(&campaign).unwrap();
+    for case in &c.scenario.cases {
+        let hs = case.condition.waves.as_ref().unwrap().spectrum.hs;
+        let want = if case.labels.wave_heading_deg == -45.0 {
+            0.12
+        } else {
+            0.092
+        };
+        assert!((hs - want).abs() < 1e-12, "{:?}: Hs {hs}", case.labels);
     }
 }

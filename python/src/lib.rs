@@ -16,14 +16,18 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-fn backend_of(name: &str, threads: usize) -> PyResult<Box<dyn Backend>> {
+/// The backend named, on the GPU adapter `adapter` where one is named (a substring of its
+/// name, as `--adapter` takes it: e.g. "llvmpipe" for Mesa's software adapter).
+fn backend_of(name: &str, adapter: Option<&str>, threads: usize) -> PyResult<Box<dyn Backend>> {
     let choice = match name {
         "cpu" => Choice::Cpu,
         "gpu" => Choice::Gpu,
         "auto" => Choice::Auto,
         other => return Err(err(format!("backend `{other}`: use \"cpu\", \"gpu\" or \"auto\""))),
     };
-    dpmc::backend::select(choice, None, threads, Default::default(), Arc::new(|m: &str| eprintln!("dpmc: {m}"))).map_err(err)
+    dpmc::backend::select(choice, adapter, threads, Default::default(), Arc::new(|m: &str| eprintln!("dpmc: {m}")))
+        // The engine's messages name the command line's flag; here it is the keyword.
+        .map_err(|e| err(e.to_string().replace("--adapter ", "adapter=")))
 }
 
 fn load(campaign: &str, effects: &[String]) -> PyResult<Campaign> {
@@ -37,7 +41,7 @@ fn load(campaign: &str, effects: &[String]) -> PyResult<Campaign> {
 /// realisations table and the per-condition summary, as the CSV text of `realisations.csv`
 /// and `summary.csv`.
 #[pyfunction]
-#[pyo3(signature = (campaign, seeds=None, backend="cpu", threads=0, effects=Vec::new()))]
+#[pyo3(signature = (campaign, seeds=None, backend="cpu", threads=0, effects=Vec::new(), adapter=None))]
 fn run(
     py: Python<'_>,
     campaign: &str,
@@ -45,9 +49,10 @@ fn run(
     backend: &str,
     threads: usize,
     effects: Vec<String>,
+    adapter: Option<&str>,
 ) -> PyResult<(String, String)> {
     let c = load(campaign, &effects)?;
-    let b = backend_of(backend, threads)?;
+    let b = backend_of(backend, adapter, threads)?;
     py.allow_threads(move || {
         let s = &c.scenario;
         let matrix = s.realisations(seeds.unwrap_or(s.seeds)).map_err(err)?;
@@ -63,7 +68,7 @@ fn run(
 /// `dpmc diagnose`: the missing-effect workflow against `measured` into `out` (its report,
 /// plots and calibrated campaign); returns `diagnosis.json`'s text.
 #[pyfunction]
-#[pyo3(signature = (campaign, measured, out, uncertainty=None, seeds=8, backend="cpu", threads=0, quantities=Vec::new()))]
+#[pyo3(signature = (campaign, measured, out, uncertainty=None, seeds=8, backend="cpu", threads=0, quantities=Vec::new(), adapter=None))]
 #[allow(clippy::too_many_arguments)]
 fn diagnose(
     py: Python<'_>,
@@ -75,10 +80,11 @@ fn diagnose(
     backend: &str,
     threads: usize,
     quantities: Vec<String>,
+    adapter: Option<&str>,
 ) -> PyResult<String> {
     use dpmc::study::calibrate::workflow::{diagnose_to_disk, Data};
     let c = load(campaign, &[])?;
-    let b = backend_of(backend, threads)?;
+    let b = backend_of(backend, adapter, threads)?;
     let data = Data::load(Path::new(measured), uncertainty.map(Path::new), c.data_scale(), &quantities).map_err(err)?;
     let title = format!("Diagnosis of {campaign} against {measured}");
     py.allow_threads(move || {
@@ -106,11 +112,18 @@ fn diagnose(
 /// `dpmc capability`: the campaign's `[capability]` study into `out`; returns
 /// `capability.csv`'s text.
 #[pyfunction]
-#[pyo3(signature = (campaign, out, backend="cpu", threads=0))]
-fn capability(py: Python<'_>, campaign: &str, out: &str, backend: &str, threads: usize) -> PyResult<String> {
+#[pyo3(signature = (campaign, out, backend="cpu", threads=0, adapter=None))]
+fn capability(
+    py: Python<'_>,
+    campaign: &str,
+    out: &str,
+    backend: &str,
+    threads: usize,
+    adapter: Option<&str>,
+) -> PyResult<String> {
     use dpmc::study::capability::{self, Plan};
     let c = load(campaign, &[])?;
-    let b = backend_of(backend, threads)?;
+    let b = backend_of(backend, adapter, threads)?;
     py.allow_threads(move || {
         let spec = c.spec.capability.clone().unwrap_or_default();
         let plan = Plan {

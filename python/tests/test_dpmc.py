@@ -23,10 +23,11 @@ def test_the_shipped_campaign_gives_the_summary_of_the_cli(tmp_path):
         capture_output=True,
     )
     assert res.summary_csv == (out / "summary.csv").read_text()
-    assert res.outcomes_csv == (out / "realisations.csv").read_text()
+    assert res.realisations_csv == (out / "realisations.csv").read_text()
     # 27 conditions (3 methods x 3 headings x 3 environments), 2 seeds each.
-    assert len(res.summary) == 27 and len(res.outcomes) == 54
-    radius = res.outcomes["radius_max_m"].to_numpy()
+    assert len(res.summary) == 27 and len(res.realisations) == 54
+    assert res.outcomes is res.realisations
+    radius = res.realisations["radius_max_m"].to_numpy()
     assert radius.dtype == np.float64 and np.all(radius > 0)
     beam = res.summary[(res.summary.method == "dp") & (res.summary.wave_heading_deg == 90.0)]
     assert np.all(beam["mean_fy_n"].abs() > beam["mean_fx_n"].abs())
@@ -45,6 +46,18 @@ def test_bad_input_is_a_python_error_that_names_the_problem(tmp_path):
         assert "quantum" in str(e) and "cpu" in str(e)
     else:
         raise AssertionError("an unknown backend must raise")
+
+
+def test_the_module_lists_its_api_and_takes_an_adapter():
+    assert dir(dpmc) == sorted(dpmc.__all__)
+    assert not {"pd", "json", "io"} & set(dir(dpmc))
+    # A named adapter that no machine has is refused by name, not ignored.
+    try:
+        dpmc.run(str(CAMPAIGN), seeds=1, backend="gpu", adapter="no-such-adapter-xyz")
+    except ValueError as e:
+        assert "no-such-adapter-xyz" in str(e), str(e)
+    else:
+        raise AssertionError("a named adapter that does not exist must raise")
 
 
 def test_version_is_the_engines():

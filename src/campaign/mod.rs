@@ -719,6 +719,12 @@ fn build_cases(spec: &CampaignFile, inp: &CaseInputs) -> Result<Vec<Case>, Campa
 }
 
 /// Apply the `[[wave_override]]`s to the cases they match (each must match one with waves).
+/// Two headings (deg) the same modulo 360 (an override at 0 holds for a heading written 360).
+fn same_heading(a: f64, b: f64) -> bool {
+    let d = (a - b).rem_euclid(360.0);
+    d < 1e-9 || 360.0 - d < 1e-9
+}
+
 fn apply_wave_overrides(file: &Path, spec: &CampaignFile, cases: &mut [Case]) -> Result<(), CampaignError> {
     for (oi, o) in spec.wave_overrides.iter().enumerate() {
         let key = format!("wave_override[{oi}]");
@@ -728,7 +734,7 @@ fn apply_wave_overrides(file: &Path, spec: &CampaignFile, cases: &mut [Case]) ->
         for case in cases.iter_mut() {
             let l = &case.labels;
             let hit = o.method.as_ref().is_none_or(|m| *m == l.method)
-                && o.heading_deg.is_none_or(|h| (h - l.wave_heading_deg).abs() < 1e-9)
+                && o.heading_deg.is_none_or(|h| same_heading(h, l.wave_heading_deg))
                 && o.environment.as_ref().is_none_or(|e| *e == l.environment);
             if let (true, Some(w)) = (hit, case.condition.waves.as_mut()) {
                 let (lo, hi) = (w.band[0] / w.spectrum.peak_omega(), w.band[1] / w.spectrum.peak_omega());

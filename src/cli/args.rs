@@ -62,8 +62,14 @@ pub enum Command {
         #[arg(value_enum)]
         shell: clap_complete::Shell,
     },
-    /// Print the manual page (roff), e.g. `dpmc man > dpmc.1; man ./dpmc.1`.
-    Man,
+    /// Print a manual page (roff): the whole command line's, e.g. `dpmc man > dpmc.1; man
+    /// ./dpmc.1`, or one subcommand's, e.g. `dpmc man run > dpmc-run.1` (the pages the main
+    /// one cites as dpmc-run(1) and so on).
+    Man {
+        /// The subcommand whose page to print (run, diagnose, capability, ...); none for the
+        /// main page.
+        subcommand: Option<String>,
+    },
     /// Print the JSON Schema of a campaign or vessel file (for editors that validate TOML
     /// against a schema, e.g. Taplo / Even Better TOML); copies are in docs/schema/.
     Schema {

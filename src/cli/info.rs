@@ -64,10 +64,28 @@ pub fn completions(shell: clap_complete::Shell) {
     clap_complete::generate(shell, &mut super::args::Cli::command(), "dpmc", &mut std::io::stdout());
 }
 
-/// The manual page (roff) of the whole command line, on stdout.
-pub fn man() -> std::io::Result<()> {
+/// The manual page (roff) of the whole command line, or of `subcommand` (titled dpmc-NAME, as
+/// the main page's SEE ALSO cites it), on stdout.
+pub fn man(subcommand: Option<&str>) -> super::Done {
     use clap::CommandFactory;
-    clap_mangen::Man::new(super::args::Cli::command()).render(&mut std::io::stdout())
+    let mut cli = super::args::Cli::command();
+    cli.build(); // gives the subcommands their display names, dpmc-run and so on
+    let page = match subcommand {
+        None => cli,
+        Some(name) => match cli.find_subcommand(name) {
+            Some(c) => c.clone(),
+            None => {
+                let names: Vec<&str> = cli.get_subcommands().map(|c| c.get_name()).collect();
+                bail!(
+                    "dpmc man: no subcommand `{name}`; pages exist for: {}",
+                    names.join(", ")
+                )
+            }
+        },
+    };
+    clap_mangen::Man::new(page)
+        .render(&mut std::io::stdout())
+        .map_err(|e| super::Failure::Error(e.into()))
 }
 
 /// The JSON Schema of a campaign or vessel file, generated from the types the parser reads

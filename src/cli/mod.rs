@@ -57,7 +57,7 @@ pub fn dispatch(command: Command) -> Done {
             info::completions(shell);
             Ok(())
         }
-        Command::Man => Ok(info::man()?),
+        Command::Man { subcommand } => info::man(subcommand.as_deref()),
         Command::Schema { file } => {
             info::schema(file);
             Ok(())

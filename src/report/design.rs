@@ -18,9 +18,10 @@ fn f(v: f64) -> String {
     super::summary::sig_figs(v, 3)
 }
 
+/// A case group spelled out for a plot's title: "dp, environment none, gains dp".
 fn group_label(c: &CaseSummary) -> String {
     let l = &c.labels;
-    format!("{} / {} / {}", l.method, l.environment, l.gain_set)
+    format!("{}, environment {}, gains {}", l.method, l.environment, l.gain_set)
 }
 
 /// The scale sentence of a report: campaign units, and the full-scale conversion if any.
@@ -201,7 +202,7 @@ fn vessel_table(scenario: &Scenario) -> String {
     for c in &scenario.cases {
         let how = match &c.condition.holding {
             crate::model::Holding::Dp(dp) => format!(
-                "DP, gain set `{}`: Kp {}, {}, {}; Kd {}, {}, {}",
+                "DP, gain set `{}`: Kp {} N/m, {} N/m, {} N m/rad; Kd {} N s/m, {} N s/m, {} N m s/rad",
                 c.labels.gain_set,
                 f(dp.gains.p[0]),
                 f(dp.gains.p[1]),
@@ -326,8 +327,14 @@ fn narrow_band_table(summary: &Summary) -> String {
         "\n## Extremes check: Gumbel MPM of the per-record max |x|, |y| against the narrow-band Gaussian estimate\n\n";
     md += "|mean| + sigma sqrt(2 ln N), N = record / T_n, T_n the holding system's natural period (mass + added mass over mooring stiffness or DP P gain). A ratio well above 1 says the response is broader-banded than the LF resonance alone (wave-frequency motion, slow drift).\n\n";
     md += "| method | environment | gains | heading (deg) | axis | sigma (m) | T_n (s) | N | narrow-band MPM (m) | Gumbel MPM (m) | ratio |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let mut still = 0;
     for c in &summary.cases {
+        let largest = c.extremes.narrow_band.iter().map(|nb| nb.sigma_m).fold(0.0, f64::max);
         for nb in &c.extremes.narrow_band {
+            if nb.sigma_m <= STILL_AXIS * largest {
+                still += 1;
+                continue;
+            }
             md += &format!(
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 c.labels.method,
@@ -344,8 +351,17 @@ fn narrow_band_table(summary: &Summary) -> String {
             );
         }
     }
+    if still > 0 {
+        md += &format!(
+            "\n{still} axis row(s) left out: no motion in that axis (sigma at most {STILL_AXIS:e} of the case's other axis, e.g. sway in a head sea without wind), where the ratio means nothing.\n"
+        );
+    }
     md
 }
+
+/// An axis whose position SD is at most this fraction of the case's larger one has no motion of
+/// its own (round-off: sway in a head sea without wind); the extremes check leaves it out.
+const STILL_AXIS: f64 = 1e-6;
 
 /// The polars per method (watch circle, force, DP utilisation), one series per environment and
 /// gain set; returns the files written.
@@ -361,49 +377,55 @@ fn polars(
         by_method
             .entry(c.labels.method.clone())
             .or_default()
-            .entry(format!("{} / {}", c.labels.environment, c.labels.gain_set))
+            .entry(format!(
+                "environment {}, gains {}",
+                c.labels.environment, c.labels.gain_set
+            ))
             .or_default()
             .push(c);
     }
     for (method, groups) in &by_method {
-        let polar = |title: String, radial: String, value: &dyn Fn(&CaseSummary) -> f64| -> HeadingPlot {
+        // Each statistic with its 95% interval [low, high] per case.
+        type Stat<'a> = &'a dyn Fn(&CaseSummary) -> (f64, [f64; 2]);
+        let polar = |title: String, radial: String, value: Stat| -> HeadingPlot {
             let series: Vec<Series> = groups
                 .iter()
                 .map(|(g, cases)| {
-                    let mut pts: Vec<(f64, f64)> =
+                    let mut pts: Vec<(f64, (f64, [f64; 2]))> =
                         cases.iter().map(|c| (c.labels.wave_heading_deg, value(c))).collect();
                     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                     let mark = if pts.len() >= 2 { Mark::Line } else { Mark::Points };
-                    Series::new(g.clone(), pts, mark)
+                    Series::new(g.clone(), pts.iter().map(|p| (p.0, p.1 .0)).collect(), mark)
+                        .with_bounds(pts.iter().map(|p| p.1 .1).collect())
                 })
                 .collect();
             HeadingPlot::of(title, radial, series)
         };
-        let radius = |c: &CaseSummary| {
-            c.distributions
-                .iter()
-                .find(|d| d.name == "radius_max_m")
-                .map_or(f64::NAN, |d| d.distribution.p90)
+        let mean = |name: &'static str| {
+            move |c: &CaseSummary| {
+                c.metric(name).map_or((f64::NAN, [f64::NAN; 2]), |e| {
+                    (e.mean, [e.mean - e.ci95, e.mean + e.ci95])
+                })
+            }
         };
+        let radius = |c: &CaseSummary| (c.extremes.p90_m, c.extremes.p90_ci95_m);
         let p = polar(
-            format!("{method}: P90 watch-circle radius per wave heading"),
+            format!("{method}: watch-circle radius per wave heading (Gumbel P90, 95% bootstrap interval)"),
             format!("radius ({unit_len})"),
             &radius,
         );
         files.extend(p.save(&plots_dir.join(format!("watch-circle-{method}")))?);
-        let force = |c: &CaseSummary| c.metric("mean_force_n").map_or(f64::NAN, |e| e.mean);
         let p = polar(
-            format!("{method}: mean stationkeeping force per wave heading"),
+            format!("{method}: mean stationkeeping force per wave heading (95% interval)"),
             format!("|F| ({})", if model { "N, model scale" } else { "N" }),
-            &force,
+            &mean("mean_force_n"),
         );
         files.extend(p.save(&plots_dir.join(format!("force-{method}")))?);
         if Method::is_dp(method) {
-            let util = |c: &CaseSummary| c.metric("max_thrust_utilisation_mean").map_or(f64::NAN, |e| e.mean);
             let p = polar(
-                format!("{method}: peak thrust utilisation per wave heading (mean over seeds)"),
+                format!("{method}: peak thrust utilisation per wave heading (mean over seeds, 95% interval)"),
                 "max T_cmd / T_max (-)".into(),
-                &util,
+                &mean("max_thrust_utilisation_mean"),
             );
             files.extend(p.save(&plots_dir.join(format!("utilisation-{method}")))?);
         }
@@ -421,6 +443,8 @@ enum HeadingPlot {
 impl HeadingPlot {
     /// Polars need this many distinct headings.
     const POLAR_HEADINGS: usize = 5;
+    /// Below that, the series at one heading are drawn this far apart (deg).
+    const DODGE_DEG: f64 = 1.5;
 
     fn of(title: String, label: String, series: Vec<Series>) -> Self {
         let mut headings: Vec<i64> = series
@@ -435,11 +459,26 @@ impl HeadingPlot {
                 radial_label: label,
                 series,
                 max_radius: None,
+                circles: Vec::new(),
             })
         } else {
+            // Too few headings to join: each heading a marker with its interval, no line
+            // implying values between them; the series side by side (DODGE_DEG apart) so
+            // markers at one heading do not hide each other.
+            let n = series.len() as f64;
+            let series = series
+                .into_iter()
+                .enumerate()
+                .map(|(i, mut s)| {
+                    s.mark = Mark::Points;
+                    let shift = (i as f64 - (n - 1.0) / 2.0) * Self::DODGE_DEG;
+                    s.points.iter_mut().for_each(|p| p.0 += shift);
+                    s
+                })
+                .collect();
             HeadingPlot::Chart(Chart {
                 title,
-                x_label: "wave heading (deg, from the bow)".into(),
+                x_label: "wave heading (deg, from the bow; series side by side)".into(),
                 y_label: label,
                 series,
                 diagonal: false,

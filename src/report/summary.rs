@@ -231,13 +231,18 @@ fn sig(v: f64) -> String {
     sig_figs(v, 4)
 }
 
-/// `v` to `n` significant figures (no exponent; "-" for NaN or infinity).
+/// `v` to `n` significant figures: no exponent from 1e-4 up, an exponent below (a numerical
+/// zero such as 5.29e-12 is not printed as 0.00000000000529); "-" for NaN or infinity.
 pub fn sig_figs(v: f64, n: i32) -> String {
     if !v.is_finite() {
         return "-".into();
     }
     if v == 0.0 {
         return "0".into();
+    }
+    if v.abs() < 1e-4 {
+        let digits = (n - 1).max(0) as usize;
+        return format!("{v:.digits$e}");
     }
     let digits = (n - 1 - v.abs().log10().floor() as i32).max(0) as usize;
     format!("{v:.digits$}")
@@ -267,5 +272,21 @@ impl<'a> Exporter<RunResults<'a>> for SummaryFiles {
             })?;
         }
         Ok(written)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sig_figs;
+
+    /// Significant figures without an exponent in the ordinary range, with one for a numerical
+    /// zero, and "-" where there is no number.
+    #[test]
+    fn significant_figures_read_right_at_every_size() {
+        assert_eq!(sig_figs(12.3456, 4), "12.35");
+        assert_eq!(sig_figs(-0.0012345, 3), "-0.00123");
+        assert_eq!(sig_figs(5.29e-12, 3), "5.29e-12");
+        assert_eq!(sig_figs(0.0, 3), "0");
+        assert_eq!(sig_figs(f64::NAN, 3), "-");
     }
 }

@@ -8,37 +8,49 @@ writes to ``realisations.csv`` and ``summary.csv``.
     import dpmc
     res = dpmc.run("campaigns/drillship-1to40.toml", seeds=4)
     res.summary[["method", "wave_heading_deg", "environment", "mean_fx_n"]]
-    radius = res.outcomes["radius_max_m"].to_numpy()
+    radius = res.realisations["radius_max_m"].to_numpy()
 """
 
 from __future__ import annotations
 
-import io
-import json
-from dataclasses import dataclass
+import io as _io
+import json as _json
+import os as _os
+import tempfile as _tempfile
+from dataclasses import dataclass as _dataclass
 from typing import Optional, Sequence
 
-import pandas as pd
+import pandas as _pd
 
-from . import _dpmc
+# Mesa's Vulkan loader warns on every adapter query when XDG_RUNTIME_DIR is unset (headless
+# machines, containers); the command line sets it the same way before any wgpu call.
+_os.environ.setdefault("XDG_RUNTIME_DIR", _tempfile.gettempdir())
+
+from . import _dpmc  # noqa: E402
 
 __all__ = ["Run", "run", "diagnose", "capability", "__version__"]
 __version__ = _dpmc.version()
 
 
-@dataclass
+@_dataclass
 class Run:
-    """A campaign's results: one row per realisation, and one per condition."""
+    """A campaign's results: ``realisations``, one row per realisation (``realisations.csv``),
+    and ``summary``, one row per condition (``summary.csv``)."""
 
-    outcomes: pd.DataFrame
-    summary: pd.DataFrame
+    realisations: "_pd.DataFrame"
+    summary: "_pd.DataFrame"
     #: The CSV text of ``realisations.csv`` and ``summary.csv`` as the command line writes them.
-    outcomes_csv: str
+    realisations_csv: str
     summary_csv: str
 
+    @property
+    def outcomes(self) -> "_pd.DataFrame":
+        """The former name of ``realisations``."""
+        return self.realisations
 
-def _frame(text: str) -> pd.DataFrame:
-    return pd.read_csv(io.StringIO(text), comment="#")
+
+def _frame(text: str) -> "_pd.DataFrame":
+    return _pd.read_csv(_io.StringIO(text), comment="#")
 
 
 def run(
@@ -47,11 +59,14 @@ def run(
     backend: str = "cpu",
     threads: int = 0,
     effects: Sequence[str] = (),
+    adapter: Optional[str] = None,
 ) -> Run:
     """Run ``campaign`` (a TOML file) with ``seeds`` wave seeds per condition (default: the
     campaign's) on ``backend`` ("cpu", "gpu" or "auto"), with ``effects`` applied as
-    ``--effect`` does (e.g. ``["thrust_efficiency=0.9"]``)."""
-    table, summary = _dpmc.run(str(campaign), seeds, backend, threads, list(effects))
+    ``--effect`` does (e.g. ``["thrust_efficiency=0.9"]``); ``adapter`` names the GPU adapter
+    as ``--adapter`` does (e.g. "llvmpipe", Mesa's software adapter, which "gpu" otherwise
+    passes over)."""
+    table, summary = _dpmc.run(str(campaign), seeds, backend, threads, list(effects), adapter)
     return Run(_frame(table), _frame(summary), table, summary)
 
 
@@ -64,18 +79,26 @@ def diagnose(
     backend: str = "cpu",
     threads: int = 0,
     quantities: Sequence[str] = (),
+    adapter: Optional[str] = None,
 ) -> dict:
     """The missing-effect workflow (``dpmc diagnose``) into the folder ``out``; returns the
     diagnosis (``diagnosis.json``) as a dict: verdict, named effects with intervals, ranking,
     families, detectability, items before and after."""
     text = _dpmc.diagnose(
-        str(campaign), str(measured), str(out), uncertainty, seeds, backend, threads, list(quantities)
+        str(campaign), str(measured), str(out), uncertainty, seeds, backend, threads, list(quantities), adapter
     )
-    return json.loads(text)
+    return _json.loads(text)
 
 
-def capability(campaign: str, out: str, backend: str = "cpu", threads: int = 0) -> pd.DataFrame:
+def capability(
+    campaign: str, out: str, backend: str = "cpu", threads: int = 0, adapter: Optional[str] = None
+) -> "_pd.DataFrame":
     """The DP capability study (``dpmc capability``) into ``out``; returns ``capability.csv``:
     per configuration and heading, the capability number held with the required probability and
     the static references."""
-    return _frame(_dpmc.capability(str(campaign), str(out), backend, threads))
+    return _frame(_dpmc.capability(str(campaign), str(out), backend, threads, adapter))
+
+
+def __dir__():
+    """``dir(dpmc)`` lists the API (``__all__``), not the modules it imports."""
+    return sorted(__all__)

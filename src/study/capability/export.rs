@@ -225,6 +225,7 @@ pub fn plot_at_capability(
             Series::new("P90", series(&|t| q(t, 0.9)), Mark::Line),
         ],
         max_radius: None,
+        circles: vec![("criterion".into(), c.criteria_radius_fs_m)],
     }
     .save(&dir.join("watch-circle-at-capability"))?;
     files.extend(
@@ -237,6 +238,7 @@ pub fn plot_at_capability(
                 Mark::Line,
             )],
             max_radius: Some(1.0),
+            circles: Vec::new(),
         }
         .save(&dir.join("utilisation-at-capability"))?,
     );
@@ -275,13 +277,9 @@ fn plot_transient(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>,
         series: vec![
             Series::new("P50", series(0.5), Mark::Line),
             Series::new("P90", series(0.9), Mark::Line),
-            Series::new(
-                format!("criterion {} m", c.criteria_radius_fs_m),
-                worst.iter().map(|(h, _)| (*h, c.criteria_radius_fs_m)).collect(),
-                Mark::Dashed,
-            ),
         ],
         max_radius: None,
+        circles: vec![("criterion".into(), c.criteria_radius_fs_m)],
     }
     .save(&dir.join("transient-excursion"))?;
     let Some((h, r)) = worst.iter().min_by_key(|(_, r)| r.number) else {
@@ -316,10 +314,7 @@ fn plot_transient(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>,
             y_label: "seeds".into(),
             series: vec![Series::new("seeds", bars, Mark::Bars { width })],
             diagonal: false,
-            marks: vec![(
-                format!("criterion {} m", c.criteria_radius_fs_m),
-                c.criteria_radius_fs_m,
-            )],
+            marks: vec![("criterion".into(), c.criteria_radius_fs_m)],
             counts: true,
         }
         .save(&dir.join("transient-excursion-histogram"))?,
@@ -396,6 +391,7 @@ pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crat
         radial_label: "DNV-ST-0111 capability number".into(),
         series,
         max_radius: Some(11.0),
+        circles: Vec::new(),
     }
     .save(stem)
 }

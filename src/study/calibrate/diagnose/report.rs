@@ -285,27 +285,38 @@ fn tables(d: &Diagnosis) -> String {
     s
 }
 
+/// An input stated as a percentage (Hs, Tp, wind speed) whose estimate from the items has a
+/// standard error above this many percent is reported as not seen by them: they cannot tell
+/// it from zero or from twice its value.
+pub const UNSEEN_PERCENT: f64 = 100.0;
+
 /// The inputs the items ask for: every shared error, per stage, estimated alone from the
 /// residuals left after the stage's names with its own prior left out, against that prior.
 fn input_table(estimates: &[super::nuisance::Inconsistency]) -> String {
     if estimates.is_empty() {
         return String::new();
     }
-    let mut s = String::from(
+    let mut s = format!(
         "## The inputs these items ask for\n\nEach shared error estimated alone from the stage's residuals after its names, \
          its own prior left out (generalised least squares), against its stated uncertainty: the Hs factor each \
          heading's runs would need, against Table 23's calibration. Beyond 3 sigma of conflict the input and the \
-         data disagree; `alone explains the gap` says whether freeing that input alone leaves no gap.\n\n| stage | \
+         data disagree; `alone explains the gap` says whether freeing that input alone leaves no gap; an Hs, Tp or wind speed whose standard error is above {UNSEEN_PERCENT}% is not seen by \
+         these items (they cannot tell it from zero or from twice its value).\n\n| stage | \
          input | stated | the items ask | in stated SDs | conflict (sigma) | alone explains the gap |\n\
          |---|---|---|---|---|---|---|\n",
     );
     for i in estimates {
-        let ask = i.estimate.map_or("-".to_string(), |(x, unit)| {
-            format!(
-                "{x:+.1} {unit} (+- {:.1})",
-                i.standard_error * x.abs() / i.sigma.abs().max(1e-300)
-            )
-        });
+        let ask = match i.estimate {
+            Some((x, unit)) => {
+                let se = i.standard_error * x.abs() / i.sigma.abs().max(1e-300);
+                if unit == "%" && se > UNSEEN_PERCENT {
+                    format!("not seen by these items (SE {se:.0}%)")
+                } else {
+                    format!("{x:+.1} {unit} (+- {se:.1})")
+                }
+            }
+            None => "-".to_string(),
+        };
         s += &format!(
             "| {} | {} | {} | {ask} | {:+.1} (+- {:.1}) | {} | {} |\n",
             i.stage.name(),
