@@ -493,6 +493,7 @@ fn plots_and_report_show_every_condition_and_what_was_run() {
         "springs",
         "Kp",
         " N s/m",
+        "| drillship-1to40 |",
     ] {
         assert!(report.contains(needle), "`{needle}` not in report.md");
     }

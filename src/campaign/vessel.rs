@@ -129,6 +129,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
     }
     let w = &v.wind;
     let vessel = Vessel {
+        name: v.name.clone(),
         mass,
         inertia_z,
         added_mass,

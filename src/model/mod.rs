@@ -29,6 +29,8 @@ pub const MAX_THRUSTERS: usize = 8;
 /// its wave-frequency response and its loads, at the campaign scale.
 #[derive(Clone, Debug)]
 pub struct Vessel {
+    /// The vessel file's `name` (reports label the vessel by it).
+    pub name: String,
     /// Rigid-body mass m (kg) and yaw inertia I_z about the CG (kg m^2).
     pub mass: f64,
     pub inertia_z: f64,

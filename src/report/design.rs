@@ -182,10 +182,11 @@ fn environment_table(scenario: &Scenario) -> String {
 /// The vessel particulars as run (SI, campaign scale), and how each method holds it.
 fn vessel_table(scenario: &Scenario) -> String {
     let mut md = String::from("## Vessel (campaign scale)\n\n| vessel | mass (kg) | yaw inertia (kg m^2) | linear damping [surge, sway, yaw] | thrusters | max thrust each (N) | drift factors |\n|---|---|---|---|---|---|---|\n");
-    for (i, v) in scenario.vessels.iter().enumerate() {
+    for v in &scenario.vessels {
         let thrust: Vec<String> = v.thrusters.iter().map(|t| f(t.max_thrust)).collect();
         md += &format!(
-            "| {i} | {} | {} | {}, {}, {} | {} | {} | {}, {}, {} |\n",
+            "| {} | {} | {} | {}, {}, {} | {} | {} | {}, {}, {} |\n",
+            v.name,
             f(v.mass),
             f(v.inertia_z),
             f(v.linear_damping[0]),

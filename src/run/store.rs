@@ -33,22 +33,34 @@ pub struct Journal {
 }
 
 /// Lock `dir/NAME.lock` for this process (an advisory exclusive lock, released when the file is
-/// closed, also by a crash); refused, naming the folder, where another process holds it.
+/// closed, also by a crash) and write its pid there; refused, naming the folder and the holder's
+/// pid, where another process holds it.
 fn lock(dir: &Path, name: &str) -> Result<std::fs::File, RunError> {
+    use std::io::Write;
     let path = dir.join(format!("{name}.lock"));
-    let file = std::fs::OpenOptions::new()
+    let mut file = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
+        .read(true)
         .write(true)
         .open(&path)
         .or_refuse(|| format!("cannot open the lock {}", path.display()))?;
     match file.try_lock() {
-        Ok(()) => Ok(file),
-        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Refused(format!(
-            "another dpmc is writing to {} (it holds {}); wait for it to finish, or give another --out",
-            dir.display(),
-            path.display()
-        ))),
+        Ok(()) => {
+            // The holder's pid for a second process to name (advisory: the lock is the guard).
+            let _ = file.set_len(0).and_then(|_| write!(file, "{}", std::process::id()));
+            Ok(file)
+        }
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            Err(RunError::Refused(format!(
+                "another dpmc is writing to {} (process {}, holding {}); wait for it to finish, or give another --out",
+                dir.display(),
+                if holder.is_empty() { "unknown" } else { holder },
+                path.display()
+            )))
+        }
         Err(std::fs::TryLockError::Error(e)) => Err(RunError::Refused(format!("cannot lock {}: {e}", path.display()))),
     }
 }
@@ -436,7 +448,7 @@ mod tests {
     use super::*;
 
     /// A second writer of the same journal is refused while the first holds it (two runs into
-    /// one --out), and may open it once the first is closed.
+    /// one --out), naming the holder's pid, and may open it once the first is closed.
     #[test]
     fn a_second_writer_of_a_journal_is_refused() {
         let dir = tempfile::tempdir().unwrap();
@@ -445,6 +457,10 @@ mod tests {
         let second = Journal::open(dir.path(), "x.partial", "fp", &[], false, parse);
         let err = second.err().expect("refused while the first is open").to_string();
         assert!(err.contains("another dpmc is writing to"), "{err}");
+        assert!(
+            err.contains(&format!("process {}", std::process::id())),
+            "the holder not named: {err}"
+        );
         drop(first);
         assert!(Journal::open(dir.path(), "x.partial", "fp", &[], false, parse).is_ok());
     }
