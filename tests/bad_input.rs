@@ -175,7 +175,8 @@ fn bad_campaign_files_are_refused_with_the_key_and_the_fix() {
 }
 
 /// Thrusters a vessel cannot have: off the hull (x = 60 m on a 5 m model, y = 25 m on its
-/// 0.7 m beam) or two with one id.
+/// 0.7 m beam) or two with one id; redundancy groups of thrusters it does not have, of none, or
+/// sharing one.
 #[test]
 fn thrusters_off_the_hull_or_with_one_id_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -193,6 +194,19 @@ fn thrusters_off_the_hull_or_with_one_id_are_refused() {
         ("id = 2", "id = 1", vec!["thruster[1].id", "its own id"]),
     ] {
         std::fs::write(&vessel, edit(&original, from, to)).unwrap();
+        refused(&campaign, &needles);
+    }
+    // Redundancy groups must name the file's thrusters, at least one each, none twice.
+    let group = |ids: &str| format!("\n[[redundancy_group]]\nname = \"g\"\nthrusters = [{ids}]\n");
+    for (extra, needles) in [
+        (group("9"), vec!["redundancy_group[", "thruster id 9", "[[thruster]]"]),
+        (group(""), vec!["redundancy_group[", "is empty"]),
+        (
+            group("1") + &group("1"),
+            vec!["redundancy_group[", "also in", "one group"],
+        ),
+    ] {
+        std::fs::write(&vessel, format!("{original}{extra}")).unwrap();
         refused(&campaign, &needles);
     }
 }

@@ -40,6 +40,7 @@ fn study_inputs(single_failures: bool) -> (Campaign, CapabilitySpec) {
         static_seeds: 1,
         single_failures,
         transients: single_failures,
+        group_failures: single_failures,
         transient_window_fs_s: 600.0,
         failure_detection_fs_s: 0.0,
         gusts: false,
@@ -133,14 +134,33 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
         assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
         assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
     }
+    // A redundancy group lost takes both its thrusters: abeam four are left, 80 N, so the
+    // static number is the hand value for 80 N (3) and the time domain is at or below it; no
+    // group failure is above the worst single failure at any heading.
+    assert_eq!(hand_number(80.0), 3);
+    let group = c.worst_group_failure();
+    assert_eq!(group.len(), 4);
+    for ((h, g, _), (_, single, _)) in group.iter().zip(&worst) {
+        assert!(
+            g <= single,
+            "at {h} deg the group failure {g} is above the single {single}"
+        );
+    }
+    for r in c.results.iter().filter(|r| matches!(r.config, Config::Group(_))) {
+        if (r.heading_deg - 90.0).abs() < 1e-9 || (r.heading_deg - 270.0).abs() < 1e-9 {
+            assert_eq!(r.static_optimal_number, hand_number(80.0), "{r:?}");
+            assert!(r.number <= hand_number(80.0), "{r:?}");
+        }
+    }
     let md = capability::to_markdown(&c, "steady current");
+    assert!(md.contains("group 1: port switchboard (thrusters 2, 5)"), "{md}");
     assert!(md.contains("## The transient after a thruster failure"), "{md}");
     eprintln!("{md}");
     let csv = String::from_utf8(capability::to_csv(&c).unwrap()).unwrap();
     assert_eq!(
         csv.lines().count(),
-        1 + 4 * 13,
-        "header + 4 headings x (intact + 6 failures + 6 transients)"
+        1 + 4 * 16,
+        "header + 4 headings x (intact + 6 failures + 6 transients + 3 groups)"
     );
 }
 
@@ -323,10 +343,11 @@ fn capability_shards_merge_into_the_single_study() {
         let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
         assert_eq!(read(&merged), read(&single), "{f}");
     }
-    // Intact + 6 failures + 6 transients, 4 headings: 52 units, spread over the shards.
+    // Intact + 6 failures + 6 transients + 3 redundancy groups, 4 headings: 64 units, spread
+    // over the shards (shard 2 of 3 holds every third from the second).
     let part: dpmc::study::capability::Capability =
         serde_json::from_str(&std::fs::read_to_string(shards.join("shard-2-of-3/capability.json")).unwrap()).unwrap();
-    assert_eq!(part.results.len(), 17);
+    assert_eq!(part.results.len(), 21);
     assert!(std::fs::read_to_string(merged.join("manifest.toml"))
         .unwrap()
         .contains("kind = \"capability\""));
@@ -375,10 +396,10 @@ fn no_transient_capability_shards_merge_with_the_flag() {
         let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
         assert_eq!(read(&merged), read(&single), "{f}");
     }
-    // Intact + 6 failures, 4 headings, no transients: 28 units.
+    // Intact + 6 failures + 3 redundancy groups, 4 headings, no transients: 40 units.
     let whole: dpmc::study::capability::Capability =
         serde_json::from_str(&std::fs::read_to_string(merged.join("capability.json")).unwrap()).unwrap();
-    assert_eq!(whole.results.len(), 28);
+    assert_eq!(whole.results.len(), 40);
 }
 
 /// A capability study stopped between rounds keeps its finished units in a journal and resumes
@@ -419,7 +440,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     let dpmc::run::RunError::Interrupted(i) = &e else {
         panic!("stopped, not {e}")
     };
-    assert!(i.kept >= 1 && i.kept < 52, "{i}");
+    assert!(i.kept >= 1 && i.kept < 64, "{i}");
     let journal = std::fs::read_to_string(out.join(capability::JOURNAL)).unwrap();
     assert_eq!(journal.lines().filter(|l| !l.starts_with('#')).count(), i.kept);
     assert!(!out.join("capability.json").exists());
@@ -434,7 +455,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     assert!(e.contains("--fresh"), "{e}");
 
     let resumed = study(&spec, &out, &never, usize::MAX).unwrap();
-    assert_eq!(resumed.results.len(), 52);
+    assert_eq!(resumed.results.len(), 64);
     let json = |d: &std::path::Path| std::fs::read_to_string(d.join("capability.json")).unwrap();
     let (a, b): (capability::Capability, capability::Capability) = (
         serde_json::from_str(&json(&single)).unwrap(),
@@ -485,7 +506,11 @@ fn the_dry_run_budget_brackets_the_study() {
     struct Quiet;
     impl dpmc::progress::Progress for Quiet {}
     let study = capability::run(&plan, &cpu, &Quiet).unwrap();
-    assert_eq!(b.units, 4 * 13);
+    assert_eq!(
+        b.units,
+        4 * 16,
+        "4 headings x (intact, 6 failures, 6 transients, 3 groups)"
+    );
     assert_eq!(b.visits, [2, 3], "log2(6 + 1) = 2.8");
     assert!(
         b.realisations[0] <= study.realisations && study.realisations <= b.realisations[1],
@@ -517,7 +542,8 @@ fn the_dry_run_budget_brackets_the_study() {
     ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("468 (configuration, heading) units") && text.contains("min"),
+        // 36 headings x (intact, 6 failures, 6 transients, 3 redundancy groups)
+        text.contains("576 (configuration, heading) units") && text.contains("min"),
         "{text}"
     );
     assert!(!out.exists(), "a dry run writes nothing");
@@ -559,6 +585,7 @@ fn tied_failures_are_named_as_ties() {
         criteria_heading_deg: 3.0,
         realisations: 60,
         static_realisations: 0,
+        groups: Vec::new(),
     };
     assert_eq!(c.worst_failure_ties(), vec![(2, 2), (1, 2)]);
     let md = capability::to_markdown(&c, "ties");

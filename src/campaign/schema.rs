@@ -339,6 +339,19 @@ pub struct VesselFile {
     pub tuning: BTreeMap<String, TuningSpec>,
     #[serde(default)]
     pub mooring: BTreeMap<String, MooringSpec>,
+    /// The redundancy groups (switchboards, engine rooms): what the worst-case failure design
+    /// intent of DNV-ST-0111 loses at once.
+    #[serde(default, rename = "redundancy_group")]
+    pub redundancy_groups: Vec<RedundancyGroupSpec>,
+}
+
+/// One redundancy group: every thruster it feeds is lost when it fails.
+#[derive(Clone, Debug, Deserialize, Serialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RedundancyGroupSpec {
+    pub name: String,
+    /// The ids of the thrusters it feeds (`[[thruster]] id`).
+    pub thrusters: Vec<usize>,
 }
 
 /// A DP gain set from closed-loop targets per axis [surge, sway, yaw], at the vessel file's

@@ -128,8 +128,10 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
         });
     }
     let w = &v.wind;
+    let redundancy_groups = redundancy_groups(path, &v)?;
     let vessel = Vessel {
         name: v.name.clone(),
+        redundancy_groups,
         mass,
         inertia_z,
         added_mass,
@@ -464,6 +466,47 @@ fn wave_leakage(o: &ObserverSpec, vessel_path: &Path) -> Result<f64, CampaignErr
 
 /// Default bound of the wave-filtering rule: 10% of wave-frequency motion at the peak.
 pub const DEFAULT_WAVE_LEAKAGE: f64 = 0.1;
+
+/// The `[[redundancy_group]]`s as (name, 0-based thruster indices): each names thrusters the
+/// file has, at least one, and no thruster is in two groups.
+fn redundancy_groups(path: &Path, v: &VesselFile) -> Result<Vec<(String, Vec<usize>)>, CampaignError> {
+    let mut owner: Vec<Option<usize>> = vec![None; v.thruster_list.len()];
+    let mut out = Vec::new();
+    for (g, spec) in v.redundancy_groups.iter().enumerate() {
+        let key = format!("redundancy_group[{g}].thrusters");
+        if spec.thrusters.is_empty() {
+            return Err(invalid(
+                path,
+                &key,
+                "is empty",
+                "list the ids of the thrusters the group feeds",
+            ));
+        }
+        let mut idx = Vec::new();
+        for id in &spec.thrusters {
+            let Some(i) = v.thruster_list.iter().position(|t| t.id == *id) else {
+                return Err(invalid(
+                    path,
+                    &key,
+                    format!("names thruster id {id}, which no [[thruster]] has"),
+                    "use the ids of the file's [[thruster]] tables",
+                ));
+            };
+            if let Some(other) = owner[i] {
+                return Err(invalid(
+                    path,
+                    &key,
+                    format!("thruster id {id} is also in redundancy_group[{other}]"),
+                    "put each thruster in one group (the one whose switchboard feeds it)",
+                ));
+            }
+            owner[i] = Some(g);
+            idx.push(i);
+        }
+        out.push((spec.name.clone(), idx));
+    }
+    Ok(out)
+}
 
 /// Thruster `i` of the vessel file `v` (at `path`) has its own id and sits on the hull: within
 /// the overall length from the aft perpendicular (a tenth of it either side for overhangs) and

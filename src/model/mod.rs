@@ -31,6 +31,9 @@ pub const MAX_THRUSTERS: usize = 8;
 pub struct Vessel {
     /// The vessel file's `name` (reports label the vessel by it).
     pub name: String,
+    /// The redundancy groups (DNV-ST-0111's worst-case failure: a switchboard or engine room
+    /// lost with every thruster on it): name and the 0-based thruster indices of each.
+    pub redundancy_groups: Vec<(String, Vec<usize>)>,
     /// Rigid-body mass m (kg) and yaw inertia I_z about the CG (kg m^2).
     pub mass: f64,
     pub inertia_z: f64,

@@ -79,6 +79,10 @@ pub struct CapabilitySpec {
     /// the record, then a whole record after it.
     #[serde(default = "d_true")]
     pub transients: bool,
+    /// Run the loss of each of the vessel's redundancy groups (`[[redundancy_group]]` in the
+    /// vessel file: every thruster a switchboard feeds), steady; none without groups.
+    #[serde(default = "d_true")]
+    pub group_failures: bool,
     /// The window of failure times, full scale (s); the transient's record is this much longer.
     #[serde(default = "d_window")]
     pub transient_window_fs_s: f64,

@@ -89,10 +89,12 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         c.realisations,
         100.0 * super::STATIC_TOLERANCE
     );
-    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | worst group failure | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
+    let group = c.worst_group_failure();
     let transient = c.worst_transient();
     let (worst_ties, transient_ties) = (c.worst_failure_ties(), c.worst_transient_ties());
+    let group_ties = c.worst_group_failure_ties();
     for r in c.results.iter().filter(|r| r.config == Config::Intact) {
         let p = r.at_number.as_ref().map_or("-".into(), |t| {
             let [a, b] = t.interval();
@@ -101,8 +103,10 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         let at = |v: &[(f64, u32, Config)]| v.iter().position(|w| (w.0 - r.heading_deg).abs() < 1e-9);
         let (wi, ti) = (at(&worst), at(&transient));
         let (w, t) = (wi.map(|i| &worst[i]), ti.map(|i| &transient[i]));
+        let gi = at(&group);
+        let g = gi.map(|i| &group[i]);
         s += &format!(
-            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
             r.number,
             if r.uncertain { " (uncertain)" } else { "" },
@@ -112,6 +116,8 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
             wi.map_or("-".into(), |i| which(&worst[i].2, worst_ties[i])),
             t.map_or("-".into(), |w| w.1.to_string()),
             ti.map_or("-".into(), |i| which(&transient[i].2, transient_ties[i])),
+            g.map_or("-".into(), |w| w.1.to_string()),
+            gi.map_or("-".into(), |i| which(&group[i].2, group_ties[i])),
             r.static_number,
             r.static_optimal_number
         );
@@ -124,11 +130,18 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         .collect();
     let lowest = |v: &[(f64, u32, Config)]| v.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string());
     s += &format!(
-        "\nLowest over headings: intact {}, worst single failure {}, through its transient {}.\n",
+        "\nLowest over headings: intact {}, worst single failure {}, through its transient {}, worst group failure {}.\n",
         intact.iter().min().copied().unwrap_or(0),
         lowest(&worst),
-        lowest(&transient)
+        lowest(&transient),
+        lowest(&group)
     );
+    if !c.groups.is_empty() {
+        s += "\nRedundancy groups (each lost with every thruster it feeds, steady; the vessel file's `[[redundancy_group]]`):\n\n";
+        for (k, g) in c.groups.iter().enumerate() {
+            s += &format!("- group {}: {g}\n", k + 1);
+        }
+    }
     s + &transient_markdown(c)
 }
 
@@ -366,6 +379,14 @@ pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crat
         Series::new("static, optimal allocation, intact", optimal, Mark::Line),
     ];
     let worst = c.worst_failure();
+    let group = c.worst_group_failure();
+    if !group.is_empty() {
+        series.push(Series::new(
+            "worst redundancy-group failure",
+            group.iter().map(|w| (w.0, w.1 as f64)).collect(),
+            Mark::Line,
+        ));
+    }
     if !worst.is_empty() {
         series.push(Series::new(
             worst_failure_label(c),

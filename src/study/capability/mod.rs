@@ -73,6 +73,9 @@ impl Plan<'_> {
                 configs.extend((0..n).map(Config::Transient));
             }
         }
+        if self.spec.group_failures {
+            configs.extend((0..self.scenario.vessels[0].redundancy_groups.len()).map(Config::Group));
+        }
         configs
     }
 
@@ -81,6 +84,7 @@ impl Plan<'_> {
         match cfg {
             Config::Intact => self.scenario.clone(),
             Config::Failed(i) => fail_thruster(&self.scenario, i),
+            Config::Group(g) => fail_group(&self.scenario, g),
             Config::Transient(i) => {
                 let fs = self.scenario.to_full_scale;
                 let window = self.spec.transient_window_fs_s / fs.time(1.0);
@@ -126,6 +130,8 @@ pub enum Config {
     Intact,
     Failed(usize),
     Transient(usize),
+    /// Redundancy group `g` of the vessel lost, with every thruster it feeds (steady).
+    Group(usize),
 }
 
 impl Config {
@@ -134,6 +140,7 @@ impl Config {
             Config::Intact => "intact".into(),
             Config::Failed(i) => format!("thruster {} failed", i + 1),
             Config::Transient(i) => format!("thruster {} fails (transient)", i + 1),
+            Config::Group(g) => format!("group {} failed", g + 1),
         }
     }
 }
@@ -159,6 +166,14 @@ pub fn fail_during_record(s: &Scenario, failed: usize, window: f64, detection: f
         crate::scenario::set_param(&mut c.params, "failing_thruster", (failed + 1) as f64);
     }
     out
+}
+
+/// The scenario with redundancy group `g` of the vessel lost: each of its thrusters removed as
+/// [`fail_thruster`] removes one, from the highest index down so the others keep theirs.
+pub fn fail_group(s: &Scenario, g: usize) -> Scenario {
+    let mut failed = s.vessels[0].redundancy_groups[g].1.clone();
+    failed.sort_unstable_by(|a, b| b.cmp(a));
+    failed.into_iter().fold(s.clone(), |s, i| fail_thruster(&s, i))
 }
 
 /// The scenario with thruster `failed` removed: the vessel loses it, the allocator works over
@@ -292,6 +307,9 @@ pub struct Capability {
     pub realisations: u64,
     #[serde(default)]
     pub static_realisations: u64,
+    /// The vessel's redundancy groups as run, "name (thrusters 2, 5)", group 1 first.
+    #[serde(default)]
+    pub groups: Vec<String>,
 }
 
 impl Capability {
@@ -303,6 +321,18 @@ impl Capability {
     /// Per heading, the worst single failure: the lowest number over failure cases, and which.
     pub fn worst_failure(&self) -> Vec<(f64, u32, Config)> {
         self.lowest(Self::failure_number)
+    }
+
+    /// Per heading, the worst redundancy-group failure (DNV-ST-0111's worst-case failure
+    /// design intent where the groups are the vessel's switchboards): the lowest number over
+    /// the groups, and which.
+    pub fn worst_group_failure(&self) -> Vec<(f64, u32, Config)> {
+        self.lowest(|_, r| matches!(r.config, Config::Group(_)).then_some(r.number))
+    }
+
+    /// Per heading of [`Capability::worst_group_failure`]: how many groups tie, of how many.
+    pub fn worst_group_failure_ties(&self) -> Vec<(usize, usize)> {
+        self.ties(|_, r| matches!(r.config, Config::Group(_)).then_some(r.number))
     }
 
     /// Per heading of [`Capability::worst_failure`], in its order: how many single failures
@@ -436,6 +466,7 @@ pub fn merge(parts: &[Capability], units: &[(Config, f64)]) -> Result<Capability
                 .map(|p| p.realisations - p.static_realisations)
                 .sum::<u64>(),
         static_realisations: first.static_realisations,
+        groups: first.groups.clone(),
     })
 }
 

@@ -351,5 +351,13 @@ pub fn run_resumable(
         criteria_heading_deg: spec.max_heading_deg,
         realisations,
         static_realisations,
+        groups: plan.scenario.vessels[0]
+            .redundancy_groups
+            .iter()
+            .map(|(name, t)| {
+                let ids: Vec<String> = t.iter().map(|i| (i + 1).to_string()).collect();
+                format!("{name} (thrusters {})", ids.join(", "))
+            })
+            .collect(),
     })
 }
