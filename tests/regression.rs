@@ -84,9 +84,38 @@ fn compare_passes_other_seeds_and_fails_a_changed_gain() {
     .success());
     let o = dpmc(&["compare", base.to_str().unwrap(), effect.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{text}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{text}");
     assert!(
-        text.contains("nothing was compared") && text.contains("Only in the new run"),
+        text.contains("nothing was compared")
+            && text.contains("Only in the new run")
+            && err.contains("cannot be judged"),
+        "{text}\n{err}"
+    );
+    // A run with a heading more: refused (exit 2) naming --allow-missing; with it, the heading
+    // both have is judged (other seas, same model: passes) and the other listed.
+    let wider_campaign = dir.path().join("wider.toml");
+    let text = std::fs::read_to_string(campaign(dir.path(), 2, 1.0)).unwrap();
+    std::fs::write(
+        &wider_campaign,
+        text.replace("headings_deg = [90.0]", "headings_deg = [45.0, 90.0]"),
+    )
+    .unwrap();
+    let wider = dir.path().join("wider");
+    assert!(run(&wider_campaign, &wider, &[]).status.success());
+    let o = dpmc(&["compare", base.to_str().unwrap(), wider.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--allow-missing"));
+    let o = dpmc(&[
+        "compare",
+        base.to_str().unwrap(),
+        wider.to_str().unwrap(),
+        "--allow-missing",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    assert!(
+        text.starts_with("# dpmc compare") && text.contains("listed and not judged"),
         "{text}"
     );
     // Softer sway gains: the watch circle grows beyond tolerance and noise.

@@ -94,6 +94,8 @@ def test_capability_returns_the_polar_table(tmp_path):
                        ("max_seeds", "2"), ("duration_s", "1200.0"), ("single_failures", "false")]:
         lines = [f"{key} = {value}" if l.split("=")[0].strip() == key else l for l in text.splitlines()]
         text = "\n".join(lines) + "\n"
+    # No redundancy-group failures either: the intact vessel only.
+    text = text.replace("single_failures = false", "single_failures = false\ngroup_failures = false")
     campaign = tmp_path / "cap.toml"
     campaign.write_text(text)
     cap = dpmc.capability(str(campaign), str(tmp_path / "cap"))

@@ -139,6 +139,10 @@ pub struct RunArgs {
     /// statistics and tolerance); exit 1 when a statistic moved.
     #[arg(long)]
     pub baseline: Option<PathBuf>,
+    /// With --baseline: compare the conditions both runs have instead of refusing (exit 2)
+    /// where one is in one run only.
+    #[arg(long, requires = "baseline")]
+    pub allow_missing: bool,
     #[command(flatten)]
     pub calibration: CalibrationArgs,
 }
@@ -164,6 +168,10 @@ pub struct CompareArgs {
     /// Also write the table (Markdown) here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Compare the conditions both runs have, listing the others, instead of refusing (exit 2)
+    /// where a condition is in one run only.
+    #[arg(long)]
+    pub allow_missing: bool,
 }
 
 /// The arguments of `dpmc merge`.

@@ -79,7 +79,15 @@ pub fn run(a: RunArgs) -> super::Done {
         print!("{}", String::from_utf8(MarkdownSummary.export(&report.summary)?)?);
     }
     if let Some(base) = a.baseline {
-        super::compare::check(&base, &out, &[], dpmc::study::regression::DEFAULT_REL_TOL, &[], None)?;
+        super::compare::check(
+            &base,
+            &out,
+            &[],
+            dpmc::study::regression::DEFAULT_REL_TOL,
+            &[],
+            None,
+            a.allow_missing,
+        )?;
     }
     Ok(())
 }

@@ -120,6 +120,8 @@ pub struct Comparison {
     pub limits: Vec<LimitRow>,
     pub only_in_base: Vec<String>,
     pub only_in_new: Vec<String>,
+    /// Conditions in one run only are listed, not judged (`--allow-missing`).
+    pub allow_missing: bool,
 }
 
 impl Comparison {
@@ -132,14 +134,36 @@ impl Comparison {
         self.only_in_base.len() + self.only_in_new.len()
     }
 
-    /// Statistics moved, limits exceeded and conditions in one run only; and one more where
-    /// nothing at all was checked (a gate that checks nothing must not pass).
+    /// Statistics moved, limits exceeded and conditions in one run only (unless
+    /// `allow_missing`); and one more where nothing at all was checked (a gate that checks
+    /// nothing must not pass).
     pub fn failures(&self) -> usize {
-        let checked = self.rows.len() + self.limits.len();
+        let unmatched = if self.allow_missing { 0 } else { self.unmatched() };
         self.moved().count()
             + self.limits.iter().filter(|l| l.exceeded).count()
-            + self.unmatched()
-            + usize::from(checked == 0)
+            + unmatched
+            + usize::from(self.checked() == 0)
+    }
+
+    /// Statistics and limits checked.
+    pub fn checked(&self) -> usize {
+        self.rows.len() + self.limits.len()
+    }
+
+    /// Why the two runs cannot be judged by a gate, where they cannot: nothing checked, or (unless
+    /// `allow_missing`) a condition in one run only. `dpmc compare` then exits 2, not 1: the
+    /// question is not answered, rather than answered no.
+    pub fn incomparable(&self) -> Option<String> {
+        if self.checked() == 0 {
+            Some("nothing was compared: no condition is in both runs and no limit was given".into())
+        } else if self.unmatched() > 0 && !self.allow_missing {
+            Some(format!(
+                "{} condition(s) are in one run only (listed above); pass --allow-missing to judge the conditions both runs have",
+                self.unmatched()
+            ))
+        } else {
+            None
+        }
     }
 
     /// A readable table: what moved first, then everything else.
@@ -149,18 +173,31 @@ impl Comparison {
         let exceeded = self.limits.iter().filter(|l| l.exceeded).count();
         s += &if self.failures() == 0 {
             format!(
-                "Every check passed: {} statistics within their tolerance, {} limits held.\n\n",
+                "Every check passed: {} statistics within their tolerance, {} limits held{}.\n\n",
                 self.rows.len(),
-                self.limits.len()
+                self.limits.len(),
+                if self.unmatched() > 0 {
+                    format!(
+                        "; {} conditions in one run only, listed and not judged (--allow-missing)",
+                        self.unmatched()
+                    )
+                } else {
+                    String::new()
+                }
             )
         } else {
             format!(
                 "{} check(s) failed: {n} of {} statistics moved beyond their tolerance, {exceeded} of {} limits exceeded, \
-                 {} conditions in one run only{}.\n\n",
+                 {} conditions in one run only{}{}.\n\n",
                 self.failures(),
                 self.rows.len(),
                 self.limits.len(),
                 self.unmatched(),
+                if self.allow_missing && self.unmatched() > 0 {
+                    " (listed, not judged: --allow-missing)"
+                } else {
+                    ""
+                },
                 if self.rows.is_empty() && self.limits.is_empty() {
                     "; nothing was compared"
                 } else {
@@ -347,6 +384,7 @@ pub fn compare(base: &Path, new: &Path, checks: &[Check]) -> Result<Comparison, 
         limits: Vec::new(),
         only_in_base: a.rows.keys().filter(|k| !b.rows.contains_key(*k)).cloned().collect(),
         only_in_new: b.rows.keys().filter(|k| !a.rows.contains_key(*k)).cloned().collect(),
+        allow_missing: false,
     })
 }
 
@@ -417,7 +455,8 @@ pub fn report(
     rel_tol: f64,
     limits: &[String],
     out: Option<&Path>,
-) -> Result<(String, usize), RegressionError> {
+    allow_missing: bool,
+) -> Result<(String, Comparison), RegressionError> {
     let checks = checks
         .iter()
         .map(|s| parse_check(s, rel_tol))
@@ -425,6 +464,7 @@ pub fn report(
     let limits = limits.iter().map(|s| parse_limit(s)).collect::<Result<Vec<_>, _>>()?;
     let mut c = compare(base, new, &checks)?;
     c.limits = check_limits(new, &limits)?;
+    c.allow_missing = allow_missing;
     let md = format!(
         "# dpmc compare
 
@@ -438,5 +478,5 @@ Baseline {}, new {}. A statistic moved when |new - baseline| > tol |baseline| + 
     if let Some(path) = out {
         crate::io::write_atomic(path, md.as_bytes())?;
     }
-    Ok((md, c.failures()))
+    Ok((md, c))
 }
