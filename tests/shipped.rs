@@ -76,6 +76,7 @@ fn short_capability(c: &mut Campaign) -> Vec<dpmc::study::capability::HeadingRes
     spec.max_seeds = 4;
     spec.static_seeds = 1;
     spec.single_failures = false;
+    spec.group_failures = false;
     struct Quiet;
     impl dpmc::progress::Progress for Quiet {
         fn message(&self, _: &str) {}
