@@ -223,15 +223,15 @@ fn solve_free(tau: vec3<f32>, free: ptr<function, array<bool, 8>>, f: ptr<functi
     }
 }
 
-// The allocation over every thruster but `excluded` (a failed thruster the DP knows of; none:
-// 0xffffffff), Allocator::allocate_without.
+// The allocation over every thruster but the `excluded` ones (bit i set for thruster i: failed
+// thrusters the DP knows of; none: 0), Allocator::allocate_without.
 fn solve_allocation(tau: vec3<f32>, previous: array<f32, 8>, excluded: u32) -> Alloc {
     let n = conditions[cid].holding.thrusters;
     var f: array<vec2<f32>, 8>;
     var free: array<bool, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
         f[i] = vec2<f32>(0.0);
-        free[i] = i != excluded;
+        free[i] = ((excluded >> i) & 1u) == 0u;
     }
     var residual = tau;
     for (var sweep = 0u; sweep < 3u; sweep = sweep + 1u) {
@@ -406,15 +406,15 @@ fn control(s: ptr<function, State>, sensed: vec3<f32>, eta: vec3<f32>, nu: vec3<
     return tau;
 }
 
-// Allocate the demand over the thrusters from their present azimuths (without a failed thruster
-// once the DP has detected its loss: flags.z the step, flags.w the thruster) and record the
+// Allocate the demand over the thrusters from their present azimuths (without the failed
+// thrusters once the DP has detected their loss: flags.z the step, flags.w their mask) and record the
 // commanded utilisations (DpLoop::allocate).
 fn allocate(s: ptr<function, State>, tau: vec3<f32>, step: u32, recording: bool) -> Alloc {
     var prev: array<f32, 8>;
     for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
         prev[i] = (*s).azimuth[i / 4u][i % 4u];
     }
-    var excluded = 0xffffffffu;
+    var excluded = 0u;
     if (step >= (*s).flags.z) {
         excluded = (*s).flags.w;
     }
@@ -464,7 +464,7 @@ fn thrust_factor(i: u32, az: array<f32, 8>, rps: f32, bollard: array<f32, 8>, nu
 // Step the thrusters toward the allocation (azimuth slew with the reversal rule, rpm lag) and
 // record the azimuth travel and power proxy; then the delivered force after the losses, body
 // axes (DpLoop::thrusters). nu_w and wf_vel are the inflow velocities (thrust_factor). From
-// the failure step (flags.y) on, the failed thruster (flags.w) is stopped: no rpm, no thrust.
+// the failure step (flags.y) on, the failed thrusters (the mask flags.w) are stopped: no rpm, no thrust.
 fn thrusters(s: ptr<function, State>, al_in: Alloc, step: u32, recording: bool, nu_w: vec3<f32>, wf_vel: vec3<f32>, rmp: vec2<f32>, dt: f32) -> vec3<f32> {
     let n_thr = conditions[cid].holding.thrusters;
     var al = al_in;
@@ -475,8 +475,12 @@ fn thrusters(s: ptr<function, State>, al_in: Alloc, step: u32, recording: bool, 
         rps[i] = (*s).rps[i / 4u][i % 4u];
     }
     if (step >= (*s).flags.y) {
-        rps[(*s).flags.w] = 0.0;
-        al.thrust[(*s).flags.w] = 0.0;
+        for (var i = 0u; i < MAX_THRUSTERS; i = i + 1u) {
+            if ((((*s).flags.w >> i) & 1u) == 1u) {
+                rps[i] = 0.0;
+                al.thrust[i] = 0.0;
+            }
+        }
     }
     var bollard: array<f32, 8>;
     var travel = 0.0;

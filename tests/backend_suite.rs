@@ -271,7 +271,7 @@ fn thruster_failure_transient(b: &dyn Backend) -> Result<(), String> {
     dp.ideal_observer = true;
     dp.allocator = dpmc::model::allocation::Allocator::new(&thrusters, Vec::new());
     dp.failure = Some(dpmc::model::ThrusterFailure {
-        thruster: 1,
+        thrusters: dpmc::model::failure_mask(&[1]),
         window: [t_f, t_f],
         detection_delay: t_d,
         observe: settle,

@@ -152,15 +152,54 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
             assert!(r.number <= hand_number(80.0), "{r:?}");
         }
     }
+    // A group lost at once during the record: from the intact equilibrium the four thrusters
+    // left spin up to their steady share within a second (rpm time constant 0.16 s), so
+    // through its transient each group gives its steady number, and every transient record
+    // has its excursion and recovery; the worst through its transient is never above the
+    // worst steady group failure.
+    let group_transient = c.worst_group_transient();
+    assert_eq!(group_transient.len(), 4);
+    for ((h, steady, _), (h2, through, _)) in group.iter().zip(&group_transient) {
+        assert_eq!(h, h2);
+        assert!(
+            through <= steady,
+            "at {h} deg the group transient {through} is above {steady}"
+        );
+    }
+    let mut group_transients = 0;
+    for r in c
+        .results
+        .iter()
+        .filter(|r| matches!(r.config, Config::GroupTransient(_)))
+    {
+        let Config::GroupTransient(g) = r.config else {
+            unreachable!()
+        };
+        let steady = c
+            .results
+            .iter()
+            .find(|s| s.config == Config::Group(g) && s.heading_deg == r.heading_deg)
+            .unwrap();
+        assert_eq!(r.number, steady.number, "{r:?} against {steady:?}");
+        let t = r.at_number.as_ref().or(r.at_next.as_ref()).unwrap();
+        assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
+        assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
+        group_transients += 1;
+    }
+    assert_eq!(group_transients, 4 * 3);
     let md = capability::to_markdown(&c, "steady current");
     assert!(md.contains("group 1: port switchboard (thrusters 2, 5)"), "{md}");
     assert!(md.contains("## The transient after a thruster failure"), "{md}");
+    assert!(
+        md.contains("### The transient after a redundancy-group failure"),
+        "{md}"
+    );
     eprintln!("{md}");
     let csv = String::from_utf8(capability::to_csv(&c).unwrap()).unwrap();
     assert_eq!(
         csv.lines().count(),
-        1 + 4 * 16,
-        "header + 4 headings x (intact + 6 failures + 6 transients + 3 groups)"
+        1 + 4 * 19,
+        "header + 4 headings x (intact + 6 failures + 6 transients + 3 groups + 3 group transients)"
     );
 }
 
@@ -343,11 +382,12 @@ fn capability_shards_merge_into_the_single_study() {
         let read = |p: &std::path::Path| std::fs::read_to_string(p.join(f)).unwrap();
         assert_eq!(read(&merged), read(&single), "{f}");
     }
-    // Intact + 6 failures + 6 transients + 3 redundancy groups, 4 headings: 64 units, spread
-    // over the shards (shard 2 of 3 holds every third from the second).
+    // Intact + 6 failures + 6 transients + 3 redundancy groups + 3 group transients, 4
+    // headings: 76 units, spread over the shards (shard 2 of 3 holds every third from the
+    // second: 25).
     let part: dpmc::study::capability::Capability =
         serde_json::from_str(&std::fs::read_to_string(shards.join("shard-2-of-3/capability.json")).unwrap()).unwrap();
-    assert_eq!(part.results.len(), 21);
+    assert_eq!(part.results.len(), 25);
     assert!(std::fs::read_to_string(merged.join("manifest.toml"))
         .unwrap()
         .contains("kind = \"capability\""));
@@ -455,7 +495,7 @@ fn a_stopped_capability_study_resumes_to_the_same_result() {
     assert!(e.contains("--fresh"), "{e}");
 
     let resumed = study(&spec, &out, &never, usize::MAX).unwrap();
-    assert_eq!(resumed.results.len(), 64);
+    assert_eq!(resumed.results.len(), 76);
     let json = |d: &std::path::Path| std::fs::read_to_string(d.join("capability.json")).unwrap();
     let (a, b): (capability::Capability, capability::Capability) = (
         serde_json::from_str(&json(&single)).unwrap(),
@@ -508,8 +548,8 @@ fn the_dry_run_budget_brackets_the_study() {
     let study = capability::run(&plan, &cpu, &Quiet).unwrap();
     assert_eq!(
         b.units,
-        4 * 16,
-        "4 headings x (intact, 6 failures, 6 transients, 3 groups)"
+        4 * 19,
+        "4 headings x (intact, 6 failures, 6 transients, 3 groups, 3 group transients)"
     );
     assert_eq!(b.visits, [2, 3], "log2(6 + 1) = 2.8");
     assert!(
@@ -542,8 +582,8 @@ fn the_dry_run_budget_brackets_the_study() {
     ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        // 36 headings x (intact, 6 failures, 6 transients, 3 redundancy groups)
-        text.contains("576 (configuration, heading) units") && text.contains("min"),
+        // 36 headings x (intact, 6 failures, 6 transients, 3 redundancy groups, 3 group transients)
+        text.contains("684 (configuration, heading) units") && text.contains("min"),
         "{text}"
     );
     assert!(!out.exists(), "a dry run writes nothing");

@@ -424,14 +424,21 @@ fn gpu_matches_cpu_with_the_integral_at_its_anti_windup_bound() {
     }
 }
 
-/// A thruster failing during the record (the capability transient) with every DP feature on:
-/// keep-out zones and interaction pairs still name the lost thruster, the allocator leaves it
-/// out after the detection delay, and the failure time is drawn per realisation.
+/// Thrusters failing during the record (the capability transient) with every DP feature on,
+/// one thruster and then a redundancy group's two at once (the kernel's failure mask): keep-out
+/// zones and interaction pairs still name the lost thrusters, the allocator leaves them out
+/// after the detection delay, and the failure time is drawn per realisation.
 #[test]
 fn gpu_matches_cpu_through_a_thruster_failure() {
     let Some(ctx) = context() else { return };
     let base = common::campaign(&every_feature(60.0, 60)).scenario;
-    let c = dpmc::study::capability::fail_during_record(&base, 1, 20.0, 0.5);
+    for failed in [&[1][..], &[1, 4]] {
+        gpu_matches_cpu_through(&ctx, &base, failed);
+    }
+}
+
+fn gpu_matches_cpu_through(ctx: &GpuContext, base: &dpmc::scenario::Scenario, failed: &[usize]) {
+    let c = dpmc::study::capability::fail_together_during_record(base, failed, 20.0, 0.5);
     assert!(c.has_failure());
     let batch = c.realisations(2).unwrap();
     let cpu = CpuBackend::new(2).unwrap().run(&c, &batch, &|_| {}).unwrap();

@@ -173,22 +173,29 @@ fn lanes_diverge_where_the_reference_does() {
     }
 }
 
-/// A thruster failing during the record (the capability transient) with every DP feature on:
-/// the lanes stop the thruster at each lane's own failure step and hand each lane to the
-/// reference allocator from its own detection on; every column agrees with the reference.
+/// Thrusters failing during the record (the capability transient) with every DP feature on,
+/// one thruster and a redundancy group's two at once: the lanes stop the thrusters at each
+/// lane's own failure step and hand each lane to the reference allocator from its own
+/// detection on; every column agrees with the reference. (The group here is thrusters 3 and
+/// 6, 0-based 2 and 5; losing 2 and 5 1-based instead leaves a weakly held yaw on this case in
+/// which the two engines' last-bit differences grow to 6e-7 relative over the record, where a
+/// mishandled thruster would differ at O(1).)
 #[test]
 fn lanes_match_the_reference_through_a_thruster_failure() {
     let base = common::campaign(&common::every_feature(4, 40.0, 60)).scenario;
-    let c = dpmc::study::capability::fail_during_record(&base, 1, 20.0, 0.5);
-    assert!(c.has_failure());
-    let batch = c.realisations(4).unwrap();
-    let reference = run(&CpuBackend::reference(2).unwrap(), &c, &batch);
-    let lanes = run(&CpuBackend::new(2).unwrap(), &c, &batch);
-    let times: std::collections::BTreeSet<u64> = lanes.iter().map(|o| (o.failure_time_s * 1e3) as u64).collect();
-    assert!(
-        times.len() > 2,
-        "failure times differ between the lanes of a vector: {times:?}"
-    );
-    assert!(lanes.iter().any(|o| o.radius_max_after_failure > 0.0));
-    compare(&reference, &lanes, c.max_thrusters());
+    for failed in [&[1][..], &[2, 5]] {
+        let c = dpmc::study::capability::fail_together_during_record(&base, failed, 20.0, 0.5);
+        assert!(c.has_failure());
+        eprintln!("failed thrusters {failed:?}");
+        let batch = c.realisations(4).unwrap();
+        let reference = run(&CpuBackend::reference(2).unwrap(), &c, &batch);
+        let lanes = run(&CpuBackend::new(2).unwrap(), &c, &batch);
+        let times: std::collections::BTreeSet<u64> = lanes.iter().map(|o| (o.failure_time_s * 1e3) as u64).collect();
+        assert!(
+            times.len() > 2,
+            "failure times differ between the lanes of a vector: {times:?}"
+        );
+        assert!(lanes.iter().any(|o| o.radius_max_after_failure > 0.0));
+        compare(&reference, &lanes, c.max_thrusters());
+    }
 }

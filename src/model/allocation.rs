@@ -165,18 +165,12 @@ impl Allocator {
 
     /// Allocate `tau`; `previous_azimuth` is kept for thrusters given no thrust.
     pub fn allocate(&self, tau: [f64; 3], previous_azimuth: &[f64], out: &mut Allocation) {
-        self.allocate_without(tau, previous_azimuth, None, out);
+        self.allocate_without(tau, previous_azimuth, 0, out);
     }
 
-    /// [`Allocator::allocate`] over every thruster but `excluded` (a failed thruster the DP
-    /// knows of), which is given no thrust.
-    pub fn allocate_without(
-        &self,
-        tau: [f64; 3],
-        previous_azimuth: &[f64],
-        excluded: Option<usize>,
-        out: &mut Allocation,
-    ) {
+    /// [`Allocator::allocate`] over every thruster but the `excluded` ones (bit i set for
+    /// thruster i: failed thrusters the DP knows of), which are given no thrust.
+    pub fn allocate_without(&self, tau: [f64; 3], previous_azimuth: &[f64], excluded: u32, out: &mut Allocation) {
         let n = self.lever.len();
         let mut f = std::mem::take(&mut out.force);
         let mut free = std::mem::take(&mut out.free);
@@ -184,8 +178,8 @@ impl Allocator {
         f.resize(n, (0.0, 0.0));
         free.clear();
         free.resize(n, true);
-        if let Some(e) = excluded.filter(|&e| e < n) {
-            free[e] = false;
+        for (i, f) in free.iter_mut().enumerate() {
+            *f = excluded >> i & 1 == 0;
         }
         // The azimuth of each free thruster's force as the last solve left it (NaN: not known),
         // so each force's atan2 is taken once.

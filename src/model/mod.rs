@@ -103,13 +103,14 @@ pub struct DpSystem {
     pub failure: Option<ThrusterFailure>,
 }
 
-/// A thruster that fails during the record: the worst case of a single failure, its thrust
-/// lost at once (the drive trips; docs/physics.md section 11). The DP keeps allocating to it
-/// until it detects the loss `detection_delay` later, then allocates over the others.
+/// Thrusters that fail together during the record: one (a single failure) or a redundancy
+/// group's (its switchboard lost), their thrust lost at once (the drives trip; docs/physics.md
+/// section 11). The DP keeps allocating to them until it detects the loss `detection_delay`
+/// later, then allocates over the others.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThrusterFailure {
-    /// The thruster that fails (0-based).
-    pub thruster: usize,
+    /// The thrusters that fail: bit i set for thruster i (0-based; [`failure_mask`]).
+    pub thrusters: u32,
     /// The failure time is drawn uniformly in this window (s from the start of the simulation,
     /// after the warm-up), once per realisation (keyed to its wave seed), so the vessel's state
     /// at the failure is sampled from the intact record.
@@ -119,6 +120,17 @@ pub struct ThrusterFailure {
     /// The transient is measured over this long after the failure (s): its largest excursion
     /// and its recovery time (`Outcome::radius_max_after_failure`, `recovery_time_s`).
     pub observe: f64,
+}
+
+/// The [`ThrusterFailure::thrusters`] mask of the thrusters `ids` (0-based, below
+/// [`MAX_THRUSTERS`]).
+pub fn failure_mask(ids: &[usize]) -> u32 {
+    ids.iter().fold(0, |m, &i| m | (1u32 << i))
+}
+
+/// The thrusters (0-based) of a [`ThrusterFailure::thrusters`] mask, in order.
+pub fn failed_thrusters(mask: u32) -> impl Iterator<Item = usize> {
+    (0..32).filter(move |i| mask >> i & 1 == 1)
 }
 
 impl DpSystem {

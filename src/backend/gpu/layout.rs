@@ -364,7 +364,7 @@ gpu_structs! {
         pub rest: V4,
         /// step, case slot in `conditions`, recorded steps, recorded steps outside the exceedance radius
         pub counters: [u32; 4],
-        /// x: bit i set = thruster i's next exact reversal turns negative (ThrusterState::reversal_negative); a thruster failure (FailureSteps): y its step, z the step the DP detects it (0xffffffff: none), w the thruster
+        /// x: bit i set = thruster i's next exact reversal turns negative (ThrusterState::reversal_negative); a thruster failure (FailureSteps): y its step, z the step the DP detects it (0xffffffff: none), w the failed thrusters' mask (bit i: thruster i)
         pub flags: [u32; 4],
         /// wave-drift damping [X, Y, N] x [u, v], flat row-major (Start::drift_damping)
         pub drift_damping: [V4; 2],
@@ -668,7 +668,7 @@ pub fn state(start: &Start, vessel: &Vessel, condition: u32, dp: bool) -> GpuSta
         [
             f.step.min(never as u64) as u32,
             f.detected.min(never as u64) as u32,
-            f.thruster as u32,
+            f.thrusters,
         ]
     }));
     s

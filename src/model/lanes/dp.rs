@@ -219,8 +219,10 @@ impl<'a> DpLanes<'a> {
             s.cmd_dir = dir;
         }
         for i in 0..LANES {
-            let excluded = self.failure[i].filter(|f| step >= f.detected).map(|f| f.thruster);
-            if self.keepouts || excluded.is_some() {
+            let excluded = self.failure[i]
+                .filter(|f| step >= f.detected)
+                .map_or(0, |f| f.thrusters);
+            if self.keepouts || excluded != 0 {
                 self.allocate_lane(i, tau, excluded);
             }
         }
@@ -243,7 +245,7 @@ impl<'a> DpLanes<'a> {
     }
 
     /// Lane `i` by the reference allocator.
-    fn allocate_lane(&mut self, i: usize, tau: [V; 3], excluded: Option<usize>) {
+    fn allocate_lane(&mut self, i: usize, tau: [V; 3], excluded: u32) {
         let tau = tau.map(|v| v.0[i]);
         let previous = lane(&self.th, i, |t| t.azimuth);
         self.dp
@@ -265,9 +267,11 @@ impl<'a> DpLanes<'a> {
     pub fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, recs: &mut [Record]) -> [V; 3] {
         for i in 0..LANES {
             if let Some(f) = self.failure[i].filter(|f| step >= f.step) {
-                let s = &mut self.th[f.thruster];
-                s.rps.0[i] = 0.0;
-                s.cmd_thrust.0[i] = 0.0;
+                for t in crate::model::failed_thrusters(f.thrusters) {
+                    let s = &mut self.th[t];
+                    s.rps.0[i] = 0.0;
+                    s.cmd_thrust.0[i] = 0.0;
+                }
             }
         }
         let mut before = [V::zero(); MAX_THRUSTERS];

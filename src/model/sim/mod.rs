@@ -478,7 +478,7 @@ impl DpLoop<'_> {
     /// thruster once the DP has detected its loss at `step`) and record the commanded
     /// utilisations.
     fn allocate(&mut self, tau: [f64; 3], vessel: &Vessel, step: u64, rec: &mut Record) {
-        let excluded = self.failure.filter(|f| step >= f.detected).map(|f| f.thruster);
+        let excluded = self.failure.filter(|f| step >= f.detected).map_or(0, |f| f.thrusters);
         self.dp
             .allocator
             .allocate_without(tau, &self.thr.azimuth, excluded, &mut self.alloc);
@@ -490,11 +490,13 @@ impl DpLoop<'_> {
     /// Step the thrusters toward the allocation (azimuth slew, rpm lag, losses with each
     /// thruster's inflow velocity in `thr.inflow`) and record the power proxy and azimuth travel; returns the
     /// delivered force (body axes).
-    /// From the failure `step` on, the failed thruster is stopped: no rpm, no thrust.
+    /// From the failure `step` on, the failed thrusters are stopped: no rpm, no thrust.
     fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, rec: &mut Record) -> [f64; 3] {
         if let Some(f) = self.failure.filter(|f| step >= f.step) {
-            self.thr.rps[f.thruster] = 0.0;
-            self.alloc.thrust[f.thruster] = 0.0;
+            for i in crate::model::failed_thrusters(f.thrusters) {
+                self.thr.rps[i] = 0.0;
+                self.alloc.thrust[i] = 0.0;
+            }
         }
         let n_thr = vessel.thrusters.len();
         let mut before = [0.0; super::MAX_THRUSTERS];

@@ -37,7 +37,8 @@ pub struct Start {
 /// When a realisation's thruster fails and when the DP knows (steps from the start).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FailureSteps {
-    pub thruster: usize,
+    /// The failed thrusters' mask ([`crate::model::ThrusterFailure::thrusters`]).
+    pub thrusters: u32,
     /// The first step without the thruster's thrust.
     pub step: u64,
     /// The first step the allocator leaves it out.
@@ -57,7 +58,7 @@ impl FailureSteps {
         let t = f.window[0] + u * (f.window[1] - f.window[0]);
         let step = (t / settings.dt).round() as u64;
         Some(Self {
-            thruster: f.thruster,
+            thrusters: f.thrusters,
             step,
             detected: step + delay_steps(f.detection_delay, settings.dt) as u64,
             time_s: step as f64 * settings.dt,

@@ -43,7 +43,7 @@ pub fn budget(plan: &Plan, backend: &dyn Backend, pilot: usize) -> Result<Budget
     let (mut realisations, mut steps) = ([0u64; 2], [0u64; 2]);
     for cfg in plan.configs() {
         let per = match cfg {
-            Config::Transient(_) => plan.scenario_of(cfg).settings.total_steps(),
+            Config::Transient(_) | Config::GroupTransient(_) => plan.scenario_of(cfg).settings.total_steps(),
             _ => plan.scenario.settings.total_steps(),
         };
         for k in 0..2 {

@@ -17,7 +17,8 @@ use crate::scenario::effects::{apply_all, Applied};
 /// One heading's numbers at the point values and under each draw.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct HeadingSpread {
-    /// `intact`, `worst failure` or `worst transient`.
+    /// One of [`KINDS`]: `intact`, `worst failure`, `worst transient`, `worst group failure`
+    /// or `worst group transient`.
     pub what: String,
     pub heading_deg: f64,
     pub point: u32,
@@ -47,16 +48,18 @@ pub struct CalibratedStudy {
 }
 
 impl CalibratedStudy {
-    /// Per heading, the intact, worst-failure and worst-transient numbers over the draws.
+    /// Per heading, each of the [`KINDS`] (intact, worst failure, ... ) over the draws.
     pub fn spread(&self) -> Vec<HeadingSpread> {
         type Rows = fn(&Capability) -> Vec<(f64, u32, super::Config)>;
-        let kinds: [(&str, Rows); 3] = [
-            ("intact", Capability::intact),
-            ("worst failure", Capability::worst_failure),
-            ("worst transient", Capability::worst_transient),
+        let of: [Rows; 5] = [
+            Capability::intact,
+            Capability::worst_failure,
+            Capability::worst_transient,
+            Capability::worst_group_failure,
+            Capability::worst_group_transient,
         ];
         let mut out = Vec::new();
-        for (what, rows) in kinds {
+        for (what, rows) in KINDS.into_iter().zip(of) {
             let per: Vec<Vec<(f64, u32, super::Config)>> = self.studies.iter().map(rows).collect();
             for (k, &(h, n, _)) in per[0].iter().enumerate() {
                 let p_hold = per
@@ -159,6 +162,15 @@ pub fn run_calibrated(
     Ok(study)
 }
 
+/// The spread's kinds, in the report's order.
+const KINDS: [&str; 5] = [
+    "intact",
+    "worst failure",
+    "worst transient",
+    "worst group failure",
+    "worst group transient",
+];
+
 fn to_csv(rows: &[HeadingSpread]) -> Result<Vec<u8>, crate::report::ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(["what", "heading_deg", "point", "min", "max", "moved", "draws", "p_hold"])?;
@@ -197,7 +209,7 @@ fn to_markdown(study: &CalibratedStudy, rows: &[HeadingSpread], title: &str) -> 
             .collect();
         s += &format!("| {j} | {} | {} |\n", fx.join(", "), c.realisations);
     }
-    for what in ["intact", "worst failure", "worst transient"] {
+    for what in KINDS {
         let sel: Vec<&HeadingSpread> = rows.iter().filter(|r| r.what == what).collect();
         if sel.is_empty() {
             continue;

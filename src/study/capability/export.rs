@@ -89,12 +89,13 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         c.realisations,
         100.0 * super::STATIC_TOLERANCE
     );
-    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | worst group failure | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | worst group failure | which | worst group failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
     let group = c.worst_group_failure();
     let transient = c.worst_transient();
+    let group_transient = c.worst_group_transient();
     let (worst_ties, transient_ties) = (c.worst_failure_ties(), c.worst_transient_ties());
-    let group_ties = c.worst_group_failure_ties();
+    let (group_ties, group_transient_ties) = (c.worst_group_failure_ties(), c.worst_group_transient_ties());
     for r in c.results.iter().filter(|r| r.config == Config::Intact) {
         let p = r.at_number.as_ref().map_or("-".into(), |t| {
             let [a, b] = t.interval();
@@ -103,10 +104,10 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         let at = |v: &[(f64, u32, Config)]| v.iter().position(|w| (w.0 - r.heading_deg).abs() < 1e-9);
         let (wi, ti) = (at(&worst), at(&transient));
         let (w, t) = (wi.map(|i| &worst[i]), ti.map(|i| &transient[i]));
-        let gi = at(&group);
-        let g = gi.map(|i| &group[i]);
+        let (gi, gti) = (at(&group), at(&group_transient));
+        let (g, gt) = (gi.map(|i| &group[i]), gti.map(|i| &group_transient[i]));
         s += &format!(
-            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
             r.number,
             if r.uncertain { " (uncertain)" } else { "" },
@@ -118,6 +119,8 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
             ti.map_or("-".into(), |i| which(&transient[i].2, transient_ties[i])),
             g.map_or("-".into(), |w| w.1.to_string()),
             gi.map_or("-".into(), |i| which(&group[i].2, group_ties[i])),
+            gt.map_or("-".into(), |w| w.1.to_string()),
+            gti.map_or("-".into(), |i| which(&group_transient[i].2, group_transient_ties[i])),
             r.static_number,
             r.static_optimal_number
         );
@@ -130,14 +133,15 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         .collect();
     let lowest = |v: &[(f64, u32, Config)]| v.iter().map(|w| w.1).min().map_or("-".into(), |v| v.to_string());
     s += &format!(
-        "\nLowest over headings: intact {}, worst single failure {}, through its transient {}, worst group failure {}.\n",
+        "\nLowest over headings: intact {}, worst single failure {}, through its transient {}, worst group failure {}, through its transient {}.\n",
         intact.iter().min().copied().unwrap_or(0),
         lowest(&worst),
         lowest(&transient),
-        lowest(&group)
+        lowest(&group),
+        lowest(&group_transient)
     );
     if !c.groups.is_empty() {
-        s += "\nRedundancy groups (each lost with every thruster it feeds, steady; the vessel file's `[[redundancy_group]]`):\n\n";
+        s += "\nRedundancy groups (each lost with every thruster it feeds, steady and, where transients are run, at once during the record; the vessel file's `[[redundancy_group]]`):\n\n";
         for (k, g) in c.groups.iter().enumerate() {
             s += &format!("- group {}: {g}\n", k + 1);
         }
@@ -158,17 +162,32 @@ fn which(config: &Config, (tied, of): (usize, usize)) -> String {
     }
 }
 
-/// The transient after each heading's worst failure: P(hold through it) at its number, and the
-/// distributions over seeds of the largest excursion after the failure and of the recovery time.
+/// The transient after each heading's worst failure, single and by group: P(hold through it) at
+/// its number, and the distributions over seeds of the largest excursion after the failure and
+/// of the recovery time.
 fn transient_markdown(c: &Capability) -> String {
-    let worst = worst_transient_results(c);
+    let worst = worst_transient_results(c, c.worst_transient());
     if worst.is_empty() {
         return String::new();
     }
     let mut s = String::from(
-        "\n## The transient after a thruster failure\n\nEach single failure also run as a transient: the intact vessel past its warm-up, the thruster lost at once at a time drawn per realisation (so the vessel's state at the failure is sampled), then a whole record after it. The number \"through its transient\" is the lower of the transient's and the steady failure's: the vessel must hold through the failure and after it. Per heading, the failure with the lowest transient number, at that number (or, where none holds, at the lowest number tried): P(hold through the failure, judged over the whole record) with its Wilson 95% interval, and over the transient window after the failure the largest excursion and the recovery time (from the failure to the end of the last step in the window outside the study's radius; the whole window if it never returns), full scale, over seeds.\n\n| heading (deg) | failure | transient number | P(hold through) [95%] | excursion P50 / P90 / max (m) | recovery P50 / P90 / max (s) |\n|---|---|---|---|---|---|\n",
+        "\n## The transient after a thruster failure\n\nEach single failure also run as a transient: the intact vessel past its warm-up, the thruster lost at once at a time drawn per realisation (so the vessel's state at the failure is sampled), then a whole record after it. The number \"through its transient\" is the lower of the transient's and the steady failure's: the vessel must hold through the failure and after it. Per heading, the failure with the lowest transient number, at that number (or, where none holds, at the lowest number tried): P(hold through the failure, judged over the whole record) with its Wilson 95% interval, and over the transient window after the failure the largest excursion and the recovery time (from the failure to the end of the last step in the window outside the study's radius; the whole window if it never returns), full scale, over seeds.\n\n",
     );
-    for (h, worst) in worst {
+    s += &transient_table(&worst);
+    let groups = worst_transient_results(c, c.worst_group_transient());
+    if !groups.is_empty() {
+        s += "\n### The transient after a redundancy-group failure\n\nEach group lost at once during the record, every thruster it feeds tripping together (its switchboard lost), the DP reallocating over the others after the same detection delay. The same columns, per heading for the group with the lowest number through its transient.\n\n";
+        s += &transient_table(&groups);
+    }
+    s
+}
+
+/// The table of [`transient_markdown`] for the worst transients `worst`.
+fn transient_table(worst: &[(f64, &HeadingResult)]) -> String {
+    let mut s = String::from(
+        "| heading (deg) | failure | transient number | P(hold through) [95%] | excursion P50 / P90 / max (m) | recovery P50 / P90 / max (s) |\n|---|---|---|---|---|---|\n",
+    );
+    for &(h, worst) in worst {
         let Some(t) = worst.at_number.as_ref().or(worst.at_next.as_ref()) else {
             continue;
         };
@@ -196,11 +215,11 @@ fn transient_markdown(c: &Capability) -> String {
     s
 }
 
-/// Per heading, the hardest transient: the lowest number, then among ties the lowest P(hold
-/// through the failure) at it, then the largest P90 excursion.
-fn worst_transient_results(c: &Capability) -> Vec<(f64, &HeadingResult)> {
-    // The thruster `Capability::worst_transient` names (one rule for the tables and polars).
-    c.worst_transient()
+/// Per heading, the results of the hardest transients `worst` names
+/// ([`Capability::worst_transient`] or [`Capability::worst_group_transient`]: one rule for the
+/// tables and polars).
+fn worst_transient_results(c: &Capability, worst: Vec<(f64, u32, Config)>) -> Vec<(f64, &HeadingResult)> {
+    worst
         .into_iter()
         .filter_map(|(h, _, cfg)| {
             c.results
@@ -264,7 +283,7 @@ pub fn plot_at_capability(
 /// heading whose transient number is lowest.
 fn plot_transient(c: &Capability, dir: &Path) -> Result<Vec<std::path::PathBuf>, crate::report::plot::PlotError> {
     use crate::report::plot::{Chart, Mark, Polar, Series};
-    let worst = worst_transient_results(c);
+    let worst = worst_transient_results(c, c.worst_transient());
     let tally = |r: &HeadingResult| r.at_number.clone().or_else(|| r.at_next.clone());
     let quantile = |t: &Tally, p: f64| {
         let mut v = t.excursion_fs_m.clone();
@@ -399,6 +418,14 @@ pub fn plot(c: &Capability, stem: &Path) -> Result<Vec<std::path::PathBuf>, crat
         series.push(Series::new(
             "worst failure, through its transient",
             transient.iter().map(|w| (w.0, w.1 as f64)).collect(),
+            Mark::Line,
+        ));
+    }
+    let group_transient = c.worst_group_transient();
+    if !group_transient.is_empty() {
+        series.push(Series::new(
+            "worst group failure, through its transient",
+            group_transient.iter().map(|w| (w.0, w.1 as f64)).collect(),
             Mark::Line,
         ));
     }

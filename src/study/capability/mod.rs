@@ -63,7 +63,8 @@ impl Plan<'_> {
     }
 
     /// Intact, then (with `single_failures`) each thruster failed, then (with `transients`
-    /// too) each thruster failing during the record.
+    /// too) each thruster failing during the record; then (with `group_failures`) each
+    /// redundancy group lost, and (with `transients` too) each group failing during the record.
     fn configs(&self) -> Vec<Config> {
         let mut configs = vec![Config::Intact];
         let n = self.scenario.vessels[0].thrusters.len();
@@ -74,7 +75,11 @@ impl Plan<'_> {
             }
         }
         if self.spec.group_failures {
-            configs.extend((0..self.scenario.vessels[0].redundancy_groups.len()).map(Config::Group));
+            let groups = self.scenario.vessels[0].redundancy_groups.len();
+            configs.extend((0..groups).map(Config::Group));
+            if self.spec.transients {
+                configs.extend((0..groups).map(Config::GroupTransient));
+            }
         }
         configs
     }
@@ -85,16 +90,27 @@ impl Plan<'_> {
             Config::Intact => self.scenario.clone(),
             Config::Failed(i) => fail_thruster(&self.scenario, i),
             Config::Group(g) => fail_group(&self.scenario, g),
-            Config::Transient(i) => {
-                let fs = self.scenario.to_full_scale;
-                let window = self.spec.transient_window_fs_s / fs.time(1.0);
-                let detection = self.spec.failure_detection_fs_s / fs.time(1.0);
-                let mut s = fail_during_record(&self.scenario, i, window, detection);
-                // The recovery time is judged against the study's own radius.
-                s.settings.exceedance_radius = self.spec.max_offset_fs_m / fs.length;
-                s
+            Config::Transient(i) => self.transient(&[i], ("failing_thruster", i)),
+            Config::GroupTransient(g) => {
+                let thrusters = self.scenario.vessels[0].redundancy_groups[g].1.clone();
+                self.transient(&thrusters, ("failing_group", g))
             }
         }
+    }
+
+    /// The scenario whose `thrusters` fail together during the record, at the study's window
+    /// and detection delay; `param` (name, 0-based index) labels its cases.
+    fn transient(&self, thrusters: &[usize], param: (&str, usize)) -> Scenario {
+        let fs = self.scenario.to_full_scale;
+        let window = self.spec.transient_window_fs_s / fs.time(1.0);
+        let detection = self.spec.failure_detection_fs_s / fs.time(1.0);
+        let mut s = fail_together_during_record(&self.scenario, thrusters, window, detection);
+        for c in &mut s.cases {
+            crate::scenario::set_param(&mut c.params, param.0, (param.1 + 1) as f64);
+        }
+        // The recovery time is judged against the study's own radius.
+        s.settings.exceedance_radius = self.spec.max_offset_fs_m / fs.length;
+        s
     }
 
     /// The title of the study's report.
@@ -132,6 +148,8 @@ pub enum Config {
     Transient(usize),
     /// Redundancy group `g` of the vessel lost, with every thruster it feeds (steady).
     Group(usize),
+    /// Redundancy group `g` failing during the record, every thruster it feeds at once.
+    GroupTransient(usize),
 }
 
 impl Config {
@@ -141,29 +159,41 @@ impl Config {
             Config::Failed(i) => format!("thruster {} failed", i + 1),
             Config::Transient(i) => format!("thruster {} fails (transient)", i + 1),
             Config::Group(g) => format!("group {} failed", g + 1),
+            Config::GroupTransient(g) => format!("group {} fails (transient)", g + 1),
         }
     }
 }
 
-/// The scenario whose DP loses thruster `failed` during the record: at a time drawn per
-/// realisation in the first `window` seconds after the warm-up (campaign scale), the record
-/// lengthened by `window` so a whole record follows every failure; the DP reallocates without
-/// it `detection` seconds after the failure, and the transient (largest excursion, recovery) is
-/// measured over the `window` seconds after it (`model::ThrusterFailure`).
+/// The scenario whose DP loses thruster `failed` during the record
+/// ([`fail_together_during_record`] of that thruster alone), its cases labelled
+/// `failing_thruster`.
 pub fn fail_during_record(s: &Scenario, failed: usize, window: f64, detection: f64) -> Scenario {
+    let mut out = fail_together_during_record(s, &[failed], window, detection);
+    for c in &mut out.cases {
+        crate::scenario::set_param(&mut c.params, "failing_thruster", (failed + 1) as f64);
+    }
+    out
+}
+
+/// The scenario whose DP loses the thrusters `failed` (0-based) at once during the record: at a
+/// time drawn per realisation in the first `window` seconds after the warm-up (campaign scale),
+/// the record lengthened by `window` so a whole record follows every failure; the DP
+/// reallocates without them `detection` seconds after the failure, and the transient (largest
+/// excursion, recovery) is measured over the `window` seconds after it
+/// (`model::ThrusterFailure`).
+pub fn fail_together_during_record(s: &Scenario, failed: &[usize], window: f64, detection: f64) -> Scenario {
     let mut out = s.clone();
     let start = out.settings.warmup;
     out.settings.duration += window;
     for c in &mut out.cases {
         if let Holding::Dp(dp) = &mut c.condition.holding {
             dp.failure = Some(crate::model::ThrusterFailure {
-                thruster: failed,
+                thrusters: crate::model::failure_mask(failed),
                 window: [start, start + window],
                 detection_delay: detection,
                 observe: window,
             });
         }
-        crate::scenario::set_param(&mut c.params, "failing_thruster", (failed + 1) as f64);
     }
     out
 }
@@ -330,6 +360,18 @@ impl Capability {
         self.lowest(|_, r| matches!(r.config, Config::Group(_)).then_some(r.number))
     }
 
+    /// Per heading, the worst redundancy-group failure through its transient: over the groups,
+    /// the lower of each group's transient and steady numbers, the lowest, and which group.
+    /// Never above [`Capability::worst_group_failure`].
+    pub fn worst_group_transient(&self) -> Vec<(f64, u32, Config)> {
+        self.lowest(Self::group_transient_number)
+    }
+
+    /// Per heading of [`Capability::worst_group_transient`]: how many groups tie, of how many.
+    pub fn worst_group_transient_ties(&self) -> Vec<(usize, usize)> {
+        self.ties(Self::group_transient_number)
+    }
+
     /// Per heading of [`Capability::worst_group_failure`]: how many groups tie, of how many.
     pub fn worst_group_failure_ties(&self) -> Vec<(usize, usize)> {
         self.ties(|_, r| matches!(r.config, Config::Group(_)).then_some(r.number))
@@ -350,14 +392,30 @@ impl Capability {
         matches!(r.config, Config::Failed(_)).then_some(r.number)
     }
 
-    /// A transient's number: the lower of the transient's and the steady failure's.
+    /// A single failure's transient number: the lower of the transient's and the steady
+    /// failure's.
     fn transient_number(&self, r: &HeadingResult) -> Option<u32> {
         let Config::Transient(i) = r.config else { return None };
+        Some(self.through(r, Config::Failed(i)))
+    }
+
+    /// A group failure's transient number: the lower of the transient's and the steady group
+    /// failure's.
+    fn group_transient_number(&self, r: &HeadingResult) -> Option<u32> {
+        let Config::GroupTransient(g) = r.config else {
+            return None;
+        };
+        Some(self.through(r, Config::Group(g)))
+    }
+
+    /// The lower of transient `r`'s number and that of its `steady` configuration at the same
+    /// heading: the vessel must hold through the failure and after it.
+    fn through(&self, r: &HeadingResult, steady: Config) -> u32 {
         let steady = self
             .results
             .iter()
-            .find(|s| s.config == Config::Failed(i) && (s.heading_deg - r.heading_deg).abs() < 1e-9);
-        Some(steady.map_or(r.number, |s| s.number.min(r.number)))
+            .find(|s| s.config == steady && (s.heading_deg - r.heading_deg).abs() < 1e-9);
+        steady.map_or(r.number, |s| s.number.min(r.number))
     }
 
     /// Per heading (in heading order), (results at the lowest `number_of`, results with one).
