@@ -176,7 +176,7 @@ fn bad_campaign_files_are_refused_with_the_key_and_the_fix() {
 
 /// Thrusters a vessel cannot have: off the hull (x = 60 m on a 5 m model, y = 25 m on its
 /// 0.7 m beam) or two with one id; redundancy groups of thrusters it does not have, of none, or
-/// sharing one.
+/// sharing one, or with an available power but no rated power, or a negative one.
 #[test]
 fn thrusters_off_the_hull_or_with_one_id_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -209,6 +209,24 @@ fn thrusters_off_the_hull_or_with_one_id_are_refused() {
         std::fs::write(&vessel, format!("{original}{extra}")).unwrap();
         refused(&campaign, &needles);
     }
+    // A group's available power needs the thrusters' rated power, and both must be positive.
+    let short = format!("{original}{}available_power_w = 10.0\n", group("1"));
+    std::fs::write(&vessel, &short).unwrap();
+    refused(
+        &campaign,
+        &["thrusters.rated_power_w", "is missing", "available_power_w"],
+    );
+    let rated = edit(
+        &short,
+        "max_thrust_n = 20.0",
+        "max_thrust_n = 20.0\nrated_power_w = 10.0",
+    );
+    std::fs::write(
+        &vessel,
+        edit(&rated, "available_power_w = 10.0", "available_power_w = -1.0"),
+    )
+    .unwrap();
+    refused(&campaign, &["redundancy_group[0].available_power_w"]);
 }
 
 #[test]

@@ -203,6 +203,97 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
     );
 }
 
+/// A redundancy group short of power: the drillship with every thruster rated 10 W at its 20 N
+/// and the port switchboard (thrusters 2 and 5) able to give them 10 W of their 20 W. With P =
+/// P_rated (T / T_rated)^1.5 and the power shared by rating, each may give 20 x 0.5^(2/3) =
+/// 12.60 N. Abeam, in the hand-value study's steady beam current, every thruster points abeam:
+/// - intact: 4 x 20 + 2 x 12.60 = 105.2 N < 108.8 N (row 5's drag), so row 4, where rated
+///   thrust (120 N) would hold row 5: limited by power;
+/// - the port group lost (the short one): 4 x 20 = 80 N, row 3, the thrusters left at their
+///   rated thrust: limited by thrust;
+/// - the starboard group lost (3 and 6): 2 x 20 + 2 x 12.60 = 65.2 N, row 2 (71.1 N is row 3's
+///   drag), where their rated 80 N would hold row 3: limited by power; the worst group, and
+///   never above the worst single failure (losing thruster 6 leaves the stern too weak to
+///   balance the bow's moment, so it too holds row 2 only: the capacities add only where the
+///   moments balance, as in the three cases above, whose bow and stern lose alike).
+#[test]
+fn a_group_short_of_power_caps_its_thrusters_thrust() {
+    let dir = tempfile::tempdir().unwrap();
+    let vessel = dir.path().join("vessel.toml");
+    let text = std::fs::read_to_string(common::vessel_path())
+        .unwrap()
+        .replace("max_thrust_n = 20.0", "max_thrust_n = 20.0\nrated_power_w = 10.0")
+        .replace("thrusters = [2, 5]", "thrusters = [2, 5]\navailable_power_w = 10.0")
+        .replace(
+            "capytaine = \"../hydro/",
+            &format!("capytaine = \"{}/data/hydro/", common::repo().display()),
+        );
+    std::fs::write(&vessel, text).unwrap();
+    let (base, mut spec) = study_inputs(true);
+    spec.transients = false;
+    let body = format!(
+        "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n",
+        common::header(1, 0.05, 120.0, 60.0)
+    );
+    let c = common::campaign_with_vessel(&body, &vessel);
+    let cap = 20.0 * 0.5f64.powf(2.0 / 3.0);
+    let thrusters = &c.scenario.vessels[0].thrusters;
+    for (i, t) in thrusters.iter().enumerate() {
+        let want = if i == 1 || i == 4 { cap } else { 20.0 };
+        assert!(
+            (t.max_thrust - want).abs() < 1e-9,
+            "thruster {}: {} N",
+            i + 1,
+            t.max_thrust
+        );
+        assert_eq!(t.rated_thrust, 20.0);
+    }
+    drop(base);
+    struct Quiet;
+    impl dpmc::progress::Progress for Quiet {}
+    let r = capability::run(&common::capability_plan(&c, spec), &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
+    let abeam = |cfg: Config| r.result(cfg, 90.0).unwrap_or_else(|| panic!("no {cfg:?} abeam"));
+    assert_eq!(
+        (
+            hand_number(4.0 * 20.0 + 2.0 * cap),
+            hand_number(80.0),
+            hand_number(40.0 + 2.0 * cap)
+        ),
+        (4, 3, 2)
+    );
+    let intact = abeam(Config::Intact);
+    assert_eq!(
+        (intact.static_optimal_number, intact.static_rated_number),
+        (4, Some(5)),
+        "{intact:?}"
+    );
+    assert_eq!((intact.number, intact.limited_by()), (4, "power"), "{intact:?}");
+    let port = abeam(Config::Group(0));
+    assert_eq!(
+        (port.static_optimal_number, port.number, port.limited_by()),
+        (3, 3, "thrust"),
+        "{port:?}"
+    );
+    let starboard = abeam(Config::Group(2));
+    assert_eq!(
+        (
+            starboard.static_optimal_number,
+            starboard.static_rated_number,
+            starboard.number,
+            starboard.limited_by()
+        ),
+        (2, Some(3), 2, "power"),
+        "{starboard:?}"
+    );
+    let worst = r.worst_group_failure();
+    let single = r.worst_failure();
+    let at = |v: &[(f64, u32, Config)]| *v.iter().find(|w| (w.0 - 90.0).abs() < 1e-9).unwrap();
+    assert_eq!(at(&worst).1, 2);
+    assert!(at(&single).1 >= 2, "the worst single failure abeam {:?}", at(&single));
+    let md = capability::to_markdown(&r, "power");
+    assert!(md.contains("| power |"), "{md}");
+}
+
 /// The static reference balances the environment's mean load, the losses applied once: with a
 /// uniform thrust efficiency of 0.75 the static number is the hand value for 0.75 x 120 N abeam
 /// (before, the commanded force, which already carries the loss, was divided by it again).
@@ -609,6 +700,7 @@ fn tied_failures_are_named_as_ties() {
         uncertain: false,
         static_number: number,
         static_optimal_number: number,
+        static_rated_number: None,
         realisations: 10,
     };
     let c = Capability {

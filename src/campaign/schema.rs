@@ -352,6 +352,11 @@ pub struct RedundancyGroupSpec {
     pub name: String,
     /// The ids of the thrusters it feeds (`[[thruster]] id`).
     pub thrusters: Vec<usize>,
+    /// The power its generators can give its thrusters (W, at the file's scale); none: as much
+    /// as they need at full thrust. Below their rated power it caps each of its thrusters'
+    /// thrust (`campaign::vessel`, docs/physics.md section 8).
+    #[serde(default)]
+    pub available_power_w: Option<f64>,
 }
 
 /// A DP gain set from closed-loop targets per axis [surge, sway, yaw], at the vessel file's
@@ -509,6 +514,11 @@ pub struct ThrusterGroupSpec {
     pub max_thrust_n: f64,
     pub rpm_time_constant_s: f64,
     pub azimuth_rate_deg_per_s: f64,
+    /// Shaft power at `max_thrust_n` (W, at the file's scale): the constant of the power proxy
+    /// P = rated (T / T_max)^1.5. Needed only where a `[[redundancy_group]]` states its
+    /// `available_power_w`.
+    #[serde(default)]
+    pub rated_power_w: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, schemars::JsonSchema)]

@@ -10,7 +10,7 @@ use crate::hydro::{Hydro, WamitDatabase};
 use crate::model::allocation::{Allocator, KeepOut};
 use crate::model::environment::{CurrentDrag, WindCoefficients, WindTable};
 use crate::model::observer::{lf_noise_for_wave_leakage, AxisTuning};
-use crate::model::thrusters::Thruster;
+use crate::model::thrusters::{power_limited_thrust, Thruster};
 use crate::model::{DpSystem, Gains, Holding, Vessel};
 use crate::units::Froude;
 
@@ -122,6 +122,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
             // T = k n^2 with n ~ L^-0.5: k ~ force L = L^4 rho.
             bollard_k: f.scale(t.bollard_k, 4.0, 1.0),
             max_thrust: f.force(ts.max_thrust_n),
+            rated_thrust: f.force(ts.max_thrust_n),
             diameter: f.length(ts.diameter_m),
             rpm_time_constant: f.time(ts.rpm_time_constant_s),
             azimuth_rate: ts.azimuth_rate_deg_per_s.to_radians() / f.time(1.0),
@@ -129,6 +130,7 @@ pub(super) fn load(path: &Path, spec: &CampaignFile, rho: f64) -> Result<Loaded,
     }
     let w = &v.wind;
     let redundancy_groups = redundancy_groups(path, &v)?;
+    limit_by_power(path, &v, &redundancy_groups, &mut thrusters)?;
     let vessel = Vessel {
         name: v.name.clone(),
         redundancy_groups,
@@ -506,6 +508,38 @@ fn redundancy_groups(path: &Path, v: &VesselFile) -> Result<Vec<(String, Vec<usi
         out.push((spec.name.clone(), idx));
     }
     Ok(out)
+}
+
+/// Cap the thrust of each thruster whose `[[redundancy_group]]` states an `available_power_w`
+/// below its thrusters' rated power ([`power_limited_thrust`]; every thruster is rated
+/// `thrusters.rated_power_w` at its rated thrust). Both are at the file's scale, so their ratio,
+/// all that the cap uses, is the same at any scale.
+fn limit_by_power(
+    path: &Path,
+    v: &VesselFile,
+    groups: &[(String, Vec<usize>)],
+    thrusters: &mut [Thruster],
+) -> Result<(), CampaignError> {
+    for (g, (spec, (_, members))) in v.redundancy_groups.iter().zip(groups).enumerate() {
+        let Some(available) = spec.available_power_w else {
+            continue;
+        };
+        let available = positive(path, &format!("redundancy_group[{g}].available_power_w"), available)?;
+        let Some(rated) = v.thrusters.rated_power_w else {
+            return Err(invalid(
+                path,
+                "thrusters.rated_power_w",
+                format!("is missing, and redundancy_group[{g}] states its available_power_w"),
+                "give the thrusters' shaft power at max_thrust_n (W, at the file's scale), or drop available_power_w",
+            ));
+        };
+        let rated = positive(path, "thrusters.rated_power_w", rated)?;
+        let rated_sum = rated * members.len() as f64;
+        for &i in members {
+            thrusters[i].max_thrust = power_limited_thrust(thrusters[i].rated_thrust, available, rated_sum);
+        }
+    }
+    Ok(())
 }
 
 /// Thruster `i` of the vessel file `v` (at `path`) has its own id and sits on the hull: within

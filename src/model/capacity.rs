@@ -130,6 +130,7 @@ mod tests {
             y,
             bollard_k: 1.0,
             max_thrust: cap,
+            rated_thrust: cap,
             diameter: 1.0,
             rpm_time_constant: 1.0,
             azimuth_rate: 1.0,

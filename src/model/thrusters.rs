@@ -11,8 +11,11 @@ pub struct Thruster {
     pub y: f64,
     /// Bollard coefficient k in T = k n^2 (N per rps^2): the paper's Eqs 1-6.
     pub bollard_k: f64,
-    /// Thrust cap (N): 20 N per thruster at model scale (paper section 4.5.1).
+    /// Thrust cap (N): the rated thrust, or below it where the thruster's redundancy group
+    /// lacks the power for it ([`power_limited_thrust`]).
     pub max_thrust: f64,
+    /// Rated thrust (N): 20 N per thruster at model scale (paper section 4.5.1).
+    pub rated_thrust: f64,
     /// Propeller diameter D (m).
     pub diameter: f64,
     /// First-order time constant of the shaft speed (s).
@@ -92,6 +95,21 @@ pub enum SlewPolicy {
     ReduceThrust,
     /// The commanded thrust throughout the slew.
     FullThrust,
+}
+
+/// The thrust cap (N) of a thruster of rated thrust `rated` (N) in a redundancy group whose
+/// generators give `available` (W) to thrusters of `rated_sum` (W) rated power in all: with the
+/// power proxy P = P_rated (T / T_rated)^1.5 (momentum theory at a fixed disc: P ~ T^1.5 / sqrt(2
+/// rho A); docs/physics.md section 8), the group's power is shared in proportion to rating, so
+/// each thruster may give T_rated (available / rated_sum)^(2/3), and its rated thrust where the
+/// power suffices. A static split, as a power management system's per-thruster power limit: a
+/// thruster running light does not lend its share to another of its group.
+pub fn power_limited_thrust(rated: f64, available: f64, rated_sum: f64) -> f64 {
+    if available >= rated_sum {
+        rated
+    } else {
+        rated * (available / rated_sum).max(0.0).powf(2.0 / 3.0)
+    }
 }
 
 /// Which way each thruster's first exact reversal turns: outboard, i.e. negative for port
@@ -319,6 +337,7 @@ mod tests {
             y: 0.0,
             bollard_k: 0.04,
             max_thrust: 20.0,
+            rated_thrust: 20.0,
             diameter: 0.125,
             rpm_time_constant: tau,
             azimuth_rate: 1.0,

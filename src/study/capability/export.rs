@@ -55,6 +55,8 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
         "uncertain",
         "static_number",
         "static_optimal_number",
+        "static_rated_number",
+        "limited_by",
     ])?;
     for r in &c.results {
         let at = r.at_number.as_ref();
@@ -74,6 +76,8 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
             r.uncertain.to_string(),
             r.static_number.to_string(),
             r.static_optimal_number.to_string(),
+            r.static_rated_number.map_or(String::new(), |n| n.to_string()),
+            r.limited_by().to_string(),
         ])?;
     }
     Ok(w.into_inner()?)
@@ -82,14 +86,14 @@ pub fn to_csv(c: &Capability) -> Result<Vec<u8>, crate::report::ReportError> {
 /// `capability.md`: the polar as a table (intact, worst single failure and which, static).
 pub fn to_markdown(c: &Capability, title: &str) -> String {
     let mut s = format!(
-        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation (holds where the allocated thrust meets the command within {:.0}%) and with the capacity-optimal one (holds where a multiple of at least 1 of the command fits the thrusters' caps and keep-out zones).\n\n",
+        "# {title}\n\nHighest capability number per heading at which the probability of holding (radius <= {} m full scale, |heading| <= {} deg over the record) is at least {} (Wilson 95% interval on the probability); {} realisations. Limited by: what stops the vessel at the next number, thrust (its mean load is beyond the thrusters' capacity), power (within their rated thrust, but their redundancy groups lack the power), or the watch circle or heading (within capacity; the dynamics break the criterion). Static: the environment's mean load against the thrusters (no dynamics), with the DP's least-squares allocation (holds where the allocated thrust meets the command within {:.0}%) and with the capacity-optimal one (holds where a multiple of at least 1 of the command fits the thrusters' caps and keep-out zones).\n\n",
         c.criteria_radius_fs_m,
         c.criteria_heading_deg,
         c.probability,
         c.realisations,
         100.0 * super::STATIC_TOLERANCE
     );
-    s += "| heading (deg) | intact | P(hold) [95%] | limiting at next | worst single failure | which | worst failure, through its transient | which | worst group failure | which | worst group failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| heading (deg) | intact | P(hold) [95%] | limited by | worst single failure | which | worst failure, through its transient | which | worst group failure | which | limited by | worst group failure, through its transient | which | static intact (least squares) | static intact (optimal) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     let worst = c.worst_failure();
     let group = c.worst_group_failure();
     let transient = c.worst_transient();
@@ -107,18 +111,20 @@ pub fn to_markdown(c: &Capability, title: &str) -> String {
         let (gi, gti) = (at(&group), at(&group_transient));
         let (g, gt) = (gi.map(|i| &group[i]), gti.map(|i| &group_transient[i]));
         s += &format!(
-            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.heading_deg,
             r.number,
             if r.uncertain { " (uncertain)" } else { "" },
             p,
-            r.at_next.as_ref().map_or("-", Tally::limiting),
+            r.limited_by(),
             w.map_or("-".into(), |w| w.1.to_string()),
             wi.map_or("-".into(), |i| which(&worst[i].2, worst_ties[i])),
             t.map_or("-".into(), |w| w.1.to_string()),
             ti.map_or("-".into(), |i| which(&transient[i].2, transient_ties[i])),
             g.map_or("-".into(), |w| w.1.to_string()),
             gi.map_or("-".into(), |i| which(&group[i].2, group_ties[i])),
+            g.and_then(|g| c.result(g.2, g.0))
+                .map_or("-", HeadingResult::limited_by),
             gt.map_or("-".into(), |w| w.1.to_string()),
             gti.map_or("-".into(), |i| which(&group_transient[i].2, group_transient_ties[i])),
             r.static_number,

@@ -319,6 +319,11 @@ pub struct HeadingResult {
     /// `static_number` but for the 1% tolerance both checks share.
     #[serde(default)]
     pub static_optimal_number: u32,
+    /// The capacity-optimal static number with every thruster at its rated thrust, as if its
+    /// redundancy group had the power for it (equal to `static_optimal_number` where no group
+    /// lacks power); none in a study written before the power limit.
+    #[serde(default)]
+    pub static_rated_number: Option<u32>,
     /// The realisations this unit's search ran, over every number it tried.
     #[serde(default)]
     pub realisations: u64,
@@ -343,6 +348,13 @@ pub struct Capability {
 }
 
 impl Capability {
+    /// The result of configuration `cfg` at heading `h` (deg), if the study has it.
+    pub fn result(&self, cfg: Config, h: f64) -> Option<&HeadingResult> {
+        self.results
+            .iter()
+            .find(|r| r.config == cfg && (r.heading_deg - h).abs() < 1e-9)
+    }
+
     /// Per heading, the intact number.
     pub fn intact(&self) -> Vec<(f64, u32, Config)> {
         self.lowest(|_, r| matches!(r.config, Config::Intact).then_some(r.number))
@@ -463,6 +475,27 @@ impl Capability {
 }
 
 impl HeadingResult {
+    /// What stops the vessel above its number: "thrust" where the next number's mean load is
+    /// beyond the thrusters' capacity (the capacity-optimal static reference ends at the
+    /// number), "power" where it would be within their rated thrust but their redundancy
+    /// groups lack the power for it, "watch circle" or "heading" where the mean load is within
+    /// capacity and the dynamics break the criterion (the one failed most often), and "-" where
+    /// the vessel holds at every number of the table.
+    pub fn limited_by(&self) -> &'static str {
+        let Some(next) = &self.at_next else { return "-" };
+        if self.static_optimal_number <= self.number {
+            if self.static_rated_number.is_some_and(|r| r > self.number) {
+                "power"
+            } else {
+                "thrust"
+            }
+        } else if next.limiting() == "heading" {
+            "heading"
+        } else {
+            "watch circle"
+        }
+    }
+
     /// How hard the case is at its number, to choose among configurations of equal number: the
     /// probability of holding at the number (at the next where none holds), lower is harder,
     /// then minus the P90 of the excursion after a failure (transients), lower is harder.
@@ -539,13 +572,35 @@ pub const STATIC_TOLERANCE: f64 = 0.01;
 /// `load` (as [`static_holds`]) with the capacity-optimal allocation: the largest multiple of the
 /// command the thrusters can meet within their caps and keep-out zones is at least 1.
 pub fn static_optimal_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
+    optimal_holds_at(s, ci, load, |t| t.max_thrust)
+}
+
+/// [`static_optimal_holds`] with every thruster at its rated thrust (no power limit).
+pub fn static_rated_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
+    optimal_holds_at(s, ci, load, |t| t.rated_thrust)
+}
+
+/// [`static_optimal_holds`] with each thruster's cap `cap(thruster)` (N).
+fn optimal_holds_at(
+    s: &Scenario,
+    ci: usize,
+    load: [f64; 3],
+    cap: impl Fn(&crate::model::thrusters::Thruster) -> f64,
+) -> bool {
     let case = &s.cases[ci];
     let Holding::Dp(dp) = &case.condition.holding else {
         return false;
     };
     let tau = static_demand(dp, load);
-    let vessel = &s.vessels[case.vessel];
-    crate::model::capacity::capacity_multiple(&vessel.thrusters, dp.allocator.keepouts(), tau, 2.0) >= 1.0
+    let thrusters: Vec<_> = s.vessels[case.vessel]
+        .thrusters
+        .iter()
+        .map(|t| crate::model::thrusters::Thruster {
+            max_thrust: cap(t),
+            ..t.clone()
+        })
+        .collect();
+    crate::model::capacity::capacity_multiple(&thrusters, dp.allocator.keepouts(), tau, 2.0) >= 1.0
 }
 
 /// The command that delivers the environment's mean load `load` after the flat losses (the

@@ -7,7 +7,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::Tally;
-use super::{static_holds, static_optimal_holds, Capability, CapabilityError, Config, Criteria, HeadingResult, Plan};
+use super::{
+    static_holds, static_optimal_holds, static_rated_holds, Capability, CapabilityError, Config, Criteria,
+    HeadingResult, Plan,
+};
 use crate::backend::Backend;
 use crate::model::sim::mean_environment_load;
 use crate::progress::Progress;
@@ -108,7 +111,9 @@ impl<'p> Frame<'p> {
     /// The static numbers per heading for configuration scenario `s`, with the least-squares
     /// and with the capacity-optimal allocation: the highest number up to which every number
     /// holds statically.
-    fn static_numbers(&self, s: &Scenario, mean_load: &[[f64; 3]]) -> (Vec<u32>, Vec<u32>) {
+    /// Per heading, the static numbers: least squares, capacity-optimal, and capacity-optimal
+    /// at rated thrust.
+    fn static_numbers(&self, s: &Scenario, mean_load: &[[f64; 3]]) -> Statics {
         let up_to = |holds: &dyn Fn(&Scenario, usize, [f64; 3]) -> bool, h: usize| {
             let mut best = 0;
             for (k, &n) in self.numbers.iter().enumerate() {
@@ -124,9 +129,13 @@ impl<'p> Frame<'p> {
         (
             (0..n).map(|h| up_to(&static_holds, h)).collect(),
             (0..n).map(|h| up_to(&static_optimal_holds, h)).collect(),
+            (0..n).map(|h| up_to(&static_rated_holds, h)).collect(),
         )
     }
 }
+
+/// Per heading: the static least-squares, capacity-optimal and rated-thrust numbers.
+type Statics = (Vec<u32>, Vec<u32>, Vec<u32>);
 
 /// The bisection of one configuration over table indices, per heading: `lo` holds (-1 =
 /// nothing tried), `hi` fails; a heading is closed when they are adjacent.
@@ -158,7 +167,7 @@ impl Bisection {
     }
 
     /// The result of every heading that closed since the last call.
-    fn newly_closed(&mut self, cfg: Config, frame: &Frame, statics: &(Vec<u32>, Vec<u32>)) -> Vec<HeadingResult> {
+    fn newly_closed(&mut self, cfg: Config, frame: &Frame, statics: &Statics) -> Vec<HeadingResult> {
         let closed: Vec<usize> = (0..self.mine.len())
             .filter(|&h| self.mine[h] && !self.recorded[h] && !self.is_open(h))
             .collect();
@@ -176,6 +185,7 @@ impl Bisection {
                     uncertain: self.uncertain[h],
                     static_number: statics.0[h],
                     static_optimal_number: statics.1[h],
+                    static_rated_number: Some(statics.2[h]),
                     realisations: self.tallies[h].values().map(|t| u64::from(t.seeds)).sum(),
                 }
             })
