@@ -1,5 +1,6 @@
-//! The drillship's own hull (`data/hydro/drillship.nc`, `tools/capytaine/drillship.py`) against
-//! the paper's particulars and decay tests, read the way dpmc reads it (no Python needed):
+//! The drillship's own hulls (`data/hydro/drillship.nc`, and the second, rounded entrances and
+//! bow flare, `data/hydro/drillship-rounded-flare.nc`; `tools/capytaine/drillship.py`) against
+//! the paper's particulars and decay tests, read the way dpmc reads them (no Python needed):
 //! displacement (Table 3), the free roll period it was set to and the free pitch period it was
 //! not (Table 25, `data/drillship-1to40/decay.csv`), and drift that is physical (astern in head
 //! seas, along the waves abeam, below total reflection off the hull's length and beam).
@@ -11,8 +12,11 @@ use std::f64::consts::PI;
 use dpmc::hydro::capytaine;
 use dpmc::hydro::WamitDatabase;
 
-fn hull() -> (WamitDatabase, netcdf_reader::NcFile) {
-    let path = common::repo().join("data/hydro/drillship.nc");
+/// Both parametric hulls' datasets.
+const HULLS: [&str; 2] = ["data/hydro/drillship.nc", "data/hydro/drillship-rounded-flare.nc"];
+
+fn hull(file: &str) -> (WamitDatabase, netcdf_reader::NcFile) {
+    let path = common::repo().join(file);
     let db = capytaine::load(&path, None).unwrap_or_else(|e| panic!("{e}"));
     let nc = netcdf_reader::NcFile::from_vec(std::fs::read(&path).unwrap()).unwrap();
     (db, nc)
@@ -57,17 +61,27 @@ fn natural_period(db: &WamitDatabase, nc: &netcdf_reader::NcFile, dof: usize) ->
 
 #[test]
 fn the_hull_displaces_the_drillships_mass() {
-    let (_, nc) = hull();
-    let mass = diagonal(&nc, "inertia_matrix", 0);
-    assert!(
-        (mass / 99_843e3 - 1.0).abs() < 1e-3,
-        "displaced mass {mass} kg vs Table 3's 99,843 t"
-    );
+    // The first hull meets the displacement exactly; the second within 0.2% (its bilge radius
+    // is at the fit's lower bound, drillship.py).
+    for (file, tolerance) in HULLS.into_iter().zip([1e-3, 2e-3]) {
+        let (_, nc) = hull(file);
+        let mass = diagonal(&nc, "inertia_matrix", 0);
+        assert!(
+            (mass / 99_843e3 - 1.0).abs() < tolerance,
+            "{file}: displaced mass {mass} kg vs Table 3's 99,843 t"
+        );
+    }
 }
 
 #[test]
 fn roll_and_pitch_periods_are_the_decay_tests() {
-    let (db, nc) = hull();
+    for file in HULLS {
+        roll_and_pitch_periods_of(file);
+    }
+}
+
+fn roll_and_pitch_periods_of(file: &str) {
+    let (db, nc) = hull(file);
     let roll = natural_period(&db, &nc, 3);
     let pitch = natural_period(&db, &nc, 4);
     // Roll was set through k_xx (drillship.py), so it must be met closely; pitch is a prediction
@@ -75,17 +89,23 @@ fn roll_and_pitch_periods_are_the_decay_tests() {
     let (want_roll, want_pitch) = (decay_period("roll"), decay_period("pitch"));
     assert!(
         (roll / want_roll - 1.0).abs() < 0.02,
-        "roll {roll:.2} s vs {want_roll} s"
+        "{file}: roll {roll:.2} s vs {want_roll} s"
     );
     assert!(
         (pitch / want_pitch - 1.0).abs() < 0.10,
-        "pitch {pitch:.2} s vs {want_pitch} s"
+        "{file}: pitch {pitch:.2} s vs {want_pitch} s"
     );
 }
 
 #[test]
 fn the_drift_is_physical() {
-    let (db, _) = hull();
+    for file in HULLS {
+        drift_is_physical(file);
+    }
+}
+
+fn drift_is_physical(file: &str) {
+    let (db, _) = hull(file);
     let h = |deg: f64| db.drift.headings.iter().position(|&b| (b - deg).abs() < 1e-6).unwrap();
     let (length, beam) = (202.0, 45.0);
     let largest = db
@@ -100,11 +120,11 @@ fn the_drift_is_physical() {
         // Non-dimensional by rho g A^2 (ULEN 1 m); total reflection gives half the width met.
         assert!(
             head <= 1e-3 * largest && head >= -0.5 * beam * 1.05,
-            "period {period:.2} s: head-sea surge {head}"
+            "{file}: period {period:.2} s: head-sea surge {head}"
         );
         assert!(
             beam_sea >= -1e-3 * largest && beam_sea <= 0.5 * length * 1.05,
-            "period {period:.2} s: beam-sea sway {beam_sea}"
+            "{file}: period {period:.2} s: beam-sea sway {beam_sea}"
         );
     }
 }

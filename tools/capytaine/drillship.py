@@ -21,8 +21,18 @@ Newman momentum). The mesh is checked for convergence at two resolutions: the me
 the paper's head, quartering and beam seas (JONSWAP Hs 3.68 m, Tp 9.5 s, gamma 3.3, FS) must agree
 within 5%.
 
+A second hull, `--shape rounded-flare` (default OUT data/hydro/drillship-rounded-flare.nc), is
+meshed from the same particulars with what the first lacks: rounded entrances, whose waterline
+meets the stem and the stern post square to the centreline (b = B/2 (1 - xi^n)^(1/2), a
+super-ellipse, where the first has a knife edge with b = B/2 (1 - xi^n)), and bow flare, the
+sections' sides leaning out towards the waterline by an angle growing from 0 at the end of the
+parallel body to FLARE_DEG at the stem (the half-breadth at depth d below the waterline is
+b - d tan(phi), the section scaled to it). Flare above the waterline is invisible to linear
+potential flow on the mean wetted surface; what it changes here is the underwater form that
+carries it. The same three constraints are solved for (volume, wetted surface, LCB).
+
 Writes OUT (default data/hydro/drillship.nc) and OUT.json (particulars as meshed, convergence,
-run time). Run: python tools/capytaine/drillship.py [OUT] [--quick]
+run time). Run: python tools/capytaine/drillship.py [OUT] [--quick] [--shape knife|rounded-flare]
 (--quick: coarse meshes and few frequencies, to try the script; not a database to ship.)
 """
 import json
@@ -47,25 +57,45 @@ Z_G = 12.8 - DRAFT  # Table 24 KG, above the waterline (m)
 K_YY = 53.52  # Table 24 (m); k_zz = k_yy (paper Section 4.2.2)
 ROLL_PERIOD = 12.4  # Table 25, free decay (s)
 ENTRANCE_EXPONENT = 2.5
+# The second hull (--shape rounded-flare): bow flare at the stem, degrees from the vertical. An
+# ASSUMPTION: drillship bows carry 15-30 deg of flare at the waterline near the stem; 20 deg is
+# the middle, and the sides are vertical over the parallel body as in the first hull.
+FLARE_DEG = 20.0
+SHAPES = ("knife", "rounded-flare")
+SHAPE = "knife"  # set by main() from --shape
 HEADINGS_DEG = np.arange(0.0, 181.0, 15.0)
 
 
+def waterline(xi):
+    """Half-breadth over B/2 at entrance fraction xi (0 at the parallel body, 1 at the stem)."""
+    knife = 1 - xi**ENTRANCE_EXPONENT
+    return np.sqrt(np.maximum(knife, 0.0)) if SHAPE == "rounded-flare" else knife
+
+
 def stations(le_bow, le_stern, nx):
-    """Station positions x (m, from midships, + forward) and half-breadths b(x) (m)."""
+    """Station positions x (m, from midships, + forward), waterline half-breadths b(x) (m) and
+    the sides' flare tan(phi(x)) (0 for the first hull; growing with xi over the bow entrance)."""
     x = np.linspace(-LWL / 2, LWL / 2, nx + 1)
     # Stations clustered towards the ends, where the entrances curve.
     x = 0.35 * LWL / 2 * np.sin(np.pi / 2 * x / (LWL / 2)) + 0.65 * x
     half_b = np.full_like(x, BEAM / 2)
+    flare = np.zeros_like(x)
     bow = x > LWL / 2 - le_bow
     stern = x < -LWL / 2 + le_stern
-    half_b[bow] *= 1 - ((x[bow] - (LWL / 2 - le_bow)) / le_bow) ** ENTRANCE_EXPONENT
-    half_b[stern] *= 1 - (((-LWL / 2 + le_stern) - x[stern]) / le_stern) ** ENTRANCE_EXPONENT
-    return x, np.maximum(half_b, 0.0)
+    xi_bow = (x[bow] - (LWL / 2 - le_bow)) / le_bow
+    half_b[bow] *= waterline(xi_bow)
+    half_b[stern] *= waterline(((-LWL / 2 + le_stern) - x[stern]) / le_stern)
+    if SHAPE == "rounded-flare":
+        flare[bow] = np.tan(np.radians(FLARE_DEG)) * xi_bow
+    # The flared side may not cross the centreline above the keel: at most 80% of b lost there.
+    flare = np.minimum(flare, 0.8 * np.maximum(half_b, 0.0) / DRAFT)
+    return x, np.maximum(half_b, 0.0), flare
 
 
 def half_lid(le_bow, le_stern, nx, nl, z):
     """The starboard half of the interior free surface at depth z (irregular frequencies), normals down."""
-    x, half_b = stations(le_bow, le_stern, nx)
+    x, half_b, flare = stations(le_bow, le_stern, nx)
+    half_b = half_b - flare * abs(z)
     verts = [(xi, -b * j / nl, z) for xi, b in zip(x, half_b) for j in range(nl + 1)]
     faces = [[i * (nl + 1) + j, (i + 1) * (nl + 1) + j, (i + 1) * (nl + 1) + j + 1, i * (nl + 1) + j + 1]
              for i in range(nx) for j in range(nl)]
@@ -74,9 +104,9 @@ def half_lid(le_bow, le_stern, nx, nl, z):
 
 def half_hull(r, le_bow, le_stern, nx, ng):
     """Vertices and quads of the starboard half (y <= 0), normals out of the hull."""
-    x, half_b = stations(le_bow, le_stern, nx)
+    x, half_b, flare = stations(le_bow, le_stern, nx)
     verts = []
-    for xi, b in zip(x, half_b):
+    for xi, b, t in zip(x, half_b, flare):
         re = min(r, b, DRAFT)
         flat, arc, side = b - re, np.pi * re / 2, DRAFT - re
         girth = flat + arc + side
@@ -88,6 +118,8 @@ def half_hull(r, le_bow, le_stern, nx, ng):
                 y, z = flat + re * np.sin(a), -DRAFT + re * (1 - np.cos(a))
             else:
                 y, z = b, -DRAFT + re + (s - flat - arc)
+            if b > 0:  # flare: the side at depth -z is b - |z| tan(phi); the section scaled to it
+                y *= 1 - t * (-z) / b
             verts.append((xi, -y, z))
     verts = np.array(verts)
     faces = []
@@ -217,14 +249,15 @@ def main(out: Path, quick: bool) -> None:
     print(f"convergence (sea-weighted mean drift, coarse vs fine): worst {100 * worst:.2f}%", flush=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     final.attrs.update({
-        "title": "dpmc drillship-1to40 parametric hull, full scale (tools/capytaine/drillship.py)",
+        "title": f"dpmc drillship-1to40 parametric hull ({SHAPE}), full scale (tools/capytaine/drillship.py)",
         "capytaine_version": cpt.__version__,
     })
     save_dataset_as_netcdf(out, final)
     c = final_body.hydrostatic_stiffness
     report = {
         "script": "tools/capytaine/drillship.py", "capytaine": cpt.__version__, "quick": quick,
-        "hull": {"length_waterline_m": LWL, "beam_m": BEAM, "draft_m": DRAFT, "bilge_radius_m": r,
+        "hull": {"shape": SHAPE, "flare_at_stem_deg": FLARE_DEG if SHAPE == "rounded-flare" else 0.0,
+                 "length_waterline_m": LWL, "beam_m": BEAM, "draft_m": DRAFT, "bilge_radius_m": r,
                  "bow_entrance_m": le_bow, "stern_run_m": le_stern, "entrance_exponent": ENTRANCE_EXPONENT,
                  "volume_m3": final_mesh.volume, "volume_target_m3": VOLUME,
                  "wetted_surface_m2": final_mesh.wet_surface_area, "wetted_surface_target_m2": WETTED,
@@ -246,5 +279,13 @@ def main(out: Path, quick: bool) -> None:
 
 
 if __name__ == "__main__":
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(Path(args[0] if args else "data/hydro/drillship.nc"), "--quick" in sys.argv)
+    argv = sys.argv[1:]
+    if "--shape" in argv:
+        i = argv.index("--shape")
+        if i + 1 >= len(argv) or argv[i + 1] not in SHAPES:
+            sys.exit(f"--shape takes one of {', '.join(SHAPES)}")
+        SHAPE = argv[i + 1]
+        del argv[i:i + 2]
+    args = [a for a in argv if not a.startswith("--")]
+    default = "data/hydro/drillship.nc" if SHAPE == "knife" else f"data/hydro/drillship-{SHAPE}.nc"
+    main(Path(args[0] if args else default), "--quick" in argv)
