@@ -49,6 +49,20 @@ impl KeepOut {
     }
 }
 
+/// One keep-out zone of one thruster with what its projection needs taken once: the lanes
+/// engine's form of [`Allocator`]'s zones (`model::lanes`), the same numbers the reference
+/// computes at each projection.
+#[derive(Clone, Copy, Debug)]
+pub struct ZoneForm {
+    pub centre: f64,
+    pub half_width: f64,
+    /// Per side of the centre (0: below, the edge centre - half width; 1: at or above, centre +
+    /// half width): the edge's (cos, sin), and whether that edge lies in another of the
+    /// thruster's zones (a force projected onto it is dropped).
+    pub edge: [(f64, f64); 2],
+    pub edge_blocked: [bool; 2],
+}
+
 /// The allocator of one vessel and DP configuration.
 #[derive(Clone, Debug)]
 pub struct Allocator {
@@ -85,6 +99,37 @@ impl Allocator {
 
     pub fn keepouts(&self) -> &[KeepOut] {
         &self.keepouts
+    }
+
+    /// Each thruster's lever arm (x, y) about the CG (m) and its cap (N).
+    pub fn levers_and_caps(&self) -> impl Iterator<Item = ((f64, f64), f64)> + '_ {
+        self.lever.iter().copied().zip(self.max_thrust.iter().copied())
+    }
+
+    /// T T^T with every thruster free and its determinant ([`Allocator::solve`]'s usual case).
+    pub fn all_free_normal(&self) -> ([[f64; 3]; 3], f64) {
+        self.all_free
+    }
+
+    /// Thruster `i`'s zones in the order the allocator tries them, with their edges.
+    pub fn zone_forms(&self, i: usize) -> Vec<ZoneForm> {
+        self.keepouts
+            .iter()
+            .filter(|k| k.thruster == i)
+            .map(|k| {
+                let edge_at = |side: f64| k.centre + side * k.half_width;
+                let sc = |e: f64| {
+                    let (s, c) = e.sin_cos();
+                    (c, s)
+                };
+                ZoneForm {
+                    centre: k.centre,
+                    half_width: k.half_width,
+                    edge: [sc(edge_at(-1.0)), sc(edge_at(1.0))],
+                    edge_blocked: [-1.0, 1.0].map(|side| self.zone_of(i, edge_at(side)).is_some()),
+                }
+            })
+            .collect()
     }
 
     /// The all-free least-squares solution as a linear map, per thruster the 2 x 3 matrix P_i

@@ -1,15 +1,15 @@
 //! The DP loop for a lane vector of realisations: `delayed`, `control`, `allocate` and
 //! `thrusters` of the reference (`model::sim::DpLoop`, docs/physics.md sections 5-7), with the
 //! branches as masks. The allocation is the all-free least-squares map where no keep-out zone
-//! and no detected failure applies; lanes where one does are allocated by the reference's own
-//! allocator, one lane at a time.
+//! and no detected failure applies; lanes where one does are allocated by the reference's
+//! algorithm in lane form (`allocate.rs`).
 
 use std::f64::consts::PI;
 
+use super::allocate::LaneAllocator;
 use super::loads::Rot;
 use super::simd::{atan2, sin_cos, vecs, wrap, wrap_near, LANES, M, V};
 use super::Start;
-use crate::model::allocation::Allocation;
 use crate::model::sim::{delay_steps, DelayLine, FailureSteps, Record};
 use crate::model::thrusters::{initial_reversal, SlewPolicy, ThrustLoss};
 use crate::model::{DpSystem, Vessel, MAX_THRUSTERS};
@@ -45,7 +45,8 @@ pub(super) struct DpLanes<'a> {
     pub inflow: Option<Vec<[V; 2]>>,
     failure: [Option<FailureSteps>; LANES],
     keepouts: bool,
-    scratch: Allocation,
+    /// The reference allocator in lane form, for lanes with keep-out zones or a failure.
+    reference: LaneAllocator,
 }
 
 /// One thruster of a lane vector of realisations.
@@ -126,7 +127,7 @@ impl<'a> DpLanes<'a> {
             inflow: inflow_on.then(|| vec![[V::zero(); 2]; n]),
             failure: std::array::from_fn(|i| starts[i].failure),
             keepouts: !dp.allocator.keepouts().is_empty(),
-            scratch: Allocation::default(),
+            reference: LaneAllocator::new(&dp.allocator),
         }
     }
 
@@ -200,6 +201,38 @@ impl<'a> DpLanes<'a> {
     /// by the reference allocator.
     #[inline(always)]
     pub fn allocate(&mut self, tau: [V; 3], vessel: &Vessel, step: u64, recording: bool) {
+        if !self.keepouts {
+            self.allocate_free(tau, vessel);
+        }
+        // Lanes with keep-out zones (every lane of the vessel) or a detected failure (their
+        // own) take the reference's allocation in lane form; the rest keep the free map's.
+        let mut excluded = [M::splat(false); MAX_THRUSTERS];
+        let mut failed = M::splat(false);
+        for (lane, f) in self.failure.iter().enumerate() {
+            if let Some(f) = f.filter(|f| step >= f.detected && f.thrusters != 0) {
+                failed.0[lane] = u64::MAX;
+                for t in crate::model::failed_thrusters(f.thrusters) {
+                    excluded[t].0[lane] = u64::MAX;
+                }
+            }
+        }
+        let needs = M::splat(self.keepouts).or(failed);
+        if needs.any() {
+            self.allocate_reference(tau, &excluded, needs);
+        }
+        for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
+            let u = s.cmd_thrust * (1.0 / spec.max_thrust);
+            self.util_max = self.util_max.max(u);
+            if recording {
+                s.util_sum += u;
+                s.util_peak = s.util_peak.max(u);
+            }
+        }
+    }
+
+    /// Every lane by the free least-squares map, the cap and the azimuth of each force.
+    #[inline(always)]
+    fn allocate_free(&mut self, tau: [V; 3], vessel: &Vessel) {
         for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
             let p = &s.free_map;
             let f: [V; 2] = vecs(|r| V::dot3(p[r], tau));
@@ -218,22 +251,6 @@ impl<'a> DpLanes<'a> {
             s.cmd_azimuth = az;
             s.cmd_dir = dir;
         }
-        for i in 0..LANES {
-            let excluded = self.failure[i]
-                .filter(|f| step >= f.detected)
-                .map_or(0, |f| f.thrusters);
-            if self.keepouts || excluded != 0 {
-                self.allocate_lane(i, tau, excluded);
-            }
-        }
-        for (s, spec) in self.th.iter_mut().zip(&vessel.thrusters) {
-            let u = s.cmd_thrust * (1.0 / spec.max_thrust);
-            self.util_max = self.util_max.max(u);
-            if recording {
-                s.util_sum += u;
-                s.util_peak = s.util_peak.max(u);
-            }
-        }
     }
 
     /// Hand each lane's utilisation statistics to its record (at the end of the run).
@@ -244,20 +261,29 @@ impl<'a> DpLanes<'a> {
         }
     }
 
-    /// Lane `i` by the reference allocator.
-    fn allocate_lane(&mut self, i: usize, tau: [V; 3], excluded: u32) {
-        let tau = tau.map(|v| v.0[i]);
-        let previous = lane(&self.th, i, |t| t.azimuth);
-        self.dp
-            .allocator
-            .allocate_without(tau, &previous, excluded, &mut self.scratch);
-        let a = &self.scratch;
-        for (((s, &thrust), &azimuth), &(c, sn)) in self.th.iter_mut().zip(&a.thrust).zip(&a.azimuth).zip(&a.direction)
-        {
-            s.cmd_thrust.0[i] = thrust;
-            s.cmd_azimuth.0[i] = azimuth;
-            s.cmd_dir[0].0[i] = c;
-            s.cmd_dir[1].0[i] = sn;
+    /// The `needs` lanes by the reference allocator in lane form (`allocate.rs`), without each
+    /// lane's `excluded` thrusters: the cap, and the previous azimuth where a thruster is given
+    /// no thrust.
+    #[inline(always)]
+    fn allocate_reference(&mut self, tau: [V; 3], excluded: &[M; MAX_THRUSTERS], needs: M) {
+        let forces = self.reference.forces(tau, excluded);
+        for (t, s) in self.th.iter_mut().enumerate() {
+            let cap = self.reference.cap(t);
+            let [fx, fy] = forces[t];
+            let norm = (fx * fx + fy * fy).sqrt();
+            let thrust = norm.min(V::splat(cap));
+            let on = thrust.gt(V::splat(1e-9 * cap));
+            let inv = on.select(norm, V::splat(1.0));
+            let mut dir = [fx / inv, fy / inv];
+            let mut az = atan2(fy, fx);
+            if on.not().any() {
+                let (sn, cs) = sin_cos(s.azimuth);
+                dir = [on.select(dir[0], cs), on.select(dir[1], sn)];
+                az = on.select(az, s.azimuth);
+            }
+            s.cmd_thrust = needs.select(thrust, s.cmd_thrust);
+            s.cmd_azimuth = needs.select(az, s.cmd_azimuth);
+            s.cmd_dir = [needs.select(dir[0], s.cmd_dir[0]), needs.select(dir[1], s.cmd_dir[1])];
         }
     }
 

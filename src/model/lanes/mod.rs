@@ -14,6 +14,7 @@
 //! The reference keeps what this engine does not run: the direct sums of the sea
 //! (`Synthesis::DirectSum`/`DirectTrig`) and traces.
 
+mod allocate;
 mod dp;
 mod loads;
 pub mod simd;

@@ -2,7 +2,7 @@
 //! realisations and realisation-steps the bisection can take, and the wall time at the rate a
 //! short pilot measures on the chosen backend.
 
-use super::{Config, Plan};
+use super::Plan;
 use crate::backend::{Backend, BackendError};
 use crate::scenario::matrix::numbered;
 
@@ -42,10 +42,7 @@ pub fn budget(plan: &Plan, backend: &dyn Backend, pilot: usize) -> Result<Budget
     let seeds = [spec.seeds, spec.max_seeds];
     let (mut realisations, mut steps) = ([0u64; 2], [0u64; 2]);
     for cfg in plan.configs() {
-        let per = match cfg {
-            Config::Transient(_) | Config::GroupTransient(_) => plan.scenario_of(cfg).settings.total_steps(),
-            _ => plan.scenario.settings.total_steps(),
-        };
+        let per = plan.steps_of(cfg);
         for k in 0..2 {
             let n = (headings * visits[k]) as u64 * u64::from(seeds[k]);
             realisations[k] += n;

@@ -61,6 +61,7 @@ pub fn run_to_disk(
         ));
     }
     let resumed: u64 = done.iter().map(|r| r.realisations).sum();
+    let resumed_steps: u64 = done.iter().map(|r| r.realisations * plan.steps_of(r.config)).sum();
     let path = journal.path.clone();
     let mut record = |r: &HeadingResult| -> std::io::Result<()> {
         let mut line = serde_json::to_vec(r)?;
@@ -109,10 +110,16 @@ pub fn run_to_disk(
     manifest.kind = Some(KIND.into());
     manifest.realisations = study.realisations as usize;
     manifest.resumed_realisations = resumed as usize;
-    let steps = plan.scenario.settings.total_steps();
-    manifest.steps_per_realisation = steps;
+    // Transients run longer records (the failure window added), so the steps are counted per
+    // unit; `steps_per_realisation` is the intact record's.
+    manifest.steps_per_realisation = plan.scenario.settings.total_steps();
+    let steps: u64 = study
+        .results
+        .iter()
+        .map(|r| r.realisations * plan.steps_of(r.config))
+        .sum();
     manifest.realisation_steps_per_second =
-        (study.realisations.saturating_sub(resumed) * steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        steps.saturating_sub(resumed_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
     manifest.backend_events = backend.events();
     manifest.seals = seals;
     manifest.write(&dir)?;

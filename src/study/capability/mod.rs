@@ -113,6 +113,15 @@ impl Plan<'_> {
         s
     }
 
+    /// The steps of one realisation of configuration `cfg` (a transient's record is longer by
+    /// its failure window).
+    pub fn steps_of(&self, cfg: Config) -> u64 {
+        match cfg {
+            Config::Transient(_) | Config::GroupTransient(_) => self.scenario_of(cfg).settings.total_steps(),
+            _ => self.scenario.settings.total_steps(),
+        }
+    }
+
     /// The title of the study's report.
     pub fn title(&self) -> String {
         format!("DP capability of {}", self.origin.name)
