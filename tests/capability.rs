@@ -294,6 +294,43 @@ fn a_group_short_of_power_caps_its_thrusters_thrust() {
     assert!(md.contains("| power |"), "{md}");
 }
 
+/// What limits a heading, from its numbers alone: held at every number ("-"), the static
+/// capacity ending at the number (thrust, or power where rated thrust would hold the next),
+/// or the dynamics (the criterion failed most often at the next number).
+#[test]
+fn each_heading_names_what_limits_it() {
+    use capability::{HeadingResult, Tally};
+    let next = |radius: u32, heading: u32| Tally {
+        seeds: 10,
+        held: 10 - radius - heading,
+        radius_exceeded: radius,
+        heading_exceeded: heading,
+        ..Tally::default()
+    };
+    let unit = |number, optimal, rated, at_next| HeadingResult {
+        config: Config::Intact,
+        heading_deg: 0.0,
+        number,
+        at_number: None,
+        at_next,
+        uncertain: false,
+        static_number: optimal,
+        static_optimal_number: optimal,
+        static_rated_number: rated,
+        realisations: 10,
+    };
+    assert_eq!(unit(11, 11, Some(11), None).limited_by(), "-");
+    assert_eq!(unit(4, 4, Some(4), Some(next(5, 0))).limited_by(), "thrust");
+    assert_eq!(
+        unit(4, 4, None, Some(next(5, 0))).limited_by(),
+        "thrust",
+        "a study from before the power limit"
+    );
+    assert_eq!(unit(4, 4, Some(6), Some(next(5, 0))).limited_by(), "power");
+    assert_eq!(unit(4, 9, Some(9), Some(next(5, 1))).limited_by(), "watch circle");
+    assert_eq!(unit(4, 9, Some(9), Some(next(1, 5))).limited_by(), "heading");
+}
+
 /// The static reference balances the environment's mean load, the losses applied once: with a
 /// uniform thrust efficiency of 0.75 the static number is the hand value for 0.75 x 120 N abeam
 /// (before, the commanded force, which already carries the loss, was divided by it again).
