@@ -275,11 +275,42 @@ fn draw_waves(
     }
 }
 
-/// The NPD gust components of wave seed `seed` (random amplitudes and phases), if the wind has
-/// gusts.
-fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) -> Option<Harmonics<1>> {
+/// A gust's components as every seed of a case shares them: frequencies (rad/s), FFT bins and
+/// the spectrum's RMS-equivalent amplitudes (`Gust::amplitude`).
+struct GustGrid {
+    omega: Vec<f64>,
+    bins: Vec<usize>,
+    amplitude: Vec<f64>,
+}
+
+/// What a [`GustGrid`] depends on, to the bit.
+type GustKey = (u64, u64, u64, u64, Option<usize>, u64, u64, u64);
+
+thread_local! {
+    /// The last gust grid this thread made: the seeds of a case (a lane vector, a round of a
+    /// study) share it, so its spectrum's 4 powf a component are evaluated once, not per seed.
+    static GUST_GRID: std::cell::RefCell<Option<(GustKey, Arc<GustGrid>)>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The gust grid of `g` on the record of `settings` (made once per thread and case).
+fn gust_grid(g: &crate::model::Gust, settings: &Settings) -> Arc<GustGrid> {
     let steps = settings.total_steps();
-    cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
+    let key: GustKey = (
+        g.mean_speed_fs.to_bits(),
+        g.height_fs.to_bits(),
+        g.to_full.length.to_bits(),
+        g.to_full.density.to_bits(),
+        g.components,
+        settings.dt.to_bits(),
+        steps,
+        settings.campaign_seed,
+    );
+    GUST_GRID.with(|cache| {
+        if let Some((k, grid)) = cache.borrow().as_ref() {
+            if *k == key {
+                return grid.clone();
+            }
+        }
         let [lo, hi] = g.band();
         let grid = FrequencyGrid::new(
             lo,
@@ -290,9 +321,28 @@ fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) ->
             settings.campaign_seed,
             GridUse::Gust,
         );
-        let coefs = (0..grid.len())
-            .map(|i| {
-                let a = g.amplitude(grid.omega(i), grid.bin_width);
+        let made = Arc::new(GustGrid {
+            omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
+            amplitude: (0..grid.len())
+                .map(|i| g.amplitude(grid.omega(i), grid.bin_width))
+                .collect(),
+            bins: grid.bins,
+        });
+        *cache.borrow_mut() = Some((key, made.clone()));
+        made
+    })
+}
+
+/// The NPD gust components of wave seed `seed` (random amplitudes and phases), if the wind has
+/// gusts.
+fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) -> Option<Harmonics<1>> {
+    cond.wind.as_ref().and_then(|w| w.gust.as_ref()).map(|g| {
+        let grid = gust_grid(g, settings);
+        let coefs = grid
+            .amplitude
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| {
                 let r = draw(settings.campaign_seed, seed, Stream::Gust, i as u32);
                 let amp = a * (-uniform_open(r[0]).ln()).sqrt();
                 let (sn, cs) = (2.0 * PI * uniform_open(r[1])).sin_cos();
@@ -301,8 +351,8 @@ fn draw_gusts(cond: &Condition, settings: &Settings, seed: u32, n_fft: usize) ->
             .collect();
         Harmonics {
             n_fft,
-            omega: (0..grid.len()).map(|i| grid.omega(i)).collect(),
-            bins: grid.bins,
+            omega: grid.omega.clone(),
+            bins: grid.bins.clone(),
             coefs,
         }
     })
