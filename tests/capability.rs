@@ -122,18 +122,11 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
             "at {h} deg the transient number {through} is above the steady {steady}"
         );
     }
-    for r in c.results.iter().filter(|r| matches!(r.config, Config::Transient(_))) {
-        let Config::Transient(i) = r.config else { unreachable!() };
-        let steady = c
-            .results
-            .iter()
-            .find(|s| s.config == Config::Failed(i) && s.heading_deg == r.heading_deg)
-            .unwrap();
-        assert_eq!(r.number, steady.number, "{r:?} against {steady:?}");
-        let t = r.at_number.as_ref().or(r.at_next.as_ref()).unwrap();
-        assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
-        assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
-    }
+    let single_transients = transients_hold_their_steady_numbers(&c, |cfg| match cfg {
+        Config::Transient(i) => Some(Config::Failed(i)),
+        _ => None,
+    });
+    assert_eq!(single_transients, 4 * 6);
     // A redundancy group lost takes both its thrusters: abeam four are left, 80 N, so the
     // static number is the hand value for 80 N (3) and the time domain is at or below it; no
     // group failure is above the worst single failure at any heading.
@@ -166,26 +159,10 @@ fn capability_of_a_steady_current_matches_the_hand_value() {
             "at {h} deg the group transient {through} is above {steady}"
         );
     }
-    let mut group_transients = 0;
-    for r in c
-        .results
-        .iter()
-        .filter(|r| matches!(r.config, Config::GroupTransient(_)))
-    {
-        let Config::GroupTransient(g) = r.config else {
-            unreachable!()
-        };
-        let steady = c
-            .results
-            .iter()
-            .find(|s| s.config == Config::Group(g) && s.heading_deg == r.heading_deg)
-            .unwrap();
-        assert_eq!(r.number, steady.number, "{r:?} against {steady:?}");
-        let t = r.at_number.as_ref().or(r.at_next.as_ref()).unwrap();
-        assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
-        assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
-        group_transients += 1;
-    }
+    let group_transients = transients_hold_their_steady_numbers(&c, |cfg| match cfg {
+        Config::GroupTransient(g) => Some(Config::Group(g)),
+        _ => None,
+    });
     assert_eq!(group_transients, 4 * 3);
     let md = capability::to_markdown(&c, "steady current");
     assert!(md.contains("group 1: port switchboard (thrusters 2, 5)"), "{md}");
@@ -229,7 +206,7 @@ fn a_group_short_of_power_caps_its_thrusters_thrust() {
             &format!("capytaine = \"{}/data/hydro/", common::repo().display()),
         );
     std::fs::write(&vessel, text).unwrap();
-    let (base, mut spec) = study_inputs(true);
+    let (_, mut spec) = study_inputs(true);
     spec.transients = false;
     let body = format!(
         "methods = [\"dp\"]\nheadings_deg = [0.0]\n{}[[environment]]\nname = \"x\"\n",
@@ -248,7 +225,6 @@ fn a_group_short_of_power_caps_its_thrusters_thrust() {
         );
         assert_eq!(t.rated_thrust, 20.0);
     }
-    drop(base);
     struct Quiet;
     impl dpmc::progress::Progress for Quiet {}
     let r = capability::run(&common::capability_plan(&c, spec), &CpuBackend::new(2).unwrap(), &Quiet).unwrap();
@@ -329,6 +305,26 @@ fn each_heading_names_what_limits_it() {
     assert_eq!(unit(4, 4, Some(6), Some(next(5, 0))).limited_by(), "power");
     assert_eq!(unit(4, 9, Some(9), Some(next(5, 1))).limited_by(), "watch circle");
     assert_eq!(unit(4, 9, Some(9), Some(next(1, 5))).limited_by(), "heading");
+}
+
+/// Every transient of `c` (the configurations `steady_of` maps to their steady one) has the
+/// number of its steady configuration at the same heading, and an excursion and a recovery per
+/// seed; returns how many there are.
+fn transients_hold_their_steady_numbers(
+    c: &capability::Capability,
+    steady_of: impl Fn(Config) -> Option<Config>,
+) -> usize {
+    let mut count = 0;
+    for r in &c.results {
+        let Some(steady) = steady_of(r.config) else { continue };
+        let steady = c.result(steady, r.heading_deg).unwrap();
+        assert_eq!(r.number, steady.number, "{r:?} against {steady:?}");
+        let t = r.at_number.as_ref().or(r.at_next.as_ref()).unwrap();
+        assert_eq!(t.excursion_fs_m.len(), t.seeds as usize);
+        assert_eq!(t.recovery_fs_s.len(), t.seeds as usize);
+        count += 1;
+    }
+    count
 }
 
 /// The static reference balances the environment's mean load, the losses applied once: with a
