@@ -156,7 +156,8 @@ impl Backend for CpuBackend {
             progress(1);
             o
         };
-        if self.engine == CpuEngine::Reference || !lanes::runs(settings) {
+        // A user's controller (`[dp] controller`) runs on the reference engine only.
+        if self.engine == CpuEngine::Reference || !lanes::runs(settings) || scenario.has_external_controller() {
             return Ok(self.pool.install(|| batch.par_iter().map(one).collect()));
         }
         let groups = lane_groups(batch);

@@ -5,6 +5,7 @@
 pub mod calibration;
 mod capability;
 mod checks;
+pub mod controller;
 pub mod schema;
 pub mod sweep;
 mod vessel;
@@ -278,13 +279,16 @@ impl Campaign {
             cap.validate()
                 .map_err(|(key, message, fix)| invalid(file, &format!("capability.{key}"), message, fix))?;
         }
+        // A user's controller library and its configuration are inputs as the database is.
+        let data_files = data_files
+            .into_iter()
+            .chain(spec.dp.controller.iter().flat_map(|c| controller::files(c, file)));
         Ok(Self {
             path: file.to_path_buf(),
             text,
             vessel_path,
             vessel_text,
             data_files: data_files
-                .into_iter()
                 .map(|f| {
                     let hash = content_hash(&f);
                     (f, hash)

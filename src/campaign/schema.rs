@@ -265,6 +265,20 @@ pub struct DpSpec {
     /// `"kalman"` (the default): the Kalman filter's estimate of the measured position.
     #[serde(default)]
     pub observer: ObserverKind,
+    /// A user's control law in place of the built-in PD(+I) (docs/controller.md): a shared
+    /// library with dpmc's C ABI, on the CPU reference engine.
+    pub controller: Option<ControllerSpec>,
+}
+
+/// `[dp] controller = { library = "...", config = "..." }`.
+#[derive(Clone, Debug, Deserialize, Serialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// The shared library (`.so`, `.dylib` or `.dll`), relative to the campaign file.
+    pub library: String,
+    /// A file whose text the controller gets at its start (its own format), relative to the
+    /// campaign file.
+    pub config: Option<String>,
 }
 
 /// What the DP controller acts on.
@@ -310,6 +324,10 @@ pub struct GainSpec {
     pub i_sway_n_per_ms: f64,
     #[serde(default)]
     pub i_yaw_nm_per_degs: f64,
+    /// Parameters of a user's controller (`[dp] controller`), passed to it as written (not
+    /// scaled); a sweep varies them as `controller.<name>`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub controller: BTreeMap<String, f64>,
 }
 
 /// A vessel file.

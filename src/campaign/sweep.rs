@@ -1,4 +1,5 @@
-//! The `[sweep]` table of a campaign: ranges of DP gains (and the observer's LF noise), as a
+//! The `[sweep]` table of a campaign: ranges of DP gains (the observer's LF noise, and a user's
+//! controller's parameters as `controller.<key>`), as a
 //! grid or a Latin hypercube of n points, expanded while the campaign is resolved into gain sets
 //! `sweep-000`, ... (the matrix's gain-set dimension) whose parameters label the cases. The
 //! results are the study `study::sweep`'s.
@@ -134,11 +135,19 @@ pub fn expand(spec: &mut CampaignFile, base: &GainSpec) -> Result<Points, SweepE
     }
     let base_value = toml::Value::try_from(base).expect("a gain set serialises");
     for (i, p) in sw.params.iter().enumerate() {
-        if base_value.get(&p.name).is_none() && !OBSERVER_PARAMS.contains(&p.name.as_str()) {
+        let known = match p.name.strip_prefix("controller.") {
+            Some(key) => base.controller.contains_key(key),
+            None => base_value.get(&p.name).is_some() || OBSERVER_PARAMS.contains(&p.name.as_str()),
+        };
+        if !known {
             return Err(err(
                 &format!("param[{i}].name"),
-                format!("`{}` is not a gain-set key or observer setting", p.name),
-                "use a key of [gains.<name>] (e.g. p_sway_n_per_m, d_yaw_nms_per_deg) or observer_lf_noise_scale",
+                format!(
+                    "`{}` is not a gain-set key, observer setting or controller parameter",
+                    p.name
+                ),
+                "use a key of [gains.<name>] (e.g. p_sway_n_per_m, d_yaw_nms_per_deg), observer_lf_noise_scale, \
+                 or controller.<key> for a key of the base gain set's `controller` table",
             ));
         }
         let ok = p.min.is_finite() && p.max.is_finite() && p.min <= p.max && (!p.log || p.min > 0.0);
@@ -171,16 +180,20 @@ pub fn expand(spec: &mut CampaignFile, base: &GainSpec) -> Result<Points, SweepE
         let name = format!("sweep-{k:03}");
         let mut v = base_value.clone();
         let mut values = Vec::new();
+        let mut controller = base.controller.clone();
         for (p, &tj) in sw.params.iter().zip(t) {
             let x = at(p, tj);
-            if !OBSERVER_PARAMS.contains(&p.name.as_str()) {
+            if let Some(key) = p.name.strip_prefix("controller.") {
+                controller.insert(key.to_string(), x);
+            } else if !OBSERVER_PARAMS.contains(&p.name.as_str()) {
                 v.as_table_mut()
                     .expect("a table")
                     .insert(p.name.clone(), toml::Value::Float(x));
             }
             values.push((p.name.clone(), x));
         }
-        let g: GainSpec = v.try_into().expect("the same keys as the base gain set");
+        let mut g: GainSpec = v.try_into().expect("the same keys as the base gain set");
+        g.controller = controller;
         spec.gains.insert(name.clone(), g);
         spec.gain_sets.push(name.clone());
         out.push((name, values));

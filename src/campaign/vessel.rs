@@ -413,7 +413,7 @@ pub(super) fn dp_system(
     } else {
         Vec::new()
     };
-    Ok(DpSystem {
+    let mut dp = DpSystem {
         gains,
         wind_feedforward: spec.dp.wind_feedforward,
         ideal_observer: spec.dp.observer == super::schema::ObserverKind::Ideal,
@@ -423,7 +423,29 @@ pub(super) fn dp_system(
         losses: losses(&spec.dp.losses, vessel, campaign_path)?,
         integral_limit: integral_limit(&vessel.thrusters),
         ..Default::default()
-    })
+    };
+    if spec.dp.controller.is_none() && explicit.is_some_and(|g| !g.controller.is_empty()) {
+        return Err(invalid(
+            campaign_path,
+            &format!("gains.{gain_set}.controller"),
+            "controller parameters without a controller",
+            "name the controller in [dp] controller = { library = \"...\" } or drop the table",
+        ));
+    }
+    if let Some(c) = &spec.dp.controller {
+        let parameters = explicit.map_or_else(Vec::new, |g| {
+            g.controller.iter().map(|(k, v)| (k.clone(), *v)).collect()
+        });
+        dp.controller = Some(super::controller::external(
+            c,
+            campaign_path,
+            &dp,
+            vessel,
+            parameters,
+            spec.time.dt_s,
+        )?);
+    }
+    Ok(dp)
 }
 
 /// Mooring springs converted to the campaign scale (N/m: L^2 rho; N m/rad: L^4 rho).

@@ -3,6 +3,7 @@
 
 pub mod allocation;
 pub mod capacity;
+pub mod controller;
 pub mod environment;
 pub mod lanes;
 pub mod observer;
@@ -101,6 +102,9 @@ pub struct DpSystem {
     pub integral_limit: [f64; 3],
     /// A thruster lost during the record (the transient after a failure; none by default).
     pub failure: Option<ThrusterFailure>,
+    /// A user's control law in place of the PD(+I) (`[dp] controller`; the reference engine
+    /// only). None by default.
+    pub controller: Option<controller::ExternalController>,
 }
 
 /// Thrusters that fail together during the record: one (a single failure) or a redundancy
@@ -162,6 +166,7 @@ impl Default for DpSystem {
             ideal_observer: false,
             integral_limit: [f64::INFINITY; 3],
             failure: None,
+            controller: None,
         }
     }
 }

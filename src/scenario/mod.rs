@@ -176,6 +176,14 @@ impl Scenario {
         crate::scenario::matrix::expand(self, seeds)
     }
 
+    /// Whether a case's DP runs a user's controller (`model::controller`; the CPU reference
+    /// engine runs it).
+    pub fn has_external_controller(&self) -> bool {
+        self.cases
+            .iter()
+            .any(|c| matches!(&c.condition.holding, crate::model::Holding::Dp(d) if d.controller.is_some()))
+    }
+
     /// Most thrusters of any vessel (per-thruster columns are written up to this).
     pub fn max_thrusters(&self) -> usize {
         self.vessels.iter().map(|v| v.thrusters.len()).max().unwrap_or(0)

@@ -412,6 +412,12 @@ fn set_flat(slots: &mut [V4], i: usize, v: f64) {
 /// Why a condition cannot go to the GPU kernel (it can still run on the CPU).
 pub fn unsupported(vessel: &Vessel, cond: &Condition, dt: f64) -> Option<String> {
     if let Holding::Dp(d) = &cond.holding {
+        if let Some(c) = &d.controller {
+            return Some(format!(
+                "its DP controller {} is a user's, which runs on the CPU only; use --backend cpu",
+                c.law.describe()
+            ));
+        }
         let n = crate::model::sim::delay_steps(d.control_delay, dt);
         if n > MAX_DELAY_STEPS {
             return Some(format!(

@@ -18,14 +18,18 @@ use super::allocation::Allocation;
 use super::observer::{AxisFilter, AxisState};
 use super::phasor::PhasorBank;
 use super::synthesis::{signal, signals_of, Harmonics, SIGNALS};
-use super::thrusters::{wrap, ThrustLoss, Thruster, ThrusterState};
+use super::thrusters::{wrap, Thruster, ThrusterState};
 use super::waves::{fft_len, FrequencyGrid, GridUse, SeaRealisation};
 use super::{Condition, DpSystem, Holding, Settings, Synthesis, Vessel};
 use crate::outcome::{Outcome, DIVERGED_HEADING_RAD, DIVERGED_POSITION_M};
 use crate::rng::{draw, uniform_open, Stream};
 
+mod dp;
 mod record;
 mod start;
+
+pub(in crate::model) use dp::DelayLine;
+use dp::{lf_truth, DpLoop};
 
 pub(in crate::model) use record::*;
 pub use start::*;
@@ -338,39 +342,6 @@ pub fn delay_steps(delay: f64, dt: f64) -> usize {
     (delay / dt).round().max(0.0) as usize
 }
 
-/// The DP system's state between steps: observer, integral, the delayed measurements, the
-/// allocation and the thrusters.
-struct DpLoop<'a> {
-    dp: &'a DpSystem,
-    filters: [AxisFilter; 3],
-    obs: [AxisState; 3],
-    integral: [f64; 3],
-    delay: DelayLine<[f64; 3]>,
-    alloc: Allocation,
-    thr: ThrusterState,
-    inflow_on: bool,
-    failure: Option<FailureSteps>,
-}
-
-/// The LF state of the measurement point, earth frame: position and heading (m, m, rad) and
-/// their rates (m/s, m/s, rad/s).
-#[derive(Clone, Copy)]
-struct LfState {
-    position: [f64; 3],
-    velocity: [f64; 3],
-}
-
-/// The true LF state of the measurement point `rmp` (body axes) of a vessel at `eta` moving
-/// with body velocities `nu`: what an ideal observer gives the controller.
-fn lf_truth(eta: [f64; 3], nu: [f64; 3], r_psi: &Rot, rmp: [f64; 2]) -> LfState {
-    let p = r_psi.apply(rmp);
-    let v = r_psi.apply([nu[0] - nu[2] * rmp[1], nu[1] + nu[2] * rmp[0]]);
-    LfState {
-        position: [eta[0] + p[0], eta[1] + p[1], eta[2]],
-        velocity: [v[0], v[1], nu[2]],
-    }
-}
-
 /// The measurement point, LF + WF (earth frame; m, m, rad): the CG position `eta` carried to
 /// the point `rmp` by the heading, plus its WF motion (body axes) rotated to the earth frame.
 fn sense(eta: [f64; 3], r_psi: &Rot, rmp: [f64; 2], wf_motion: [f64; 3]) -> [f64; 3] {
@@ -388,132 +359,6 @@ fn mooring(stiffness: &[f64; 3], eta: [f64; 3], rest: [f64; 3], r_psi: &Rot) -> 
     let fe = [-stiffness[0] * (eta[0] - rest[0]), -stiffness[1] * (eta[1] - rest[1])];
     let fb = r_psi.apply_t(fe);
     [fb[0], fb[1], -stiffness[2] * eta[2]]
-}
-
-/// A measurement-to-thrust delay line of whole steps: a ring buffer filled with the first value.
-pub(super) struct DelayLine<T> {
-    ring: Vec<T>,
-    /// Where this step's value goes (the step modulo the ring's length).
-    at: usize,
-}
-
-impl<T> Default for DelayLine<T> {
-    fn default() -> Self {
-        Self {
-            ring: Vec::new(),
-            at: 0,
-        }
-    }
-}
-
-impl<T: Copy> DelayLine<T> {
-    /// Put in this step's value `now`; returns the value of `steps` steps ago (`now` itself for
-    /// 0, and the first value until that many steps have passed).
-    #[inline(always)]
-    pub(super) fn pass(&mut self, now: T, steps: usize) -> T {
-        if self.ring.is_empty() {
-            self.ring = vec![now; steps + 1];
-        }
-        self.ring[self.at] = now;
-        self.at = if self.at + 1 == self.ring.len() { 0 } else { self.at + 1 };
-        self.ring[self.at]
-    }
-}
-
-impl DpLoop<'_> {
-    /// The sensed measurement: `meas` with the heading sensor's offset, `control_delay` ago (a
-    /// ring buffer filled with the first measurement).
-    fn delayed(&mut self, meas: [f64; 3], dt: f64) -> [f64; 3] {
-        let now = [meas[0], meas[1], meas[2] + self.dp.heading_offset];
-        self.delay.pass(now, delay_steps(self.dp.control_delay, dt))
-    }
-
-    /// The control law: the LF state of the measurement point (the Kalman update on the sensed
-    /// measurement, or with `ideal_observer` the true LF state `truth`), PD(+I) on it in body
-    /// axes less the wind feedforward `ff`, and the observer's time update with the demand (earth
-    /// frame). Returns the demand tau (body axes).
-    fn control(&mut self, sensed: [f64; 3], truth: &LfState, ff: [f64; 3], dt: f64) -> [f64; 3] {
-        let state = if self.dp.ideal_observer {
-            *truth
-        } else {
-            for k in 0..3 {
-                let mut innov = sensed[k] - self.obs[k].predicted_measurement();
-                if k == 2 {
-                    innov = wrap(innov);
-                }
-                self.obs[k].update(&self.filters[k], innov);
-            }
-            LfState {
-                position: std::array::from_fn(|k| self.obs[k].lf_position()),
-                velocity: std::array::from_fn(|k| self.obs[k].lf_velocity()),
-            }
-        };
-        let psi_hat = state.position[2];
-        let r_hat = Rot::of(psi_hat);
-        let e = r_hat.apply_t([-state.position[0], -state.position[1]]);
-        let e = [e[0], e[1], wrap(-psi_hat)];
-        let v = r_hat.apply_t([state.velocity[0], state.velocity[1]]);
-        let v = [v[0], v[1], state.velocity[2]];
-        let g = &self.dp.gains;
-        let mut tau = [0.0; 3];
-        for k in 0..3 {
-            if g.i[k] > 0.0 {
-                let bound = self.dp.integral_bound(k);
-                self.integral[k] = (self.integral[k] + e[k] * dt).clamp(-bound, bound);
-            }
-            tau[k] = g.p[k] * e[k] - g.d[k] * v[k] + g.i[k] * self.integral[k] - ff[k];
-        }
-        if !self.dp.ideal_observer {
-            // The DP predicts with its own demand, rotated to the earth frame.
-            let te = r_hat.apply([tau[0], tau[1]]);
-            let te = [te[0], te[1], tau[2]];
-            for k in 0..3 {
-                self.obs[k].predict(&self.filters[k], te[k]);
-            }
-        }
-        tau
-    }
-
-    /// Allocate the demand over the thrusters (from their present azimuths; without a failed
-    /// thruster once the DP has detected its loss at `step`) and record the commanded
-    /// utilisations.
-    fn allocate(&mut self, tau: [f64; 3], vessel: &Vessel, step: u64, rec: &mut Record) {
-        let excluded = self.failure.filter(|f| step >= f.detected).map_or(0, |f| f.thrusters);
-        self.dp
-            .allocator
-            .allocate_without(tau, &self.thr.azimuth, excluded, &mut self.alloc);
-        for (i, t) in vessel.thrusters.iter().enumerate() {
-            rec.utilisation(i, self.alloc.thrust[i] / t.max_thrust);
-        }
-    }
-
-    /// Step the thrusters toward the allocation (azimuth slew, rpm lag, losses with each
-    /// thruster's inflow velocity in `thr.inflow`) and record the power proxy and azimuth travel; returns the
-    /// delivered force (body axes).
-    /// From the failure `step` on, the failed thrusters are stopped: no rpm, no thrust.
-    fn thrusters(&mut self, vessel: &Vessel, dt: f64, step: u64, rec: &mut Record) -> [f64; 3] {
-        if let Some(f) = self.failure.filter(|f| step >= f.step) {
-            for i in crate::model::failed_thrusters(f.thrusters) {
-                self.thr.rps[i] = 0.0;
-                self.alloc.thrust[i] = 0.0;
-            }
-        }
-        let n_thr = vessel.thrusters.len();
-        let mut before = [0.0; super::MAX_THRUSTERS];
-        before[..n_thr].copy_from_slice(&self.thr.azimuth);
-        let a = &self.alloc;
-        let delivered = self.thr.step_with_directions(
-            &vessel.thrusters,
-            &self.dp.losses,
-            &a.thrust,
-            &a.azimuth,
-            Some(&a.direction),
-            self.dp.slew_policy,
-            dt,
-        );
-        rec.thrusters(&self.thr, &before[..n_thr]);
-        delivered
-    }
 }
 
 /// The loads on the hull besides the holding system's `hold` (body axes; N, N, N m): wave
@@ -571,17 +416,7 @@ pub fn simulate(
     let rmp = [vessel.measurement_point[0], vessel.measurement_point[1]];
     let (mut eta, mut nu) = (st.eta, [0.0f64; 3]);
     let mut dp = match (&cond.holding, st.filters) {
-        (Holding::Dp(dp), Some(filters)) => Some(DpLoop {
-            dp: dp.as_ref(),
-            filters,
-            obs: st.observer,
-            integral: st.integral,
-            delay: DelayLine::default(),
-            alloc: Allocation::default(),
-            thr: st.thrusters.clone(),
-            inflow_on: dp.losses.iter().any(|l| matches!(l, ThrustLoss::Inflow { .. })),
-            failure: st.failure,
-        }),
+        (Holding::Dp(dp), Some(filters)) => Some(DpLoop::new(dp, filters, vessel, &st, dt)),
         _ => None,
     };
     let warm = settings.warmup_steps();
@@ -606,7 +441,7 @@ pub fn simulate(
             (Holding::Dp(d), Some(l)) => {
                 let sensed = l.delayed(meas, dt);
                 let ff = if d.wind_feedforward { wind } else { [0.0; 3] };
-                let tau = l.control(sensed, &lf_truth(eta, nu, &r_psi, rmp), ff, dt);
+                let tau = l.control(sensed, &lf_truth(eta, nu, &r_psi, rmp), ff, vessel, step, dt);
                 l.allocate(tau, vessel, step, &mut rec);
                 if l.inflow_on {
                     let wf_velocity = wave_frequency_velocity(w.motion, prev_motion, step, dt);
