@@ -398,3 +398,54 @@ fn the_library_is_an_input_of_the_fingerprint() {
     let hash = hash.unwrap_or_else(|| panic!("no {name} in {:?}", texts.iter().map(|t| &t.0).collect::<Vec<_>>()));
     assert!(hash.contains("fnv1a64"), "{hash}");
 }
+
+#[test]
+fn the_abi_layouts_are_the_c_compilers() {
+    use dpmc::model::controller::{ControllerInput, ControllerOutput};
+    use std::mem::{offset_of, size_of};
+    let (setup_size, setup) = dpmc::campaign::controller::setup_layout();
+    let mut c =
+        String::from("#include <stdio.h>\n#include <stddef.h>\n#include \"dpmc_controller.h\"\nint main(void) {\n");
+    c += "printf(\"setup %zu\\n\", sizeof(dpmc_controller_setup));\n";
+    for (f, _) in &setup {
+        c += &format!("printf(\"setup.{f} %zu\\n\", offsetof(dpmc_controller_setup, {f}));\n");
+    }
+    c += "printf(\"input %zu\\ninput.azimuth %zu\\ninput.lost_thrusters %zu\\ninput.n_thrusters %zu\\n\", \
+          sizeof(dpmc_controller_input), offsetof(dpmc_controller_input, azimuth), \
+          offsetof(dpmc_controller_input, lost_thrusters), offsetof(dpmc_controller_input, n_thrusters));\n";
+    c += "printf(\"output %zu\\noutput.thruster_commands %zu\\noutput.azimuth %zu\\n\", \
+          sizeof(dpmc_controller_output), offsetof(dpmc_controller_output, thruster_commands), \
+          offsetof(dpmc_controller_output, azimuth));\nreturn 0; }\n";
+    let dir = build_dir().join("c");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (src, exe) = (dir.join("layout.c"), dir.join("layout"));
+    std::fs::write(&src, c).unwrap();
+    let built = Command::new("cc")
+        .arg("-I")
+        .arg(common::repo().join("include"))
+        .arg("-o")
+        .arg(&exe)
+        .arg(&src)
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
+    let printed = String::from_utf8(Command::new(&exe).output().unwrap().stdout).unwrap();
+    let mut want = format!("setup {setup_size}\n");
+    for (f, o) in &setup {
+        want += &format!("setup.{f} {o}\n");
+    }
+    want += &format!(
+        "input {}\ninput.azimuth {}\ninput.lost_thrusters {}\ninput.n_thrusters {}\n",
+        size_of::<ControllerInput>(),
+        offset_of!(ControllerInput, azimuth),
+        offset_of!(ControllerInput, lost_thrusters),
+        offset_of!(ControllerInput, n_thrusters)
+    );
+    want += &format!(
+        "output {}\noutput.thruster_commands {}\noutput.azimuth {}\n",
+        size_of::<ControllerOutput>(),
+        offset_of!(ControllerOutput, thruster_commands),
+        offset_of!(ControllerOutput, azimuth)
+    );
+    assert_eq!(printed, want);
+}

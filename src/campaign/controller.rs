@@ -43,6 +43,23 @@ struct Setup {
     config_path: *const c_char,
 }
 
+/// The size and field offsets (bytes) of `dpmc_controller_setup` as dpmc lays it out, for the
+/// test that compares them with a C compiler's (tests/controller.rs).
+pub fn setup_layout() -> (usize, Vec<(&'static str, usize)>) {
+    use std::mem::offset_of;
+    (
+        std::mem::size_of::<Setup>(),
+        vec![
+            ("dt_s", offset_of!(Setup, dt_s)),
+            ("steady_load", offset_of!(Setup, steady_load)),
+            ("max_thrust", offset_of!(Setup, max_thrust)),
+            ("n_parameters", offset_of!(Setup, n_parameters)),
+            ("parameter_names", offset_of!(Setup, parameter_names)),
+            ("config_path", offset_of!(Setup, config_path)),
+        ],
+    )
+}
+
 type Version = unsafe extern "C" fn() -> u32;
 type Create = unsafe extern "C" fn(*const Setup, *mut c_char, usize) -> *mut c_void;
 type Step = unsafe extern "C" fn(*mut c_void, *const ControllerInput, *mut ControllerOutput) -> i32;

@@ -60,13 +60,24 @@ def run(
     threads: int = 0,
     effects: Sequence[str] = (),
     adapter: Optional[str] = None,
+    controller=None,
 ) -> Run:
     """Run ``campaign`` (a TOML file) with ``seeds`` wave seeds per condition (default: the
     campaign's) on ``backend`` ("cpu", "gpu" or "auto"), with ``effects`` applied as
     ``--effect`` does (e.g. ``["thrust_efficiency=0.9"]``); ``adapter`` names the GPU adapter
     as ``--adapter`` does (e.g. "llvmpipe", Mesa's software adapter, which "gpu" otherwise
-    passes over)."""
-    table, summary = _dpmc.run(str(campaign), seeds, backend, threads, list(effects), adapter)
+    passes over).
+
+    ``controller``: a Python DP control law in place of the built-in PD(+I), for prototyping
+    (docs/controller.md). ``controller(setup)`` is called once per realisation with a dict
+    (``dt_s``, gains ``p``, ``d``, ``i``, ``integral_limit``, ``steady_load``, thruster
+    ``thruster_x``, ``thruster_y``, ``max_thrust``) and returns an object whose
+    ``step(input)`` gets a dict (``time_s``, ``measured``, ``estimate``, ``estimate_rate``,
+    ``error_body``, ``velocity_body``, ``wind_load``, ``azimuth``, ``lost_thrusters``) and
+    returns the demand ``[X, Y, N]`` (N, N, N m, body axes) or ``{"thrust": [...],
+    "azimuth": [...]}``. It runs on the CPU reference engine under the GIL, one call a step:
+    slow (a compiled library through the C ABI is the way to run a campaign)."""
+    table, summary = _dpmc.run(str(campaign), seeds, backend, threads, list(effects), adapter, controller)
     return Run(_frame(table), _frame(summary), table, summary)
 
 
@@ -91,12 +102,17 @@ def diagnose(
 
 
 def capability(
-    campaign: str, out: str, backend: str = "cpu", threads: int = 0, adapter: Optional[str] = None
+    campaign: str,
+    out: str,
+    backend: str = "cpu",
+    threads: int = 0,
+    adapter: Optional[str] = None,
+    controller=None,
 ) -> "_pd.DataFrame":
     """The DP capability study (``dpmc capability``) into ``out``; returns ``capability.csv``:
     per configuration and heading, the capability number held with the required probability and
-    the static references."""
-    return _frame(_dpmc.capability(str(campaign), str(out), backend, threads, adapter))
+    the static references. ``controller``: a Python control law, as :func:`run` takes it."""
+    return _frame(_dpmc.capability(str(campaign), str(out), backend, threads, adapter, controller))
 
 
 def __dir__():
