@@ -137,6 +137,11 @@ pub struct StageSummary {
     /// The critical p of the stage's largest fall, and the candidates' response ranks.
     pub critical_p: f64,
     pub spans: BTreeMap<String, usize>,
+    /// The smallest p of the stage's candidates each fitted alone from the stage's start, and
+    /// its family-wise adjusted p under the rule's linear-Gaussian null (`naming::adjusted_p`;
+    /// uniform on data with no effect where that null holds: the parametric bootstrap's check).
+    pub smallest_p: f64,
+    pub adjusted_p: f64,
     /// The shared errors in the stage's covariance.
     pub nuisance: Vec<String>,
 }
@@ -448,6 +453,7 @@ fn judge_stage(
             s_end
         ));
     }
+    let smallest_p = ranked.fits.iter().map(|f| f.p_value).fold(1.0, f64::min);
     acc.stages.push(StageSummary {
         stage,
         items: n,
@@ -459,6 +465,8 @@ fn judge_stage(
         overdispersion_dof: st.rule.scale.1,
         critical_p: st.rule.critical_p,
         spans: st.rule.spans.iter().map(|(l, u)| (l.clone(), u.ncols())).collect(),
+        smallest_p,
+        adjusted_p: naming::adjusted_p(&st.rule.null, smallest_p),
         nuisance: cov.nuisance.names.clone(),
     });
     acc.ranking.extend(ranked.fits);

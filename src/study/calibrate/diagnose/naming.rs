@@ -98,13 +98,13 @@ pub fn span(columns: &[DVector<f64>], tolerance: f64) -> DMatrix<f64> {
     DMatrix::from_fn(n, keep.len(), |i, j| u[(i, keep[j])])
 }
 
-/// The critical p of a stage: the `alpha` quantile of the smallest chi-square p-value over
-/// the candidates' spans `spans` (n x r_c each) when the whitened residuals are N(0, I);
-/// `NULL_DRAWS` draws from a generator seeded by `seed`, so the rule is the same every run.
-pub fn critical_p(spans: &[DMatrix<f64>], alpha: f64, seed: u64) -> f64 {
+/// The stage's null distribution of its smallest chi-square p-value over the candidates'
+/// spans `spans` (n x r_c each) when the whitened residuals are N(0, I): `NULL_DRAWS` draws
+/// from a generator seeded by `seed` (the same every run), sorted. Empty without a span.
+pub fn null_smallest_p(spans: &[DMatrix<f64>], seed: u64) -> Vec<f64> {
     let spans: Vec<&DMatrix<f64>> = spans.iter().filter(|s| s.ncols() > 0).collect();
     let Some(n) = spans.first().map(|s| s.nrows()) else {
-        return alpha;
+        return Vec::new();
     };
     let mut normal = standard_normals(seed);
     let mut smallest: Vec<f64> = (0..NULL_DRAWS)
@@ -117,8 +117,27 @@ pub fn critical_p(spans: &[DMatrix<f64>], alpha: f64, seed: u64) -> f64 {
         })
         .collect();
     smallest.sort_by(f64::total_cmp);
-    let k = ((alpha * NULL_DRAWS as f64).floor() as usize).clamp(1, NULL_DRAWS) - 1;
-    smallest[k]
+    smallest
+}
+
+/// The critical p of a stage: the `alpha` quantile of its null distribution of the smallest
+/// p (`null`, sorted, from [`null_smallest_p`]); `alpha` itself without one.
+pub fn critical_p(null: &[f64], alpha: f64) -> f64 {
+    if null.is_empty() {
+        return alpha;
+    }
+    let k = ((alpha * null.len() as f64).floor() as usize).clamp(1, null.len()) - 1;
+    null[k]
+}
+
+/// The family-wise adjusted p of a stage's smallest p `observed` (Westfall & Young 1993): the
+/// share of its null draws `null` (sorted) at or below it; uniform on (0, 1) where the
+/// linear-Gaussian null holds. 1 without a null.
+pub fn adjusted_p(null: &[f64], observed: f64) -> f64 {
+    if null.is_empty() {
+        return 1.0;
+    }
+    null.partition_point(|&p| p <= observed) as f64 / null.len() as f64
 }
 
 /// The stage's overdispersion c and its degrees of freedom, once, from the global linear model
@@ -225,20 +244,28 @@ mod tests {
             spans.push(span(&[col(&mut normal)], 1e-6));
         }
         assert_eq!(spans[2].ncols(), 2);
-        let p = critical_p(&spans, 0.05, 99);
+        let null = null_smallest_p(&spans, 99);
+        let p = critical_p(&null, 0.05);
         assert!(p > 0.05 / 7.0 && p < 0.05 / 5.0, "critical p {p}");
         let mut draws = standard_normals(2027);
         let trials = 20_000;
-        let named = (0..trials)
-            .filter(|_| {
+        let smallest: Vec<f64> = (0..trials)
+            .map(|_| {
                 let e = DVector::from_fn(n, |_, _| draws());
                 spans
                     .iter()
-                    .any(|u| chi2_sf((u.transpose() * &e).norm_squared(), u.ncols()) <= p)
+                    .map(|u| chi2_sf((u.transpose() * &e).norm_squared(), u.ncols()))
+                    .fold(1.0, f64::min)
             })
-            .count();
-        let rate = named as f64 / trials as f64;
+            .collect();
+        let share = |f: &dyn Fn(f64) -> bool| smallest.iter().filter(|&&x| f(x)).count() as f64 / trials as f64;
+        let rate = share(&|x| x <= p);
         assert!((rate - 0.05).abs() < 0.005, "{rate}");
+        // The adjusted p of fresh null draws is uniform: its deciles hold a tenth each.
+        for q in [0.1, 0.5, 0.9] {
+            let below = share(&|x| adjusted_p(&null, x) <= q);
+            assert!((below - q).abs() < 0.012, "P(adjusted p <= {q}) = {below}");
+        }
     }
 
     /// The noncentral chi-square against its mean and a closed case: one degree of freedom,

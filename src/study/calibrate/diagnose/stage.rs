@@ -12,7 +12,9 @@ use super::families::{relative_change, Ranked};
 use super::fit::{fit_values, grid_axes, grid_points, second_basin_window, with_misfit, with_residuals};
 use super::intervals::{profile_interval, wald_intervals};
 use super::likelihood::Evaluator;
-use super::naming::{chi2_sf, critical_p, order_key, overdispersion, per_stage, qaicc_gain, span, FAMILY_ALPHA};
+use super::naming::{
+    chi2_sf, critical_p, null_smallest_p, order_key, overdispersion, per_stage, qaicc_gain, span, FAMILY_ALPHA,
+};
 use super::{Fit, Options};
 
 /// How far (QAICc units) below the ranking threshold, or below the best candidate's reach less
@@ -25,6 +27,8 @@ pub const SCREEN_MARGIN: f64 = 2.0;
 pub(super) struct StageRule {
     pub spans: Vec<(String, DMatrix<f64>)>,
     pub critical_p: f64,
+    /// The linear-Gaussian null draws of the smallest p, sorted (`naming::null_smallest_p`).
+    pub null: Vec<f64>,
     /// (c, degrees of freedom it was estimated on; 0: not estimated, c = 1).
     pub scale: (f64, usize),
 }
@@ -147,10 +151,11 @@ pub(super) fn calibrate_rule(
     let alpha = per_stage(FAMILY_ALPHA, stages);
     let mats: Vec<DMatrix<f64>> = spans.iter().map(|s| s.1.clone()).collect();
     // The rule's draws are seeded by the stage alone: the same thresholds every run.
-    let critical = critical_p(&mats, alpha, 0x5eed_0000 + stage as u64);
+    let null = null_smallest_p(&mats, 0x5eed_0000 + stage as u64);
     Ok(StageRule {
         spans,
-        critical_p: critical,
+        critical_p: critical_p(&null, alpha),
+        null,
         scale,
     })
 }
