@@ -64,19 +64,7 @@ fn main() -> anyhow::Result<()> {
     let campaign = args
         .get(3)
         .map_or(repo.join("campaigns/drillship-1to40.toml"), std::path::PathBuf::from);
-    let c = Campaign::load(&campaign)?;
-    let data = Data::load(
-        &repo.join("data/drillship-1to40/stationkeeping.csv"),
-        None,
-        c.data_scale(),
-        &[],
-    )?;
-    let items: Vec<_> = data
-        .items
-        .iter()
-        .filter(|i| dpmc::study::calibrate::compare::case_of(&c.scenario, i).is_ok())
-        .cloned()
-        .collect();
+    let (c, items, data) = case_of(&campaign)?;
     let unc = &data.uncertainties;
     std::fs::create_dir_all(&out)?;
     let backend = CpuBackend::new(0)?;
@@ -166,10 +154,13 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The default campaign's items and uncertainties, as the benchmark diagnoses them.
-fn default_case() -> anyhow::Result<(Campaign, Vec<dpmc::study::calibrate::measured::Item>, Data)> {
+/// Campaign `campaign` with the paper's measured items it has cases for and their
+/// uncertainties, as the benchmark diagnoses them.
+fn case_of(
+    campaign: &std::path::Path,
+) -> anyhow::Result<(Campaign, Vec<dpmc::study::calibrate::measured::Item>, Data)> {
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let c = Campaign::load(&repo.join("campaigns/drillship-1to40.toml"))?;
+    let c = Campaign::load(campaign)?;
     let data = Data::load(
         &repo.join("data/drillship-1to40/stationkeeping.csv"),
         None,
@@ -191,7 +182,8 @@ fn bootstrap(args: &[String]) -> anyhow::Result<()> {
     let first: u32 = args.get(1).map_or(Ok(5000), |s| s.parse())?;
     let out = std::path::PathBuf::from(args.get(2).map_or("results/diagnosis-bootstrap", |s| s.as_str()));
     std::fs::create_dir_all(&out)?;
-    let (c, items, data) = default_case()?;
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (c, items, data) = case_of(&repo.join("campaigns/drillship-1to40.toml"))?;
     let unc = &data.uncertainties;
     let backend = CpuBackend::new(0)?;
     let memo = Memo::new();
