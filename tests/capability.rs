@@ -767,3 +767,47 @@ fn tied_failures_are_named_as_ties() {
     );
     assert!(row("90").contains("| 2 | thruster 2 failed |"), "{}", row("90"));
 }
+
+/// The CPU backend, except that it says its lane width is 1: the search then runs exactly its
+/// rounds' seeds, none ahead.
+struct OneLane(CpuBackend);
+
+impl dpmc::backend::Backend for OneLane {
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn preferred_batch(&self) -> usize {
+        self.0.preferred_batch()
+    }
+    fn run(
+        &self,
+        s: &dpmc::scenario::Scenario,
+        batch: &[dpmc::scenario::matrix::Realisation],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<dpmc::outcome::Outcome>, dpmc::backend::BackendError> {
+        self.0.run(s, batch, progress)
+    }
+}
+
+#[test]
+fn seeds_run_ahead_to_fill_the_lanes_leave_the_study_unchanged() {
+    // Rounds of 3 seeds up to 7: the lanes engine runs up to 8 ahead of a round, which must
+    // change no tally, number or realisation count.
+    let (c, mut spec) = study_inputs(true);
+    (spec.seeds, spec.seeds_step, spec.max_seeds) = (3, 2, 7);
+    spec.probability = 0.99;
+    let plan = common::capability_plan(&c, spec);
+    let lanes = CpuBackend::new(2).unwrap();
+    assert_eq!(dpmc::backend::Backend::lane_width(&lanes, &plan.scenario), 8);
+    let ahead = capability::run(&plan, &lanes, &dpmc::progress::Silent).unwrap();
+    let exact = capability::run(&plan, &OneLane(CpuBackend::new(2).unwrap()), &dpmc::progress::Silent).unwrap();
+    assert_eq!(format!("{:?}", ahead.results), format!("{:?}", exact.results));
+    assert_eq!(ahead.realisations, exact.realisations);
+    assert!(
+        ahead
+            .results
+            .iter()
+            .any(|r| r.at_number.as_ref().is_some_and(|t| t.seeds > 3)),
+        "some unit needed more than one round"
+    );
+}

@@ -107,6 +107,15 @@ fn lane_groups(batch: &[Realisation]) -> Vec<Vec<usize>> {
 }
 
 impl Backend for CpuBackend {
+    /// [`lanes::LANES`] where the lanes engine runs the scenario, else 1.
+    fn lane_width(&self, scenario: &Scenario) -> usize {
+        if self.engine == CpuEngine::Lanes && lanes::runs(&scenario.settings) && !scenario.has_external_controller() {
+            lanes::LANES
+        } else {
+            1
+        }
+    }
+
     fn describe(&self) -> String {
         let engine = match self.engine {
             CpuEngine::Lanes => format!("lanes x{} {}", lanes::LANES, self.build.name()),
@@ -157,7 +166,7 @@ impl Backend for CpuBackend {
             o
         };
         // A user's controller (`[dp] controller`) runs on the reference engine only.
-        if self.engine == CpuEngine::Reference || !lanes::runs(settings) || scenario.has_external_controller() {
+        if self.lane_width(scenario) == 1 {
             return Ok(self.pool.install(|| batch.par_iter().map(one).collect()));
         }
         let groups = lane_groups(batch);

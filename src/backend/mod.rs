@@ -45,6 +45,12 @@ pub trait Backend: Send + Sync {
     /// do not depend on it: the run writes and summarises in index order). Matrix order by
     /// default.
     fn arrange(&self, _scenario: &Scenario, _todo: &mut [Realisation]) {}
+    /// How many realisations of one case this backend steps together in `scenario` (its lane
+    /// width; 1 by default): a caller that must run some seeds of a case may run up to the
+    /// next multiple of it at little cost, as the capability search does.
+    fn lane_width(&self, _scenario: &Scenario) -> usize {
+        1
+    }
     /// Faults met so far and what was done about them, for the manifest (none by default).
     fn events(&self) -> Vec<String> {
         Vec::new()
@@ -86,6 +92,10 @@ impl WithFallback {
 }
 
 impl Backend for WithFallback {
+    fn lane_width(&self, scenario: &Scenario) -> usize {
+        self.primary.lane_width(scenario)
+    }
+
     fn describe(&self) -> String {
         format!(
             "{} (falls back to {})",

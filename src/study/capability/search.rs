@@ -202,22 +202,49 @@ impl Bisection {
         backend: &dyn Backend,
     ) -> Result<(), CapabilityError> {
         let spec = &frame.plan.spec;
+        let lanes = backend.lane_width(s).max(1) as u32;
+        // Outcomes of seeds run ahead of their round, per (heading, number index) and seed.
+        let mut ahead: BTreeMap<(usize, usize), BTreeMap<u32, crate::outcome::Outcome>> = BTreeMap::new();
         let mut undecided: Vec<(usize, usize)> = mid.to_vec();
         while !undecided.is_empty() {
-            let mut batch = Vec::new();
+            // Each unit's next round of seeds, and what must run for it: the seeds not already
+            // run ahead, up to the next multiple of the backend's lane width (within
+            // `max_seeds`), so its lane vectors are full; the seeds run ahead wait in `ahead`
+            // for the unit's next round (the tallies, hence the results, are those of the
+            // rounds alone).
+            let mut rounds = Vec::new();
+            let mut run = Vec::new();
             for &(h, k) in &undecided {
-                let t = self.tallies[h].entry(k).or_default();
-                let from = t.seeds;
+                let from = self.tallies[h].entry(k).or_default().seeds;
                 let to = if from == 0 {
                     spec.seeds
                 } else {
                     (from + spec.seeds_step).min(spec.max_seeds)
                 };
-                batch.extend((from..to).map(|seed| (h, k, seed)));
+                let ahead = ahead.entry((h, k)).or_default();
+                let missing = (from..to).find(|seed| !ahead.contains_key(seed));
+                if let Some(first) = missing {
+                    let up = to
+                        .div_ceil(lanes)
+                        .saturating_mul(lanes)
+                        .clamp(to, spec.max_seeds.max(to));
+                    run.extend((first..up).map(|seed| (h, k, seed)));
+                }
+                rounds.push((h, k, from..to));
             }
-            let real = numbered(batch.iter().map(|&(h, k, seed)| (frame.case_of[h][k], seed)));
+            let real = numbered(run.iter().map(|&(h, k, seed)| (frame.case_of[h][k], seed)));
             let outcomes = backend.run(s, &real, &|_| {})?;
-            for (&(h, k, _), o) in batch.iter().zip(&outcomes) {
+            for (&(h, k, seed), o) in run.iter().zip(outcomes) {
+                ahead.entry((h, k)).or_default().insert(seed, o);
+            }
+            let batch = rounds
+                .into_iter()
+                .flat_map(|(h, k, seeds)| seeds.map(move |seed| (h, k, seed)));
+            for (h, k, seed) in batch {
+                let o = &ahead
+                    .get_mut(&(h, k))
+                    .and_then(|a| a.remove(&seed))
+                    .expect("every seed of the round was run");
                 let t = self.tallies[h].get_mut(&k).expect("tally made above");
                 t.seeds += 1;
                 t.radius_fs_m.push(s.to_full_scale.length(o.radius_max));
@@ -235,6 +262,8 @@ impl Bisection {
                 }
             }
             undecided.retain(|&(h, k)| !self.settle(h, k, spec.probability, spec.max_seeds));
+            // A decided unit's seeds run ahead are not needed.
+            ahead.retain(|&(h, k), _| undecided.contains(&(h, k)));
         }
         Ok(())
     }
