@@ -293,6 +293,10 @@ impl Bisection {
     }
 }
 
+/// The signal tables a capability study keeps for its configurations to share (bytes; the
+/// least recently used go first).
+pub const STUDY_SHARED_BYTES: usize = 1 << 30;
+
 /// [`run_shard`], resuming from and reporting to `resume`.
 pub fn run_resumable(
     plan: &Plan,
@@ -310,6 +314,10 @@ pub fn run_resumable(
             fix,
         })?;
     let frame = Frame::new(plan);
+    // The configurations of a heading and number sail the same seas (the same seeds, waves and
+    // gusts; only the DP differs): their signal tables are made once while they are held
+    // (content-keyed, so the results are the same bits), within STUDY_SHARED_BYTES.
+    let _seas = crate::model::synthesis::share_signals_within(STUDY_SHARED_BYTES);
     let mean_load = frame.mean_loads(progress);
     let static_realisations = 0;
     let configs = plan.configs();
