@@ -14,6 +14,10 @@
 //! rewritten from all finished twins; `diagnosis_benchmark render OUT "COMMAND"` rewrites it
 //! from the journal alone (of any build), saying COMMAND made it.
 //!
+//!   cargo run --release --example diagnosis_benchmark -- draws [FIRST] [N]
+//!
+//! prints what twins FIRST.. hide and their model error, without running them.
+//!
 //!   cargo run --release --example diagnosis_benchmark -- bootstrap [TWINS] [FIRST] [OUT]
 //!
 //! The parametric bootstrap that checks the rule's linear-Gaussian null: TWINS (default 60)
@@ -56,6 +60,16 @@ fn main() -> anyhow::Result<()> {
     }
     if args.first().map(String::as_str) == Some("bootstrap") {
         return bootstrap(&args[1..]);
+    }
+    if args.first().map(String::as_str) == Some("draws") {
+        // What twins FIRST.. FIRST + N hide and their model error, without running them.
+        let first: u32 = args.get(1).map_or(Ok(1000), |s| s.parse())?;
+        let n: u32 = args.get(2).map_or(Ok(10), |s| s.parse())?;
+        for index in first..first + n {
+            let d = dpmc::study::calibrate::benchmark::draw_twin(SEED, index);
+            println!("{index} {} {}", d.candidate.as_deref().unwrap_or("-"), d.variant);
+        }
+        return Ok(());
     }
     let twins: u32 = args.first().map_or(Ok(300), |s| s.parse())?;
     let first: u32 = args.get(1).map_or(Ok(1000), |s| s.parse())?;
