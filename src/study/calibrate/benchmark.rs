@@ -356,12 +356,11 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
         }
     );
     s += "\n## Power against size (multiples of the detectability limit), no model error\n\n| effect | 0.5-1 | 1-2 | 2-3 | 3-4 |\n|---|---|---|---|---|\n";
-    let bins = [(0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.01)];
     let mut labels: Vec<String> = scores.iter().filter_map(|t| t.draw.candidate.clone()).collect();
     labels.sort();
     labels.dedup();
     for l in std::iter::once("all".to_string()).chain(labels) {
-        let cells: Vec<String> = bins
+        let cells: Vec<String> = POWER_BINS
             .iter()
             .map(|&(a, b)| {
                 let pick: Vec<&TwinScore> = effects(Some("none"))
@@ -374,22 +373,53 @@ pub fn to_markdown(scores: &[TwinScore], command: &str) -> String {
             .collect();
         s += &format!("| {l} | {} |\n", cells.join(" | "));
     }
-    s += "\n## Simulation-based calibration: the truth's quantile under the fit (named one-parameter effects)\n\n| decile | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |\n|---|---|---|---|---|---|---|---|---|---|---|\n| twins |";
-    let mut hist = [0usize; 10];
-    for q in scores.iter().filter_map(|t| t.rank_quantile) {
-        hist[((q * 10.0) as usize).min(9)] += 1;
-    }
-    for h in hist {
-        s += &format!(" {h} |");
-    }
+    s += &by_model_error(scores, &variants);
     let secs: f64 = scores.iter().map(|t| t.seconds).sum();
     s += &format!(
-        "\n\nWall time of the diagnoses: {:.0} s in all, {:.1} s a twin.\n",
+        "\nWall time of the diagnoses: {:.0} s in all, {:.1} s a twin.\n",
         secs,
         secs / scores.len().max(1) as f64
     );
     s
 }
+
+/// Power against size (all effects together) and the simulation-based-calibration rank
+/// histogram of named one-parameter effects, each for all twins and per kind of model error.
+fn by_model_error(scores: &[TwinScore], variants: &[String]) -> String {
+    let kinds: Vec<Option<&str>> = std::iter::once(None)
+        .chain(variants.iter().map(|v| Some(v.as_str())))
+        .collect();
+    let mut s = String::from(
+        "\n## Power against size per model error (all effects)\n\n| model error | 0.5-1 | 1-2 | 2-3 | 3-4 |\n|---|---|---|---|---|\n",
+    );
+    for v in &kinds {
+        let cells: Vec<String> = POWER_BINS
+            .iter()
+            .map(|&(a, b)| {
+                let pick: Vec<&TwinScore> = pick(scores, true, *v)
+                    .into_iter()
+                    .filter(|t| t.multiple_clamped.is_some_and(|m| m >= a && m < b))
+                    .collect();
+                pct(pick.iter().filter(|t| t.right).count(), pick.len())
+            })
+            .collect();
+        s += &format!("| {} | {} |\n", v.unwrap_or("all"), cells.join(" | "));
+    }
+    s += "\n## Simulation-based calibration: the truth's quantile under the fit (named one-parameter effects)\n\n\
+          | model error | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for v in &kinds {
+        let mut hist = [0usize; 10];
+        for q in pick(scores, true, *v).into_iter().filter_map(|t| t.rank_quantile) {
+            hist[((q * 10.0) as usize).min(9)] += 1;
+        }
+        let cells: Vec<String> = hist.iter().map(|h| h.to_string()).collect();
+        s += &format!("| {} | {} |\n", v.unwrap_or("all"), cells.join(" | "));
+    }
+    s
+}
+
+/// The bins of the power tables, in multiples of the detectability limit.
+const POWER_BINS: [(f64, f64); 4] = [(0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.01)];
 
 /// The indices of `scores` as ranges ("0-99, 200-249").
 fn index_ranges(scores: &[TwinScore]) -> String {
@@ -433,5 +463,45 @@ mod tests {
             assert!(sized.iter().any(|d| d.candidate.as_deref() == Some(c.label().as_str())));
         }
         assert_eq!(draw_twin(7, 12).candidate, draws[12].candidate);
+    }
+
+    /// The report's power and rank tables per kind of model error split the "all" row.
+    #[test]
+    fn the_tables_per_model_error_split_the_whole() {
+        let twin = |index: u32, variant: &str, multiple: f64, right: bool, rank: f64| TwinScore {
+            draw: Draw {
+                index,
+                candidate: Some("wind_scale".into()),
+                parameter: "value".into(),
+                side: 1,
+                multiple,
+                variant: variant.into(),
+            },
+            truth: Some(1.1),
+            multiple_clamped: Some(multiple),
+            verdict: "named".into(),
+            named: vec!["wind_scale".into()],
+            right,
+            confident_wrong: false,
+            covered_profile: Some(true),
+            covered_wald: Some(true),
+            rank_quantile: Some(rank),
+            wrong_stage_name: false,
+            seconds: 1.0,
+        };
+        let scores = [
+            twin(0, "none", 2.5, true, 0.05),
+            twin(1, "short-crested", 2.5, false, 0.95),
+            twin(2, "short-crested", 1.5, true, 0.55),
+        ];
+        let md = to_markdown(&scores, "test");
+        assert!(md.contains("| all | - | 1/1 (100%) | 1/2 (50%) | - |"), "{md}");
+        assert!(md.contains("| none | - | - | 1/1 (100%) | - |"), "{md}");
+        assert!(md.contains("| short-crested | - | 1/1 (100%) | 0/1 (0%) | - |"), "{md}");
+        assert!(md.contains("| all | 1 | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 0 | 1 |"), "{md}");
+        assert!(
+            md.contains("| short-crested | 0 | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 0 | 1 |"),
+            "{md}"
+        );
     }
 }
