@@ -89,17 +89,7 @@ fn main() -> anyhow::Result<()> {
         Ok(text) => serde_json::from_str(&text)?,
         Err(_) => {
             eprintln!("reference diagnosis for the detectability limits");
-            let values = basin_values(&c.scenario, &items, unc, DATA_SEED - 10, None, &backend)?;
-            let reference = as_read(&items, &values, unc);
-            let d = diagnose_with(
-                &c.scenario,
-                &reference,
-                unc,
-                &backend,
-                &Options::default(),
-                &memo,
-                &dpmc::progress::Silent,
-            )?;
+            let d = diagnose_basin(&c.scenario, &items, unc, DATA_SEED - 10, None, &backend, &memo)?;
             std::fs::write(&limits_file, serde_json::to_vec_pretty(&d.detectability)?)?;
             d.detectability
         }
@@ -190,6 +180,32 @@ fn case_of(
     Ok((c, items, data))
 }
 
+/// A basin-like twin of `scenario` with nothing hidden (`twin::basin_values` at `data_seed`,
+/// with the instruments' and inputs' errors of twin `index` where given), diagnosed as
+/// `dpmc diagnose` does by default.
+fn diagnose_basin(
+    scenario: &dpmc::scenario::Scenario,
+    items: &[dpmc::study::calibrate::measured::Item],
+    unc: &dpmc::study::calibrate::measured::Uncertainties,
+    data_seed: u32,
+    index: Option<u32>,
+    backend: &CpuBackend,
+    memo: &Memo,
+) -> anyhow::Result<dpmc::study::calibrate::diagnose::Diagnosis> {
+    let values = basin_values(scenario, items, unc, data_seed, index, backend)?;
+    let data = as_read(items, &values, unc);
+    let d = diagnose_with(
+        scenario,
+        &data,
+        unc,
+        backend,
+        &Options::default(),
+        memo,
+        &dpmc::progress::Silent,
+    )?;
+    Ok(d)
+}
+
 /// `bootstrap [TWINS] [FIRST] [OUT]`: null twins diagnosed in full, the stages' adjusted p.
 fn bootstrap(args: &[String]) -> anyhow::Result<()> {
     let twins: u32 = args.first().map_or(Ok(60), |s| s.parse())?;
@@ -213,16 +229,14 @@ fn bootstrap(args: &[String]) -> anyhow::Result<()> {
         if done.contains(&(index as u64)) {
             continue;
         }
-        let values = basin_values(&c.scenario, &items, unc, DATA_SEED + 10 * index, Some(index), &backend)?;
-        let twin = as_read(&items, &values, unc);
-        let d = diagnose_with(
+        let d = diagnose_basin(
             &c.scenario,
-            &twin,
+            &items,
             unc,
+            DATA_SEED + 10 * index,
+            Some(index),
             &backend,
-            &Options::default(),
             &memo,
-            &dpmc::progress::Silent,
         )?;
         let stages: Vec<serde_json::Value> = d
             .stages

@@ -133,17 +133,3 @@ pub trait ControlRun {
     /// One step: fill `out` from `input` (an error stops the campaign with its message).
     fn step(&mut self, input: &ControllerInput, out: &mut ControllerOutput) -> Result<(), String>;
 }
-
-/// The force and moment about the CG (N, N, N m, body axes) of thrusts `thrust` at azimuths
-/// `azimuth` from thrusters at (`x`, `y`): sum T (cos a, sin a) and x T sin a - y T cos a.
-pub fn thrust_force(thrust: &[f64], azimuth: &[f64], x: &[f64], y: &[f64]) -> [f64; 3] {
-    let mut f = [0.0; 3];
-    for i in 0..thrust.len() {
-        let (s, c) = azimuth[i].sin_cos();
-        let (fx, fy) = (thrust[i] * c, thrust[i] * s);
-        f[0] += fx;
-        f[1] += fy;
-        f[2] += x[i] * fy - y[i] * fx;
-    }
-    f
-}

@@ -3,6 +3,21 @@
 
 use std::f64::consts::PI;
 
+/// The force and moment about the CG (N, N, N m, body axes) of thrusts `thrust` (N) at
+/// azimuths `azimuth` (rad) from `thrusters`: sum T (cos a, sin a), and x T sin a - y T cos a
+/// (the static force of an allocation, without the thruster dynamics).
+pub fn thrust_force(thrusters: &[Thruster], thrust: &[f64], azimuth: &[f64]) -> [f64; 3] {
+    let mut f = [0.0; 3];
+    for (i, t) in thrusters.iter().enumerate() {
+        let (s, c) = azimuth[i].sin_cos();
+        let (fx, fy) = (thrust[i] * c, thrust[i] * s);
+        f[0] += fx;
+        f[1] += fy;
+        f[2] += t.x * fy - t.y * fx;
+    }
+    f
+}
+
 /// One azimuth thruster at the campaign scale.
 #[derive(Clone, Debug)]
 pub struct Thruster {

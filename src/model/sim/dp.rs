@@ -3,9 +3,9 @@
 //! allocation and the thrusters (docs/physics.md sections 5-7).
 
 use super::super::allocation::Allocation;
-use super::super::controller::{thrust_force, ControlRun, ControllerInput, ControllerOutput, ControllerStart};
+use super::super::controller::{ControlRun, ControllerInput, ControllerOutput, ControllerStart};
 use super::super::observer::{AxisFilter, AxisState};
-use super::super::thrusters::{wrap, ThrustLoss, ThrusterState};
+use super::super::thrusters::{thrust_force, wrap, ThrustLoss, ThrusterState};
 use super::super::{DpSystem, Vessel};
 use super::{delay_steps, FailureSteps, Record, Rot, Start};
 
@@ -87,7 +87,6 @@ pub(super) fn lf_truth(eta: [f64; 3], nu: [f64; 3], r_psi: &Rot, rmp: [f64; 2]) 
 /// thruster's maximum]); returns the force they give (body axes), which the observer predicts
 /// with.
 fn commanded(out: &ControllerOutput, vessel: &Vessel, alloc: &mut Allocation) -> [f64; 3] {
-    let n = vessel.thrusters.len();
     alloc.thrust.clear();
     alloc.azimuth.clear();
     alloc.direction.clear();
@@ -98,8 +97,7 @@ fn commanded(out: &ControllerOutput, vessel: &Vessel, alloc: &mut Allocation) ->
         let (s, c) = a.sin_cos();
         alloc.direction.push((c, s));
     }
-    let (x, y): (Vec<f64>, Vec<f64>) = vessel.thrusters.iter().map(|t| (t.x, t.y)).unzip();
-    thrust_force(&alloc.thrust, &alloc.azimuth[..n], &x, &y)
+    thrust_force(&vessel.thrusters, &alloc.thrust, &alloc.azimuth)
 }
 
 /// A measurement-to-thrust delay line of whole steps: a ring buffer filled with the first value.
@@ -142,7 +140,8 @@ impl DpLoop<'_> {
 
     /// The control law: the LF state of the measurement point (the Kalman update on the sensed
     /// measurement, or with `ideal_observer` the true LF state `truth`), PD(+I) on it in body
-    /// axes less the wind feedforward `ff`, and the observer's time update with the demand (earth
+    /// axes less the wind feedforward `ff` (or a user's controller at `step`: its demand, or the
+    /// force of its thruster commands), and the observer's time update with the demand (earth
     /// frame). Returns the demand tau (body axes).
     pub(super) fn control(
         &mut self,

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::backend::BackendError;
 use crate::io::Sources;
 use crate::model::allocation::{Allocation, Allocator, KeepOut};
-use crate::model::thrusters::ThrustLoss;
+use crate::model::thrusters::{thrust_force, ThrustLoss};
 use crate::model::Holding;
 use crate::outcome::Outcome;
 use crate::run::Shard;
@@ -640,15 +640,7 @@ pub fn static_holds(s: &Scenario, ci: usize, load: [f64; 3]) -> bool {
     let mut alloc = Allocation::default();
     dp.allocator
         .allocate(tau, &vec![0.0; vessel.thrusters.len()], &mut alloc);
-    let mut got = [0.0; 3];
-    for (i, t) in vessel.thrusters.iter().enumerate() {
-        let f = alloc.thrust[i];
-        let (sn, cs) = alloc.azimuth[i].sin_cos();
-        let (fx, fy) = (f * cs, f * sn);
-        got[0] += fx;
-        got[1] += fy;
-        got[2] += t.x * fy - t.y * fx;
-    }
+    let got = thrust_force(&vessel.thrusters, &alloc.thrust, &alloc.azimuth);
     let force = tau[0].hypot(tau[1]).max(1e-9);
     let lever = vessel
         .thrusters
